@@ -1,0 +1,267 @@
+//! The prediction error (thesis §4.2.2, eq. 4.9–4.10), exactly as `ESTIMATION.md` fixes it.
+//!
+//! For each slave sample i, the master record is searched backwards in time from t_s[i] for the
+//! most recent moment the master passed through the slave's position moving the same way; the
+//! prediction error is the master's (predicted) force there minus the slave's measured force.
+
+use super::rmse;
+use crate::record::Record;
+
+/// How far back the search looks, in s (`ESTIMATION.md`: 2.0 s).
+pub const DEFAULT_WINDOW_S: f64 = 2.0;
+
+/// sgn with sgn(0) = 0 (and NaN mapped to 0, though validated records hold none).
+#[inline]
+fn sgn(v: f64) -> i8 {
+    if v > 0.0 {
+        1
+    } else if v < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
+/// The prediction error at one slave sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictionPoint {
+    /// The slave sample's time, s.
+    pub time_s: f64,
+    /// k_m: the 0-based master row index matched, or `None`.
+    pub k_m: Option<usize>,
+    /// e_pred = F_m[k_m] − F_s[i] in N (eq. 4.9); NaN when unmatched.
+    pub e_pred_n: f64,
+}
+
+/// The prediction error over a record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictionError {
+    /// One point per evaluated slave sample.
+    pub points: Vec<PredictionPoint>,
+    /// RMSE of e_pred over matched samples, N (NaN when none matched).
+    pub rmse_n: f64,
+    /// Number of matched slave samples.
+    pub matched: usize,
+    /// Number of slave samples with no match.
+    pub unmatched: usize,
+}
+
+/// Finds k_m for slave sample `s` among master rows `[lo, hi]` (all candidates), scanning the
+/// pairs (j−1, j) backwards from j = hi (eq. 4.10).
+#[inline]
+fn match_one(master: &[Record], lo: usize, hi: usize, s: &Record) -> Option<usize> {
+    let want = sgn(s.xdot_mm_s);
+    let mut j = hi;
+    while j > lo {
+        let (a, b) = (&master[j - 1], &master[j]);
+        let da = a.x_mm - s.x_mm;
+        let db = b.x_mm - s.x_mm;
+        if da * db <= 0.0 {
+            // Brackets x_s: pick the closer endpoint, j on a tie.
+            let pick = if da.abs() < db.abs() { j - 1 } else { j };
+            if sgn(master[pick].xdot_mm_s) == want {
+                return Some(pick);
+            }
+        }
+        j -= 1;
+    }
+    None
+}
+
+/// The prediction error of `slave` against `master` (both sorted by time, on one clock), for
+/// the slave samples at or after `from_s`, searching back `window_s` seconds.
+pub fn prediction_error(
+    slave: &[Record],
+    master: &[Record],
+    from_s: f64,
+    window_s: f64,
+) -> PredictionError {
+    let mut points = Vec::new();
+    // Candidate bounds move forward monotonically with t_s.
+    let mut end = 0usize; // first master index with t_m ≥ t_s (so candidates end at end − 1)
+    let mut start = 0usize; // first master index with t_m ≥ t_s − window
+    for s in slave.iter().filter(|s| s.time_s >= from_s) {
+        while end < master.len() && master[end].time_s < s.time_s {
+            end += 1;
+        }
+        while start < end && master[start].time_s < s.time_s - window_s {
+            start += 1;
+        }
+        let k_m = if end >= start + 2 {
+            match_one(master, start, end - 1, s)
+        } else {
+            None
+        };
+        points.push(PredictionPoint {
+            time_s: s.time_s,
+            k_m,
+            e_pred_n: k_m.map_or(f64::NAN, |k| master[k].force_n - s.force_n),
+        });
+    }
+    let matched = points.iter().filter(|p| p.k_m.is_some()).count();
+    PredictionError {
+        rmse_n: rmse(
+            points
+                .iter()
+                .filter(|p| p.k_m.is_some())
+                .map(|p| p.e_pred_n),
+        ),
+        unmatched: points.len() - matched,
+        matched,
+        points,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn r(t: f64, x: f64, xd: f64, f: f64) -> Record {
+        Record {
+            time_s: t,
+            x_mm: x,
+            xdot_mm_s: xd,
+            force_n: f,
+        }
+    }
+
+    /// A straightforward second formulation: enumerate every pair, filter, take the newest.
+    fn brute(slave: &[Record], master: &[Record], window: f64) -> Vec<Option<usize>> {
+        slave
+            .iter()
+            .map(|s| {
+                let cand =
+                    |j: usize| master[j].time_s < s.time_s && master[j].time_s >= s.time_s - window;
+                let mut best = None;
+                for j in 1..master.len() {
+                    if !(cand(j) && cand(j - 1)) {
+                        continue;
+                    }
+                    let da = master[j - 1].x_mm - s.x_mm;
+                    let db = master[j].x_mm - s.x_mm;
+                    if da * db > 0.0 {
+                        continue;
+                    }
+                    let pick = if da.abs() < db.abs() { j - 1 } else { j };
+                    if sgn(master[pick].xdot_mm_s) == sgn(s.xdot_mm_s) {
+                        best = Some(pick); // later j overwrite: the newest wins
+                    }
+                }
+                best
+            })
+            .collect()
+    }
+
+    #[test]
+    fn picks_the_most_recent_crossing_in_the_same_direction() {
+        // Master goes in (x up, ẋ > 0) then out (x down, ẋ < 0).
+        let master = [
+            r(0.0, 0.0, 1.0, 0.0),
+            r(0.1, 1.0, 1.0, 1.0),
+            r(0.2, 2.0, 1.0, 2.0),
+            r(0.3, 1.0, -1.0, 1.5),
+            r(0.4, 0.0, -1.0, 0.5),
+        ];
+        // Slave at x = 1.2 moving in: only the rising crossing (rows 1–2) qualifies, row 1 closer.
+        let slave_in = [r(1.0, 1.2, 2.0, 1.1)];
+        let p = prediction_error(&slave_in, &master, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, Some(1));
+        assert!((p.points[0].e_pred_n - (1.0 - 1.1)).abs() < 1e-15);
+        // Moving out: the falling crossing (rows 2–3), row 3 (|1 − 1.2| < |2 − 1.2|).
+        let slave_out = [r(1.0, 1.2, -2.0, 1.4)];
+        let p = prediction_error(&slave_out, &master, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, Some(3));
+        assert!((p.rmse_n - 0.1).abs() < 1e-12);
+        assert_eq!((p.matched, p.unmatched), (1, 0));
+    }
+
+    #[test]
+    fn tie_picks_the_later_endpoint() {
+        let master = [r(0.0, 1.0, 1.0, 10.0), r(0.1, 3.0, 1.0, 30.0)];
+        let p = prediction_error(&[r(0.5, 2.0, 1.0, 0.0)], &master, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, Some(1));
+        assert_eq!(p.points[0].e_pred_n, 30.0);
+    }
+
+    #[test]
+    fn sgn_zero_only_matches_zero() {
+        // Master at rest (ẋ = 0) exactly at the slave's position.
+        let master = [r(0.0, 2.0, 0.0, 1.0), r(0.1, 2.0, 0.0, 1.0)];
+        let moving = prediction_error(&[r(0.5, 2.0, 0.5, 0.8)], &master, 0.0, 2.0);
+        assert_eq!(moving.points[0].k_m, None);
+        assert!(moving.points[0].e_pred_n.is_nan());
+        assert!(moving.rmse_n.is_nan());
+        assert_eq!((moving.matched, moving.unmatched), (0, 1));
+        let still = prediction_error(&[r(0.5, 2.0, 0.0, 0.8)], &master, 0.0, 2.0);
+        assert_eq!(still.points[0].k_m, Some(1));
+        assert!((still.points[0].e_pred_n - 0.2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn candidates_are_strictly_earlier_and_within_the_window() {
+        let master = [
+            r(0.0, 0.0, 1.0, 0.0),
+            r(0.5, 2.0, 1.0, 5.0),
+            r(3.0, 0.0, 1.0, 0.0),
+            r(3.5, 2.0, 1.0, 7.0),
+        ];
+        // At t = 3.5: row 3 is not strictly earlier; pair (2,3) unusable; pair (1,2) brackets but
+        // row 1 (t = 0.5) is before 3.5 − 2.0 = 1.5: no match.
+        let p = prediction_error(&[r(3.5, 1.9, 1.0, 0.0)], &master, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, None);
+        // At t = 3.6 the pair (2,3) qualifies; row 3 is closer.
+        let p = prediction_error(&[r(3.6, 1.9, 1.0, 0.0)], &master, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, Some(3));
+        // A window edge exactly at t_s − 2.0 is included (≥), and just past it is not.
+        let edge = [r(0.5, 0.0, 1.0, 0.0), r(1.0, 2.0, 1.0, 4.0)];
+        let p = prediction_error(&[r(2.5, 1.0, 1.0, 0.0)], &edge, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, Some(1), "t_m = 0.5 ≥ 2.5 − 2.0; tie → j");
+        let p = prediction_error(&[r(2.6, 1.0, 1.0, 0.0)], &edge, 0.0, 2.0);
+        assert_eq!(p.points[0].k_m, None, "t_m = 0.5 < 2.6 − 2.0");
+    }
+
+    #[test]
+    fn from_s_restricts_the_evaluated_samples() {
+        let master = [r(0.0, 0.0, 1.0, 0.0), r(0.1, 2.0, 1.0, 2.0)];
+        let slave = [r(0.5, 1.0, 1.0, 1.0), r(1.0, 1.0, 1.0, 0.0)];
+        let p = prediction_error(&slave, &master, 0.7, 2.0);
+        assert_eq!(p.points.len(), 1);
+        assert_eq!(p.points[0].time_s, 1.0);
+    }
+
+    #[test]
+    fn agrees_with_the_brute_force_formulation() {
+        // Deterministic pseudo-random records (a small LCG keeps the test self-contained).
+        let mut seed = 12345u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64)
+        };
+        let master: Vec<Record> = (0..3000)
+            .map(|i| {
+                let t = i as f64 * 0.001;
+                let x = 3.0 * (7.0 * t).sin() + 0.01 * (next() - 0.5);
+                let xd = (21.0 * (7.0 * t).cos() * 4.0).round() / 4.0; // zeros happen
+                r(t, x, xd, x * 0.3)
+            })
+            .collect();
+        let slave: Vec<Record> = (0..600)
+            .map(|i| {
+                let t = i as f64 * 0.005;
+                let x = 3.0 * (7.0 * (t - 0.1)).sin();
+                r(t, x, (next() - 0.5).signum() * (i % 3) as f64, x * 0.31)
+            })
+            .collect();
+        let fast = prediction_error(&slave, &master, 0.0, 2.0);
+        let slow = brute(&slave, &master, 2.0);
+        let got: Vec<_> = fast.points.iter().map(|p| p.k_m).collect();
+        assert_eq!(got, slow);
+        assert!(
+            fast.matched > 300,
+            "the fixture should mostly match: {}",
+            fast.matched
+        );
+    }
+}
