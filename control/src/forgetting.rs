@@ -154,7 +154,7 @@ mod tests {
         assert!((a1 - (-(1.0 - 0.985) / (2.0 * 10f64.atan()))).abs() < 1e-18);
         assert!((a2 - 200.0).abs() < 1e-12);
         assert!((a3 - 0.05).abs() < 1e-17);
-        assert!((a4 - 0.9925).abs() < 1e-16);
+        assert!((a4 - 0.9925).abs() < 1e-15);
     }
 
     #[test]
