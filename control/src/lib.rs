@@ -33,8 +33,9 @@
 //!     let f = k * x.powf(n) + b * x.powf(n) * xdot;
 //!     est.step(&Sample { x_mm: x, xdot_mm_s: xdot, force_n: f });
 //! }
+//! // Noiseless data: only the log-linearisation bias of eq. 4.3 (|B ẋ/K| ≪ 1) remains.
 //! let p = est.params();
-//! assert!((p.k - k).abs() < 1e-6 && (p.n - n).abs() < 1e-6);
+//! assert!((p.k - k).abs() < 1e-3 * k && (p.n - n).abs() < 1e-3, "{p:?}");
 //! ```
 
 #![forbid(unsafe_code)]
