@@ -1,0 +1,201 @@
+//! The command line of `teleop-lab`.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use teleop_control::model::Model;
+
+/// teleop-lab: the laboratory of the teleop haptic-teleoperation service.
+///
+/// Offline tools for the environment estimation – force prediction method (model-mediated
+/// teleoperation) of the thesis "Predictive Force Feedback in a Teleoperated Robotic Surgical
+/// System": estimate contact parameters from a record, measure the prediction error between a
+/// master and a slave record, fit the optimal solution, and make synthetic records.
+///
+/// Records are CSV with the header `time_s,x_mm,xdot_mm_s,force_n` (s, mm, mm/s, N; x is the
+/// penetration, positive inside the tissue). Bad input exits with status 2 and a message that
+/// names the file, line and column.
+#[derive(Debug, Parser)]
+#[command(name = "teleop-lab", version, about, long_about, after_help = EXAMPLES)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+const EXAMPLES: &str = "\
+Examples:
+  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --output foam.csv
+  teleop-lab estimate --input foam.csv --model hc --adaptive --output est.csv
+  teleop-lab fit --input foam.csv --model hc
+  teleop-lab analyze --slave slave.csv --master master.csv --from-s 10";
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Estimate the contact parameters of a record with EWRLS (reference mode by default).
+    ///
+    /// Runs the estimator of ESTIMATION.md sample by sample and writes
+    /// `time_s,k,b,n,lambda,e_est_n` (one row per input sample, values after that sample's
+    /// update; n is `nan` for kv) to --output or stdout. A summary (final parameters, estimation
+    /// RMSE over the gated samples) goes to stderr.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  teleop-lab estimate --input foam.csv --model hc --lambda 0.995\n  teleop-lab estimate --input foam.csv --model hc --adaptive --e-max 0.2 --output est.csv\n  teleop-lab estimate --input foam.csv --model kv --lambda 0.999 --filter-hz 5"
+    )]
+    Estimate(EstimateArgs),
+    /// Prediction error of a master record against a slave record (thesis §4.2.2).
+    ///
+    /// For each slave sample, finds the most recent master sample (within 2 s before it) at the
+    /// same position moving the same way, and takes e_pred = F_m − F_s. Prints
+    /// `{"prediction_rmse_n":…, "matched":…, "unmatched":…}` on stdout; --output writes
+    /// `time_s,k_m,e_pred_n` (k_m is the 0-based master row, −1 when unmatched). Both records
+    /// must be on one clock; extra columns after the first four are ignored.
+    #[command(allow_negative_numbers = true)]
+    Analyze(AnalyzeArgs),
+    /// The optimal solution (thesis §4.2.3): one parameter set fitted to a whole record.
+    ///
+    /// Fits the in-contact samples (x > 0 mm, F > 0.1 N): kv by linear least squares, hc by
+    /// nonlinear least squares in newtons started from the log-linear fit. Prints JSON with k,
+    /// b, n, rmse_n, r2 and the number of samples.
+    Fit(FitArgs),
+    /// Make a synthetic record: the eq. 4.11 trajectory in a given environment.
+    ///
+    /// x(t) = x0 + 1.2 sin(2π0.6t) + 2.3 sin(2π1.5t) + 1.6 sin(2π2.4t) mm at 200 Hz; the force
+    /// of the environment (never negative) plus Gaussian noise, quantised, never negative.
+    /// Writes the record CSV that `estimate`, `fit` and `analyze` read.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --output foam.csv\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --switch-at-s 30 --to hc:k=0.15,b=2e-4,n=1.3 --seed 2"
+    )]
+    Synth(SynthArgs),
+}
+
+/// The force model to estimate or fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// Kelvin-Voigt, F = K x + B ẋ (eq. 4.1)
+    Kv,
+    /// Hunt-Crossley, F = K xⁿ + B xⁿ ẋ, estimated log-linearised (eq. 4.2–4.3)
+    Hc,
+}
+
+impl From<ModelArg> for Model {
+    fn from(m: ModelArg) -> Model {
+        match m {
+            ModelArg::Kv => Model::Kv,
+            ModelArg::Hc => Model::Hc,
+        }
+    }
+}
+
+/// `teleop-lab estimate`.
+#[derive(Debug, Args)]
+pub struct EstimateArgs {
+    /// The input record (CSV: time_s,x_mm,xdot_mm_s,force_n).
+    #[arg(long, value_name = "IN.csv")]
+    pub input: PathBuf,
+    /// The force model.
+    #[arg(long, value_enum)]
+    pub model: ModelArg,
+    /// Static or adaptive forgetting factor.
+    #[command(flatten)]
+    pub forgetting: ForgettingArgs,
+    /// Adaptive λ: the error in N at which λ reaches λ_min (eq. 6.7).
+    #[arg(long, value_name = "N", default_value_t = 0.1, requires = "adaptive")]
+    pub e_max: f64,
+    /// Adaptive λ: the steepness factor SF (eq. 6.5).
+    #[arg(long, default_value_t = 10.0, requires = "adaptive")]
+    pub sf: f64,
+    /// Adaptive λ: the floor λ_min (eq. 6.8).
+    #[arg(long, default_value_t = 0.985, requires = "adaptive")]
+    pub lambda_min: f64,
+    /// Low-pass x, ẋ and F alike with a first-order Butterworth at this cut-off (Hz) before
+    /// estimating. Off by default (reference mode). The sample rate is read from the record.
+    #[arg(long, value_name = "HZ")]
+    pub filter_hz: Option<f64>,
+    /// Turn on the live stations' guards (covariance bound, passivity projection, eq. 2.22a
+    /// validity gate). Off by default: the output then no longer follows ESTIMATION.md.
+    #[arg(long)]
+    pub robust: bool,
+    /// Where to write the estimate CSV (default: stdout).
+    #[arg(long, value_name = "OUT.csv")]
+    pub output: Option<PathBuf>,
+}
+
+/// Exactly one of --lambda or --adaptive.
+#[derive(Debug, Args)]
+#[group(required = true, multiple = false)]
+pub struct ForgettingArgs {
+    /// A static forgetting factor, 0 < λ ≤ 1 (thesis: 0.999 in ch. 4, 0.995 in ch. 5).
+    #[arg(long, value_name = "L")]
+    pub lambda: Option<f64>,
+    /// Adapt λ to the estimation error (eq. 6.7; chapter 6's best: e_max 0.1 N, SF 10, λ_min 0.985).
+    #[arg(long)]
+    pub adaptive: bool,
+}
+
+/// `teleop-lab analyze`.
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// The slave record (measured force F_s).
+    #[arg(long, value_name = "S.csv")]
+    pub slave: PathBuf,
+    /// The master record (predicted force F_m in force_n).
+    #[arg(long, value_name = "M.csv")]
+    pub master: PathBuf,
+    /// Evaluate only slave samples at or after this time (s), e.g. the start of palpation.
+    #[arg(long, value_name = "T", default_value_t = f64::NEG_INFINITY, hide_default_value = true)]
+    pub from_s: f64,
+    /// How far back (s) the search for a matching master sample looks.
+    #[arg(long, value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
+    pub window_s: f64,
+    /// Where to write `time_s,k_m,e_pred_n`.
+    #[arg(long, value_name = "E.csv")]
+    pub output: Option<PathBuf>,
+}
+
+/// `teleop-lab fit`.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// The input record.
+    #[arg(long, value_name = "IN.csv")]
+    pub input: PathBuf,
+    /// The force model.
+    #[arg(long, value_enum)]
+    pub model: ModelArg,
+}
+
+/// `teleop-lab synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// The environment: `hc:k=…,b=…,n=…` (K N/mm^n, B N·s/mm^(n+1)) or `kv:k=…,b=…` (N/mm, N·s/mm).
+    #[arg(long, value_name = "SPEC")]
+    pub env: String,
+    /// Switch to the --to environment at this time (s), as in chapter 6's foam→tissue swap.
+    #[arg(long, value_name = "T", requires = "to")]
+    pub switch_at_s: Option<f64>,
+    /// The environment after --switch-at-s.
+    #[arg(long, value_name = "SPEC", requires = "switch_at_s")]
+    pub to: Option<String>,
+    /// x0 of eq. 4.11, the mean penetration (mm).
+    #[arg(long, value_name = "MM", default_value_t = 4.5)]
+    pub x0_mm: f64,
+    /// Standard deviation of the Gaussian force noise (N); 0 for none.
+    #[arg(long, value_name = "N", default_value_t = 0.02)]
+    pub noise_n: f64,
+    /// Force quantisation step (N; Table 3.3: 0.0625); 0 for none.
+    #[arg(long, value_name = "N", default_value_t = 0.0625)]
+    pub quant_n: f64,
+    /// Length of the record (s).
+    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    pub duration_s: f64,
+    /// Sample rate (Hz).
+    #[arg(long, value_name = "HZ", default_value_t = 200.0)]
+    pub rate_hz: f64,
+    /// Seed of the noise (the same seed gives the same file).
+    #[arg(long)]
+    pub seed: u64,
+    /// Where to write the record (default: stdout).
+    #[arg(long, value_name = "OUT.csv")]
+    pub output: Option<PathBuf>,
+}

@@ -1,0 +1,17 @@
+//! # teleop-lab — the laboratory
+//!
+//! One job: run the station code and the numerics offline, for experiments and reports. Today:
+//! offline estimation (`estimate`), prediction-error analysis (`analyze`), the optimal solution
+//! (`fit`) and synthetic records (`synth`). Later also virtual-time runs and sweeps of the very
+//! same station cores.
+//!
+//! The binary `teleop-lab` is a thin shell over this library: `main` parses arguments, each
+//! command lives in [`cmd`], and all file formats live in [`io`].
+
+pub mod cli;
+pub mod cmd;
+pub mod envspec;
+pub mod io;
+pub mod trajectory;
+
+pub use io::InputError;

@@ -1,0 +1,507 @@
+//! `teleop-lab` as a user runs it: the real binary, real files.
+//!
+//! The golden files in `tests/data/` were written by `tools/reference_numerics.py`, an
+//! independent numpy implementation of `ESTIMATION.md` that shares no code with this crate.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn lab(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_teleop-lab"))
+        .args(args)
+        .output()
+        .expect("teleop-lab runs")
+}
+
+fn data(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn read_table(text: &str) -> (String, Vec<Vec<f64>>) {
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse::<f64>().unwrap_or_else(|_| panic!("cell {c}")))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+fn assert_tables_close(got: &str, want: &str, tol: f64) {
+    let (hg, rg) = read_table(got);
+    let (hw, rw) = read_table(want);
+    assert_eq!(hg, hw);
+    assert_eq!(rg.len(), rw.len());
+    for (i, (a, b)) in rg.iter().zip(&rw).enumerate() {
+        for (c, (x, y)) in a.iter().zip(b).enumerate() {
+            let same = (x.is_nan() && y.is_nan()) || (x - y).abs() <= tol * (1.0 + y.abs());
+            assert!(same, "row {i} column {c}: {x} vs reference {y}");
+        }
+    }
+}
+
+fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap()
+}
+
+#[test]
+fn estimate_matches_the_independent_reference() {
+    for (model, forgetting, golden) in [
+        (
+            "kv",
+            vec!["--lambda", "0.995"],
+            "switch-10s.kv-0.995.reference.csv",
+        ),
+        (
+            "hc",
+            vec!["--lambda", "0.995"],
+            "switch-10s.hc-0.995.reference.csv",
+        ),
+        (
+            "hc",
+            vec!["--adaptive"],
+            "switch-10s.hc-adaptive.reference.csv",
+        ),
+    ] {
+        let input = data("switch-10s.csv");
+        let mut args = vec!["estimate", "--input", &input, "--model", model];
+        args.extend(forgetting);
+        let out = lab(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let got = String::from_utf8(out.stdout).unwrap();
+        assert_tables_close(&got, &std::fs::read_to_string(data(golden)).unwrap(), 1e-9);
+        let stderr = String::from_utf8(out.stderr).unwrap();
+        assert!(
+            stderr.contains("estimation RMSE (gated samples):"),
+            "{stderr}"
+        );
+        assert!(stderr.contains("final: k = "), "{stderr}");
+    }
+}
+
+#[test]
+fn kv_estimates_spell_n_as_nan_and_output_goes_to_the_file() {
+    let dir = tmp();
+    let out_path = dir.path().join("est.csv");
+    let out = lab(&[
+        "estimate",
+        "--input",
+        &data("switch-10s.csv"),
+        "--model",
+        "kv",
+        "--lambda",
+        "0.999",
+        "--output",
+        out_path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert!(
+        out.stdout.is_empty(),
+        "with --output nothing goes to stdout"
+    );
+    let text = std::fs::read_to_string(&out_path).unwrap();
+    let second = text.lines().nth(1).unwrap();
+    assert_eq!(second.split(',').nth(3), Some("nan"), "{second}");
+    assert_eq!(text.lines().count(), 2001);
+}
+
+#[test]
+fn analyze_matches_the_independent_reference() {
+    let dir = tmp();
+    let e = dir.path().join("e.csv");
+    let out = lab(&[
+        "analyze",
+        "--slave",
+        &data("switch-10s.csv"),
+        "--master",
+        &data("master-500hz-10s.csv"),
+        "--from-s",
+        "1.0",
+        "--output",
+        e.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = std::fs::read_to_string(&e).unwrap();
+    let want = std::fs::read_to_string(data("analyze-from-1s.reference.csv")).unwrap();
+    assert_tables_close(&got, &want, 1e-12);
+    // The k_m column is identical, matches and misses alike.
+    let km = |t: &str| {
+        t.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().to_string())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(km(&got), km(&want));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (_, rows) = read_table(&want);
+    let matched: Vec<f64> = rows.iter().filter(|r| r[1] >= 0.0).map(|r| r[2]).collect();
+    let rmse = (matched.iter().map(|e| e * e).sum::<f64>() / matched.len() as f64).sqrt();
+    assert_eq!(json["matched"].as_u64().unwrap() as usize, matched.len());
+    assert_eq!(
+        json["unmatched"].as_u64().unwrap() as usize,
+        rows.len() - matched.len()
+    );
+    assert!((json["prediction_rmse_n"].as_f64().unwrap() - rmse).abs() < 1e-12);
+    assert!(
+        json["unmatched"].as_u64().unwrap() > 0,
+        "the fixture includes misses"
+    );
+}
+
+#[test]
+fn synth_is_deterministic_and_physical() {
+    let dir = tmp();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let args = |seed: &str, out: &str| -> Vec<String> {
+        [
+            "synth",
+            "--env",
+            "hc:k=0.08,b=1.5e-4,n=1.6",
+            "--duration-s",
+            "20",
+            "--seed",
+            seed,
+            "--output",
+            out,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    for (seed, name) in [("5", "a.csv"), ("5", "b.csv"), ("6", "c.csv")] {
+        let a = args(seed, &p(name));
+        let out = lab(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        assert!(out.status.success());
+    }
+    let a = std::fs::read(p("a.csv")).unwrap();
+    assert_eq!(
+        a,
+        std::fs::read(p("b.csv")).unwrap(),
+        "same seed, same bytes"
+    );
+    assert_ne!(
+        a,
+        std::fs::read(p("c.csv")).unwrap(),
+        "another seed, other noise"
+    );
+    let (header, rows) = read_table(std::str::from_utf8(&a).unwrap());
+    assert_eq!(header, "time_s,x_mm,xdot_mm_s,force_n");
+    assert_eq!(rows.len(), 4000);
+    assert_eq!(rows[1][0], 0.005);
+    let mut resid = Vec::new();
+    for r in &rows {
+        assert!(r[3] >= 0.0, "force never negative");
+        let q = r[3] / 0.0625;
+        assert!(
+            (q - q.round()).abs() < 1e-9,
+            "quantised to 0.0625 N: {}",
+            r[3]
+        );
+        let f = teleop_control::model::hc_force(0.08, 1.5e-4, 1.6, r[1], r[2]);
+        if f > 0.5 {
+            resid.push(r[3] - f);
+        }
+    }
+    // Noise σ = 0.02 N plus uniform quantisation error (step²/12): σ ≈ 0.0271 N, mean ≈ 0.
+    let n = resid.len() as f64;
+    let mean = resid.iter().sum::<f64>() / n;
+    let sd = (resid.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let want = (0.02f64.powi(2) + 0.0625f64.powi(2) / 12.0).sqrt();
+    assert!(mean.abs() < 0.003, "mean {mean}");
+    assert!((sd - want).abs() < 0.003, "sd {sd} vs {want}");
+}
+
+#[test]
+fn synth_switches_environment_and_fit_finds_each() {
+    let dir = tmp();
+    let path = dir.path().join("s.csv");
+    let out = lab(&[
+        "synth",
+        "--env",
+        "hc:k=0.08,b=1.5e-4,n=1.6",
+        "--switch-at-s",
+        "30",
+        "--to",
+        "hc:k=0.15,b=2e-4,n=1.3",
+        "--noise-n",
+        "0",
+        "--quant-n",
+        "0",
+        "--seed",
+        "1",
+        "--output",
+        path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (header, rows) = read_table(&text);
+    let write = |name: &str, keep: &dyn Fn(f64) -> bool| -> PathBuf {
+        let p = dir.path().join(name);
+        let body: Vec<String> = text
+            .lines()
+            .skip(1)
+            .zip(&rows)
+            .filter(|(_, r)| keep(r[0]))
+            .map(|(l, _)| l.to_string())
+            .collect();
+        std::fs::write(&p, format!("{header}\n{}\n", body.join("\n"))).unwrap();
+        p
+    };
+    for (p, (k, b, n)) in [
+        (write("before.csv", &|t| t < 30.0), (0.08, 1.5e-4, 1.6)),
+        (write("after.csv", &|t| t >= 30.0), (0.15, 2e-4, 1.3)),
+    ] {
+        let out = lab(&["fit", "--input", p.to_str().unwrap(), "--model", "hc"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let get = |key: &str| j[key].as_f64().unwrap();
+        assert!(
+            (get("k") - k).abs() < 1e-9
+                && (get("b") - b).abs() < 1e-11
+                && (get("n") - n).abs() < 1e-9,
+            "{j}"
+        );
+        assert!(get("rmse_n") < 1e-9 && get("r2") > 0.999_999);
+    }
+    let out = lab(&["fit", "--input", path.to_str().unwrap(), "--model", "kv"]);
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        j["n"].is_null() && j["model"] == "kv" && j["r2"].as_f64().unwrap() < 0.99,
+        "KV cannot fit HC exactly: {j}"
+    );
+}
+
+/// Runs with bad input; asserts exit status 2, one clear message, no panic.
+fn refuses(args: &[&str], needles: &[&str]) {
+    let out = lab(args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "args {args:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "args {args:?}: {stderr:?} lacks {n:?}");
+    }
+}
+
+#[test]
+fn bad_input_exits_2_naming_file_line_column_found_and_expected() {
+    let dir = tmp();
+    let file = |name: &str, body: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, body).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let est = |f: &str, needles: &[&str]| {
+        refuses(
+            &[
+                "estimate", "--input", f, "--model", "hc", "--lambda", "0.995",
+            ],
+            needles,
+        )
+    };
+    est(&file("empty.csv", ""), &["empty.csv: found an empty file, expected a header line `time_s,x_mm,xdot_mm_s,force_n`"]);
+    est(
+        &file("hdr.csv", "time_s,x_mm,xdot_mm_s,forc_n\n0,1,1,1\n"),
+        &["hdr.csv, line 1, column 4 (force_n): found header `forc_n`, expected `force_n`"],
+    );
+    est(
+        &file("nohdr.csv", "0,1,1,1\n"),
+        &["nohdr.csv, line 1, column 1 (time_s): found header `0`"],
+    );
+    est(
+        &file(
+            "num.csv",
+            "time_s,x_mm,xdot_mm_s,force_n\n0,1,1,1\n0.005,1,1,x1\n",
+        ),
+        &["num.csv, line 3, column 4 (force_n): found `x1`, expected a number"],
+    );
+    est(
+        &file("nan.csv", "time_s,x_mm,xdot_mm_s,force_n\n0,nan,1,1\n"),
+        &["nan.csv, line 2, column 2 (x_mm): found `nan`, expected a finite number"],
+    );
+    est(&file("time.csv", "time_s,x_mm,xdot_mm_s,force_n\n0,1,1,1\n0.005,1,1,1\n0.004,1,1,1\n"), &["time.csv, line 4, column 1 (time_s): found 0.004, expected a time greater than 0.005 (line 3)"]);
+    est(
+        &file("short.csv", "time_s,x_mm,xdot_mm_s,force_n\n0,1,1\n"),
+        &["short.csv, line 2: found 3 column(s)"],
+    );
+    est(
+        dir.path().join("missing.csv").to_str().unwrap(),
+        &["missing.csv: found a file that cannot be read"],
+    );
+    let good = file(
+        "good.csv",
+        "time_s,x_mm,xdot_mm_s,force_n\n0,1,1,1\n0.005,1,1,1\n",
+    );
+    refuses(
+        &[
+            "estimate", "--input", &good, "--model", "hunt", "--lambda", "0.99",
+        ],
+        &[
+            "invalid value 'hunt' for '--model",
+            "[possible values: kv, hc]",
+        ],
+    );
+    refuses(
+        &["estimate", "--input", &good, "--model", "hc"],
+        &["--lambda", "--adaptive"],
+    );
+    refuses(
+        &[
+            "estimate",
+            "--input",
+            &good,
+            "--model",
+            "hc",
+            "--lambda",
+            "0.99",
+            "--adaptive",
+        ],
+        &["cannot be used with"],
+    );
+    refuses(
+        &[
+            "estimate", "--input", &good, "--model", "hc", "--lambda", "1.5",
+        ],
+        &["--lambda: found 1.5, expected 0 < lambda <= 1"],
+    );
+    refuses(
+        &[
+            "estimate",
+            "--input",
+            &good,
+            "--model",
+            "hc",
+            "--adaptive",
+            "--e-max",
+            "0",
+        ],
+        &["--e-max: found 0, expected e_max > 0"],
+    );
+    refuses(
+        &[
+            "estimate",
+            "--input",
+            &good,
+            "--model",
+            "hc",
+            "--lambda",
+            "0.99",
+            "--filter-hz",
+            "150",
+        ],
+        &["--filter-hz: found 150, expected a cut-off between 0 and 100 Hz"],
+    );
+    refuses(
+        &["fit", "--input", &good, "--model", "hc"],
+        &["only 2 samples are in contact"],
+    );
+    refuses(
+        &[
+            "analyze",
+            "--slave",
+            &good,
+            "--master",
+            &file("m.csv", "time_s,x_mm\n"),
+        ],
+        &["m.csv, line 1: found the header `time_s,x_mm`"],
+    );
+    refuses(
+        &["synth", "--env", "hc:k=0.08,b=1.5e-4", "--seed", "1"],
+        &["--env: found `hc:k=0.08,b=1.5e-4` without `n`"],
+    );
+    refuses(
+        &[
+            "synth",
+            "--env",
+            "hc:k=0.08,b=1.5e-4,n=1.6",
+            "--seed",
+            "1",
+            "--noise-n",
+            "-1",
+        ],
+        &["--noise-n: found -1"],
+    );
+    refuses(
+        &[
+            "synth",
+            "--env",
+            "hc:k=0.08,b=1.5e-4,n=1.6",
+            "--seed",
+            "1",
+            "--switch-at-s",
+            "3",
+        ],
+        &["--to"],
+    );
+}
+
+#[test]
+fn help_teaches() {
+    let out = lab(&["--help"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    for w in [
+        "estimate",
+        "analyze",
+        "fit",
+        "synth",
+        "time_s,x_mm,xdot_mm_s,force_n",
+        "Examples:",
+    ] {
+        assert!(text.contains(w), "--help lacks {w}");
+    }
+    let out = lab(&["estimate", "--help"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    for w in [
+        "--adaptive",
+        "--e-max",
+        "[default: 0.1]",
+        "time_s,k,b,n,lambda,e_est_n",
+        "Examples:",
+    ] {
+        assert!(text.contains(w), "estimate --help lacks {w}");
+    }
+}
+
+#[test]
+fn the_shipped_sample_is_what_synth_makes() {
+    // README: data/foam-to-tissue.csv was made by this exact command; keep the claim true.
+    let dir = tmp();
+    let p = dir.path().join("s.csv");
+    let out = lab(&[
+        "synth",
+        "--env",
+        "hc:k=0.08,b=1.5e-4,n=1.6",
+        "--switch-at-s",
+        "30",
+        "--to",
+        "hc:k=0.15,b=2e-4,n=1.3",
+        "--seed",
+        "1",
+        "--output",
+        p.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/foam-to-tissue.csv");
+    assert!(
+        std::fs::read(&p).unwrap() == std::fs::read(shipped).unwrap(),
+        "data/foam-to-tissue.csv differs from `teleop-lab synth … --seed 1`"
+    );
+}
