@@ -15,6 +15,10 @@
 //! | [`filter`] | first-order Butterworth low-pass and the phase-coherent filter bank | §4.3.2, Table 6.2 |
 //! | [`spring`] | the spring adaptor | eq. 5.2–5.3 |
 //! | [`metrics`] | prediction error, estimation RMSE, the optimal solution | §4.2 |
+//! | [`contact`] | contact and surface detection with hysteresis | §6.1.3 |
+//! | [`wave`] | wave-variable transforms (the passive fallback) | eq. 2.18 |
+//! | [`energy`] | the energy observer at the master port | DESIGN.md §5 |
+//! | [`slew`] | slew-rate limiting of rendered forces | DESIGN.md §8 |
 //!
 //! Units are the thesis's: millimetres, mm/s, newtons, seconds. Kelvin-Voigt K in N/mm,
 //! B in N·s/mm; Hunt-Crossley K in N/mm^n, B in N·s/mm^(n+1).
@@ -41,6 +45,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod contact;
+pub mod energy;
 pub mod error;
 pub mod estimator;
 pub mod ewrls;
@@ -51,6 +57,8 @@ pub mod metrics;
 pub mod model;
 pub mod record;
 pub mod robust;
+pub mod slew;
 pub mod spring;
+pub mod wave;
 
 pub use error::ConfigError;
