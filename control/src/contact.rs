@@ -18,6 +18,9 @@ pub struct ContactConfig {
     pub count_on: u32,
     /// Consecutive samples below `f_off_n` that release it.
     pub count_off: u32,
+    /// Force at or below which the tool counts as free, N; the surface goes at the last free
+    /// sample before contact. 0 disables this (surface at the first sample above `f_on_n`).
+    pub f_quiet_n: f64,
 }
 
 impl Default for ContactConfig {
@@ -27,6 +30,7 @@ impl Default for ContactConfig {
             f_off_n: 0.05,
             count_on: 10,
             count_off: 10,
+            f_quiet_n: 0.02,
         }
     }
 }
@@ -40,6 +44,12 @@ impl ContactConfig {
             self.f_off_n,
             self.f_off_n >= 0.0 && self.f_off_n < self.f_on_n,
             "0 <= f_off_n < f_on_n",
+        )?;
+        ConfigError::check(
+            "f_quiet_n",
+            self.f_quiet_n,
+            self.f_quiet_n >= 0.0 && self.f_quiet_n < self.f_on_n,
+            "0 <= f_quiet_n < f_on_n",
         )?;
         ConfigError::check("count_on", self.count_on as f64, self.count_on > 0, ">= 1")?;
         ConfigError::check(
@@ -59,6 +69,7 @@ pub struct ContactDetector {
     in_contact: bool,
     run: u32,
     candidate_surface_mm: f64,
+    last_quiet_mm: Option<f64>,
     surface_mm: Option<f64>,
 }
 
@@ -71,6 +82,7 @@ impl ContactDetector {
             in_contact: false,
             run: 0,
             candidate_surface_mm: 0.0,
+            last_quiet_mm: None,
             surface_mm: None,
         })
     }
@@ -93,7 +105,10 @@ impl ContactDetector {
             }
         } else if force_n > self.cfg.f_on_n {
             if self.run == 0 {
-                self.candidate_surface_mm = x_tool_mm;
+                self.candidate_surface_mm = match self.last_quiet_mm {
+                    Some(q) if self.cfg.f_quiet_n > 0.0 => q,
+                    _ => x_tool_mm,
+                };
             }
             self.run += 1;
             if self.run >= self.cfg.count_on {
@@ -103,6 +118,9 @@ impl ContactDetector {
             }
         } else {
             self.run = 0;
+        }
+        if !self.in_contact && force_n <= self.cfg.f_quiet_n {
+            self.last_quiet_mm = Some(x_tool_mm);
         }
         self.in_contact
     }
@@ -124,7 +142,11 @@ mod tests {
 
     #[test]
     fn ten_consecutive_samples_register_contact_at_the_first() {
-        let mut d = ContactDetector::new(ContactConfig::default()).unwrap();
+        let thesis = ContactConfig {
+            f_quiet_n: 0.0,
+            ..Default::default()
+        };
+        let mut d = ContactDetector::new(thesis).unwrap();
         // A spurious spike does not trigger contact.
         assert!(!d.step(0.5, 0.3));
         assert!(!d.step(0.6, 0.0));
@@ -133,6 +155,22 @@ mod tests {
         }
         assert!(d.step(1.9, 0.2));
         assert_eq!(d.surface_mm(), Some(1.0));
+    }
+
+    #[test]
+    fn the_surface_goes_at_the_last_free_sample() {
+        let mut d = ContactDetector::new(ContactConfig::default()).unwrap();
+        // Approach: free (F = 0) up to x = 0.4, then the force rises through 0.05 (not free,
+        // not contact) to above 0.1.
+        for i in 0..=4 {
+            d.step(i as f64 * 0.1, 0.0);
+        }
+        d.step(0.5, 0.05);
+        for i in 0..10 {
+            d.step(0.6 + i as f64 * 0.1, 0.2);
+        }
+        assert!(d.in_contact());
+        assert_eq!(d.surface_mm(), Some(0.4));
     }
 
     #[test]

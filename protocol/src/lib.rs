@@ -35,6 +35,7 @@ pub mod envelope;
 pub mod error;
 pub mod message;
 pub mod mode;
+pub mod sequence;
 pub mod validate;
 
 pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
@@ -43,7 +44,8 @@ pub use error::{DecodeError, ParseModeError, ValidationError};
 pub use message::{
     Channel, ClockSample, ContactParams, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
     Hello, Message, ModeAck, ModeSwitch, ParameterUpdate, PositionCommand, Role, SessionId,
-    WaveDirection, WaveVariable,
+    WaveDirection, WaveVariable, TOOL_AXIS,
 };
 pub use mode::Mode;
+pub use sequence::{NewestWins, SeqCounter};
 pub use validate::{Bounds, Validate};

@@ -27,6 +27,10 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Downstream, every master loop tick: where the master wants the slave's tool tip.
+/// The index of the tool axis in 3-D positions: z, the insertion direction (thesis Fig. 4.4).
+/// Contact estimation and rendering run along this axis (DESIGN.md §4).
+pub const TOOL_AXIS: usize = 2;
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionCommand {
     /// Master tool-tip position in mm, master frame, after motion scaling.
@@ -366,6 +370,25 @@ pub enum Message {
 }
 
 impl Message {
+    /// How many kinds of message there are.
+    pub const KINDS: usize = 10;
+
+    /// The kind's index in wire order (0 = `PositionCommand` … 9 = `Heartbeat`).
+    pub const fn kind_index(&self) -> usize {
+        match self {
+            Message::PositionCommand(_) => 0,
+            Message::ParameterUpdate(_) => 1,
+            Message::ForceSample(_) => 2,
+            Message::WaveVariable(_) => 3,
+            Message::Hello(_) => 4,
+            Message::ModeSwitch(_) => 5,
+            Message::ModeAck(_) => 6,
+            Message::EStop(_) => 7,
+            Message::Reset => 8,
+            Message::Heartbeat(_) => 9,
+        }
+    }
+
     /// The variant's name, for logs and metric labels.
     pub const fn name(&self) -> &'static str {
         match self {
