@@ -26,11 +26,11 @@ use crate::mode::Mode;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// Downstream, every master loop tick: where the master wants the slave's tool tip.
 /// The index of the tool axis in 3-D positions: z, the insertion direction (thesis Fig. 4.4).
 /// Contact estimation and rendering run along this axis (DESIGN.md §4).
 pub const TOOL_AXIS: usize = 2;
 
+/// Downstream, every master loop tick: where the master wants the slave's tool tip.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionCommand {
     /// Master tool-tip position in mm, master frame, after motion scaling.
