@@ -12,6 +12,7 @@ pub mod cli;
 pub mod cmd;
 pub mod envspec;
 pub mod io;
+pub mod summary;
 pub mod trajectory;
 
 pub use io::InputError;
