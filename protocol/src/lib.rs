@@ -33,6 +33,7 @@
 pub mod codec;
 pub mod envelope;
 pub mod error;
+pub mod link;
 pub mod message;
 pub mod mode;
 pub mod sequence;
