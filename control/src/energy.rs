@@ -63,6 +63,9 @@ mod tests {
         for _ in 0..100 {
             bad.step(-1.0, 10.0, 0.001);
         }
-        assert!((bad.min_mj() - (-0.99)).abs() < 1e-9, "99 intervals of −10 mW × 1 ms");
+        assert!(
+            (bad.min_mj() - (-0.99)).abs() < 1e-9,
+            "99 intervals of −10 mW × 1 ms"
+        );
     }
 }

@@ -15,8 +15,8 @@ pub struct ConfigError {
 }
 
 impl ConfigError {
-    /// Returns `Ok(value)` when `ok` holds, otherwise a [`ConfigError`].
-    pub(crate) fn check(
+    /// Returns `Ok(value)` when `ok` holds and `value` is finite, otherwise a [`ConfigError`].
+    pub fn check(
         name: &'static str,
         value: f64,
         ok: bool,

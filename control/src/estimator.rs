@@ -193,7 +193,9 @@ impl Estimator {
             }
             State::Hc(e) => {
                 if updated && self.config.robust.hc_validity_gate {
-                    updated = hc_linearisation_holds(e.theta[1], s.xdot_mm_s);
+                    let bk_max = self.config.robust.hc_validity_bk_max_s_mm;
+                    updated =
+                        hc_linearisation_holds(e.theta[1].clamp(-bk_max, bk_max), s.xdot_mm_s);
                 }
                 if updated {
                     let (phi, y) = model::hc_regressor(s.x_mm, s.xdot_mm_s, s.force_n);

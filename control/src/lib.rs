@@ -19,6 +19,7 @@
 //! | [`wave`] | wave-variable transforms (the passive fallback) | eq. 2.18 |
 //! | [`energy`] | the energy observer at the master port | DESIGN.md §5 |
 //! | [`slew`] | slew-rate limiting of rendered forces | DESIGN.md §8 |
+//! | [`passivity`] | energy-budgeted passivity controller at the master port | DESIGN.md §5 |
 //!
 //! Units are the thesis's: millimetres, mm/s, newtons, seconds. Kelvin-Voigt K in N/mm,
 //! B in N·s/mm; Hunt-Crossley K in N/mm^n, B in N·s/mm^(n+1).
@@ -55,6 +56,7 @@ pub mod forgetting;
 pub mod gate;
 pub mod metrics;
 pub mod model;
+pub mod passivity;
 pub mod record;
 pub mod robust;
 pub mod slew;

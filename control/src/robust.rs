@@ -13,7 +13,7 @@ use crate::ConfigError;
 use nalgebra::SMatrix;
 
 /// Options that harden the estimator for live use. `RobustOptions::default()` is all off.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustOptions {
     /// Upper bound on trace(P); P is scaled down to it after an update that exceeds it.
     pub covariance_trace_max: Option<f64>,
@@ -21,6 +21,21 @@ pub struct RobustOptions {
     pub passivity: Option<PassivityProjection>,
     /// Update only where the Hunt-Crossley log-linearisation holds (eq. 2.22a).
     pub hc_validity_gate: bool,
+    /// The largest B/K (s/mm) the validity gate believes, so that a wild early estimate of
+    /// θ1 = B/K cannot shut the gate on every sample (and so freeze the estimate that is
+    /// wrong). With 0.005 s/mm, motions slower than 20 mm/s always pass.
+    pub hc_validity_bk_max_s_mm: f64,
+}
+
+impl Default for RobustOptions {
+    fn default() -> Self {
+        RobustOptions {
+            covariance_trace_max: None,
+            passivity: None,
+            hc_validity_gate: false,
+            hc_validity_bk_max_s_mm: 0.005,
+        }
+    }
 }
 
 impl RobustOptions {
@@ -31,6 +46,7 @@ impl RobustOptions {
             covariance_trace_max: Some(10.0),
             passivity: Some(PassivityProjection::default()),
             hc_validity_gate: true,
+            hc_validity_bk_max_s_mm: 0.005,
         }
     }
 
@@ -42,6 +58,12 @@ impl RobustOptions {
         if let Some(p) = self.passivity {
             p.validate()?;
         }
+        ConfigError::check(
+            "hc_validity_bk_max_s_mm",
+            self.hc_validity_bk_max_s_mm,
+            self.hc_validity_bk_max_s_mm > 0.0,
+            "> 0 s/mm",
+        )?;
         Ok(())
     }
 }

@@ -100,7 +100,8 @@ fn passivity_projection_publishes_only_physical_parameters() {
 
 #[test]
 fn validity_gate_skips_fast_samples() {
-    // B/K = 0.02 s/mm (Table 4.2's initial values) → eq. 2.22a holds for |ẋ| < 5 mm/s only.
+    // B/K = 0.02 s/mm (Table 4.2's initial values), believed up to 0.005 s/mm → eq. 2.22a
+    // holds for |ẋ| < 20 mm/s.
     let mut gated = hc(
         RobustOptions {
             hc_validity_gate: true,
@@ -110,7 +111,7 @@ fn validity_gate_skips_fast_samples() {
     );
     let slow = gated.step(&Sample {
         x_mm: 3.0,
-        xdot_mm_s: 4.0,
+        xdot_mm_s: 15.0,
         force_n: 1.0,
     });
     let fast = gated.step(&Sample {
@@ -119,7 +120,7 @@ fn validity_gate_skips_fast_samples() {
         force_n: 1.0,
     });
     assert!(slow.updated);
-    assert!(!fast.updated, "|B ẋ / K| = 1.2 > 0.1");
+    assert!(!fast.updated, "60 mm/s × min(B/K, 0.005) = 0.3 > 0.1");
     let mut reference = hc(RobustOptions::default(), 0.995);
     assert!(
         reference
