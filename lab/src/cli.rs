@@ -68,6 +68,19 @@ pub enum Command {
         after_help = "Examples:\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --output foam.csv\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --switch-at-s 30 --to hc:k=0.15,b=2e-4,n=1.3 --seed 2"
     )]
     Synth(SynthArgs),
+    /// Run one trial in virtual time: both station cores, the simulated world and netem.
+    ///
+    /// The master and slave cores that the live stations run are driven from a virtual clock:
+    /// an operator palpates (or follows eq. 4.11) on a simulated Phantom Omni, the robot
+    /// touches a simulated material through the force sensor, and every message crosses the
+    /// impairment model as bytes. Writes DIR/summary.json (identical for the same arguments),
+    /// DIR/master.csv, DIR/slave.csv (record format, extra columns after the first four) and
+    /// DIR/params.csv (the slave's estimates).
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "Examples:\n  teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300\n  teleop-lab run --mode auto --delay-ms 800 --jitter-ms 20 --loss 0.05 --env foam-to-tissue --out runs/auto\n  teleop-lab run --mode direct --delay-ms 200 --operator sine --out runs/direct"
+    )]
+    Run(RunArgs),
 }
 
 /// The force model to estimate or fit.
@@ -198,4 +211,73 @@ pub struct SynthArgs {
     /// Where to write the record (default: stdout).
     #[arg(long, value_name = "OUT.csv")]
     pub output: Option<PathBuf>,
+}
+
+/// The settings every trial command shares.
+#[derive(Debug, Args, Clone)]
+pub struct TrialArgs {
+    /// The environment: a preset (foam, tissue, foam-to-tissue) or a TOML file.
+    #[arg(long, value_name = "NAME|FILE.toml", default_value = "foam")]
+    pub env: String,
+    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory.
+    #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
+    pub operator: OperatorArg,
+    /// Length of each trial, s.
+    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    pub duration_s: f64,
+    /// Jitter (normal σ) added to the delay in each direction, ms.
+    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    pub jitter_ms: f64,
+    /// Datagram loss probability in each direction (0–1).
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub loss: f64,
+    /// How the slave sends parameters: `every` sample (200 Hz) or `deadband:R[:MAX_MS]`.
+    #[arg(long, value_name = "POLICY", default_value = "every")]
+    pub uplink: String,
+}
+
+/// The operator model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OperatorArg {
+    /// Closed-loop hand: insertion to ~2.9 N, palpation strokes, retraction (chapter 5).
+    Palpation,
+    /// Open-loop eq. 4.11 trajectory (chapter 4).
+    Sine,
+}
+
+/// The feedback mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Direct force feedback, F_m = F_s (eq. 5.1).
+    Direct,
+    /// Spring adaptor (eq. 5.2–5.3).
+    Spring,
+    /// Kelvin-Voigt virtual environment (eq. 5.4).
+    Kv,
+    /// Hunt-Crossley virtual environment (eq. 5.5).
+    Hc,
+    /// Wave variables.
+    Wave,
+    /// Hunt-Crossley with wave-variable fallback while the model is not trusted.
+    Auto,
+}
+
+/// `teleop-lab run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Feedback mode.
+    #[arg(long, value_enum, default_value_t = ModeArg::Hc)]
+    pub mode: ModeArg,
+    /// One-way delay in each direction, ms (the round trip is twice this).
+    #[arg(long, value_name = "MS", default_value_t = 300.0)]
+    pub delay_ms: f64,
+    /// Seed of the trial (operator, sensor noise, network).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Shared trial settings.
+    #[command(flatten)]
+    pub trial: TrialArgs,
+    /// Output folder (created).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
 }

@@ -12,7 +12,9 @@ pub mod cli;
 pub mod cmd;
 pub mod envspec;
 pub mod io;
+pub mod report;
 pub mod summary;
 pub mod trajectory;
+pub mod trial;
 
 pub use io::InputError;

@@ -13,6 +13,7 @@ fn main() -> ExitCode {
         Command::Analyze(a) => cmd::analyze::main(a),
         Command::Fit(a) => cmd::fit::main(a),
         Command::Synth(a) => cmd::synth::main(a),
+        Command::Run(a) => cmd::run::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -3,6 +3,7 @@
 pub mod analyze;
 pub mod estimate;
 pub mod fit;
+pub mod run;
 pub mod synth;
 
 use crate::InputError;

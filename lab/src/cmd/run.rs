@@ -1,0 +1,142 @@
+//! `teleop-lab run`: one trial in virtual time.
+
+use crate::cli::{ModeArg, OperatorArg, RunArgs, TrialArgs};
+use crate::cmd::check_arg;
+use crate::io::output;
+use crate::summary::TrialSummary;
+use crate::trial::{self, EnvChoice, TrialConfig};
+use crate::InputError;
+use anyhow::Context;
+use slave_station::Uplink;
+use std::path::Path;
+use teleop_protocol::Mode;
+use teleop_sim::operator::OperatorKind;
+
+impl From<ModeArg> for Mode {
+    fn from(m: ModeArg) -> Mode {
+        match m {
+            ModeArg::Direct => Mode::Direct,
+            ModeArg::Spring => Mode::Spring,
+            ModeArg::Kv => Mode::Kv,
+            ModeArg::Hc => Mode::Hc,
+            ModeArg::Wave => Mode::Wave,
+            ModeArg::Auto => Mode::Auto,
+        }
+    }
+}
+
+impl From<OperatorArg> for OperatorKind {
+    fn from(o: OperatorArg) -> OperatorKind {
+        match o {
+            OperatorArg::Palpation => OperatorKind::Palpation,
+            OperatorArg::Sine => OperatorKind::Sine,
+        }
+    }
+}
+
+/// A validated trial configuration from the shared arguments.
+pub fn trial_config(
+    t: &TrialArgs,
+    mode: Mode,
+    delay_ms: f64,
+    seed: u64,
+) -> Result<TrialConfig, InputError> {
+    check_arg(
+        "--delay-ms",
+        delay_ms,
+        (0.0..=60_000.0).contains(&delay_ms),
+        "a one-way delay in [0, 60000] ms",
+    )?;
+    check_arg(
+        "--jitter-ms",
+        t.jitter_ms,
+        t.jitter_ms >= 0.0,
+        "a jitter >= 0 ms",
+    )?;
+    check_arg(
+        "--loss",
+        t.loss,
+        (0.0..1.0).contains(&t.loss),
+        "a probability in [0, 1)",
+    )?;
+    check_arg(
+        "--duration-s",
+        t.duration_s,
+        t.duration_s > 0.0 && t.duration_s <= 3600.0,
+        "a duration in (0, 3600] s",
+    )?;
+    let env = EnvChoice::load(&t.env)
+        .map_err(|e| InputError::whole("--env", format!("`{}`", t.env), e))?;
+    let uplink: Uplink = t
+        .uplink
+        .parse()
+        .map_err(|e: String| InputError::whole("--uplink", format!("`{}`", t.uplink), e))?;
+    let mut cfg =
+        TrialConfig::new(mode, delay_ms, env, t.operator.into(), seed).with_uplink(uplink);
+    cfg.jitter_ms = t.jitter_ms;
+    cfg.loss = t.loss;
+    cfg.duration_s = t.duration_s;
+    cfg.slave
+        .validate()
+        .map_err(|e| InputError::whole("--uplink", e.value.to_string(), e.expected))?;
+    Ok(cfg)
+}
+
+/// Runs a trial and measures its wall time.
+pub fn run_trial(cfg: &TrialConfig) -> anyhow::Result<(trial::TrialOutput, TrialSummary)> {
+    let start = std::time::Instant::now();
+    let out = trial::run(cfg).map_err(anyhow::Error::msg)?;
+    let wall_ms = start.elapsed().as_secs_f64() * 1000.0;
+    let summary = trial::summarize(cfg, &out, wall_ms);
+    Ok((out, summary))
+}
+
+/// `summary.json`: every figure of the trial except its wall time, so that it is identical for
+/// identical arguments.
+pub fn summary_json(s: &TrialSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).expect("plain data");
+    if let Some(o) = v.as_object_mut() {
+        o.remove("wall_ms");
+        for (_, x) in o.iter_mut() {
+            if x.is_null() {
+                *x = serde_json::Value::Null;
+            }
+        }
+    }
+    v
+}
+
+/// Writes a trial's files into `dir`.
+pub fn write_trial(
+    dir: &Path,
+    out: &trial::TrialOutput,
+    summary: &TrialSummary,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let json = serde_json::to_string_pretty(&summary_json(summary))?;
+    std::fs::write(dir.join("summary.json"), json + "\n")
+        .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
+    out.records
+        .write_master(&mut *output(Some(&dir.join("master.csv")))?)?;
+    out.records
+        .write_slave(&mut *output(Some(&dir.join("slave.csv")))?)?;
+    out.records
+        .write_params(&mut *output(Some(&dir.join("params.csv")))?)?;
+    Ok(())
+}
+
+/// The whole command.
+pub fn main(args: &RunArgs) -> anyhow::Result<()> {
+    let cfg = trial_config(&args.trial, args.mode.into(), args.delay_ms, args.seed)?;
+    let (out, s) = run_trial(&cfg)?;
+    write_trial(&args.out, &out, &s)?;
+    eprintln!(
+        "run: {} at {} ms on {} (seed {}): prediction RMSE {:.4} N, estimation RMSE {:.4} N, max force {:.2} N, passivity min {:.3} mJ, uplink {:.0} packets/s; {:.0} ms wall",
+        s.mode, s.delay_ms, s.env, s.seed, s.prediction_rmse_n, s.estimation_rmse_n, s.max_force_n, s.passivity_min_mj, s.uplink_packets_per_s, s.wall_ms
+    );
+    eprintln!(
+        "wrote {}/{{summary.json,master.csv,slave.csv,params.csv}}",
+        args.out.display()
+    );
+    Ok(())
+}

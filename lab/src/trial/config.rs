@@ -1,0 +1,128 @@
+//! What a trial is made of.
+
+use master_station::MasterConfig;
+use slave_station::{SlaveConfig, Uplink};
+use teleop_netem::{JitterDistribution, LinkConfig, Loss};
+use teleop_protocol::Mode;
+use teleop_sim::environment::Environment;
+use teleop_sim::operator::OperatorKind;
+
+/// An environment and the name it goes by in reports.
+#[derive(Debug, Clone)]
+pub struct EnvChoice {
+    /// Preset name or file stem.
+    pub name: String,
+    /// The environment.
+    pub env: Environment,
+}
+
+impl EnvChoice {
+    /// A preset (`foam`, `tissue`, `foam-to-tissue`) or a TOML file.
+    pub fn load(spec: &str) -> Result<Self, String> {
+        if let Ok(env) = Environment::preset(spec) {
+            return Ok(EnvChoice {
+                name: spec.to_string(),
+                env,
+            });
+        }
+        let path = std::path::Path::new(spec);
+        if path.extension().is_some_and(|e| e == "toml") {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("{spec}: cannot be read ({e})"))?;
+            let env = Environment::from_toml_str(&text).map_err(|e| format!("{spec}: {e}"))?;
+            let name = path
+                .file_stem()
+                .map_or(spec.to_string(), |s| s.to_string_lossy().into_owned());
+            return Ok(EnvChoice { name, env });
+        }
+        Err(format!(
+            "environment `{spec}`: expected a preset ({}) or a .toml file",
+            teleop_sim::environment::presets::PRESETS.join(", ")
+        ))
+    }
+
+    /// True for environments that change during the trial (the chapter 6 swap).
+    pub fn switches(&self) -> bool {
+        matches!(self.env, Environment::Switch(_))
+    }
+}
+
+/// Everything that defines one trial. The same config and seed give the same bytes.
+#[derive(Debug, Clone)]
+pub struct TrialConfig {
+    /// Feedback mode at the start.
+    pub mode: Mode,
+    /// One-way delay in each direction, ms.
+    pub delay_ms: f64,
+    /// Jitter (normal σ) in each direction, ms.
+    pub jitter_ms: f64,
+    /// Random loss probability in each direction (the control stream is reliable).
+    pub loss: f64,
+    /// The contact environment.
+    pub env: EnvChoice,
+    /// The operator model.
+    pub operator: OperatorKind,
+    /// The seed of everything random in the trial.
+    pub seed: u64,
+    /// Length, s.
+    pub duration_s: f64,
+    /// Mode switches requested by the master during the trial: (time s, mode).
+    pub switches: Vec<(f64, Mode)>,
+    /// Master station settings.
+    pub master: MasterConfig,
+    /// Slave station settings.
+    pub slave: SlaveConfig,
+}
+
+impl TrialConfig {
+    /// A trial with the stations' defaults.
+    pub fn new(
+        mode: Mode,
+        delay_ms: f64,
+        env: EnvChoice,
+        operator: OperatorKind,
+        seed: u64,
+    ) -> Self {
+        TrialConfig {
+            mode,
+            delay_ms,
+            jitter_ms: 0.0,
+            loss: 0.0,
+            env,
+            operator,
+            seed,
+            duration_s: 60.0,
+            switches: Vec::new(),
+            master: MasterConfig::default(),
+            slave: SlaveConfig::default(),
+        }
+    }
+
+    /// Sets the uplink policy.
+    pub fn with_uplink(mut self, uplink: Uplink) -> Self {
+        self.slave.uplink = uplink;
+        self
+    }
+
+    /// The datagram path's impairment (each direction alike).
+    pub fn datagram_link(&self) -> LinkConfig {
+        LinkConfig {
+            jitter_ms: self.jitter_ms,
+            jitter_distribution: JitterDistribution::Normal,
+            loss: if self.loss > 0.0 {
+                Loss::random(self.loss)
+            } else {
+                Loss::None
+            },
+            ..LinkConfig::with_delay_ms(self.delay_ms)
+        }
+    }
+
+    /// The control stream's path: the same delay and jitter, no loss (it is reliable).
+    pub fn stream_link(&self) -> LinkConfig {
+        LinkConfig {
+            loss: Loss::None,
+            ..self.datagram_link()
+        }
+    }
+}

@@ -1,0 +1,14 @@
+//! One virtual-time trial: the master and slave cores, the simulated world on both sides and the
+//! impairment model between them, driven like quinn-proto's test `Pair` — jump to the next
+//! wake-up, deliver what is due, tick whoever is due. Every message crosses as bytes through the
+//! real codec and the same `netem` model the relay runs.
+
+mod config;
+mod harness;
+mod metrics;
+mod records;
+
+pub use config::{EnvChoice, TrialConfig};
+pub use harness::{run, TrialOutput};
+pub use metrics::summarize;
+pub use records::{MasterRow, ParamsRow, Records, SlaveRow};

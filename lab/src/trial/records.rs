@@ -1,0 +1,131 @@
+//! What a trial records, sample by sample, and how it is written.
+
+use crate::io::fmt_f64;
+use std::io::Write;
+
+/// One master loop tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MasterRow {
+    /// Time, s.
+    pub time_s: f64,
+    /// Stylus penetration (position relative to the true surface), mm.
+    pub x_mm: f64,
+    /// Stylus velocity, mm/s.
+    pub xdot_mm_s: f64,
+    /// Predicted master force before saturation, N.
+    pub force_n: f64,
+    /// Force rendered on the hand, N.
+    pub rendered_n: f64,
+    /// Energy absorbed at the port so far, mJ.
+    pub energy_mj: f64,
+    /// The auto blend weight of HC.
+    pub blend_hc: f64,
+}
+
+/// One slave sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlaveRow {
+    /// Time, s.
+    pub time_s: f64,
+    /// Tool penetration (position relative to the true surface), mm.
+    pub x_mm: f64,
+    /// Tool velocity, mm/s.
+    pub xdot_mm_s: f64,
+    /// Measured force, N.
+    pub force_n: f64,
+    /// The robot's position target, relative to the true surface, mm.
+    pub target_mm: f64,
+    /// In contact per the slave's detector.
+    pub in_contact: bool,
+}
+
+/// One estimator sample at the slave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamsRow {
+    /// Time, s.
+    pub time_s: f64,
+    /// K.
+    pub k: f64,
+    /// B.
+    pub b: f64,
+    /// n (NaN for KV).
+    pub n: f64,
+    /// λ.
+    pub lambda: f64,
+    /// e_est, N.
+    pub e_est_n: f64,
+    /// Whether this sample updated the estimate.
+    pub updated: bool,
+}
+
+/// Everything recorded in a trial.
+#[derive(Debug, Clone, Default)]
+pub struct Records {
+    /// 1 kHz master rows.
+    pub master: Vec<MasterRow>,
+    /// 200 Hz slave rows.
+    pub slave: Vec<SlaveRow>,
+    /// Estimator rows (in contact only).
+    pub params: Vec<ParamsRow>,
+}
+
+impl Records {
+    /// `master.csv`: the ESTIMATION.md record format, extra columns after the first four.
+    pub fn write_master(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(
+            w,
+            "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc"
+        )?;
+        for r in &self.master {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{}",
+                fmt_f64(r.time_s),
+                fmt_f64(r.x_mm),
+                fmt_f64(r.xdot_mm_s),
+                fmt_f64(r.force_n),
+                fmt_f64(r.rendered_n),
+                fmt_f64(r.energy_mj),
+                fmt_f64(r.blend_hc)
+            )?;
+        }
+        w.flush()
+    }
+
+    /// `slave.csv`: the ESTIMATION.md record format, extra columns after the first four.
+    pub fn write_slave(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(w, "time_s,x_mm,xdot_mm_s,force_n,target_mm,in_contact")?;
+        for r in &self.slave {
+            writeln!(
+                w,
+                "{},{},{},{},{},{}",
+                fmt_f64(r.time_s),
+                fmt_f64(r.x_mm),
+                fmt_f64(r.xdot_mm_s),
+                fmt_f64(r.force_n),
+                fmt_f64(r.target_mm),
+                u8::from(r.in_contact)
+            )?;
+        }
+        w.flush()
+    }
+
+    /// `params.csv`: the estimator output format of ESTIMATION.md plus `updated`.
+    pub fn write_params(&self, w: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(w, "time_s,k,b,n,lambda,e_est_n,updated")?;
+        for r in &self.params {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{}",
+                fmt_f64(r.time_s),
+                fmt_f64(r.k),
+                fmt_f64(r.b),
+                fmt_f64(r.n),
+                fmt_f64(r.lambda),
+                fmt_f64(r.e_est_n),
+                u8::from(r.updated)
+            )?;
+        }
+        w.flush()
+    }
+}
