@@ -6,6 +6,13 @@
 //! (thesis eq. 2.18 with its typo resolved, ESTIMATION.md). The power into the channel,
 //! F ẋ = (u² − v²)/2, so a channel that only delays u and v stores energy and never makes it.
 //! Units of u, v: √(N·mm/s) = √mW.
+//!
+//! The slave side is *impedance-matched*: it terminates the channel with a damper of the wave
+//! impedance b in parallel with the tissue, so that nothing the master sends is reflected
+//! back (an unmatched slave in free space returns v = u, and the wave bounces between the
+//! stations every round trip — a sustained oscillation at 1/(4T)). Terminated so, the slave
+//! returns v = −F_s/√(2b) and the master feels F_m = b ẋ_m + F_s(t − T): the slave's force,
+//! delayed, plus the damping b — passive for any constant delay T (Niemeyer & Slotine).
 
 use crate::ConfigError;
 
@@ -40,17 +47,18 @@ impl WaveTransform {
         self.b * xdot_mm_s - self.sqrt_2b * v_received
     }
 
-    /// Slave side: the velocity command from the received u and the measured force.
-    /// From u = (b ẋ + F)/√(2b): ẋ = (√(2b) u − F)/b.
+    /// Slave side, matched: the velocity command from the received u and the measured force.
+    /// With the port force F' = F + b ẋ (tissue plus the matching damper),
+    /// u = (b ẋ + F')/√(2b) gives ẋ = (√(2b) u − F)/(2b).
     #[inline]
     pub fn slave_velocity(&self, u_received: f64, force_n: f64) -> f64 {
-        (self.sqrt_2b * u_received - force_n) / self.b
+        (self.sqrt_2b * u_received - force_n) / (2.0 * self.b)
     }
 
-    /// Slave side: the wave v_s it sends back: v = u − √(2/b) F (eq. 2.18 with ẋ eliminated).
+    /// Slave side, matched: the wave it sends back, v = (b ẋ − F')/√(2b) = −F/√(2b).
     #[inline]
-    pub fn slave_v(&self, u_received: f64, force_n: f64) -> f64 {
-        u_received - self.sqrt_2b / self.b * force_n
+    pub fn slave_v(&self, force_n: f64) -> f64 {
+        -force_n / self.sqrt_2b
     }
 }
 
@@ -69,10 +77,23 @@ mod tests {
             (f * xd - (u * u - v * v) / 2.0).abs() < 1e-12,
             "F ẋ = (u² − v²)/2"
         );
-        // Slave: the velocity it is told and the v it returns are one consistent pair.
-        let xs = w.slave_velocity(u, f);
-        assert!((xs - xd).abs() < 1e-12);
-        assert!((w.slave_v(u, f) - v).abs() < 1e-12);
         assert_eq!(WaveTransform::new(0.0).unwrap_err().name, "wave_b");
+    }
+
+    #[test]
+    fn a_matched_slave_reflects_nothing_and_the_master_feels_force_plus_damping() {
+        let w = WaveTransform::new(0.05).unwrap();
+        // Free space (F_s = 0): whatever u arrives, v = 0 goes back — no reflection.
+        assert_eq!(w.slave_v(0.0), 0.0);
+        // In contact: the master feels b ẋ_m + F_s.
+        let (xd_m, f_s) = (8.0, 1.3);
+        let v = w.slave_v(f_s);
+        assert!((w.master_force(xd_m, v) - (0.05 * xd_m + f_s)).abs() < 1e-12);
+        // The slave's port power F'ẋ = (u² − v²)/2 with F' = F + b ẋ: the matched port is a
+        // passive termination.
+        let u = 3.0;
+        let xs = w.slave_velocity(u, f_s);
+        let f_port = f_s + w.b * xs;
+        assert!((f_port * xs - (u * u - v * v) / 2.0).abs() < 1e-12);
     }
 }

@@ -69,7 +69,7 @@ impl Default for MasterConfig {
             stale_after_ms: 250.0,
             fade_ms: 50.0,
             fade_in_ms: 200.0,
-            wave_b: 0.05,
+            wave_b: 0.02,
             surface_migration_mm_s: 2.0,
             crossfade_ms: 100.0,
             blend_rate_per_s: 2.0,

@@ -350,7 +350,11 @@ impl MasterCore {
         self.slave_force_f = apply(&mut self.filter_force, f_s);
 
         // Each mode's force. HC and KV share the model path; auto uses both HC and wave.
-        let f_wave = self.wave.master_force(xdot, self.wave_v.unwrap_or(0.0));
+        // The wave port uses the device's own velocity: the 3 Hz prediction filter's lag would
+        // turn the wave damping b ẋ into something that is not purely dissipative.
+        let f_wave = self
+            .wave
+            .master_force(d.xdot_mm_s, self.wave_v.unwrap_or(0.0));
         let mode_force = |this: &mut Self, mode: Mode| -> f64 {
             match mode {
                 Mode::Direct => this.slave_force_f,
@@ -440,7 +444,7 @@ impl MasterCore {
                 }),
             );
             if matches!(self.requested, Mode::Wave | Mode::Auto) {
-                let u = self.wave.master_u(xdot, f_wave);
+                let u = self.wave.master_u(d.xdot_mm_s, f_wave);
                 self.send(
                     now_us,
                     Channel::Datagram,

@@ -165,7 +165,7 @@ impl Default for SlaveConfig {
             confidence_e_n: 0.25,
             confidence_window_s: 0.5,
             min_updates: 20,
-            wave_b: 0.05,
+            wave_b: 0.02,
             wave_drift_gain_per_s: 1.0,
             safety: SafetyConfig::default(),
         }

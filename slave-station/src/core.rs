@@ -407,8 +407,7 @@ impl SlaveCore {
                 }),
             ),
             _ if wave_needed => {
-                let u = self.wave_u.map_or(0.0, |(u, _)| u);
-                let v = self.wave.slave_v(u, s.force_n);
+                let v = self.wave.slave_v(s.force_n);
                 self.send(
                     now_us,
                     Channel::Datagram,
