@@ -59,6 +59,9 @@ pub struct SlaveConfig {
     pub filter_hz: f64,
     /// Contact detection (thesis §6.1.3: 10 samples above 0.1 N).
     pub contact: ContactSettings,
+    /// A static forgetting factor instead of the adaptive one (Table 5.1: 0.995); `None` =
+    /// adaptive (eq. 6.7, chapter 6).
+    pub lambda_static: Option<f64>,
     /// Adaptive forgetting (eq. 6.7): λ_min.
     pub lambda_min: f64,
     /// Adaptive forgetting: e_max, N.
@@ -156,6 +159,7 @@ impl Default for SlaveConfig {
             mode: Mode::Hc,
             filter_hz: 10.0,
             contact: ContactSettings::default(),
+            lambda_static: None,
             lambda_min: AdaptiveLambda::DEFAULT_LAMBDA_MIN,
             e_max_n: AdaptiveLambda::DEFAULT_E_MAX_N,
             sf: AdaptiveLambda::DEFAULT_SF,
