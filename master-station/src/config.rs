@@ -46,8 +46,10 @@ pub struct MasterConfig {
     /// docs/BENCHMARKS.md, "open problems"); with it off the appeared-spring energy of late
     /// model arrival shows in `passivity_min_mj` instead of being hidden.
     pub passivity_controller: bool,
-    /// Fraction of the passivity budget the surface migration may spend per tick.
-    pub migration_budget_per_tick: f64,
+    /// Largest damping added to repay energy debt, N·s/mm (see `debt_scale_mj`).
+    pub debt_damping_max: f64,
+    /// Debt at which the repaying damping reaches `debt_damping_max`, mJ.
+    pub debt_scale_mj: f64,
     /// Spring adaptor cap K_max, N/mm (eq. 5.3: 0.5).
     pub spring_k_max: f64,
     /// Send a position command every this many loop ticks (1 = every tick).
@@ -74,7 +76,8 @@ impl Default for MasterConfig {
             crossfade_ms: 100.0,
             blend_rate_per_s: 2.0,
             passivity_controller: false,
-            migration_budget_per_tick: 1.0,
+            debt_damping_max: 0.05,
+            debt_scale_mj: 0.5,
             spring_k_max: 0.5,
             command_every: 1,
             heartbeat_ms: 100.0,
@@ -156,10 +159,16 @@ impl MasterConfig {
             "> 0 1/s",
         )?;
         c(
-            "migration_budget_per_tick",
-            self.migration_budget_per_tick,
-            self.migration_budget_per_tick > 0.0 && self.migration_budget_per_tick <= 1.0,
-            "a fraction in (0, 1]",
+            "debt_damping_max",
+            self.debt_damping_max,
+            self.debt_damping_max >= 0.0,
+            ">= 0 N·s/mm",
+        )?;
+        c(
+            "debt_scale_mj",
+            self.debt_scale_mj,
+            self.debt_scale_mj > 0.0,
+            "> 0 mJ",
         )?;
         c(
             "spring_k_max",

@@ -112,6 +112,8 @@ pub struct MasterStatus {
     pub surface_mm: Option<f64>,
     /// Energy absorbed at the port (passivity observer), mJ.
     pub energy_mj: f64,
+    /// Energy the rendering created and has not yet repaid by damping, mJ.
+    pub energy_debt_mj: f64,
     /// The e-stop reason while latched (either side).
     pub estop: Option<u16>,
     /// Link counters.
@@ -159,6 +161,8 @@ pub struct MasterCore {
     fade: f64,
     slew: SlewLimiter,
     passivity: PassivityController,
+    energy_debt_mj: f64,
+    last_x_mm: Option<f64>,
     estop: Option<EStopReason>,
 }
 
@@ -206,6 +210,8 @@ impl MasterCore {
             blend_hc: 0.0,
             fade: 0.0,
             passivity: PassivityController::default(),
+            energy_debt_mj: 0.0,
+            last_x_mm: None,
             estop: None,
         })
     }
@@ -253,7 +259,10 @@ impl MasterCore {
             }
         }
         match env.body {
-            Message::ParameterUpdate(p) => self.params = Some(p),
+            Message::ParameterUpdate(p) => {
+                self.book_parameter_change(&p);
+                self.params = Some(p);
+            }
             Message::ForceSample(f) => self.force_sample = Some(f),
             Message::WaveVariable(w) if w.direction == WaveDirection::V => {
                 self.wave_v = Some(w.value)
@@ -368,6 +377,8 @@ impl MasterCore {
             }
         };
         self.step_blend(now_us);
+        self.step_surface(x);
+        self.last_x_mm = Some(x);
         let mut predicted = mode_force(self, self.active);
         if let Some((from, since)) = self.crossfade {
             let w = if self.cfg.crossfade_ms <= 0.0 {
@@ -397,6 +408,18 @@ impl MasterCore {
         let mut rendered =
             (predicted * self.fade).clamp(-self.cfg.force_max_n, self.cfg.force_max_n);
         if passive_mode {
+            // Energy debt (surface migration, stiffer estimates while pressed) is repaid by
+            // extra damping, which only ever absorbs: F + b_d ẋ with b_d ∝ the debt.
+            if self.energy_debt_mj > 0.0 && rendered > 0.0 {
+                let b_d = self.cfg.debt_damping_max
+                    * (self.energy_debt_mj / self.cfg.debt_scale_mj).min(1.0);
+                let damped = (rendered + b_d * d.xdot_mm_s).clamp(0.0, self.cfg.force_max_n);
+                let absorbed = (damped - rendered) * d.xdot_mm_s * dt;
+                if absorbed > 0.0 {
+                    self.energy_debt_mj = (self.energy_debt_mj - absorbed).max(0.0);
+                }
+                rendered = damped;
+            }
             // The virtual tissue pushes, never pulls.
             rendered = rendered.max(0.0);
         }
@@ -476,37 +499,75 @@ impl MasterCore {
 
     /// The virtual environment's force at the stylus (eq. 4.6 / 5.4 / 5.5), on the rendered surface.
     ///
-    /// The surface migrates towards the estimate at `surface_migration_mm_s`. Deepening the
-    /// penetration compresses the virtual tissue — energy the hand never put in — so that
-    /// direction is paid for from the passivity budget, at most `migration_budget_per_tick`
-    /// of it per tick; the passivity controller then never has to take it back.
-    fn model_force(&mut self, x_mm: f64, xdot_mm_s: f64) -> f64 {
-        let Some(p) = self.params.filter(|p| p.valid) else {
-            return 0.0;
-        };
+    /// The current model (valid updates only), as control-crate parameters.
+    fn model(&self) -> Option<(Params, f64)> {
+        let p = self.params.filter(|p| p.valid)?;
         let params = match p.params {
             ContactParams::Kv { k, b } => Params::kv(k, b),
             ContactParams::Hc { k, b, n } => Params::hc(k, b, n),
         };
-        let rate_step = self.cfg.surface_migration_mm_s * self.dt_s;
+        Some((params, p.surface_mm))
+    }
+
+    /// Migrates the rendered surface towards the estimate at `surface_migration_mm_s`, once per
+    /// tick. Deepening the penetration compresses the virtual tissue — energy the hand never
+    /// put in — which is booked as energy debt.
+    fn step_surface(&mut self, x_mm: f64) {
+        let Some((params, estimate)) = self.model() else {
+            return;
+        };
         let f_now = self
             .surface
             .get()
             .map_or(0.0, |s| params.force(x_mm - s, 0.0).max(0.0));
-        let deeper = if self.cfg.passivity_controller
-            && self.cfg.migration_budget_per_tick < 1.0
-            && f_now > 0.0
-        {
-            let budget = self.cfg.migration_budget_per_tick * self.passivity.energy_mj().max(0.0);
-            rate_step.min(budget / f_now)
-        } else {
-            rate_step
-        };
-        let (surface, ds) = self.surface.step(p.surface_mm, x_mm, deeper, rate_step);
-        if ds < 0.0 && self.cfg.migration_budget_per_tick < 1.0 {
-            self.passivity.spend(f_now * -ds);
+        let step = self.cfg.surface_migration_mm_s * self.dt_s;
+        let (_, ds) = self.surface.step(estimate, x_mm, step, step);
+        if ds < 0.0 {
+            self.energy_debt_mj += f_now * -ds;
         }
-        params.force(x_mm - surface, xdot_mm_s)
+    }
+
+    /// The virtual environment's force at the stylus (eq. 4.6 / 5.4 / 5.5), on the rendered surface.
+    fn model_force(&self, x_mm: f64, xdot_mm_s: f64) -> f64 {
+        match (self.model(), self.surface.get()) {
+            (Some((params, _)), Some(surface)) => params.force(x_mm - surface, xdot_mm_s),
+            _ => 0.0,
+        }
+    }
+
+    /// Elastic energy of the virtual tissue at penetration `p_mm` (∫₀ᵖ F(ξ, 0) dξ), mJ.
+    fn stored_energy_mj(params: &Params, p_mm: f64) -> f64 {
+        if p_mm <= 0.0 {
+            return 0.0;
+        }
+        match params.model {
+            teleop_control::model::Model::Kv => params.k * p_mm * p_mm / 2.0,
+            teleop_control::model::Model::Hc => {
+                params.k * p_mm.powf(params.n + 1.0) / (params.n + 1.0)
+            }
+        }
+    }
+
+    /// A new parameter set while pressed changes the energy stored under the stylus; an
+    /// increase is energy the hand never put in, and is booked as debt.
+    fn book_parameter_change(&mut self, new: &ParameterUpdate) {
+        let (Some((old, _)), Some(surface), Some(x)) =
+            (self.model(), self.surface.get(), self.last_x_mm)
+        else {
+            return;
+        };
+        if !new.valid {
+            return;
+        }
+        let new_params = match new.params {
+            ContactParams::Kv { k, b } => Params::kv(k, b),
+            ContactParams::Hc { k, b, n } => Params::hc(k, b, n),
+        };
+        let du = Self::stored_energy_mj(&new_params, x - surface)
+            - Self::stored_energy_mj(&old, x - surface);
+        if du.is_finite() && du > 0.0 {
+            self.energy_debt_mj += du;
+        }
     }
 
     /// Spring adaptor (eq. 5.2–5.3) on the received slave force and position.
@@ -596,6 +657,7 @@ impl MasterCore {
             fade: self.fade,
             surface_mm: self.surface.get(),
             energy_mj: self.passivity.energy_mj(),
+            energy_debt_mj: self.energy_debt_mj,
             estop: self.estop.map(|r| r.code()),
             counters: self.counters,
         }
