@@ -9,7 +9,9 @@ use teleop_control::model::Model;
 /// Offline tools for the environment estimation – force prediction method (model-mediated
 /// teleoperation) of the thesis "Predictive Force Feedback in a Teleoperated Robotic Surgical
 /// System": estimate contact parameters from a record, measure the prediction error between a
-/// master and a slave record, fit the optimal solution, and make synthetic records.
+/// master and a slave record, fit the optimal solution, and make synthetic records; run trials
+/// of the station cores in virtual time, sweep them over modes, delays and seeds (sharded over
+/// many machines if need be) and merge the shards into one report.
 ///
 /// Records are CSV with the header `time_s,x_mm,xdot_mm_s,force_n` (s, mm, mm/s, N; x is the
 /// penetration, positive inside the tissue). Bad input exits with status 2 and a message that
@@ -27,7 +29,10 @@ Examples:
   teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --output foam.csv
   teleop-lab estimate --input foam.csv --model hc --adaptive --output est.csv
   teleop-lab fit --input foam.csv --model hc
-  teleop-lab analyze --slave slave.csv --master master.csv --from-s 10";
+  teleop-lab analyze --slave slave.csv --master master.csv --from-s 10
+  teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300
+  teleop-lab sweep --seeds 3 --out sweeps/foam
+  teleop-lab merge shards/* --out sweeps/foam";
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
@@ -81,7 +86,80 @@ pub enum Command {
         after_help = "Examples:\n  teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300\n  teleop-lab run --mode auto --delay-ms 800 --jitter-ms 20 --loss 0.05 --env foam-to-tissue --out runs/auto\n  teleop-lab run --mode direct --delay-ms 200 --operator sine --out runs/direct"
     )]
     Run(RunArgs),
+    /// Run a latency sweep: every mode at every delay over several seeds, with a report.
+    ///
+    /// Runs the grid env × mode × delay × seed as `teleop-lab run` trials in virtual time,
+    /// on --jobs threads, and writes into --out:
+    ///
+    ///   results.csv  one row per trial (the summary.json figures and wall_ms)
+    ///   report.md    targets (met or MISSED), coverage, mean ± std over seeds per
+    ///                (env, mode, delay), figures; byte-identical for identical inputs
+    ///   *.svg        prediction RMSE and passivity against delay, one line per mode; per
+    ///                mode at the swept delay closest to 300 ms (first seed): force–
+    ///                indentation, master against slave (thesis Fig. 5.2, 5.5, 5.8, 5.11),
+    ///                and force–time; on a switching environment (foam-to-tissue) the hc
+    ///                and auto estimates K, B, n and λ over time (Fig. 6.14, 6.15)
+    ///   uplink/      with --compare-uplink: the hc trials again with that uplink policy
+    ///   sweep.json   the settings, which `teleop-lab merge` checks and uses
+    ///   timing.txt   total and per-trial wall time (also printed; not in report.md)
+    ///
+    /// The trial list is fixed by the settings alone, so --shard K/N runs the same K-th of N
+    /// disjoint slices on any machine (trial i belongs to slice i mod N + 1). Run every slice
+    /// into its own folder and join them with `teleop-lab merge`: the merged report is the
+    /// one the unsharded sweep writes. A progress bar goes to stderr (hidden when stderr is
+    /// not a terminal or TELEOP_NO_PROGRESS is set).
+    #[command(verbatim_doc_comment)]
+    #[command(allow_negative_numbers = true, after_help = SWEEP_EXAMPLES)]
+    Sweep(SweepArgs),
+    /// Join the shards of one sweep (`teleop-lab sweep --shard K/N`) into one report.
+    ///
+    /// Reads results.csv, sweep.json (and uplink/results.csv) from every DIR, checks that they
+    /// come from one sweep (the same settings, each trial once), and writes into --out what the
+    /// unsharded sweep would have written: results.csv, report.md with the targets judged anew
+    /// on all rows, the delay figures, the shards' detail figures, sweep.json and timing.txt
+    /// (per-trial wall times from results.csv). Shards missing from the set are named on
+    /// stderr, and the report then says how many of the sweep's trials it holds.
+    #[command(after_help = MERGE_EXAMPLES)]
+    Merge(MergeArgs),
 }
+
+const SWEEP_EXAMPLES: &str = "\
+Examples:
+  # The full sweep: 6 modes × 8 delays × 3 seeds = 144 trials on foam.
+  teleop-lab sweep --seeds 3 --out sweeps/foam
+
+  # A quick look: two modes, three delays, 15 s trials, both materials.
+  teleop-lab sweep --modes hc,direct --delays-ms 0,300,2000 --duration-s 15 \\
+      --env foam,tissue --out sweeps/quick
+
+  # Chapter 6: the foam is swapped for tissue mid-trial; plots the estimates and λ over time.
+  teleop-lab sweep --modes hc,auto --delays-ms 300 --env foam-to-tissue --out sweeps/switch
+
+  # The deadband uplink against 200 Hz parameters (judged in the report's targets).
+  teleop-lab sweep --modes hc --delays-ms 0,300,2000 --compare-uplink deadband:0.05 \\
+      --out sweeps/uplink
+
+Spreading a sweep over machines (--shard K/N, K = 1..N):
+  # Slurm array job, e.g. `sbatch --array=1-8 sweep.sh`, where sweep.sh runs
+  teleop-lab sweep --seeds 20 --shard ${SLURM_ARRAY_TASK_ID}/${SLURM_ARRAY_TASK_COUNT} \\
+      --out shards/${SLURM_ARRAY_TASK_ID}
+  # (with --array=0-7 the task id is 0-based: use $((SLURM_ARRAY_TASK_ID + 1))/8)
+  # Kubernetes indexed Job (JOB_COMPLETION_INDEX is 0-based), completions: 8:
+  teleop-lab sweep --seeds 20 --shard $((JOB_COMPLETION_INDEX + 1))/8 \\
+      --out /results/shard-$JOB_COMPLETION_INDEX
+  # Then, once every slice is done (e.g. sbatch --dependency=afterok:JOBID):
+  teleop-lab merge shards/* --out sweeps/foam
+
+Every slice must be run with the same settings (all options but --shard, --jobs, --out).
+Bad arguments exit with status 2 and name the value and what was expected.";
+
+const MERGE_EXAMPLES: &str = "\
+Examples:
+  teleop-lab merge shards/1 shards/2 shards/3 shards/4 --out sweeps/foam
+  teleop-lab merge shards/* --out sweeps/foam
+
+Overlapping shards (a trial twice), shards of different sweeps (settings that differ) or
+an --out that is one of the shards exit with status 2 and say which.";
 
 /// The force model to estimate or fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -278,6 +356,68 @@ pub struct RunArgs {
     #[command(flatten)]
     pub trial: TrialArgs,
     /// Output folder (created).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `teleop-lab sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Feedback modes, comma-separated: direct, spring, kv, hc, wave, auto.
+    #[arg(long, value_name = "LIST", default_value = crate::sweep::plan::DEFAULT_MODES)]
+    pub modes: String,
+    /// One-way delays in each direction, ms, comma-separated (the round trip is twice each).
+    #[arg(long, value_name = "LIST", default_value = crate::sweep::plan::DEFAULT_DELAYS_MS)]
+    pub delays_ms: String,
+    /// Seeds per (env, mode, delay): seed-base, seed-base + 1, …, seed-base + N − 1.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seeds: u64,
+    /// The first seed.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed_base: u64,
+    /// Environments, comma-separated: presets (foam, tissue, foam-to-tissue) or TOML files.
+    /// `tissue` is pure Hunt-Crossley (its own RMSE target).
+    #[arg(long, value_name = "LIST", default_value = "foam")]
+    pub env: String,
+    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory. The
+    /// RMSE targets are defined for palpation.
+    #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
+    pub operator: OperatorArg,
+    /// Length of each trial, s.
+    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    pub duration_s: f64,
+    /// Jitter (normal σ) added to the delay in each direction, ms.
+    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    pub jitter_ms: f64,
+    /// Datagram loss probability in each direction (0–1).
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub loss: f64,
+    /// How the slave sends parameters: `every` sample (200 Hz) or `deadband:R[:MAX_MS]`.
+    #[arg(long, value_name = "POLICY", default_value = "every")]
+    pub uplink: String,
+    /// Also run the hc trials with this deadband uplink (`deadband:R[:MAX_MS]`, R a fraction
+    /// such as 0.05) into DIR/uplink/, and judge it against --uplink every in the targets
+    /// (≥ 90 % fewer packets at ≤ 10 % higher prediction RMSE).
+    #[arg(long, value_name = "POLICY")]
+    pub compare_uplink: Option<String>,
+    /// Trials run at once, on this many threads [default: the available parallelism].
+    #[arg(long, value_name = "J")]
+    pub jobs: Option<usize>,
+    /// Run only the K-th of N disjoint slices of the trial list (1 ≤ K ≤ N), e.g. `2/4`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Output folder (created; an earlier sweep's files there are replaced).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `teleop-lab merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard folders, each written by `teleop-lab sweep --shard K/N --out DIR`.
+    #[arg(value_name = "DIR", required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output folder (created; an earlier sweep's or merge's files there are replaced).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }

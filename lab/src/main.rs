@@ -14,6 +14,8 @@ fn main() -> ExitCode {
         Command::Fit(a) => cmd::fit::main(a),
         Command::Synth(a) => cmd::synth::main(a),
         Command::Run(a) => cmd::run::main(a),
+        Command::Sweep(a) => cmd::sweep::main(a),
+        Command::Merge(a) => cmd::merge::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

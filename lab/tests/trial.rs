@@ -7,7 +7,13 @@ use teleop_protocol::Mode;
 use teleop_sim::operator::OperatorKind;
 
 fn trial(mode: Mode, delay_ms: f64, seconds: f64) -> TrialConfig {
-    let mut c = TrialConfig::new(mode, delay_ms, EnvChoice::load("foam").unwrap(), OperatorKind::Palpation, 3);
+    let mut c = TrialConfig::new(
+        mode,
+        delay_ms,
+        EnvChoice::load("foam").unwrap(),
+        OperatorKind::Palpation,
+        3,
+    );
     c.duration_s = seconds;
     c
 }
@@ -18,23 +24,70 @@ fn the_same_seed_gives_byte_identical_summary_json() {
     let lab = env!("CARGO_BIN_EXE_teleop-lab");
     for name in ["a", "b"] {
         let out = Command::new(lab)
-            .args(["run", "--mode", "hc", "--delay-ms", "100", "--jitter-ms", "5", "--loss", "0.02", "--duration-s", "12", "--seed", "9", "--out"])
+            .args([
+                "run",
+                "--mode",
+                "hc",
+                "--delay-ms",
+                "100",
+                "--jitter-ms",
+                "5",
+                "--loss",
+                "0.02",
+                "--duration-s",
+                "12",
+                "--seed",
+                "9",
+                "--out",
+            ])
             .arg(dir.path().join(name))
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let a = std::fs::read(dir.path().join("a/summary.json")).unwrap();
     assert_eq!(a, std::fs::read(dir.path().join("b/summary.json")).unwrap());
-    assert_eq!(std::fs::read(dir.path().join("a/master.csv")).unwrap(), std::fs::read(dir.path().join("b/master.csv")).unwrap());
+    assert_eq!(
+        std::fs::read(dir.path().join("a/master.csv")).unwrap(),
+        std::fs::read(dir.path().join("b/master.csv")).unwrap()
+    );
     let json: serde_json::Value = serde_json::from_slice(&a).unwrap();
-    for key in ["mode", "delay_ms", "seed", "env", "prediction_rmse_n", "estimation_rmse_n", "max_force_n", "rms_speed_mm_s", "energy_absorbed_mj", "passivity_min_mj", "uplink_packets_per_s"] {
+    for key in [
+        "mode",
+        "delay_ms",
+        "seed",
+        "env",
+        "prediction_rmse_n",
+        "estimation_rmse_n",
+        "max_force_n",
+        "rms_speed_mm_s",
+        "energy_absorbed_mj",
+        "passivity_min_mj",
+        "uplink_packets_per_s",
+    ] {
         assert!(json.get(key).is_some(), "summary.json lacks {key}");
     }
-    assert!(json.get("wall_ms").is_none(), "wall time is not part of the deterministic summary");
+    assert!(
+        json.get("wall_ms").is_none(),
+        "wall time is not part of the deterministic summary"
+    );
     // The records are in the ESTIMATION.md format: `analyze` reads them as they are.
-    let an = Command::new(lab).args(["analyze", "--slave"]).arg(dir.path().join("a/slave.csv")).arg("--master").arg(dir.path().join("a/master.csv")).output().unwrap();
-    assert!(an.status.success(), "{}", String::from_utf8_lossy(&an.stderr));
+    let an = Command::new(lab)
+        .args(["analyze", "--slave"])
+        .arg(dir.path().join("a/slave.csv"))
+        .arg("--master")
+        .arg(dir.path().join("a/master.csv"))
+        .output()
+        .unwrap();
+    assert!(
+        an.status.success(),
+        "{}",
+        String::from_utf8_lossy(&an.stderr)
+    );
 }
 
 #[test]
@@ -51,7 +104,11 @@ fn hc_beats_direct_at_300_ms() {
         s_direct.prediction_rmse_n
     );
     // The operator palpated: forces in the thesis's range, not a runaway.
-    assert!(s_hc.max_force_n > 2.0 && s_hc.max_force_n < 4.0, "max force {}", s_hc.max_force_n);
+    assert!(
+        s_hc.max_force_n > 2.0 && s_hc.max_force_n < 4.0,
+        "max force {}",
+        s_hc.max_force_n
+    );
 }
 
 #[test]
@@ -64,9 +121,18 @@ fn mode_switches_while_running_never_jump_the_force() {
     for w in m.windows(2) {
         max_jump = max_jump.max((w[1].rendered_n - w[0].rendered_n).abs());
     }
-    assert!(max_jump <= 0.5 + 1e-9, "largest change in 1 ms: {max_jump} N");
+    assert!(
+        max_jump <= 0.5 + 1e-9,
+        "largest change in 1 ms: {max_jump} N"
+    );
     // The force was non-trivial around the switches (the stylus was in contact).
     let at = |t: f64| m.iter().find(|r| r.time_s >= t).unwrap().rendered_n;
-    assert!(at(12.5) > 0.5 && at(16.5) > 0.5 && at(20.5) > 0.5, "{} {} {}", at(12.5), at(16.5), at(20.5));
+    assert!(
+        at(12.5) > 0.5 && at(16.5) > 0.5 && at(20.5) > 0.5,
+        "{} {} {}",
+        at(12.5),
+        at(16.5),
+        at(20.5)
+    );
     assert_eq!(out.invalid, 0, "every message decoded and validated");
 }

@@ -3,7 +3,9 @@
 pub mod analyze;
 pub mod estimate;
 pub mod fit;
+pub mod merge;
 pub mod run;
+pub mod sweep;
 pub mod synth;
 
 use crate::InputError;
