@@ -15,7 +15,6 @@
 use crate::config::MasterConfig;
 use crate::surface::RenderedSurface;
 use serde::Serialize;
-use std::collections::VecDeque;
 use teleop_control::contact::{ContactConfig, ContactDetector};
 use teleop_control::filter::Butterworth1;
 use teleop_control::model::Params;
@@ -24,11 +23,11 @@ use teleop_control::slew::SlewLimiter;
 use teleop_control::spring::SpringAdaptor;
 use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
+pub use teleop_protocol::Transmit;
 use teleop_protocol::{
-    decode, encode, Channel, ClockSample, ContactParams, DecodeError, EStop, EStopReason, Envelope,
-    ForceSample, Heartbeat, Hello, Message, Mode, ModeSwitch, NewestWins, ParameterUpdate,
-    PositionCommand, Role, SeqCounter, SessionId, WaveDirection, WaveVariable, PROTOCOL_VERSION,
-    TOOL_AXIS,
+    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat,
+    Hello, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, SessionId,
+    WaveDirection, WaveVariable, Wire, PROTOCOL_VERSION, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -38,15 +37,6 @@ pub struct DeviceSample {
     pub x_mm: f64,
     /// Stylus velocity, mm/s.
     pub xdot_mm_s: f64,
-}
-
-/// Bytes to send, and on which channel.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Transmit {
-    /// Datagram or control stream.
-    pub channel: Channel,
-    /// One encoded envelope.
-    pub bytes: Vec<u8>,
 }
 
 /// The force for the device this tick.
@@ -126,12 +116,9 @@ pub struct MasterCore {
     cfg: MasterConfig,
     session: SessionId,
     dt_s: f64,
-    seq: SeqCounter,
-    newest: NewestWins,
-    outbox: VecDeque<Transmit>,
+    wire: Wire,
     force: Option<MasterForce>,
     counters: MasterCounters,
-    last_decode_error: Option<DecodeError>,
     ticks: u64,
     hello_sent: bool,
     connected: bool,
@@ -186,12 +173,9 @@ impl MasterCore {
             active: cfg.mode,
             cfg,
             session,
-            seq: SeqCounter::default(),
-            newest: NewestWins::default(),
-            outbox: VecDeque::new(),
+            wire: Wire::default(),
             force: None,
             counters: MasterCounters::default(),
-            last_decode_error: None,
             ticks: 0,
             hello_sent: false,
             connected: false,
@@ -220,28 +204,18 @@ impl MasterCore {
 
     /// A datagram from the slave: decoded, validated, newest-wins; invalid ones counted and dropped.
     pub fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, true);
+        self.handle_bytes(now_us, bytes, Channel::Datagram);
     }
 
     /// A control-stream message from the slave.
     pub fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, false);
+        self.handle_bytes(now_us, bytes, Channel::Stream);
     }
 
-    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], datagram: bool) {
-        let env = match decode(bytes) {
-            Ok(e) => e,
-            Err(e) => {
-                self.counters.invalid += 1;
-                self.last_decode_error = Some(e);
-                return;
-            }
-        };
-        if datagram && !self.newest.accept(&env) {
-            self.counters.stale += 1;
+    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+        let Some(env) = self.wire.receive(bytes, channel) else {
             return;
-        }
-        self.counters.received += 1;
+        };
         let realtime = matches!(
             env.body,
             Message::ParameterUpdate(_) | Message::ForceSample(_) | Message::WaveVariable(_)
@@ -292,7 +266,7 @@ impl MasterCore {
     pub fn request_mode(&mut self, now_us: u64, mode: Mode) {
         self.requested = mode;
         self.awaiting_ack = Some(mode);
-        let at_seq = self.seq.peek() + 1;
+        let at_seq = self.wire.next_seq() + 1;
         self.send(
             now_us,
             Channel::Stream,
@@ -604,19 +578,14 @@ impl MasterCore {
     }
 
     fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        let env: Envelope = self.seq.wrap(now_us, body);
-        self.counters.sent += 1;
-        self.outbox.push_back(Transmit {
-            channel,
-            bytes: encode(&env),
-        });
+        self.wire.send(now_us, channel, body);
     }
 
     // ---- outputs ------------------------------------------------------------------------
 
     /// The next message to send, if any.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.outbox.pop_front()
+        self.wire.poll_transmit()
     }
 
     /// This tick's device force.
@@ -630,6 +599,18 @@ impl MasterCore {
     }
 
     // ---- getters ------------------------------------------------------------------------
+
+    /// The core's counters, with the wire's merged in.
+    fn counters_now(&self) -> MasterCounters {
+        let w = self.wire.counters();
+        MasterCounters {
+            received: w.received,
+            invalid: w.invalid,
+            stale: w.stale,
+            sent: w.sent,
+            ..self.counters
+        }
+    }
 
     /// A status snapshot at `now_us`.
     pub fn status(&self, now_us: u64) -> MasterStatus {
@@ -659,7 +640,7 @@ impl MasterCore {
             energy_mj: self.passivity.energy_mj(),
             energy_debt_mj: self.energy_debt_mj,
             estop: self.estop.map(|r| r.code()),
-            counters: self.counters,
+            counters: self.counters_now(),
         }
     }
 
@@ -675,7 +656,7 @@ impl MasterCore {
 
     /// The last decode error, for logs.
     pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.last_decode_error.as_ref()
+        self.wire.last_error()
     }
 
     /// The configuration.

@@ -38,6 +38,7 @@ pub mod message;
 pub mod mode;
 pub mod sequence;
 pub mod validate;
+pub mod wire;
 
 pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
 pub use envelope::{Envelope, PROTOCOL_VERSION};
@@ -50,3 +51,4 @@ pub use message::{
 pub use mode::Mode;
 pub use sequence::{NewestWins, SeqCounter};
 pub use validate::{Bounds, Validate};
+pub use wire::{Transmit, Wire, WireCounters};

@@ -12,7 +12,6 @@ use crate::config::SlaveConfig;
 use crate::publish::Publisher;
 use crate::safety::{limit_target, EStopLatch, LimitHits, Watchdog};
 use serde::Serialize;
-use std::collections::VecDeque;
 use teleop_control::contact::ContactDetector;
 use teleop_control::estimator::{Estimate, Estimator, EstimatorConfig, Sample};
 use teleop_control::filter::FilterBank;
@@ -20,11 +19,11 @@ use teleop_control::model::{Model, Params};
 use teleop_control::robust::{PassivityProjection, RobustOptions};
 use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
+pub use teleop_protocol::Transmit;
 use teleop_protocol::{
-    decode, encode, Channel, ContactParams, DecodeError, EStop, EStopReason, Envelope, ForceSample,
-    Heartbeat, HeartbeatEcho, Hello, Message, Mode, ModeAck, ModeSwitch, NewestWins,
-    ParameterUpdate, Role, SeqCounter, SessionId, WaveDirection, WaveVariable, PROTOCOL_VERSION,
-    TOOL_AXIS,
+    Channel, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
+    Hello, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, SessionId, WaveDirection,
+    WaveVariable, Wire, PROTOCOL_VERSION, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -36,15 +35,6 @@ pub struct SlaveSample {
     pub xdot_mm_s: f64,
     /// Measured contact force, N (compressive positive).
     pub force_n: f64,
-}
-
-/// Bytes to send, and on which channel.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Transmit {
-    /// Datagram (real-time, unreliable) or the control stream (reliable, ordered).
-    pub channel: Channel,
-    /// One encoded envelope.
-    pub bytes: Vec<u8>,
 }
 
 /// What the robot should do now.
@@ -118,12 +108,9 @@ pub struct SlaveCore {
     cfg: SlaveConfig,
     session: SessionId,
     dt_s: f64,
-    seq: SeqCounter,
-    newest: NewestWins,
-    outbox: VecDeque<Transmit>,
+    wire: Wire,
     actuation: Option<SlaveActuation>,
     counters: SlaveCounters,
-    last_decode_error: Option<DecodeError>,
     connected: bool,
     // Commands.
     last_command_us: Option<u64>,
@@ -166,12 +153,9 @@ impl SlaveCore {
             cfg,
             session,
             dt_s,
-            seq: SeqCounter::default(),
-            newest: NewestWins::default(),
-            outbox: VecDeque::new(),
+            wire: Wire::default(),
             actuation: None,
             counters: SlaveCounters::default(),
-            last_decode_error: None,
             connected: false,
             last_command_us: None,
             command_x_mm: None,
@@ -209,28 +193,18 @@ impl SlaveCore {
     /// A datagram from the master: decoded, validated, newest-wins; invalid ones are counted and
     /// dropped.
     pub fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, true);
+        self.handle_bytes(now_us, bytes, Channel::Datagram);
     }
 
     /// A control-stream message from the master (reliable and ordered: no newest-wins).
     pub fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, false);
+        self.handle_bytes(now_us, bytes, Channel::Stream);
     }
 
-    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], datagram: bool) {
-        let env = match decode(bytes) {
-            Ok(e) => e,
-            Err(e) => {
-                self.counters.invalid += 1;
-                self.last_decode_error = Some(e);
-                return;
-            }
-        };
-        if datagram && !self.newest.accept(&env) {
-            self.counters.stale += 1;
+    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+        let Some(env) = self.wire.receive(bytes, channel) else {
             return;
-        }
-        self.counters.received += 1;
+        };
         match env.body {
             Message::PositionCommand(c) => {
                 self.command_x_mm = Some(c.x_mm[TOOL_AXIS]);
@@ -318,7 +292,7 @@ impl SlaveCore {
         }
         self.mode = ms.mode;
         // Upstream messages from the next sequence number on reflect the new mode.
-        let at_seq = self.seq.peek() + 1;
+        let at_seq = self.wire.next_seq() + 1;
         self.send(
             now_us,
             Channel::Stream,
@@ -490,19 +464,14 @@ impl SlaveCore {
     }
 
     fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        let env: Envelope = self.seq.wrap(now_us, body);
-        self.counters.sent += 1;
-        self.outbox.push_back(Transmit {
-            channel,
-            bytes: encode(&env),
-        });
+        self.wire.send(now_us, channel, body);
     }
 
     // ---- outputs ------------------------------------------------------------------------
 
     /// The next message to send, if any.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.outbox.pop_front()
+        self.wire.poll_transmit()
     }
 
     /// The newest actuation, once per sample.
@@ -517,6 +486,18 @@ impl SlaveCore {
     }
 
     // ---- getters ------------------------------------------------------------------------
+
+    /// The core's counters, with the wire's merged in.
+    fn counters_now(&self) -> SlaveCounters {
+        let w = self.wire.counters();
+        SlaveCounters {
+            received: w.received,
+            invalid: w.invalid,
+            stale: w.stale,
+            sent: w.sent,
+            ..self.counters
+        }
+    }
 
     /// A status snapshot.
     pub fn status(&self) -> SlaveStatus {
@@ -541,7 +522,7 @@ impl SlaveCore {
             estop: self.estop.reason().map(|r| r.code()),
             x_target_mm: self.target_mm.unwrap_or(f64::NAN),
             limits: self.limits,
-            counters: self.counters,
+            counters: self.counters_now(),
         }
     }
 
@@ -557,7 +538,7 @@ impl SlaveCore {
 
     /// The last decode error, for logs.
     pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.last_decode_error.as_ref()
+        self.wire.last_error()
     }
 
     /// The configuration.
