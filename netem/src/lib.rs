@@ -35,6 +35,7 @@ mod model;
 mod path;
 mod payload;
 mod queue;
+pub mod relay;
 mod rng;
 mod stats;
 

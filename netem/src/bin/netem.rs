@@ -1,0 +1,83 @@
+//! `netem`: a UDP relay that impairs traffic like tc-netem. `netem --help` explains it.
+
+use std::io::IsTerminal;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Parser;
+use signal_hook::consts::TERM_SIGNALS;
+use teleop_netem::relay::cli::Cli;
+use teleop_netem::relay::Relay;
+
+/// How often the main thread looks at the signal flag.
+const POLL: Duration = Duration::from_millis(20);
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let config = cli.relay_config().unwrap_or_else(|err| err.exit());
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
+    match run(
+        config,
+        cli.rt_priority,
+        cli.stats_every_s.map(Duration::from_secs_f64),
+    ) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("netem: error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(
+    config: teleop_netem::relay::RelayConfig,
+    rt_priority: Option<u8>,
+    stats_every: Option<Duration>,
+) -> anyhow::Result<()> {
+    // First SIGINT/SIGTERM sets the flag; a second one, with the flag already set, exits at
+    // once with status 1 (signal-hook's recommended pattern: the order of registration matters).
+    let term = Arc::new(AtomicBool::new(false));
+    for &signal in TERM_SIGNALS {
+        signal_hook::flag::register_conditional_shutdown(signal, 1, Arc::clone(&term))
+            .context("cannot install the signal handlers")?;
+        signal_hook::flag::register(signal, Arc::clone(&term))
+            .context("cannot install the signal handlers")?;
+    }
+
+    tracing::info!(
+        down = %serde_json::to_string(&config.path.down)?,
+        up = %serde_json::to_string(&config.path.up)?,
+        "impairment"
+    );
+    let relay = Relay::start(config)?;
+    if let Some(priority) = rt_priority {
+        relay.set_realtime_priority(priority)?;
+    }
+    let mut next_report = stats_every.map(|every| Instant::now() + every);
+    while !term.load(Ordering::Relaxed) {
+        std::thread::sleep(POLL);
+        if !relay.is_running() {
+            relay.stop()?;
+            anyhow::bail!("the relay stopped unexpectedly");
+        }
+        if let (Some(at), Some(every)) = (next_report, stats_every) {
+            if Instant::now() >= at {
+                eprintln!("netem: {}", relay.stats());
+                next_report = Some(at + every);
+            }
+        }
+    }
+    let stats = relay.stop()?;
+    println!("{}", serde_json::to_string_pretty(&stats)?);
+    Ok(())
+}
