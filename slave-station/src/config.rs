@@ -74,9 +74,12 @@ pub struct SlaveConfig {
     pub n_range: [f64; 2],
     /// How often parameters go upstream.
     pub uplink: Uplink,
-    /// Estimation-error scale for the confidence, N: confidence = 1 − ē/e_conf (clamped),
-    /// with ē an average of |e_est| over ~`confidence_window_s`.
+    /// Estimation error at which the confidence reaches 0, N. The confidence is
+    /// (e_bad − ē)/(e_bad − e_good), clamped to [0, 1], with ē the average of |e_est| over
+    /// ~`confidence_window_s`.
     pub confidence_e_n: f64,
+    /// Estimation error at or below which the confidence is 1, N (about the sensor's noise).
+    pub confidence_good_n: f64,
     /// Averaging window of |e_est| for the confidence, s.
     pub confidence_window_s: f64,
     /// Updates needed before the model is called valid.
@@ -167,6 +170,7 @@ impl Default for SlaveConfig {
             n_range: [1.0, 3.0],
             uplink: Uplink::Every,
             confidence_e_n: 0.25,
+            confidence_good_n: 0.05,
             confidence_window_s: 0.5,
             min_updates: 20,
             wave_b: 0.02,

@@ -327,12 +327,13 @@ impl SlaveCore {
     }
 
     /// Confidence in [0, 1]: zero until the model has `min_updates` updates and a surface,
-    /// then 1 − ē/e_conf with ē the running mean of |e_est|.
+    /// then (e_bad − ē)/(e_bad − e_good) with ē the running mean of |e_est|.
     fn confidence(&self, surface: Option<f64>) -> f64 {
         if surface.is_none() || self.estimator.updates() < u64::from(self.cfg.min_updates) {
             return 0.0;
         }
-        (1.0 - self.e_abs_avg_n / self.cfg.confidence_e_n).clamp(0.0, 1.0)
+        let (good, bad) = (self.cfg.confidence_good_n, self.cfg.confidence_e_n);
+        ((bad - self.e_abs_avg_n) / (bad - good)).clamp(0.0, 1.0)
     }
 
     fn publish(
