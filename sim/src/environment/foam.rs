@@ -34,8 +34,6 @@
 //! force at the same depth drops by about a third (to ≈ 2 N), so the operator presses deeper
 //! (≈ 9 mm) to feel the same force; out of contact the air returns with a 20 s time constant.
 
-use teleop_control::model::hc_force;
-
 /// Foam parameters. Units: K in N/mm^n, B in N·s/mm^(n+1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FoamParams {
@@ -120,8 +118,17 @@ impl Foam {
             self.advance(t_s, p, xdot_mm_s);
         }
         let q = &self.params;
-        let f_air = hc_force(q.k_air, q.b_air, q.n_air, p, xdot_mm_s).max(0.0);
-        let f_exp = hc_force(q.k, q.b, q.n, p, xdot_mm_s).max(0.0);
+        if p.is_nan() || p <= 0.0 {
+            return 0.0;
+        }
+        // Both Hunt-Crossley laws (eq. 4.2) from one logarithm: pⁿ = exp(n ln p).
+        let ln_p = p.ln();
+        let law = |k: f64, b: f64, n: f64| {
+            let pn = (n * ln_p).exp();
+            (k * pn + b * pn * xdot_mm_s).max(0.0)
+        };
+        let f_air = law(q.k_air, q.b_air, q.n_air);
+        let f_exp = law(q.k, q.b, q.n);
         let f = self.air * f_air + (1.0 - self.air) * f_exp;
         if f.is_finite() {
             f
@@ -149,6 +156,20 @@ mod tests {
             assert!(f >= 0.0);
         }
         t
+    }
+
+    #[test]
+    fn force_is_the_air_weighted_blend_of_the_two_hunt_crossley_laws() {
+        use teleop_control::model::hc_force;
+        let q = foam_params();
+        let mut foam = Foam::new(q);
+        let (p, v) = (5.0, -12.0);
+        let f = foam.force_n(0.0, q.surface_mm + p, v);
+        let a = foam.air();
+        let want = a * hc_force(q.k_air, q.b_air, q.n_air, p, v).max(0.0)
+            + (1.0 - a) * hc_force(q.k, q.b, q.n, p, v).max(0.0);
+        assert!((f - want).abs() < 1e-12, "{f} vs {want}");
+        assert_eq!(foam.force_n(0.0, q.surface_mm - 1.0, 5.0), 0.0);
     }
 
     #[test]
