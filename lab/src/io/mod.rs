@@ -3,6 +3,7 @@
 mod error;
 mod number;
 mod record_csv;
+pub mod table;
 
 pub use error::InputError;
 pub use number::fmt_f64;

@@ -3,7 +3,7 @@
 //! more). Every bad cell is reported with file, line, column, what was found and what was
 //! expected; nothing is silently skipped except blank lines.
 
-use super::{fmt_f64, InputError};
+use super::{fmt_f64, table, InputError};
 use std::io::Write;
 use std::path::Path;
 use teleop_control::record::Record;
@@ -26,53 +26,11 @@ pub fn read_records(path: &Path) -> Result<Vec<Record>, InputError> {
 
 /// Parses and validates record CSV text; `source` names it in errors.
 pub fn read_records_from_str(source: &str, text: &str) -> Result<Vec<Record>, InputError> {
-    let err = |line: usize, col: Option<usize>, found: String, expected: String| InputError {
-        source: source.to_string(),
-        line: Some(line),
-        column: col.map(|c| {
-            (
-                c,
-                RECORD_HEADER.get(c - 1).map_or("extra", |v| v).to_string(),
-            )
-        }),
-        found,
-        expected,
+    let err = |line: usize, col: Option<usize>, found: String, expected: String| {
+        table::cell_error(source, &RECORD_HEADER, line, col, found, expected)
     };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
-        .filter(|(_, l)| !l.trim().is_empty());
-    let want = RECORD_HEADER.join(",");
-    let Some((hline, header)) = lines.next() else {
-        return Err(InputError::whole(
-            source,
-            "an empty file",
-            format!("a header line `{want}`"),
-        ));
-    };
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    for (i, w) in RECORD_HEADER.iter().enumerate() {
-        match names.get(i) {
-            Some(got) if got == w => {}
-            Some(got) => {
-                return Err(err(
-                    hline,
-                    Some(i + 1),
-                    format!("header `{got}`"),
-                    format!("`{w}` (the header must begin `{want}`)"),
-                ))
-            }
-            None => {
-                return Err(err(
-                    hline,
-                    None,
-                    format!("the header `{header}` with {} column(s)", names.len()),
-                    format!("a header beginning `{want}`"),
-                ))
-            }
-        }
-    }
+    let mut lines = table::lines(text);
+    let hline = table::header(source, &mut lines, &RECORD_HEADER, false)?;
     let mut out: Vec<Record> = Vec::new();
     let mut prev_line = hline;
     for (ln, line) in lines {

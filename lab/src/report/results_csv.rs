@@ -138,49 +138,9 @@ fn parse_results(source: &str, text: &str) -> Result<Vec<(usize, TrialSummary)>,
         found,
         expected,
     };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((hline, header)) = lines.next() else {
-        return Err(InputError::whole(
-            source,
-            "an empty file",
-            format!("a header line `{RESULTS_HEADER}`"),
-        ));
-    };
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    let want: Vec<&str> = RESULTS_HEADER.split(',').collect();
-    for (i, w) in want.iter().enumerate() {
-        match names.get(i) {
-            Some(got) if got == w => {}
-            Some(got) => {
-                return Err(err(
-                    hline,
-                    Some(i + 1),
-                    format!("header `{got}`"),
-                    format!("`{w}` (the header must be `{RESULTS_HEADER}`)"),
-                ))
-            }
-            None => {
-                return Err(err(
-                    hline,
-                    None,
-                    format!("the header `{header}` with {} column(s)", names.len()),
-                    format!("the {RESULTS_COLUMNS}-column header `{RESULTS_HEADER}`"),
-                ))
-            }
-        }
-    }
-    if names.len() != RESULTS_COLUMNS {
-        return Err(err(
-            hline,
-            Some(RESULTS_COLUMNS + 1),
-            format!("header `{}` after the last column", names[RESULTS_COLUMNS]),
-            format!("exactly the header `{RESULTS_HEADER}`"),
-        ));
-    }
+    let columns: Vec<&str> = RESULTS_HEADER.split(',').collect();
+    let mut lines = crate::io::table::lines(text);
+    crate::io::table::header(source, &mut lines, &columns, true)?;
 
     let mut out = Vec::new();
     for (ln, line) in lines {
