@@ -27,7 +27,7 @@ pub use teleop_protocol::Transmit;
 use teleop_protocol::{
     Channel, ClockSample, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat,
     Hello, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, SessionId,
-    WaveDirection, WaveVariable, Wire, PROTOCOL_VERSION, TOOL_AXIS,
+    WaveDirection, WaveVariable, Wire, WireCounters, PROTOCOL_VERSION, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -51,18 +51,12 @@ pub struct MasterForce {
 /// Counters of the link as seen by the core.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct MasterCounters {
-    /// Envelopes received and accepted.
-    pub received: u64,
-    /// Envelopes that failed to decode or validate.
-    pub invalid: u64,
-    /// Envelopes older than the newest of their kind.
-    pub stale: u64,
+    /// What crossed the wire: received, invalid, stale, sent.
+    pub wire: WireCounters,
     /// Envelopes of a kind the master does not accept from the slave.
     pub unexpected: u64,
     /// Device samples with a non-finite value (force held at zero).
     pub invalid_samples: u64,
-    /// Envelopes sent.
-    pub sent: u64,
     /// Ticks on which the passivity controller reduced the force.
     pub passivity_active: u64,
 }
@@ -602,12 +596,8 @@ impl MasterCore {
 
     /// The core's counters, with the wire's merged in.
     fn counters_now(&self) -> MasterCounters {
-        let w = self.wire.counters();
         MasterCounters {
-            received: w.received,
-            invalid: w.invalid,
-            stale: w.stale,
-            sent: w.sent,
+            wire: self.wire.counters(),
             ..self.counters
         }
     }

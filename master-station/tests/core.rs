@@ -143,9 +143,9 @@ fn bad_datagrams_are_counted_and_change_nothing() {
     let mut replay = seq.wrap(200_000, update(0.3));
     replay.seq = 1;
     core.handle_datagram(200_000, &encode(&replay));
-    assert_eq!(core.status(200_000).counters.stale, 1);
+    assert_eq!(core.status(200_000).counters.wire.stale, 1);
     let status = core.status(200_000);
-    assert_eq!(status.counters.invalid, 2);
+    assert_eq!(status.counters.wire.invalid, 2);
     assert!(
         (status.k - 0.08).abs() < 1e-12,
         "the infinite stiffness never arrived"

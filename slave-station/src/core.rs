@@ -23,7 +23,7 @@ pub use teleop_protocol::Transmit;
 use teleop_protocol::{
     Channel, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
     Hello, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, SessionId, WaveDirection,
-    WaveVariable, Wire, PROTOCOL_VERSION, TOOL_AXIS,
+    WaveVariable, Wire, WireCounters, PROTOCOL_VERSION, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -47,18 +47,12 @@ pub struct SlaveActuation {
 /// Counters of the link as seen by the core.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct SlaveCounters {
-    /// Envelopes received and accepted.
-    pub received: u64,
-    /// Envelopes that failed to decode or validate (dropped).
-    pub invalid: u64,
-    /// Envelopes older than the newest of their kind (dropped).
-    pub stale: u64,
+    /// What crossed the wire: received, invalid, stale, sent.
+    pub wire: WireCounters,
     /// Envelopes of a kind the slave does not accept from the master (dropped).
     pub unexpected: u64,
     /// Sensor samples with a non-finite value (ignored; the target holds).
     pub invalid_samples: u64,
-    /// Envelopes sent.
-    pub sent: u64,
     /// Parameter updates sent.
     pub parameter_updates: u64,
 }
@@ -490,12 +484,8 @@ impl SlaveCore {
 
     /// The core's counters, with the wire's merged in.
     fn counters_now(&self) -> SlaveCounters {
-        let w = self.wire.counters();
         SlaveCounters {
-            received: w.received,
-            invalid: w.invalid,
-            stale: w.stale,
-            sent: w.sent,
+            wire: self.wire.counters(),
             ..self.counters
         }
     }

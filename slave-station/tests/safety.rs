@@ -202,7 +202,7 @@ fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
     r.core.handle_datagram(6_000, &encode(&nan));
     let bytes = encode(&nan);
     r.core.handle_datagram(6_000, &bytes[..bytes.len() - 3]);
-    assert_eq!(r.core.status().counters.invalid, 3);
+    assert_eq!(r.core.status().counters.wire.invalid, 3);
     // A replayed (old-sequence) command is dropped as stale.
     let mut old_pos = [0.0; 3];
     old_pos[TOOL_AXIS] = -30.0;
@@ -215,7 +215,7 @@ fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
         }),
     );
     r.core.handle_datagram(7_000, &encode(&replay));
-    assert_eq!(r.core.status().counters.stale, 1);
+    assert_eq!(r.core.status().counters.wire.stale, 1);
     // A NaN sensor sample is ignored too.
     r.core.handle_sample(
         8_000,

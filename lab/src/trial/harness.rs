@@ -266,7 +266,8 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
     }
     let end_s = end_us as f64 * 1e-6;
     let palpation_s = palpation.0.map(|a| (a, palpation.1.unwrap_or(end_s)));
-    let invalid = w.master.status(end_us).counters.invalid + w.slave.status().counters.invalid;
+    let invalid =
+        w.master.status(end_us).counters.wire.invalid + w.slave.status().counters.wire.invalid;
     Ok(TrialOutput {
         records: rec,
         palpation_s,
