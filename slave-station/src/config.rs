@@ -183,11 +183,14 @@ impl Default for SlaveConfig {
 impl SlaveConfig {
     /// The estimator's forgetting policy.
     pub fn forgetting(&self) -> Result<Forgetting, ConfigError> {
-        Ok(Forgetting::Adaptive(AdaptiveLambda::new(
-            self.lambda_min,
-            self.e_max_n,
-            self.sf,
-        )?))
+        match self.lambda_static {
+            Some(l) => Forgetting::fixed(l),
+            None => Ok(Forgetting::Adaptive(AdaptiveLambda::new(
+                self.lambda_min,
+                self.e_max_n,
+                self.sf,
+            )?)),
+        }
     }
 
     /// The model estimated in a mode: Kelvin-Voigt in `kv`, Hunt-Crossley otherwise.

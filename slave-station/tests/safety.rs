@@ -272,3 +272,29 @@ fn mode_switch_happens_at_the_agreed_sequence_point() {
     assert!(acked, "ModeAck sent");
     assert_eq!(forces, 1, "direct mode sends the measured force upstream");
 }
+
+#[test]
+fn a_static_forgetting_factor_is_honoured() {
+    let cfg = SlaveConfig {
+        lambda_static: Some(0.995),
+        ..SlaveConfig::default()
+    };
+    assert_eq!(
+        cfg.forgetting().unwrap(),
+        teleop_control::forgetting::Forgetting::Static(0.995)
+    );
+    assert_eq!(
+        SlaveConfig {
+            lambda_static: Some(1.5),
+            ..SlaveConfig::default()
+        }
+        .validate()
+        .unwrap_err()
+        .name,
+        "lambda"
+    );
+    assert!(matches!(
+        SlaveConfig::default().forgetting().unwrap(),
+        teleop_control::forgetting::Forgetting::Adaptive(_)
+    ));
+}
