@@ -86,6 +86,16 @@ pub enum Command {
         after_help = "Examples:\n  teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300\n  teleop-lab run --mode auto --delay-ms 800 --jitter-ms 20 --loss 0.05 --env foam-to-tissue --out runs/auto\n  teleop-lab run --mode direct --delay-ms 200 --operator sine --out runs/direct"
     )]
     Run(RunArgs),
+    /// Make a private CA and a master and a slave certificate for mutual TLS.
+    ///
+    /// Writes ca.pem, master.pem, master.key, slave.pem and slave.key into DIR (keys mode
+    /// 0600). Each station loads its own certificate and key and the CA, and refuses a peer the
+    /// CA did not sign. Certificates name localhost, 127.0.0.1, ::1 and the role; add the
+    /// stations' real host names or addresses with --san for a deployment across sites.
+    #[command(
+        after_help = "Examples:\n  teleop-lab keygen --out certs\n  teleop-lab keygen --out certs --san master.lab.example --san 10.1.2.3 --days 90"
+    )]
+    Keygen(KeygenArgs),
     /// Run a latency sweep: every mode at every delay over several seeds, with a report.
     ///
     /// Runs the grid env × mode × delay × seed as `teleop-lab run` trials in virtual time,
@@ -121,6 +131,13 @@ pub enum Command {
     /// stderr, and the report then says how many of the sweep's trials it holds.
     #[command(after_help = MERGE_EXAMPLES)]
     Merge(MergeArgs),
+    /// Reproduce the thesis's comparisons in simulation, each table beside the thesis's numbers.
+    ///
+    /// Runs the filter study (Tables 4.3–4.4), the feedback-mode study (Tables 5.2–5.5,
+    /// Fig. 5.13) and the forgetting-factor study (Table 6.3) in virtual time and writes
+    /// DIR/thesis.md, a CSV per table and SVG figures.
+    #[command(after_help = crate::thesis::cli::THESIS_AFTER_HELP)]
+    Thesis(crate::thesis::cli::ThesisArgs),
 }
 
 const SWEEP_EXAMPLES: &str = "\
@@ -420,4 +437,21 @@ pub struct MergeArgs {
     /// Output folder (created; an earlier sweep's or merge's files there are replaced).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+}
+
+/// `teleop-lab keygen`.
+#[derive(Debug, Args)]
+pub struct KeygenArgs {
+    /// Output folder (created).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// An extra DNS name or IP address for both certificates (repeatable).
+    #[arg(long, value_name = "NAME|IP")]
+    pub san: Vec<String>,
+    /// Validity of the CA and the certificates, days.
+    #[arg(long, default_value_t = 365)]
+    pub days: u64,
+    /// Overwrite existing files in DIR.
+    #[arg(long)]
+    pub force: bool,
 }

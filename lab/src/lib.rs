@@ -16,6 +16,7 @@ pub mod io;
 pub mod report;
 pub mod summary;
 pub mod sweep;
+pub mod thesis;
 pub mod trajectory;
 pub mod trial;
 

@@ -14,8 +14,10 @@ fn main() -> ExitCode {
         Command::Fit(a) => cmd::fit::main(a),
         Command::Synth(a) => cmd::synth::main(a),
         Command::Run(a) => cmd::run::main(a),
+        Command::Keygen(a) => cmd::keygen::main(a),
         Command::Sweep(a) => cmd::sweep::main(a),
         Command::Merge(a) => cmd::merge::main(a),
+        Command::Thesis(a) => cmd::thesis::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -505,3 +505,41 @@ fn the_shipped_sample_is_what_synth_makes() {
         "data/foam-to-tissue.csv differs from `teleop-lab synth … --seed 1`"
     );
 }
+
+#[test]
+fn keygen_makes_a_ca_and_two_certificates_and_never_overwrites_silently() {
+    let dir = tmp();
+    let out = dir.path().join("certs");
+    let o = lab(&[
+        "keygen",
+        "--out",
+        out.to_str().unwrap(),
+        "--san",
+        "master.lab.example",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "ca.pem",
+        "master.pem",
+        "master.key",
+        "slave.pem",
+        "slave.key",
+    ] {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(text.starts_with("-----BEGIN "), "{f} is PEM");
+    }
+    // The identities load as the stations will load them.
+    for role in [teleop_protocol::Role::Master, teleop_protocol::Role::Slave] {
+        teleop_protocol::link::TlsIdentity::load_dir(&out, role).unwrap();
+    }
+    let again = lab(&["keygen", "--out", out.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert!(lab(&["keygen", "--out", out.to_str().unwrap(), "--force"])
+        .status
+        .success());
+    refuses(
+        &["keygen", "--out", out.to_str().unwrap(), "--days", "0"],
+        &["--days: found 0"],
+    );
+}

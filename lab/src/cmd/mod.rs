@@ -3,10 +3,12 @@
 pub mod analyze;
 pub mod estimate;
 pub mod fit;
+pub mod keygen;
 pub mod merge;
 pub mod run;
 pub mod sweep;
 pub mod synth;
+pub mod thesis;
 
 use crate::InputError;
 
