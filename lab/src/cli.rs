@@ -142,7 +142,7 @@ pub enum Command {
 
 const SWEEP_EXAMPLES: &str = "\
 Examples:
-  # The full sweep: 6 modes × 8 delays × 3 seeds = 144 trials on foam.
+  # The full sweep: 6 modes × 9 delays × 3 seeds = 162 trials on foam.
   teleop-lab sweep --seeds 3 --out sweeps/foam
 
   # A quick look: two modes, three delays, 15 s trials, both materials.

@@ -398,7 +398,7 @@ fn help_teaches_sharding_and_merging() {
         "teleop-lab merge shards/* --out",
         "--compare-uplink <POLICY>",
         "[default: direct,spring,kv,hc,wave,auto]",
-        "[default: 0,50,100,200,400,800,1200,2000]",
+        "[default: 0,50,100,200,300,400,800,1200,2000]",
         "timing.txt",
         "Examples:",
     ] {
