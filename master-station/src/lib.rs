@@ -6,12 +6,16 @@
 //! adaptor or wave variables — and emits position commands and device forces, with the
 //! stale-link fade, saturation, slew limit and passivity controller inside. The
 //! `master-station` binary drives this core; so does `teleop-lab`, in virtual time.
+//!
+//! [`shell`] is that binary's I/O half — CLI and TOML file, the 1 kHz haptic loop thread, the
+//! QUIC link with reconnection, the simulated devices; the core modules never use it.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod config;
 pub mod core;
+pub mod shell;
 pub mod surface;
 
 pub use crate::config::MasterConfig;

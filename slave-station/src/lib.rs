@@ -6,6 +6,9 @@
 //! live guards on) and publishes only the parameters upstream — with the watchdog, limits and
 //! e-stop inside. The `slave-station` binary drives this core; so does `teleop-lab`, in
 //! virtual time.
+//!
+//! [`shell`] is that binary's I/O half — CLI and TOML file, the 200 Hz loop thread with the
+//! simulated robot, sensor and tissue, the QUIC listener; the core modules never use it.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -14,6 +17,7 @@ pub mod config;
 pub mod core;
 pub mod publish;
 pub mod safety;
+pub mod shell;
 
 pub use crate::config::{SafetyConfig, SlaveConfig, Uplink};
 pub use crate::core::{

@@ -1,5 +1,234 @@
 //! # teleop-tests — end-to-end tests over the real binaries
 //!
-//! One job: tests in `tests/` that run the real programs (`teleop-lab` now; the stations, the
-//! `netem` relay, the HTTP API and the dashboard later) as a user would, and check what they
-//! print and write. This library only holds helpers for finding and running those binaries.
+//! One job: tests in `tests/` that run the real programs (the stations now; the `netem`
+//! relay, the HTTP API and the dashboard later) as a user would, and check what they print
+//! and write. This library only holds helpers for finding and running those binaries:
+//!
+//! - [`binary`] builds a workspace binary (once per test process, a no-op when it is up to
+//!   date) with the profile of the running test and returns its path — `CARGO_BIN_EXE_*`
+//!   exists only for a package's own binaries, and cargo does not build a dependency's;
+//! - [`Process`] runs one, collects its stdout and stderr line by line, waits for a line or
+//!   an exit with a deadline, and kills the child when dropped, so a failing test leaves no
+//!   process behind.
+
+use std::io::Write;
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Condvar, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+/// `target/<profile>/`, from the running test executable (`target/<profile>/deps/NAME-HASH`).
+pub fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test knows its path");
+    let deps = exe.parent().expect("the test lives in a directory");
+    let dir = if deps.file_name().is_some_and(|n| n == "deps") {
+        deps.parent().expect("deps has a parent")
+    } else {
+        deps
+    };
+    dir.to_path_buf()
+}
+
+/// The path of the workspace binary `name` (of package `package`), built first with the
+/// profile of the running test. Panics with cargo's output if the build fails.
+pub fn binary(package: &str, name: &str) -> PathBuf {
+    static BUILT: OnceLock<Mutex<Vec<String>>> = OnceLock::new();
+    let built = BUILT.get_or_init(|| Mutex::new(Vec::new()));
+    let mut built = built.lock().unwrap_or_else(|p| p.into_inner());
+    let dir = profile_dir();
+    if !built.iter().any(|p| p == package) {
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "--quiet", "-p", package, "--bin", name]);
+        match dir.file_name().and_then(|n| n.to_str()) {
+            Some("debug") | None => {}
+            Some("release") => {
+                cmd.arg("--release");
+            }
+            Some(profile) => {
+                cmd.args(["--profile", profile]);
+            }
+        }
+        if let Some(target) = dir.parent() {
+            cmd.arg("--target-dir").arg(target);
+        }
+        let out = cmd.output().expect("cargo runs");
+        assert!(
+            out.status.success(),
+            "cannot build {name}:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        built.push(package.to_owned());
+    }
+    let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    assert!(path.exists(), "{} was not built", path.display());
+    path
+}
+
+/// Lines a child printed on one stream, shared with the reader thread.
+#[derive(Debug, Default)]
+struct Lines {
+    lines: Mutex<(Vec<String>, bool)>,
+    grew: Condvar,
+}
+
+impl Lines {
+    fn collect(stream: impl Read + Send + 'static) -> Arc<Lines> {
+        let lines = Arc::new(Lines::default());
+        let sink = Arc::clone(&lines);
+        std::thread::spawn(move || {
+            for line in BufReader::new(stream).lines() {
+                let Ok(line) = line else { break };
+                let mut l = sink.lines.lock().unwrap_or_else(|p| p.into_inner());
+                l.0.push(line);
+                sink.grew.notify_all();
+            }
+            sink.lines.lock().unwrap_or_else(|p| p.into_inner()).1 = true;
+            sink.grew.notify_all();
+        });
+        lines
+    }
+
+    fn snapshot(&self) -> Vec<String> {
+        self.lines
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .0
+            .clone()
+    }
+
+    fn wait_for(&self, within: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
+        let deadline = Instant::now() + within;
+        let mut guard = self.lines.lock().unwrap_or_else(|p| p.into_inner());
+        loop {
+            if let Some(l) = guard.0.iter().find(|l| pred(l)) {
+                return Some(l.clone());
+            }
+            let now = Instant::now();
+            if guard.1 || now >= deadline {
+                return None;
+            }
+            guard = self
+                .grew
+                .wait_timeout(guard, deadline - now)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+}
+
+/// A running program whose output is being collected. Killed when dropped.
+#[derive(Debug)]
+pub struct Process {
+    name: String,
+    child: Child,
+    stdin: Option<ChildStdin>,
+    stdout: Arc<Lines>,
+    stderr: Arc<Lines>,
+}
+
+impl Process {
+    /// Starts `exe` with `args` in `cwd`, stdin from /dev/null, stdout and stderr collected.
+    pub fn start(exe: &Path, args: &[&str], cwd: &Path) -> Process {
+        Process::spawn(exe, args, cwd, Stdio::null())
+    }
+
+    /// Like [`Process::start`], with stdin a pipe that [`Process::send_line`] writes to.
+    pub fn start_with_stdin(exe: &Path, args: &[&str], cwd: &Path) -> Process {
+        Process::spawn(exe, args, cwd, Stdio::piped())
+    }
+
+    fn spawn(exe: &Path, args: &[&str], cwd: &Path, stdin: Stdio) -> Process {
+        let mut child = Command::new(exe)
+            .args(args)
+            .current_dir(cwd)
+            .stdin(stdin)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .env("RUST_LOG", "info")
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {}: {e}", exe.display()));
+        let stdout = Lines::collect(child.stdout.take().expect("piped"));
+        let stderr = Lines::collect(child.stderr.take().expect("piped"));
+        Process {
+            stdin: child.stdin.take(),
+            name: exe
+                .file_name()
+                .map_or("?".into(), |n| n.to_string_lossy().into_owned()),
+            child,
+            stdout,
+            stderr,
+        }
+    }
+
+    /// Writes `line` and a newline to the child's stdin (started with
+    /// [`Process::start_with_stdin`]).
+    pub fn send_line(&mut self, line: &str) {
+        let stdin = self.stdin.as_mut().expect("started with a stdin pipe");
+        writeln!(stdin, "{line}").expect("the child reads stdin");
+        stdin.flush().expect("the child reads stdin");
+    }
+
+    /// The first stdout line matching `pred`, waiting up to `within`.
+    pub fn stdout_line(&self, within: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
+        self.stdout.wait_for(within, pred)
+    }
+
+    /// The first stderr line matching `pred`, waiting up to `within`.
+    pub fn stderr_line(&self, within: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
+        self.stderr.wait_for(within, pred)
+    }
+
+    /// Everything on stderr so far.
+    pub fn stderr(&self) -> Vec<String> {
+        self.stderr.snapshot()
+    }
+
+    /// Everything on stdout so far.
+    pub fn stdout(&self) -> Vec<String> {
+        self.stdout.snapshot()
+    }
+
+    /// Waits up to `within` for the exit; kills the child and panics (with its stderr) if it
+    /// does not exit in time.
+    pub fn wait(&mut self, within: Duration) -> ExitStatus {
+        let deadline = Instant::now() + within;
+        loop {
+            if let Some(status) = self.child.try_wait().expect("waitable") {
+                // Let the reader threads see the end of the pipes.
+                self.stderr.wait_for(Duration::from_secs(2), |_| false);
+                return status;
+            }
+            if Instant::now() >= deadline {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                panic!(
+                    "{} did not exit within {within:?}; stderr:\n{}",
+                    self.name,
+                    self.stderr().join("\n")
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The child's process id.
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Kills the child now (SIGKILL: no orderly shutdown) and reaps it.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            self.kill();
+        }
+    }
+}

@@ -1,0 +1,90 @@
+//! The `master-station` program around the sans-IO core: the I/O half.
+//!
+//! | file | job |
+//! |---|---|
+//! | [`cli`] | the command line; flags override the file |
+//! | [`config_file`] | the TOML file: `[network]`, `[log]`, `[station]`, `[devices]`, `[operator]` |
+//! | [`devices`] | the simulated surgeon and Phantom Omni |
+//! | [`control_loop`] | the 1 kHz haptic loop thread that owns the core |
+//! | [`network`] | connect, serve the link, reconnect (tokio) |
+//! | [`console`] | `mode NAME`, `estop`, `reset` on stdin |
+//!
+//! Threads: the haptic loop (absolute deadlines, never awaits), a tokio multi-thread runtime
+//! for the link (two workers), and the console reader. The loop and the link exchange encoded
+//! envelopes through a bounded [`Exchange`] (drop-oldest for
+//! datagrams, ordered and bounded for the control stream).
+
+pub mod cli;
+pub mod config_file;
+pub mod console;
+pub mod control_loop;
+pub mod devices;
+pub mod network;
+
+use std::sync::Arc;
+use std::time::Duration;
+use teleop_protocol::link::TlsIdentity;
+use teleop_protocol::Role;
+use teleop_runtime::{Exchange, Ring, Shutdown, StationClock};
+use tracing::info;
+
+/// How long the network side may take to close the link after the loop stopped.
+const CLOSE_GRACE: Duration = Duration::from_secs(2);
+
+/// Runs the station until Ctrl-C, SIGTERM or `--duration-s`.
+pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
+    let settings = cli.settings()?;
+    let addr = settings.connect_addr()?;
+    let identity = TlsIdentity::load_dir(&settings.network.cert_dir, Role::Master)?;
+    let clock = StationClock::start();
+    let exchange = Arc::new(Exchange::new());
+    let shutdown = Shutdown::new();
+    let commands = Arc::new(Ring::new(16));
+    console::spawn(Arc::clone(&commands));
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .thread_name("master-net")
+        .enable_all()
+        .build()?;
+    let target = network::Target {
+        addr,
+        server_name: settings.network.server_name.clone(),
+        identity,
+        seed: settings.operator.seed,
+    };
+    let haptic = control_loop::spawn(control_loop::LoopContext {
+        settings,
+        clock,
+        exchange: Arc::clone(&exchange),
+        commands,
+        shutdown: shutdown.clone(),
+    })?;
+    let run_for = cli.duration_s.map(Duration::from_secs_f64);
+    let net_result = runtime.block_on(async {
+        let net = tokio::spawn(network::run(
+            target,
+            Arc::clone(&exchange),
+            shutdown.clone(),
+        ));
+        let signals = {
+            let shutdown = shutdown.clone();
+            tokio::spawn(async move { shutdown.on_signal_or_after(run_for).await })
+        };
+        let result = match net.await {
+            Ok(r) => r,
+            Err(e) => Err(anyhow::anyhow!("network task failed: {e}")),
+        };
+        shutdown.trigger();
+        signals.abort();
+        result
+    });
+    let loop_result = haptic
+        .join()
+        .map_err(|_| anyhow::anyhow!("the haptic loop panicked"))?;
+    runtime.shutdown_timeout(CLOSE_GRACE);
+    net_result?;
+    loop_result?;
+    info!("master station stopped");
+    Ok(())
+}

@@ -1,0 +1,253 @@
+//! The 200 Hz control and estimation loop: a dedicated thread on absolute deadlines that
+//! owns the [`SlaveCore`] and the simulated world.
+//!
+//! Per tick, in the core's documented call order: take the link events and control messages
+//! (a new session gets a fresh core; a lost one keeps the old core, whose watchdog holds and
+//! then retracts), then the datagrams; step the physics to the tick and
+//! [`SlaveCore::handle_sample`]; queue every [`SlaveCore::poll_transmit`] and apply
+//! [`SlaveCore::poll_actuation`]. Time for the core is the tick's deadline in µs since the
+//! station started. Nothing here blocks but the ticker.
+
+use super::config_file::SlaveFile;
+use super::devices::SimWorld;
+use crate::core::{SlaveCore, SlaveSample, SlaveStatus};
+use crate::safety::Watchdog;
+use std::sync::Arc;
+use teleop_protocol::{EStopReason, Mode, SessionId};
+use teleop_runtime::{
+    Exchange, Inbound, PeriodSummary, SessionEnd, Shutdown, StationClock, Ticker,
+};
+use tracing::{info, warn};
+
+/// What the loop needs.
+pub struct LoopContext {
+    /// The station's configuration.
+    pub settings: SlaveFile,
+    /// The station clock.
+    pub clock: StationClock,
+    /// Bytes to and from the network.
+    pub exchange: Arc<Exchange>,
+    /// The stop flag.
+    pub shutdown: Shutdown,
+}
+
+/// Starts the loop thread. It runs until the stop flag is set; an error sets the flag too.
+pub fn spawn(ctx: LoopContext) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>> {
+    std::thread::Builder::new()
+        .name("control-loop".into())
+        .spawn(move || {
+            let shutdown = ctx.shutdown.clone();
+            let result = run(ctx);
+            if let Err(e) = &result {
+                warn!("control loop stopped: {e:#}");
+            }
+            shutdown.trigger();
+            result
+        })
+}
+
+fn run(ctx: LoopContext) -> anyhow::Result<()> {
+    let LoopContext {
+        settings,
+        clock,
+        exchange,
+        shutdown,
+    } = ctx;
+    let cfg = settings.station;
+    let (env_name, env) = settings.environment.load()?;
+    let mut ticker = Ticker::at_rate(clock, cfg.rate_hz);
+    let start_us = clock.now_us();
+    let mut world = SimWorld::new(&settings.devices, env, start_us)?;
+    let status_every_us = (settings.log.status_every_s * 1e6) as u64;
+    let mut session = 0u64;
+    let mut link_up = false;
+    let mut core = SlaveCore::new(cfg, SessionId(0))?;
+    let (mut ordered, mut datagrams) = (Vec::new(), Vec::new());
+    let mut watch = Watch::default();
+    // The e-stop outlives a session: latched until a master resets it.
+    let mut latched: Option<EStopReason> = None;
+    let mut next_status_us = start_us + status_every_us;
+    let mut last = SlaveSample::default();
+    info!(rate_hz = cfg.rate_hz, mode = %cfg.mode, env = %env_name, "control loop running");
+    while !shutdown.is_triggered() {
+        let tick = ticker.wait();
+        let now = tick.due_us;
+        exchange.take_ordered(&mut ordered);
+        for item in ordered.drain(..) {
+            match item {
+                Inbound::Up { session: s, peer } => {
+                    session = s;
+                    link_up = true;
+                    core = SlaveCore::new(cfg, SessionId(s))?;
+                    watch = Watch::default();
+                    info!(%peer, session, "master connected: new session");
+                    if let Some(reason) = latched {
+                        warn!(%reason, "the e-stop is still latched: holding, telling the master");
+                        core.estop(now, reason);
+                    }
+                }
+                Inbound::Stream(p) if p.session == session => core.handle_stream(now, &p.bytes),
+                Inbound::Stream(_) => {}
+                Inbound::Down { session: s, end } if s == session => {
+                    link_up = false;
+                    match end {
+                        SessionEnd::PeerClosed | SessionEnd::Stopped => info!(
+                            session,
+                            "session over ({end}): the watchdog holds, then retracts"
+                        ),
+                        _ => warn!(
+                            session,
+                            "master link lost ({end}): the watchdog holds, then retracts"
+                        ),
+                    }
+                }
+                Inbound::Down { .. } => {}
+            }
+        }
+        exchange.take_datagrams(&mut datagrams);
+        for p in datagrams.drain(..).filter(|p| p.session == session) {
+            core.handle_datagram(now, &p.bytes);
+        }
+
+        last = world.sample(now);
+        core.handle_sample(now, last);
+        // Without a link the core's messages have nowhere to go (a new session starts afresh).
+        while let Some(t) = core.poll_transmit() {
+            if link_up {
+                exchange.send(session, t);
+            }
+        }
+        if let Some(a) = core.poll_actuation() {
+            world.actuate(a.x_target_mm);
+        }
+
+        let status = core.status();
+        latched = status.estop.map(EStopReason::from);
+        watch.log_changes(&status, &core);
+        if status_every_us > 0 && now >= next_status_us {
+            next_status_us = now + status_every_us;
+            log_status(
+                session,
+                link_up,
+                &status,
+                &last,
+                world.surface_mm(now),
+                &ticker.take_stats(),
+            );
+        }
+    }
+    let s = ticker.take_stats();
+    info!(
+        overruns = s.overruns,
+        x_mm = format_args!("{:.2}", last.x_mm),
+        "control loop stopped"
+    );
+    Ok(())
+}
+
+/// Remembers what was last logged, to log changes once.
+#[derive(Debug, Default)]
+struct Watch {
+    hello: bool,
+    mode: Option<Mode>,
+    contact: bool,
+    watchdog: Option<Watchdog>,
+    estop: Option<u16>,
+    invalid: u64,
+    force_limit: u64,
+}
+
+impl Watch {
+    fn log_changes(&mut self, s: &SlaveStatus, core: &SlaveCore) {
+        if s.connected && !self.hello {
+            info!("the master said hello: session established");
+        }
+        self.hello = s.connected;
+        if self.mode != Some(s.mode) {
+            if self.mode.is_some() {
+                info!(mode = %s.mode, "mode changed");
+            }
+            self.mode = Some(s.mode);
+        }
+        if s.in_contact != self.contact {
+            match (s.in_contact, s.surface_mm) {
+                (true, Some(surface)) => info!(
+                    surface_mm = format_args!("{surface:.2}"),
+                    "contact: estimating the tissue"
+                ),
+                _ => info!("contact released"),
+            }
+            self.contact = s.in_contact;
+        }
+        if self.watchdog != Some(s.watchdog) {
+            match s.watchdog {
+                Watchdog::Holding => warn!("watchdog: no valid command, holding position"),
+                Watchdog::Retracting => {
+                    warn!("watchdog: no valid command for long, retracting above the surface")
+                }
+                Watchdog::Tracking if self.watchdog.is_some() => {
+                    info!("watchdog: commands arriving, tracking the master")
+                }
+                _ => {}
+            }
+            self.watchdog = Some(s.watchdog);
+        }
+        if s.estop != self.estop {
+            match s.estop {
+                Some(code) => warn!(reason = %EStopReason::from(code), "E-STOP latched: holding"),
+                None => info!("e-stop cleared"),
+            }
+            self.estop = s.estop;
+        }
+        if s.limits.force > self.force_limit {
+            if self.force_limit == 0 {
+                warn!("force limit reached: the target may not go deeper");
+            }
+            self.force_limit = s.limits.force;
+        }
+        if s.counters.wire.invalid > self.invalid {
+            if let Some(e) = core.last_decode_error() {
+                warn!(
+                    invalid = s.counters.wire.invalid,
+                    "dropped invalid messages from the master; the last: {e}"
+                );
+            }
+            self.invalid = s.counters.wire.invalid;
+        }
+    }
+}
+
+fn log_status(
+    session: u64,
+    link_up: bool,
+    s: &SlaveStatus,
+    sample: &SlaveSample,
+    surface_mm: f64,
+    p: &PeriodSummary,
+) {
+    info!(
+        session,
+        link_up,
+        mode = %s.mode,
+        in_contact = s.in_contact,
+        watchdog = ?s.watchdog,
+        force_n = format_args!("{:.3}", sample.force_n),
+        depth_mm = format_args!("{:.2}", sample.x_mm - surface_mm),
+        target_mm = format_args!("{:.2}", s.x_target_mm),
+        k = format_args!("{:.4}", s.k),
+        b = format_args!("{:.2e}", s.b),
+        n = format_args!("{:.2}", s.n),
+        lambda = format_args!("{:.4}", s.lambda),
+        e_est_n = format_args!("{:.3}", s.e_est_n),
+        confidence = format_args!("{:.2}", s.confidence),
+        received = s.counters.wire.received,
+        invalid = s.counters.wire.invalid,
+        period_mean_us = format_args!("{:.1}", p.mean_us),
+        period_max_us = p.max_us,
+        period_p99_err_us = p.p99_error_us,
+        late_max_us = p.late_max_us,
+        busy_max_us = p.busy_max_us,
+        overruns = p.overruns,
+        "status"
+    );
+}

@@ -1,0 +1,76 @@
+//! The `slave-station` program around the sans-IO core: the I/O half.
+//!
+//! | file | job |
+//! |---|---|
+//! | [`cli`] | the command line; flags override the file |
+//! | [`config_file`] | the TOML file: `[network]`, `[log]`, `[station]`, `[devices]`, `[environment]` |
+//! | [`devices`] | the simulated robot, force sensor and tissue (10 kHz physics per tick) |
+//! | [`control_loop`] | the 200 Hz control and estimation loop thread that owns the core |
+//! | [`network`] | accept one master at a time, serve its link (tokio) |
+//!
+//! Threads: the control loop (absolute deadlines, never awaits) and a tokio multi-thread
+//! runtime for the link (two workers). They exchange encoded envelopes through a bounded
+//! [`Exchange`] (drop-oldest for datagrams, ordered and bounded for
+//! the control stream).
+
+pub mod cli;
+pub mod config_file;
+pub mod control_loop;
+pub mod devices;
+pub mod network;
+
+use std::io::Write;
+use std::sync::Arc;
+use std::time::Duration;
+use teleop_protocol::link::{Link, TlsIdentity};
+use teleop_protocol::Role;
+use teleop_runtime::{Exchange, Shutdown, StationClock};
+use tracing::info;
+
+/// How long the network side may take to close the link after the loop stopped.
+const CLOSE_GRACE: Duration = Duration::from_secs(2);
+
+/// Runs the station until Ctrl-C, SIGTERM or `--duration-s`.
+pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
+    let settings = cli.settings()?;
+    let identity = TlsIdentity::load_dir(&settings.network.cert_dir, Role::Slave)?;
+    let clock = StationClock::start();
+    let exchange = Arc::new(Exchange::new());
+    let shutdown = Shutdown::new();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .thread_name("slave-net")
+        .enable_all()
+        .build()?;
+    let listener = runtime.block_on(async { Link::listen(settings.network.listen, &identity) })?;
+    let bound = listener.local_addr()?;
+    // The one line on stdout: scripts and tests read the port from it.
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "listening on {bound}")?;
+    out.flush()?;
+    drop(out);
+
+    let control = control_loop::spawn(control_loop::LoopContext {
+        settings,
+        clock,
+        exchange: Arc::clone(&exchange),
+        shutdown: shutdown.clone(),
+    })?;
+    let run_for = cli.duration_s.map(Duration::from_secs_f64);
+    runtime.block_on(async {
+        let net = tokio::spawn(network::run(
+            listener,
+            Arc::clone(&exchange),
+            shutdown.clone(),
+        ));
+        shutdown.on_signal_or_after(run_for).await;
+        let _ = tokio::time::timeout(CLOSE_GRACE, net).await;
+    });
+    let loop_result = control
+        .join()
+        .map_err(|_| anyhow::anyhow!("the control loop panicked"))?;
+    runtime.shutdown_timeout(CLOSE_GRACE);
+    loop_result?;
+    info!("slave station stopped");
+    Ok(())
+}

@@ -1,0 +1,268 @@
+//! The two stations as separate processes over QUIC on 127.0.0.1: they connect, the master
+//! feels the tissue the slave touches, the master reconnects after the slave restarts, a
+//! master from another CA is refused, and the configuration file fails loudly and by name.
+//!
+//! Every wait has a deadline and every child is killed when its guard drops. No timing is
+//! asserted: the loop period figures in the status lines are only parsed, never judged.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use teleop_protocol::link::keygen;
+use teleop_tests::{binary, Process};
+
+const WAIT: Duration = Duration::from_secs(30);
+
+fn slave_exe() -> PathBuf {
+    binary("slave-station", "slave-station")
+}
+
+fn master_exe() -> PathBuf {
+    binary("master-station", "master-station")
+}
+
+/// Starts a slave on `listen` and returns it with the address it bound.
+fn start_slave(dir: &Path, listen: &str, extra: &[&str]) -> (Process, SocketAddr) {
+    let mut args = vec!["--listen", listen, "--certs", "certs"];
+    args.extend_from_slice(extra);
+    let slave = Process::start(&slave_exe(), &args, dir);
+    let line = slave
+        .stdout_line(WAIT, |l| l.starts_with("listening on "))
+        .unwrap_or_else(|| {
+            panic!(
+                "no `listening on` line; stderr:\n{}",
+                slave.stderr().join("\n")
+            )
+        });
+    let addr = line["listening on ".len()..].parse().expect("an address");
+    (slave, addr)
+}
+
+/// The value of `key=` in a log line, if present.
+fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
+    line.split_whitespace()
+        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
+}
+
+fn status_lines(p: &Process) -> Vec<String> {
+    p.stderr()
+        .into_iter()
+        .filter(|l| l.contains(" status ") && l.contains("force_n="))
+        .collect()
+}
+
+fn certs_dir() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    keygen(&dir.path().join("certs")).unwrap();
+    dir
+}
+
+#[test]
+fn master_and_slave_connect_and_the_master_feels_the_contact() {
+    let dir = certs_dir();
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &["--duration-s", "10"]);
+    let addr = addr.to_string();
+    let mut master = Process::start(
+        &master_exe(),
+        &["--connect", &addr, "--certs", "certs", "--duration-s", "6"],
+        dir.path(),
+    );
+    let status = master.wait(WAIT);
+    let log = master.stderr().join("\n");
+    assert!(status.success(), "master exited with {status}:\n{log}");
+    assert!(log.contains("connected to the slave"), "{log}");
+    let forces: Vec<f64> = status_lines(&master)
+        .iter()
+        .filter_map(|l| field(l, "force_n")?.parse().ok())
+        .collect();
+    assert!(!forces.is_empty(), "no status line with a force:\n{log}");
+    assert!(forces.iter().all(|f| f.is_finite()), "{forces:?}");
+    assert!(
+        forces.iter().any(|&f| f > 0.05),
+        "the master never felt the tissue: {forces:?}"
+    );
+    // The loop period is reported (not judged: no timing assertions in tests).
+    assert!(status_lines(&master)
+        .iter()
+        .any(|l| field(l, "period_mean_us").is_some_and(|v| v.parse::<f64>().is_ok())));
+
+    let status = slave.wait(WAIT);
+    let slave_log = slave.stderr().join("\n");
+    assert!(status.success(), "slave exited with {status}:\n{slave_log}");
+    assert!(
+        status_lines(&slave)
+            .iter()
+            .any(|l| field(l, "in_contact") == Some("true")),
+        "the slave was never in contact:\n{slave_log}"
+    );
+    assert!(slave_log.contains("accepted a master"), "{slave_log}");
+}
+
+#[test]
+fn the_master_reconnects_with_a_new_session_after_the_slave_restarts() {
+    let dir = certs_dir();
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let addr_s = addr.to_string();
+    let mut master = Process::start(
+        &master_exe(),
+        &[
+            "--connect",
+            &addr_s,
+            "--certs",
+            "certs",
+            "--duration-s",
+            "15",
+        ],
+        dir.path(),
+    );
+    assert!(
+        master
+            .stderr_line(WAIT, |l| l.contains("the slave said hello"))
+            .is_some(),
+        "{}",
+        master.stderr().join("\n")
+    );
+    // The slave dies without a word; a new one comes up on the same port.
+    slave.kill();
+    let (_slave2, _) = start_slave(dir.path(), &addr_s, &[]);
+    let reconnected = master.stderr_line(WAIT, |l| {
+        l.contains("connected to the slave") && field(l, "session") == Some("2")
+    });
+    assert!(
+        reconnected.is_some(),
+        "no second session:\n{}",
+        master.stderr().join("\n")
+    );
+    let status = master.wait(WAIT);
+    assert!(status.success(), "{}", master.stderr().join("\n"));
+}
+
+#[test]
+fn an_e_stop_from_the_console_stays_latched_across_a_reconnection_until_reset() {
+    let dir = certs_dir();
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let addr_s = addr.to_string();
+    let mut master = Process::start_with_stdin(
+        &master_exe(),
+        &[
+            "--connect",
+            &addr_s,
+            "--certs",
+            "certs",
+            "--duration-s",
+            "20",
+        ],
+        dir.path(),
+    );
+    let said_hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    assert!(said_hello.is_some(), "{}", master.stderr().join("\n"));
+    master.send_line("estop");
+    let latched = |p: &Process| p.stderr_line(WAIT, |l| l.contains("E-STOP latched"));
+    assert!(latched(&slave).is_some(), "{}", slave.stderr().join("\n"));
+    // A new slave on the same port: the master's next session carries the e-stop over.
+    slave.kill();
+    let (slave2, _) = start_slave(dir.path(), &addr_s, &[]);
+    assert!(latched(&slave2).is_some(), "{}", slave2.stderr().join("\n"));
+    assert!(master
+        .stderr()
+        .iter()
+        .any(|l| l.contains("the e-stop is still latched")));
+    master.send_line("reset");
+    let cleared = slave2.stderr_line(WAIT, |l| l.contains("e-stop cleared"));
+    assert!(cleared.is_some(), "{}", slave2.stderr().join("\n"));
+}
+
+#[test]
+fn a_master_whose_certificate_another_ca_signed_is_refused() {
+    let dir = certs_dir();
+    // The intruder trusts our CA (so it would accept our slave) but carries a certificate
+    // from another keygen run.
+    let other = tempfile::tempdir().unwrap();
+    keygen(other.path()).unwrap();
+    let intruder = dir.path().join("intruder");
+    std::fs::create_dir(&intruder).unwrap();
+    std::fs::copy(dir.path().join("certs/ca.pem"), intruder.join("ca.pem")).unwrap();
+    for f in ["master.pem", "master.key"] {
+        std::fs::copy(other.path().join(f), intruder.join(f)).unwrap();
+    }
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let addr = addr.to_string();
+    let mut master = Process::start(
+        &master_exe(),
+        &[
+            "--connect",
+            &addr,
+            "--certs",
+            "intruder",
+            "--duration-s",
+            "20",
+        ],
+        dir.path(),
+    );
+    let status = master.wait(WAIT);
+    let log = master.stderr().join("\n");
+    assert!(!status.success(), "the intruder was not refused:\n{log}");
+    assert!(log.contains("refused"), "{log}");
+    let refusal = slave.stderr_line(WAIT, |l| {
+        l.contains("refused a master: its certificate is not signed by our CA")
+    });
+    assert!(refusal.is_some(), "{}", slave.stderr().join("\n"));
+    assert!(!slave
+        .stderr()
+        .iter()
+        .any(|l| l.contains("accepted a master")));
+}
+
+#[test]
+fn the_default_configuration_round_trips_and_bad_keys_are_named() {
+    let dir = certs_dir();
+    // Nothing listens on port 9 (discard) of loopback; no default port is taken from others.
+    let stations = [
+        (slave_exe(), ["--listen", "127.0.0.1:0"]),
+        (master_exe(), ["--connect", "127.0.0.1:9"]),
+    ];
+    for (exe, addr) in stations {
+        let out = std::process::Command::new(&exe)
+            .arg("--print-default-config")
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert!(text.contains("[station]") && text.contains("# "), "{text}");
+        let file = dir.path().join("default.toml");
+        std::fs::write(&file, &text).unwrap();
+        // The printed file is accepted as it stands.
+        let mut p = Process::start(
+            &exe,
+            &[
+                "--config",
+                "default.toml",
+                addr[0],
+                addr[1],
+                "--duration-s",
+                "0.3",
+            ],
+            dir.path(),
+        );
+        // (The master reaches no slave, which is fine: it retries until the duration ends.)
+        let status = p.wait(WAIT);
+        assert!(status.success(), "{}", p.stderr().join("\n"));
+
+        std::fs::write(&file, text.replace("rate_hz", "rate_hzz")).unwrap();
+        let mut p = Process::start(&exe, &["--config", "default.toml"], dir.path());
+        let status = p.wait(WAIT);
+        let log = p.stderr().join("\n");
+        assert!(!status.success());
+        assert!(
+            log.contains("rate_hzz") && log.contains("default.toml"),
+            "{log}"
+        );
+
+        let help = std::process::Command::new(&exe)
+            .arg("--help")
+            .output()
+            .unwrap();
+        let help = String::from_utf8(help.stdout).unwrap();
+        assert!(help.contains("--print-default-config") && help.contains("--duration-s"));
+    }
+}
