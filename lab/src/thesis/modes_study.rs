@@ -16,7 +16,6 @@ use crate::report::{plot_force_indentation, ForceIndentation, ReportError};
 use crate::trial::{EnvChoice, TrialConfig, TrialOutput};
 use std::path::Path;
 use teleop_control::metrics::fit::optimal_solution;
-use teleop_control::metrics::prediction::{prediction_error, DEFAULT_WINDOW_S};
 use teleop_control::metrics::rmse;
 use teleop_control::model::Model;
 use teleop_control::record::Record;
@@ -97,29 +96,9 @@ pub fn measure(cfg: &TrialConfig, out: &TrialOutput) -> ModeTrial {
     let r = &out.records;
     let (from, to) = out.palpation_s.unwrap_or((f64::NAN, f64::NAN));
     let inside = |t: f64| t >= from && t <= to;
-    let slave: Vec<Record> = r
-        .slave
-        .iter()
-        .filter(|s| inside(s.time_s))
-        .map(|s| Record {
-            time_s: s.time_s,
-            x_mm: s.x_mm,
-            xdot_mm_s: s.xdot_mm_s,
-            force_n: s.force_n,
-        })
-        .collect();
-    let master: Vec<Record> = r
-        .master
-        .iter()
-        .map(|m| Record {
-            time_s: m.time_s,
-            x_mm: m.x_mm,
-            xdot_mm_s: m.xdot_mm_s,
-            force_n: m.force_n,
-        })
-        .collect();
+    let slave = crate::trial::slave_records(out, from, to);
     let model = model_of(cfg.mode);
-    let pred = prediction_error(&slave, &master, from, DEFAULT_WINDOW_S);
+    let pred = crate::trial::prediction_over(out, from, to);
     let updates = || r.params.iter().filter(|p| p.updated && inside(p.time_s));
     let lambda = cfg.slave.lambda_static.unwrap_or(f64::NAN);
     let profile = (cfg.seed == 1).then(|| ForceIndentation {

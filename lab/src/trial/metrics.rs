@@ -3,27 +3,30 @@
 use super::config::TrialConfig;
 use super::harness::TrialOutput;
 use crate::summary::TrialSummary;
-use teleop_control::metrics::prediction::{prediction_error, DEFAULT_WINDOW_S};
+use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
 use teleop_control::metrics::rmse;
 use teleop_control::record::Record;
 
-/// The summary of a trial (everything but `wall_ms`, which the caller measures).
-pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSummary {
-    let r = &out.records;
-    let (from, to) = out.palpation_s.unwrap_or((0.0, cfg.duration_s));
-    let in_palpation = |t: f64| t >= from && t <= to;
-    let slave: Vec<Record> = r
+/// The slave's samples with `from ≤ t ≤ to` as records.
+pub fn slave_records(out: &TrialOutput, from: f64, to: f64) -> Vec<Record> {
+    out.records
         .slave
         .iter()
-        .filter(|s| in_palpation(s.time_s))
+        .filter(|s| s.time_s >= from && s.time_s <= to)
         .map(|s| Record {
             time_s: s.time_s,
             x_mm: s.x_mm,
             xdot_mm_s: s.xdot_mm_s,
             force_n: s.force_n,
         })
-        .collect();
-    let master: Vec<Record> = r
+        .collect()
+}
+
+/// The prediction error (ESTIMATION.md) of the slave samples with `from ≤ t ≤ to` against
+/// the whole master record.
+pub fn prediction_over(out: &TrialOutput, from: f64, to: f64) -> PredictionError {
+    let master: Vec<Record> = out
+        .records
         .master
         .iter()
         .map(|m| Record {
@@ -33,7 +36,20 @@ pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSum
             force_n: m.force_n,
         })
         .collect();
-    let pred = prediction_error(&slave, &master, from, DEFAULT_WINDOW_S);
+    prediction_error(
+        &slave_records(out, from, to),
+        &master,
+        from,
+        DEFAULT_WINDOW_S,
+    )
+}
+
+/// The summary of a trial (everything but `wall_ms`, which the caller measures).
+pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSummary {
+    let r = &out.records;
+    let (from, to) = out.palpation_s.unwrap_or((0.0, cfg.duration_s));
+    let pred = prediction_over(out, from, to);
+    let slave: Vec<Record> = slave_records(out, from, to);
     TrialSummary {
         mode: cfg.mode.to_string(),
         delay_ms: cfg.delay_ms,

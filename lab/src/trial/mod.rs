@@ -10,5 +10,5 @@ mod records;
 
 pub use config::{EnvChoice, TrialConfig};
 pub use harness::{run, TrialOutput};
-pub use metrics::summarize;
+pub use metrics::{prediction_over, slave_records, summarize};
 pub use records::{MasterRow, ParamsRow, Records, SlaveRow};
