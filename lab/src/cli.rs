@@ -30,9 +30,12 @@ Examples:
   teleop-lab estimate --input foam.csv --model hc --adaptive --output est.csv
   teleop-lab fit --input foam.csv --model hc
   teleop-lab analyze --slave slave.csv --master master.csv --from-s 10
+  teleop-lab export --mcap slave.mcap --out rec
+  teleop-lab analyze --slave-mcap slave.mcap --master-mcap master.mcap
   teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300
   teleop-lab sweep --seeds 3 --out sweeps/foam
-  teleop-lab merge shards/* --out sweeps/foam";
+  teleop-lab merge shards/* --out sweeps/foam
+  teleop-lab demo --delay-ms 300 --duration-s 60";
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
@@ -54,9 +57,25 @@ pub enum Command {
     /// same position moving the same way, and takes e_pred = F_m − F_s. Prints
     /// `{"prediction_rmse_n":…, "matched":…, "unmatched":…}` on stdout; --output writes
     /// `time_s,k_m,e_pred_n` (k_m is the 0-based master row, −1 when unmatched). Both records
-    /// must be on one clock; extra columns after the first four are ignored.
+    /// must be on one clock; extra columns after the first four are ignored. Give either the
+    /// two CSVs (--slave, --master) or the two stations' MCAP recordings (--slave-mcap,
+    /// --master-mcap): the slave's times are then put on the master's clock with the median
+    /// clock offset the master recorded from the heartbeats, and --from-s is master time.
     #[command(allow_negative_numbers = true)]
     Analyze(AnalyzeArgs),
+    /// Export a station's MCAP recording (`--record FILE.mcap`) as the record CSV.
+    ///
+    /// Writes DIR/master.csv or DIR/slave.csv (by the recording's manifest) in the record
+    /// format, time in s on that station's clock — master: the raw stylus position and the
+    /// predicted force, then rendered_n, blend_hc, fade, mode; slave: the penetration below
+    /// the simulated environment's true surface and the measured force, then target_mm,
+    /// in_contact, k, b, n, lambda, e_est_n, confidence, surface_mm — and DIR/manifest.toml
+    /// (role, git commit, seeds, versions, the configuration). A recording cut short (the
+    /// station was killed) is read up to its last complete chunk, with a note on stderr.
+    #[command(
+        after_help = "Examples:\n  teleop-lab export --mcap master.mcap --out rec\n  teleop-lab export --mcap slave.mcap --out rec"
+    )]
+    Export(ExportArgs),
     /// The optimal solution (thesis §4.2.3): one parameter set fitted to a whole record.
     ///
     /// Fits the in-contact samples (x > 0 mm, F > 0.1 N): kv by linear least squares, hc by
@@ -138,6 +157,14 @@ pub enum Command {
     /// DIR/thesis.md, a CSV per table and SVG figures.
     #[command(after_help = crate::thesis::cli::THESIS_AFTER_HELP)]
     Thesis(crate::thesis::cli::ThesisArgs),
+    /// Start the live stack on this machine: slave-station, the netem relay, master-station.
+    ///
+    /// Real processes over loopback QUIC with mutual TLS, the relay delaying each direction
+    /// by --delay-ms: the quick start. Writes each child's log, endpoints.json (addresses,
+    /// PIDs) once all are up and summary.json (prediction RMSE, max force, uplink rate) at
+    /// the end; runs --duration-s or until Ctrl-C, which stops every child cleanly.
+    #[command(allow_negative_numbers = true, after_help = crate::demo::cli::DEMO_AFTER_HELP)]
+    Demo(crate::demo::DemoArgs),
 }
 
 const SWEEP_EXAMPLES: &str = "\
@@ -247,10 +274,16 @@ pub struct ForgettingArgs {
 pub struct AnalyzeArgs {
     /// The slave record (measured force F_s).
     #[arg(long, value_name = "S.csv")]
-    pub slave: PathBuf,
+    pub slave: Option<PathBuf>,
     /// The master record (predicted force F_m in force_n).
     #[arg(long, value_name = "M.csv")]
-    pub master: PathBuf,
+    pub master: Option<PathBuf>,
+    /// The slave's MCAP recording (instead of --slave).
+    #[arg(long, value_name = "S.mcap")]
+    pub slave_mcap: Option<PathBuf>,
+    /// The master's MCAP recording (instead of --master).
+    #[arg(long, value_name = "M.mcap")]
+    pub master_mcap: Option<PathBuf>,
     /// Evaluate only slave samples at or after this time (s), e.g. the start of palpation.
     #[arg(long, value_name = "T", default_value_t = f64::NEG_INFINITY, hide_default_value = true)]
     pub from_s: f64,
@@ -260,6 +293,17 @@ pub struct AnalyzeArgs {
     /// Where to write `time_s,k_m,e_pred_n`.
     #[arg(long, value_name = "E.csv")]
     pub output: Option<PathBuf>,
+}
+
+/// `teleop-lab export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The station's recording (`master-station --record` or `slave-station --record`).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub mcap: PathBuf,
+    /// Output folder (created): DIR/master.csv or DIR/slave.csv, and DIR/manifest.toml.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
 }
 
 /// `teleop-lab fit`.

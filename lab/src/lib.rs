@@ -11,8 +11,10 @@
 
 pub mod cli;
 pub mod cmd;
+pub mod demo;
 pub mod envspec;
 pub mod io;
+pub mod mcap_read;
 pub mod report;
 pub mod summary;
 pub mod sweep;

@@ -11,6 +11,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Estimate(a) => cmd::estimate::main(a),
         Command::Analyze(a) => cmd::analyze::main(a),
+        Command::Export(a) => cmd::export::main(a),
         Command::Fit(a) => cmd::fit::main(a),
         Command::Synth(a) => cmd::synth::main(a),
         Command::Run(a) => cmd::run::main(a),
@@ -18,6 +19,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => cmd::sweep::main(a),
         Command::Merge(a) => cmd::merge::main(a),
         Command::Thesis(a) => cmd::thesis::main(a),
+        Command::Demo(a) => cmd::demo::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

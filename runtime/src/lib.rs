@@ -13,7 +13,9 @@
 //! - [`session`]: the network side of one established [`Link`](teleop_protocol::link::Link):
 //!   the tokio tasks that move bytes between it and the exchange until it ends;
 //! - [`shutdown`]: Ctrl-C / SIGTERM / a run duration as one stop flag both sides can see;
-//! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`).
+//! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`);
+//! - [`recorder`]: the MCAP recording — a bounded, never-blocking queue from the loop to a
+//!   recorder thread that writes JSON messages and flushes at least every 500 ms.
 //!
 //! The stations' cores stay sans-IO; this crate holds no control logic. Tokio is for the
 //! network only: the loops run on their own threads and never await.
@@ -25,11 +27,13 @@ pub mod clock;
 pub mod deadline;
 pub mod exchange;
 pub mod logging;
+pub mod recorder;
 pub mod session;
 pub mod shutdown;
 
 pub use clock::StationClock;
 pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
 pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring};
+pub use recorder::{Entry, Manifest, RecordSink, Recorder, SafetyKind, TopicSpec};
 pub use session::{serve_link, SessionEnd};
 pub use shutdown::Shutdown;

@@ -1,10 +1,15 @@
-//! `teleop-lab analyze`: the prediction error of a master record against a slave record.
+//! `teleop-lab analyze`: the prediction error of a master record against a slave record,
+//! from the record CSVs or from the two stations' MCAP recordings.
 
 use crate::cli::AnalyzeArgs;
 use crate::cmd::check_arg;
 use crate::io::{fmt_f64, output, read_records};
+use crate::mcap_read::read_station_record;
+use anyhow::{bail, Context};
 use std::io::Write;
-use teleop_control::metrics::prediction::{prediction_error, PredictionError};
+use std::path::Path;
+use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
+use teleop_control::record::Record;
 
 /// Writes `time_s,k_m,e_pred_n` (k_m = −1 when unmatched).
 pub fn write_points(w: &mut dyn Write, p: &PredictionError) -> std::io::Result<()> {
@@ -36,9 +41,28 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
     if args.from_s.is_nan() {
         return Err(crate::InputError::whole("--from-s", "NaN", "a time in s").into());
     }
-    let slave = read_records(&args.slave)?;
-    let master = read_records(&args.master)?;
-    let p = prediction_error(&slave, &master, args.from_s, args.window_s);
+    let p =
+        match (
+            &args.slave,
+            &args.master,
+            &args.slave_mcap,
+            &args.master_mcap,
+        ) {
+            (Some(slave), Some(master), None, None) => {
+                let slave = read_records(slave)?;
+                let master = read_records(master)?;
+                prediction_error(&slave, &master, args.from_s, args.window_s)
+            }
+            (None, None, Some(slave), Some(master)) => {
+                analyze_mcaps_within(slave, master, args.from_s, args.window_s)?
+            }
+            _ => return Err(crate::InputError::whole(
+                "the records",
+                "--slave/--master and --slave-mcap/--master-mcap mixed, or one missing",
+                "either --slave S.csv --master M.csv, or --slave-mcap S.mcap --master-mcap M.mcap",
+            )
+            .into()),
+        };
     if let Some(path) = &args.output {
         write_points(&mut *output(Some(path))?, &p)?;
     }
@@ -50,4 +74,126 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The median of the master's recorded clock offsets (slave − master, µs).
+pub fn median_offset_us(offsets: &[i64]) -> Option<i64> {
+    let mut v = offsets.to_vec();
+    v.sort_unstable();
+    match v.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(v[n / 2]),
+        n => Some(((i128::from(v[n / 2 - 1]) + i128::from(v[n / 2])) / 2) as i64),
+    }
+}
+
+/// The slave's records on the master's clock: a slave time t corresponds to master time
+/// t − offset (offset = slave − master).
+pub fn to_master_clock(slave: &[Record], offset_us: i64) -> Vec<Record> {
+    let shift_s = offset_us as f64 * 1e-6;
+    slave
+        .iter()
+        .map(|r| Record {
+            time_s: r.time_s - shift_s,
+            ..*r
+        })
+        .collect()
+}
+
+/// The prediction error from the two stations' MCAP recordings, with the default search
+/// window: the slave's times are put on the master's clock with the median clock offset the
+/// master recorded, then as for the CSVs. `from_s` is master time.
+pub fn analyze_mcaps(slave: &Path, master: &Path, from_s: f64) -> anyhow::Result<PredictionError> {
+    analyze_mcaps_within(slave, master, from_s, DEFAULT_WINDOW_S)
+}
+
+/// [`analyze_mcaps`] with a search window of `window_s`.
+pub fn analyze_mcaps_within(
+    slave: &Path,
+    master: &Path,
+    from_s: f64,
+    window_s: f64,
+) -> anyhow::Result<PredictionError> {
+    let s = read_station_record(slave)?;
+    let m = read_station_record(master)?;
+    if s.role != "slave" {
+        bail!(
+            "--slave-mcap {}: a {} recording, expected the slave's",
+            slave.display(),
+            s.role
+        );
+    }
+    if m.role != "master" {
+        bail!(
+            "--master-mcap {}: a {} recording, expected the master's",
+            master.display(),
+            m.role
+        );
+    }
+    let offset = median_offset_us(&m.clock_offsets_us).with_context(|| {
+        format!(
+            "--master-mcap {}: no clock offset recorded (the master never completed a \
+             heartbeat exchange with the slave), so the clocks cannot be aligned",
+            master.display()
+        )
+    })?;
+    if s.records.is_empty() || m.records.is_empty() {
+        bail!(
+            "no samples in {}",
+            if s.records.is_empty() { slave } else { master }.display()
+        );
+    }
+    let slave_on_master = to_master_clock(&s.records, offset);
+    Ok(prediction_error(
+        &slave_on_master,
+        &m.records,
+        from_s,
+        window_s,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_and_clock_shift() {
+        assert_eq!(median_offset_us(&[]), None);
+        assert_eq!(median_offset_us(&[5, -3, 100]), Some(5));
+        assert_eq!(median_offset_us(&[1, 2, 3, 10]), Some(2));
+        let r = Record {
+            time_s: 2.0,
+            x_mm: 1.0,
+            xdot_mm_s: 0.0,
+            force_n: 0.5,
+        };
+        // Slave clock 1.5 s ahead of the master's: slave 2.0 s is master 0.5 s.
+        let shifted = to_master_clock(&[r], 1_500_000);
+        assert!((shifted[0].time_s - 0.5).abs() < 1e-12);
+        assert_eq!(shifted[0].force_n, 0.5);
+    }
+
+    #[test]
+    fn both_kinds_of_record_or_neither_is_refused() {
+        let args = |csv: bool, mcap: bool| AnalyzeArgs {
+            slave: csv.then(|| "s.csv".into()),
+            master: csv.then(|| "m.csv".into()),
+            slave_mcap: mcap.then(|| "s.mcap".into()),
+            master_mcap: mcap.then(|| "m.mcap".into()),
+            from_s: f64::NEG_INFINITY,
+            window_s: DEFAULT_WINDOW_S,
+            output: None,
+        };
+        for (csv, mcap) in [(true, true), (false, false)] {
+            let e = main(&args(csv, mcap)).unwrap_err();
+            let e = e
+                .downcast_ref::<crate::InputError>()
+                .expect("an input error");
+            assert!(e.expected.contains("--slave-mcap"), "{e}");
+        }
+        let mut half = args(true, false);
+        half.master = None;
+        half.master_mcap = Some("m.mcap".into());
+        assert!(main(&half).is_err());
+    }
 }

@@ -1,7 +1,9 @@
 //! One module per subcommand; each takes its parsed arguments and does the whole job.
 
 pub mod analyze;
+pub mod demo;
 pub mod estimate;
+pub mod export;
 pub mod fit;
 pub mod keygen;
 pub mod merge;

@@ -62,12 +62,16 @@ pub struct Cli {
     /// Run this many seconds, then stop and exit 0. Default: until Ctrl-C or SIGTERM.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
+    /// Record every loop sample and message to this MCAP file. Overrides [record] path.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 const EXAMPLES: &str = "\
 Examples:
   master-station --connect 127.0.0.1:4433 --certs certs
   master-station --config master.toml --mode auto --duration-s 60
+  master-station --connect 127.0.0.1:4433 --certs certs --record master.mcap
   master-station --print-default-config > master.toml
   printf 'mode kv\\n' | master-station --connect slave.lab:4433 --certs certs";
 
@@ -92,6 +96,9 @@ impl Cli {
         }
         if let Some(seed) = self.seed {
             file.operator.seed = seed;
+        }
+        if let Some(path) = &self.record {
+            file.record.path = Some(path.clone());
         }
         if let Some(d) = self.duration_s {
             anyhow::ensure!(

@@ -30,6 +30,17 @@ pub struct MasterFile {
     pub devices: DevicesSection,
     /// `[operator]`: the simulated surgeon.
     pub operator: OperatorSection,
+    /// `[record]`: the MCAP recording.
+    pub record: RecordSection,
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    /// Record to this MCAP file (absent: no recording).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathBuf>,
 }
 
 /// `[network]`.

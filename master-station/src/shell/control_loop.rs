@@ -5,18 +5,22 @@
 //! (a new session gets a fresh core), then the datagrams, then console commands; read the
 //! stylus, [`MasterCore::handle_device`], render [`MasterCore::poll_force`], and queue every
 //! [`MasterCore::poll_transmit`] for the network. Time for the core is the tick's deadline in
-//! µs since the station started. Nothing here blocks but the ticker.
+//! µs since the station started. Nothing here blocks but the ticker: with `--record` every
+//! sample, message, mode change, safety event and clock sample goes to the recorder's bounded
+//! queue, dropped (and counted) when full.
 
 use super::config_file::MasterFile;
 use super::console::Command;
 use super::devices::SimHand;
+use super::record::MasterSample;
 use crate::core::{MasterCore, MasterStatus};
 use std::collections::hash_map::RandomState;
 use std::hash::{BuildHasher, Hasher};
 use std::sync::Arc;
-use teleop_protocol::{EStopReason, Mode, SessionId};
+use teleop_protocol::{Channel, EStopReason, Mode, SessionId};
 use teleop_runtime::{
-    Exchange, Inbound, PeriodSummary, Ring, SessionEnd, Shutdown, StationClock, Ticker,
+    Entry, Exchange, Inbound, PeriodSummary, RecordSink, Ring, SafetyKind, SessionEnd, Shutdown,
+    StationClock, Ticker,
 };
 use tracing::{info, warn};
 
@@ -32,6 +36,8 @@ pub struct LoopContext {
     pub commands: Arc<Ring<Command>>,
     /// The stop flag.
     pub shutdown: Shutdown,
+    /// Where to record, with `--record`.
+    pub record: Option<RecordSink<MasterSample>>,
 }
 
 /// Starts the loop thread. It runs until the stop flag is set; an error (a core that cannot
@@ -62,8 +68,10 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         exchange,
         commands,
         shutdown,
+        record,
     } = ctx;
     let cfg = settings.station;
+    let mut rec = Tap::new(record, cfg.stale_after_ms);
     let mut hand = SimHand::new(&settings.operator, &settings.devices)?;
     let mut ticker = Ticker::at_rate(clock, cfg.rate_hz);
     let dt_s = ticker.period_us() as f64 * 1e-6;
@@ -90,6 +98,7 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
     while !shutdown.is_triggered() {
         let tick = ticker.wait();
         let now = tick.due_us;
+        let mut heard_stream = false;
         exchange.take_ordered(&mut ordered);
         for item in ordered.drain(..) {
             match item {
@@ -102,7 +111,11 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
                     watch = Watch::default();
                     info!(%peer, session, "connected to the slave: new session, {mode} mode");
                 }
-                Inbound::Stream(p) if p.session == session => core.handle_stream(now, &p.bytes),
+                Inbound::Stream(p) if p.session == session => {
+                    core.handle_stream(now, &p.bytes);
+                    rec.message(now, false, Channel::Stream, &p.bytes);
+                    heard_stream = true;
+                }
                 Inbound::Stream(_) => {}
                 Inbound::Down { session: s, end } if s == session => {
                     link_up = false;
@@ -119,6 +132,7 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         exchange.take_datagrams(&mut datagrams);
         for p in datagrams.drain(..).filter(|p| p.session == session) {
             core.handle_datagram(now, &p.bytes);
+            rec.message(now, false, Channel::Datagram, &p.bytes);
         }
         commands.drain_into(&mut cmds);
         for c in cmds.drain(..) {
@@ -149,17 +163,22 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
                 core.estop(now, reason);
             }
         }
-        if let Some(f) = core.poll_force() {
+        let force = core.poll_force();
+        if let Some(f) = force {
             last_force_n = hand.render(f.rendered_n);
         }
         // Without a link the core's messages have nowhere to go (a new session starts afresh).
         while let Some(t) = core.poll_transmit() {
             if link_up {
+                rec.message(now, true, t.channel, &t.bytes);
                 exchange.send(session, t);
             }
         }
 
         let status = core.status(now);
+        if rec.on() {
+            rec.tick(now, &sample, force, last_force_n, &status, heard_stream);
+        }
         latched = status.estop.map(EStopReason::from);
         watch.log_changes(&status, &core);
         if status_every_us > 0 && now >= next_status_us {
@@ -177,6 +196,121 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
     let s = ticker.take_stats();
     info!(overruns = s.overruns, "haptic loop stopped");
     Ok(())
+}
+
+/// The loop's side of the recording: the sink, and what was last recorded, to record
+/// changes once. Does nothing without `--record`.
+struct Tap {
+    sink: Option<RecordSink<MasterSample>>,
+    mode: Option<(Mode, Mode)>,
+    estop: Option<u16>,
+    stale: bool,
+    stale_after_ms: f64,
+    clock: Option<(i64, u64)>,
+}
+
+impl Tap {
+    fn new(sink: Option<RecordSink<MasterSample>>, stale_after_ms: f64) -> Self {
+        Tap {
+            sink,
+            stale_after_ms,
+            mode: None,
+            estop: None,
+            stale: false,
+            clock: None,
+        }
+    }
+
+    fn on(&self) -> bool {
+        self.sink.is_some()
+    }
+
+    fn put(&self, entry: Entry<MasterSample>) {
+        if let Some(sink) = &self.sink {
+            sink.record(entry);
+        }
+    }
+
+    /// An envelope sent or received (the recorder decodes the bytes).
+    fn message(&self, now: u64, sent: bool, channel: Channel, bytes: &[u8]) {
+        if self.on() {
+            self.put(Entry::Message {
+                t_us: now,
+                sent,
+                channel,
+                bytes: bytes.to_vec(),
+            });
+        }
+    }
+
+    /// The tick's sample and whatever changed: the mode, the e-stop, the link's freshness,
+    /// and the clock sample when the control stream (heartbeats) spoke this tick.
+    fn tick(
+        &mut self,
+        now: u64,
+        sample: &crate::core::DeviceSample,
+        force: Option<crate::core::MasterForce>,
+        rendered_n: f64,
+        s: &MasterStatus,
+        heard_stream: bool,
+    ) {
+        self.put(Entry::Sample(MasterSample {
+            t_us: now,
+            x_mm: sample.x_mm,
+            xdot_mm_s: sample.xdot_mm_s,
+            predicted_n: force.map_or(f64::NAN, |f| f.predicted_n),
+            rendered_n,
+            mode: s.active_mode.to_string(),
+            blend_hc: s.blend_hc,
+            fade: s.fade,
+        }));
+        if self.mode != Some((s.active_mode, s.requested_mode)) {
+            self.mode = Some((s.active_mode, s.requested_mode));
+            self.put(Entry::Mode {
+                t_us: now,
+                mode: s.active_mode.to_string(),
+                requested: (s.requested_mode != s.active_mode)
+                    .then(|| s.requested_mode.to_string()),
+            });
+        }
+        if s.estop != self.estop {
+            self.estop = s.estop;
+            let (state, detail) = match s.estop {
+                Some(code) => ("latched", EStopReason::from(code).to_string()),
+                None => ("cleared", String::new()),
+            };
+            self.put(Entry::Safety {
+                t_us: now,
+                kind: SafetyKind::Estop,
+                state: state.into(),
+                detail,
+            });
+        }
+        let stale = s.connected && s.link_age_ms.is_none_or(|a| a > self.stale_after_ms);
+        if stale != self.stale {
+            self.stale = stale;
+            self.put(Entry::Safety {
+                t_us: now,
+                kind: SafetyKind::Link,
+                state: if stale { "fading" } else { "fresh" }.into(),
+                detail: format!(
+                    "link age {:.1} ms, fade {:.3}",
+                    s.link_age_ms.unwrap_or(f64::NAN),
+                    s.fade
+                ),
+            });
+        }
+        if let (Some(offset), Some(rtt)) = (s.clock_offset_us, s.rtt_us) {
+            if heard_stream || self.clock != Some((offset, rtt)) {
+                self.clock = Some((offset, rtt));
+                self.put(Entry::Clock {
+                    t_us: now,
+                    clock_offset_us: offset,
+                    rtt_us: rtt,
+                });
+            }
+        }
+    }
 }
 
 /// Remembers what was last logged, to log changes once.

@@ -8,9 +8,11 @@
 //! | [`control_loop`] | the 1 kHz haptic loop thread that owns the core |
 //! | [`network`] | connect, serve the link, reconnect (tokio) |
 //! | [`console`] | `mode NAME`, `estop`, `reset` on stdin |
+//! | [`record`] | what `--record FILE.mcap` writes: the sample topic and the manifest |
 //!
 //! Threads: the haptic loop (absolute deadlines, never awaits), a tokio multi-thread runtime
-//! for the link (two workers), and the console reader. The loop and the link exchange encoded
+//! for the link (two workers), the console reader, and with `--record` the recorder (fed
+//! through a bounded queue the loop never waits on). The loop and the link exchange encoded
 //! envelopes through a bounded [`Exchange`] (drop-oldest for
 //! datagrams, ordered and bounded for the control stream).
 
@@ -20,6 +22,7 @@ pub mod console;
 pub mod control_loop;
 pub mod devices;
 pub mod network;
+pub mod record;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -37,6 +40,11 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     let addr = settings.connect_addr()?;
     let identity = TlsIdentity::load_dir(&settings.network.cert_dir, Role::Master)?;
     let clock = StationClock::start();
+    let recording = match &settings.record.path {
+        Some(path) => Some(record::start(path, &settings, &clock)?),
+        None => None,
+    };
+    let (recorder, record_sink) = recording.unzip();
     let exchange = Arc::new(Exchange::new());
     let shutdown = Shutdown::new();
     let commands = Arc::new(Ring::new(16));
@@ -59,6 +67,7 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
         exchange: Arc::clone(&exchange),
         commands,
         shutdown: shutdown.clone(),
+        record: record_sink,
     })?;
     let run_for = cli.duration_s.map(Duration::from_secs_f64);
     let net_result = runtime.block_on(async {
@@ -83,8 +92,11 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
         .join()
         .map_err(|_| anyhow::anyhow!("the haptic loop panicked"))?;
     runtime.shutdown_timeout(CLOSE_GRACE);
+    // The loop dropped its sink: the recorder writes what is queued and the summary.
+    let record_result = recorder.map(|r| r.finish()).transpose();
     net_result?;
     loop_result?;
+    record_result?;
     info!("master station stopped");
     Ok(())
 }

@@ -59,12 +59,16 @@ pub struct Cli {
     /// Run this many seconds, then stop and exit 0. Default: until Ctrl-C or SIGTERM.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
+    /// Record every loop sample and message to this MCAP file. Overrides [record] path.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 const EXAMPLES: &str = "\
 Examples:
   slave-station --listen 0.0.0.0:4433 --certs certs
   slave-station --config slave.toml --env foam-to-tissue
+  slave-station --listen 127.0.0.1:4433 --certs certs --record slave.mcap
   slave-station --listen 127.0.0.1:0 --certs certs --duration-s 30
   slave-station --print-default-config > slave.toml";
 
@@ -89,6 +93,9 @@ impl Cli {
         }
         if let Some(seed) = self.seed {
             file.devices.seed = seed;
+        }
+        if let Some(path) = &self.record {
+            file.record.path = Some(path.clone());
         }
         if let Some(d) = self.duration_s {
             anyhow::ensure!(

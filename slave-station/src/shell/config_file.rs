@@ -31,6 +31,17 @@ pub struct SlaveFile {
     pub devices: DevicesSection,
     /// `[environment]`: the simulated tissue.
     pub environment: EnvironmentSection,
+    /// `[record]`: the MCAP recording.
+    pub record: RecordSection,
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    /// Record to this MCAP file (absent: no recording).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathBuf>,
 }
 
 /// `[network]`.

@@ -6,16 +6,20 @@
 //! then retracts), then the datagrams; step the physics to the tick and
 //! [`SlaveCore::handle_sample`]; queue every [`SlaveCore::poll_transmit`] and apply
 //! [`SlaveCore::poll_actuation`]. Time for the core is the tick's deadline in µs since the
-//! station started. Nothing here blocks but the ticker.
+//! station started. Nothing here blocks but the ticker: with `--record` every sample,
+//! message, mode change and safety event goes to the recorder's bounded queue, dropped (and
+//! counted) when full.
 
 use super::config_file::SlaveFile;
 use super::devices::SimWorld;
+use super::record::SlaveSample as SampleRecord;
 use crate::core::{SlaveCore, SlaveSample, SlaveStatus};
 use crate::safety::Watchdog;
 use std::sync::Arc;
-use teleop_protocol::{EStopReason, Mode, SessionId};
+use teleop_protocol::{Channel, EStopReason, Mode, SessionId};
 use teleop_runtime::{
-    Exchange, Inbound, PeriodSummary, SessionEnd, Shutdown, StationClock, Ticker,
+    Entry, Exchange, Inbound, PeriodSummary, RecordSink, SafetyKind, SessionEnd, Shutdown,
+    StationClock, Ticker,
 };
 use tracing::{info, warn};
 
@@ -29,6 +33,8 @@ pub struct LoopContext {
     pub exchange: Arc<Exchange>,
     /// The stop flag.
     pub shutdown: Shutdown,
+    /// Where to record, with `--record`.
+    pub record: Option<RecordSink<SampleRecord>>,
 }
 
 /// Starts the loop thread. It runs until the stop flag is set; an error sets the flag too.
@@ -52,7 +58,9 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         clock,
         exchange,
         shutdown,
+        record,
     } = ctx;
+    let mut rec = Tap::new(record);
     let cfg = settings.station;
     let (env_name, env) = settings.environment.load()?;
     let mut ticker = Ticker::at_rate(clock, cfg.rate_hz);
@@ -86,7 +94,10 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
                         core.estop(now, reason);
                     }
                 }
-                Inbound::Stream(p) if p.session == session => core.handle_stream(now, &p.bytes),
+                Inbound::Stream(p) if p.session == session => {
+                    core.handle_stream(now, &p.bytes);
+                    rec.message(now, false, Channel::Stream, &p.bytes);
+                }
                 Inbound::Stream(_) => {}
                 Inbound::Down { session: s, end } if s == session => {
                     link_up = false;
@@ -107,6 +118,7 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         exchange.take_datagrams(&mut datagrams);
         for p in datagrams.drain(..).filter(|p| p.session == session) {
             core.handle_datagram(now, &p.bytes);
+            rec.message(now, false, Channel::Datagram, &p.bytes);
         }
 
         last = world.sample(now);
@@ -114,6 +126,7 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         // Without a link the core's messages have nowhere to go (a new session starts afresh).
         while let Some(t) = core.poll_transmit() {
             if link_up {
+                rec.message(now, true, t.channel, &t.bytes);
                 exchange.send(session, t);
             }
         }
@@ -122,6 +135,9 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         }
 
         let status = core.status();
+        if rec.on() {
+            rec.tick(now, &last, world.surface_mm(now), &status);
+        }
         latched = status.estop.map(EStopReason::from);
         watch.log_changes(&status, &core);
         if status_every_us > 0 && now >= next_status_us {
@@ -143,6 +159,132 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         "control loop stopped"
     );
     Ok(())
+}
+
+/// The loop's side of the recording: the sink, and what was last recorded, to record
+/// changes once. Does nothing without `--record`.
+struct Tap {
+    sink: Option<RecordSink<SampleRecord>>,
+    mode: Option<Mode>,
+    watchdog: Option<Watchdog>,
+    estop: Option<u16>,
+    limits: crate::safety::LimitHits,
+    /// Whether the force, workspace and speed limits acted on the last tick.
+    limiting: [bool; 3],
+}
+
+impl Tap {
+    fn new(sink: Option<RecordSink<SampleRecord>>) -> Self {
+        Tap {
+            sink,
+            mode: None,
+            watchdog: None,
+            estop: None,
+            limits: crate::safety::LimitHits::default(),
+            limiting: [false; 3],
+        }
+    }
+
+    fn on(&self) -> bool {
+        self.sink.is_some()
+    }
+
+    fn put(&self, entry: Entry<SampleRecord>) {
+        if let Some(sink) = &self.sink {
+            sink.record(entry);
+        }
+    }
+
+    /// An envelope sent or received (the recorder decodes the bytes).
+    fn message(&self, now: u64, sent: bool, channel: Channel, bytes: &[u8]) {
+        if self.on() {
+            self.put(Entry::Message {
+                t_us: now,
+                sent,
+                channel,
+                bytes: bytes.to_vec(),
+            });
+        }
+    }
+
+    fn safety(&self, now: u64, kind: SafetyKind, state: &str, detail: String) {
+        self.put(Entry::Safety {
+            t_us: now,
+            kind,
+            state: state.into(),
+            detail,
+        });
+    }
+
+    /// The tick's sample (positions relative to the true surface) and whatever changed: the
+    /// mode, the watchdog, the e-stop, the limit counters.
+    fn tick(&mut self, now: u64, sample: &SlaveSample, surface_mm: f64, s: &SlaveStatus) {
+        self.put(Entry::Sample(SampleRecord {
+            t_us: now,
+            x_mm: sample.x_mm - surface_mm,
+            xdot_mm_s: sample.xdot_mm_s,
+            force_n: sample.force_n,
+            target_mm: s.x_target_mm - surface_mm,
+            surface_mm,
+            in_contact: s.in_contact,
+            k: s.k,
+            b: s.b,
+            n: s.n,
+            lambda: s.lambda,
+            e_est_n: s.e_est_n,
+            confidence: s.confidence,
+        }));
+        if self.mode != Some(s.mode) {
+            self.mode = Some(s.mode);
+            self.put(Entry::Mode {
+                t_us: now,
+                mode: s.mode.to_string(),
+                requested: s.pending_mode.map(|m| m.to_string()),
+            });
+        }
+        if self.watchdog != Some(s.watchdog) {
+            self.watchdog = Some(s.watchdog);
+            let state = match s.watchdog {
+                Watchdog::Waiting => "waiting",
+                Watchdog::Tracking => "tracking",
+                Watchdog::Holding => "holding",
+                Watchdog::Retracting => "retracting",
+            };
+            let detail = format!("trips so far {}", s.limits.watchdog_trips);
+            self.safety(now, SafetyKind::Watchdog, state, detail);
+        }
+        if s.estop != self.estop {
+            self.estop = s.estop;
+            match s.estop {
+                Some(code) => self.safety(
+                    now,
+                    SafetyKind::Estop,
+                    "latched",
+                    EStopReason::from(code).to_string(),
+                ),
+                None => self.safety(now, SafetyKind::Estop, "cleared", String::new()),
+            }
+        }
+        // A limit event when a limit starts holding the target back, and when it stops.
+        let (old, new) = (self.limits, s.limits);
+        for (i, (name, was, is)) in [
+            ("force", old.force, new.force),
+            ("workspace", old.workspace, new.workspace),
+            ("speed", old.speed, new.speed),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let active = is > was;
+            if active != self.limiting[i] {
+                self.limiting[i] = active;
+                let state = if active { "on" } else { "off" };
+                let detail = format!("{name} limit {state}: {is} samples limited so far");
+                self.safety(now, SafetyKind::Limit, &format!("{name} {state}"), detail);
+            }
+        }
+        self.limits = new;
+    }
 }
 
 /// Remembers what was last logged, to log changes once.

@@ -7,9 +7,11 @@
 //! | [`devices`] | the simulated robot, force sensor and tissue (10 kHz physics per tick) |
 //! | [`control_loop`] | the 200 Hz control and estimation loop thread that owns the core |
 //! | [`network`] | accept one master at a time, serve its link (tokio) |
+//! | [`record`] | what `--record FILE.mcap` writes: the sample topic and the manifest |
 //!
 //! Threads: the control loop (absolute deadlines, never awaits) and a tokio multi-thread
-//! runtime for the link (two workers). They exchange encoded envelopes through a bounded
+//! runtime for the link (two workers), and with `--record` the recorder (fed through a
+//! bounded queue the loop never waits on). They exchange encoded envelopes through a bounded
 //! [`Exchange`] (drop-oldest for datagrams, ordered and bounded for
 //! the control stream).
 
@@ -18,6 +20,7 @@ pub mod config_file;
 pub mod control_loop;
 pub mod devices;
 pub mod network;
+pub mod record;
 
 use std::io::Write;
 use std::sync::Arc;
@@ -35,6 +38,11 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     let settings = cli.settings()?;
     let identity = TlsIdentity::load_dir(&settings.network.cert_dir, Role::Slave)?;
     let clock = StationClock::start();
+    let recording = match &settings.record.path {
+        Some(path) => Some(record::start(path, &settings, &clock)?),
+        None => None,
+    };
+    let (recorder, record_sink) = recording.unzip();
     let exchange = Arc::new(Exchange::new());
     let shutdown = Shutdown::new();
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -55,6 +63,7 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
         clock,
         exchange: Arc::clone(&exchange),
         shutdown: shutdown.clone(),
+        record: record_sink,
     })?;
     let run_for = cli.duration_s.map(Duration::from_secs_f64);
     runtime.block_on(async {
@@ -70,7 +79,10 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
         .join()
         .map_err(|_| anyhow::anyhow!("the control loop panicked"))?;
     runtime.shutdown_timeout(CLOSE_GRACE);
+    // The loop dropped its sink: the recorder writes what is queued and the summary.
+    let record_result = recorder.map(|r| r.finish()).transpose();
     loop_result?;
+    record_result?;
     info!("slave station stopped");
     Ok(())
 }

@@ -1,0 +1,253 @@
+//! The three programs the demo starts, found beside `teleop-lab` itself.
+//!
+//! `cargo build --release --workspace` puts every binary of the workspace in
+//! `target/release/`, so the siblings of the running executable are the stations and the
+//! relay of the same build. `cargo run -p teleop-lab` builds only teleop-lab, though: when a
+//! sibling is missing and the executable lives in a cargo target folder under a workspace,
+//! [`Binaries::find_or_build`] runs the one cargo command that builds them (and says so).
+
+use anyhow::{bail, Context};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// One program: its package and binary name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Program {
+    /// The cargo package that holds it.
+    pub package: &'static str,
+    /// The binary's name.
+    pub bin: &'static str,
+}
+
+/// The slave station.
+pub const SLAVE: Program = Program {
+    package: "slave-station",
+    bin: "slave-station",
+};
+/// The master station.
+pub const MASTER: Program = Program {
+    package: "master-station",
+    bin: "master-station",
+};
+/// The impairment relay.
+pub const NETEM: Program = Program {
+    package: "teleop-netem",
+    bin: "netem",
+};
+
+/// The paths of the three programs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Binaries {
+    /// slave-station.
+    pub slave: PathBuf,
+    /// master-station.
+    pub master: PathBuf,
+    /// netem.
+    pub netem: PathBuf,
+}
+
+impl Binaries {
+    /// The programs beside the running executable, built first with cargo when some are
+    /// missing and the executable sits in a workspace's target folder.
+    pub fn find_or_build() -> anyhow::Result<Binaries> {
+        let exe = std::env::current_exe().context("cannot find the path of teleop-lab")?;
+        let dir = exe
+            .parent()
+            .context("teleop-lab's path has no folder")?
+            .to_path_buf();
+        let missing = missing_in(&dir);
+        if missing.is_empty() {
+            return Ok(Binaries::in_dir(&dir));
+        }
+        let Some(build) = BuildPlan::for_profile_dir(&dir) else {
+            bail!("{}", missing_message(&dir, &missing));
+        };
+        eprintln!(
+            "demo: {} not built yet; building: {}",
+            names(&missing),
+            build.display()
+        );
+        let status = build
+            .command()
+            .status()
+            .with_context(|| format!("cannot run {}", build.cargo.display()))?;
+        if !status.success() {
+            bail!(
+                "`{}` failed ({status}); {}",
+                build.display(),
+                missing_message(&dir, &missing)
+            );
+        }
+        let still = missing_in(&dir);
+        if !still.is_empty() {
+            bail!("{}", missing_message(&dir, &still));
+        }
+        Ok(Binaries::in_dir(&dir))
+    }
+
+    fn in_dir(dir: &Path) -> Binaries {
+        Binaries {
+            slave: exe_path(dir, SLAVE),
+            master: exe_path(dir, MASTER),
+            netem: exe_path(dir, NETEM),
+        }
+    }
+}
+
+fn exe_path(dir: &Path, p: Program) -> PathBuf {
+    dir.join(format!("{}{}", p.bin, std::env::consts::EXE_SUFFIX))
+}
+
+/// The programs not present in `dir`.
+pub fn missing_in(dir: &Path) -> Vec<Program> {
+    [SLAVE, MASTER, NETEM]
+        .into_iter()
+        .filter(|&p| !exe_path(dir, p).is_file())
+        .collect()
+}
+
+fn names(ps: &[Program]) -> String {
+    ps.iter().map(|p| p.bin).collect::<Vec<_>>().join(", ")
+}
+
+/// "slave-station is missing from DIR: build it with `cargo build --release -p …`".
+pub fn missing_message(dir: &Path, missing: &[Program]) -> String {
+    let what = if missing.len() == 1 { "is" } else { "are" };
+    let packages: String = missing
+        .iter()
+        .map(|p| format!(" -p {}", p.package))
+        .collect();
+    format!(
+        "{} {what} missing from {} (the demo runs the programs beside teleop-lab): build with \
+         `cargo build --release{packages}` (or `cargo build --release --workspace`) in the \
+         teleop workspace",
+        names(missing),
+        dir.display()
+    )
+}
+
+/// The cargo command that builds the three programs into the running executable's folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BuildPlan {
+    /// cargo itself ($CARGO under `cargo run`, else `cargo` on PATH).
+    pub cargo: PathBuf,
+    /// The workspace root (holds the Cargo.toml with `[workspace]`).
+    pub workspace: PathBuf,
+    /// The target folder (`target/`).
+    pub target_dir: PathBuf,
+    /// The cargo profile the folder belongs to.
+    pub profile: String,
+}
+
+impl BuildPlan {
+    /// The plan when `dir` is `<target>/<profile>` of a cargo workspace: `<target>`'s
+    /// parent, or a folder above it, holds a Cargo.toml with a `[workspace]` table that
+    /// lists the three packages.
+    pub fn for_profile_dir(dir: &Path) -> Option<BuildPlan> {
+        let profile = dir.file_name()?.to_str()?.to_owned();
+        let target_dir = dir.parent()?.to_path_buf();
+        if !target_dir.join("CACHEDIR.TAG").is_file() && target_dir.file_name()? != "target" {
+            return None;
+        }
+        let workspace = target_dir
+            .ancestors()
+            .skip(1)
+            .find(|d| is_teleop_workspace(&d.join("Cargo.toml")))?
+            .to_path_buf();
+        let cargo = std::env::var_os("CARGO").map_or_else(|| PathBuf::from("cargo"), PathBuf::from);
+        Some(BuildPlan {
+            cargo,
+            workspace,
+            target_dir,
+            profile,
+        })
+    }
+
+    /// The arguments after `cargo`.
+    pub fn args(&self) -> Vec<String> {
+        let mut args = vec!["build".to_owned()];
+        match self.profile.as_str() {
+            "debug" => {}
+            "release" => args.push("--release".into()),
+            other => args.extend(["--profile".into(), other.into()]),
+        }
+        for p in [SLAVE, MASTER, NETEM] {
+            args.extend(["-p".into(), p.package.into()]);
+        }
+        args
+    }
+
+    /// The command, run in the workspace with the target folder of the running executable.
+    pub fn command(&self) -> Command {
+        let mut cmd = Command::new(&self.cargo);
+        cmd.args(self.args())
+            .arg("--target-dir")
+            .arg(&self.target_dir)
+            .current_dir(&self.workspace);
+        cmd
+    }
+
+    /// How it reads on the terminal.
+    pub fn display(&self) -> String {
+        format!(
+            "cargo {} (in {})",
+            self.args().join(" "),
+            self.workspace.display()
+        )
+    }
+}
+
+fn is_teleop_workspace(manifest: &Path) -> bool {
+    std::fs::read_to_string(manifest).is_ok_and(|text| {
+        text.lines().any(|l| l.trim() == "[workspace]")
+            && ["slave-station", "master-station", "netem"]
+                .iter()
+                .all(|member| text.contains(&format!("\"{member}\"")))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_message_names_the_missing_program_and_the_command() {
+        let msg = missing_message(Path::new("/x/target/release"), &[SLAVE, NETEM]);
+        assert!(msg.contains("slave-station, netem are missing from /x/target/release"));
+        assert!(msg.contains("`cargo build --release -p slave-station -p teleop-netem`"));
+    }
+
+    #[test]
+    fn a_workspace_target_folder_gives_a_build_plan() {
+        let root = tempfile::tempdir().unwrap();
+        std::fs::write(
+            root.path().join("Cargo.toml"),
+            "[workspace]\nmembers = [\"netem\", \"master-station\", \"slave-station\", \"lab\"]\n",
+        )
+        .unwrap();
+        let release = root.path().join("target/release");
+        std::fs::create_dir_all(&release).unwrap();
+        let plan = BuildPlan::for_profile_dir(&release).unwrap();
+        assert_eq!(plan.workspace, root.path());
+        assert_eq!(
+            plan.args().join(" "),
+            "build --release -p slave-station -p master-station -p teleop-netem"
+        );
+        let debug = root.path().join("target/debug");
+        assert_eq!(
+            BuildPlan::for_profile_dir(&debug).unwrap().args()[1..3],
+            ["-p", "slave-station"]
+        );
+        // An installed teleop-lab (e.g. ~/.cargo/bin) is no build folder.
+        let bin = root.path().join("bin");
+        std::fs::create_dir_all(&bin).unwrap();
+        assert_eq!(BuildPlan::for_profile_dir(&bin), None);
+    }
+
+    #[test]
+    fn present_programs_are_not_missing() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(exe_path(dir.path(), MASTER), "").unwrap();
+        assert_eq!(missing_in(dir.path()), vec![SLAVE, NETEM]);
+    }
+}

@@ -1,0 +1,110 @@
+//! The arguments of `teleop-lab demo`.
+
+use crate::cli::{ModeArg, OperatorArg};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// Help text after the options.
+pub const DEMO_AFTER_HELP: &str = "\
+What it starts (every child a real process on 127.0.0.1, QUIC with mutual TLS):
+  slave-station   --listen 127.0.0.1:0 (any free port), the simulated robot and tissue
+  netem           --listen 127.0.0.1:0 --forward SLAVE: --delay-ms each way, seeded
+  master-station  --connect NETEM: the simulated surgeon palpating through the relay
+
+Certificates: made with keygen into DIR/certs unless --certs names a folder holding ca.pem,
+master.pem, master.key, slave.pem and slave.key.
+
+Files in DIR (default: ./runs/demo-YYYYmmdd-HHMMSS, UTC):
+  slave.log, netem.log, master.log   each child's stdout and stderr, written as it runs
+                                     (`tail -f DIR/master.log` to watch the status lines)
+  endpoints.json                     addresses, ports, PIDs, log and recording paths; written
+                                     once all three are up
+  slave.mcap, master.mcap            the stations' recordings, when they support --record
+  summary.json                       at the end: prediction RMSE, max force, uplink rate, the
+                                     settings, where the figures came from
+
+Readiness: the slave has printed `listening on ADDR`, the relay has logged `netem relay
+started`, the master has logged `connected to the slave`. Every few seconds a progress line
+shows the elapsed time and the master's last status. Lines typed on the demo's stdin go to the
+master's console: `mode NAME`, `estop`, `reset`.
+
+Stopping: after --duration-s, on Ctrl-C (SIGINT) or SIGTERM, or when a child exits (then
+the demo exits 1): each child gets SIGINT (master first, then the relay and the slave) and
+5 s to exit, then SIGKILL. The summary is written either way. A second Ctrl-C exits at once
+without a summary; on Linux the children get SIGTERM whenever the demo dies.
+
+Logs: the children run with RUST_LOG=info (the demo reads their info lines); set
+TELEOP_DEMO_LOG to give them another filter, e.g. TELEOP_DEMO_LOG=info,teleop_protocol=debug.
+
+Binaries: slave-station, master-station and netem are taken from the folder of teleop-lab
+itself (target/release/ after `cargo build --release --workspace`). Run from a workspace
+build where they are missing, the demo builds them first with cargo.
+
+Examples:
+  # The quick start: 300 ms each way, hc, until Ctrl-C.
+  cargo run --release -p teleop-lab -- demo
+
+  # One minute at 800 ms with jitter and loss, the foam swapped for tissue.
+  teleop-lab demo --mode auto --delay-ms 800 --jitter-ms 20 --loss 0.05 \\
+      --env foam-to-tissue --duration-s 60 --out runs/auto-800
+
+  # Direct force feedback at 200 ms, the open-loop sine operator, own certificates.
+  teleop-lab demo --mode direct --delay-ms 200 --operator sine --certs certs
+
+Bad arguments exit with status 2 and name the value and what was expected.";
+
+/// `teleop-lab demo`.
+#[derive(Debug, Clone, Args)]
+pub struct DemoArgs {
+    /// Feedback mode of both stations. The design's default is auto (Hunt-Crossley with a
+    /// wave-variable fallback), which is not yet passive; the stations' default, hc, is used.
+    #[arg(long, value_enum, default_value_t = ModeArg::Hc)]
+    pub mode: ModeArg,
+    /// One-way delay of the relay in each direction, ms (the round trip is twice this).
+    #[arg(long, value_name = "MS", default_value_t = 300.0)]
+    pub delay_ms: f64,
+    /// Jitter (normal σ) of the relay in each direction, ms.
+    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    pub jitter_ms: f64,
+    /// Datagram loss probability of the relay in each direction (0–1).
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    pub loss: f64,
+    /// Run this many seconds once all three are up, then stop. Default: until Ctrl-C.
+    #[arg(long, value_name = "S")]
+    pub duration_s: Option<f64>,
+    /// Seed of the slave's sensor noise, the master's operator and the relay's draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The simulated tissue: a preset (foam, tissue, foam-to-tissue) or an environment
+    /// FILE.toml.
+    #[arg(long, value_name = "NAME|FILE.toml", default_value = "foam")]
+    pub env: String,
+    /// The simulated operator: a closed-loop palpating hand, or the open-loop eq. 4.11 sine.
+    #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
+    pub operator: OperatorArg,
+    /// Certificate folder (as `teleop-lab keygen --out DIR` writes it). Default: a fresh set
+    /// in DIR/certs.
+    #[arg(long, value_name = "DIR")]
+    pub certs: Option<PathBuf>,
+    /// Output folder (created). Default: ./runs/demo-YYYYmmdd-HHMMSS (UTC).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+impl DemoArgs {
+    /// The mode's name as the stations spell it.
+    pub fn mode_name(&self) -> String {
+        value_name(self.mode)
+    }
+
+    /// The operator's name as master-station spells it.
+    pub fn operator_name(&self) -> String {
+        value_name(self.operator)
+    }
+}
+
+fn value_name(v: impl ValueEnum) -> String {
+    v.to_possible_value()
+        .map(|p| p.get_name().to_owned())
+        .unwrap_or_default()
+}

@@ -1,0 +1,162 @@
+//! `endpoints.json`: where everything of a running demo is, written once all three children
+//! are up, so that a script (or a test) can reach the stations, the relay and their files.
+//!
+//! ```json
+//! { "slave":  { "addr": "127.0.0.1:40001", "port": 40001, "pid": 1234, "log": "…/slave.log",
+//!               "record": "…/slave.mcap" },
+//!   "netem":  { "addr": "127.0.0.1:40002", "port": 40002, "pid": 1235, "log": "…/netem.log",
+//!               "forward": "127.0.0.1:40001" },
+//!   "master": { "connect": "127.0.0.1:40002", "pid": 1236, "log": "…/master.log",
+//!               "record": "…/master.mcap" },
+//!   "certs": "…/certs", "demo_pid": 1233 }
+//! ```
+//!
+//! `record` is null when the station cannot record (it has no `--record` option).
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+/// The slave station.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SlaveEndpoint {
+    /// The QUIC address it listens on.
+    pub addr: SocketAddr,
+    /// Its port.
+    pub port: u16,
+    /// Its process id.
+    pub pid: u32,
+    /// Its log (stdout and stderr).
+    pub log: PathBuf,
+    /// Its MCAP recording, when it records.
+    pub record: Option<PathBuf>,
+}
+
+/// The relay.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NetemEndpoint {
+    /// The address the master connects to.
+    pub addr: SocketAddr,
+    /// Its port.
+    pub port: u16,
+    /// Its process id.
+    pub pid: u32,
+    /// Its log (stdout and stderr).
+    pub log: PathBuf,
+    /// Where it forwards to (the slave).
+    pub forward: SocketAddr,
+}
+
+/// The master station.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MasterEndpoint {
+    /// The address it connects to (the relay).
+    pub connect: SocketAddr,
+    /// Its process id.
+    pub pid: u32,
+    /// Its log (stdout and stderr).
+    pub log: PathBuf,
+    /// Its MCAP recording, when it records.
+    pub record: Option<PathBuf>,
+}
+
+/// All of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Endpoints {
+    /// The slave station.
+    pub slave: SlaveEndpoint,
+    /// The relay.
+    pub netem: NetemEndpoint,
+    /// The master station.
+    pub master: MasterEndpoint,
+    /// The certificate folder both stations use.
+    pub certs: PathBuf,
+    /// The demo's own process id (SIGINT or SIGTERM to it stops everything cleanly).
+    pub demo_pid: u32,
+}
+
+impl Endpoints {
+    /// Writes `path` (pretty JSON, then a newline), via a temporary file so a reader never
+    /// sees half of it.
+    pub fn write(&self, path: &Path) -> anyhow::Result<()> {
+        write_json(path, &serde_json::to_value(self)?)
+    }
+}
+
+/// Writes `value` to `path` as pretty JSON plus a newline, atomically (temporary + rename).
+pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    let mut text = serde_json::to_string_pretty(value)?;
+    text.push('\n');
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The address in `listening on ADDR` (slave-station's stdout).
+pub fn parse_listening(line: &str) -> Option<SocketAddr> {
+    line.trim()
+        .strip_prefix("listening on ")?
+        .trim()
+        .parse()
+        .ok()
+}
+
+/// The `listen=ADDR` of the relay's `netem relay started` log line.
+pub fn parse_netem_started(line: &str) -> Option<SocketAddr> {
+    super::status::field(line, "listen")?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn readiness_lines_give_addresses() {
+        assert_eq!(
+            parse_listening("listening on 127.0.0.1:50160"),
+            Some("127.0.0.1:50160".parse().unwrap())
+        );
+        assert_eq!(
+            parse_netem_started(
+                "2026-12-12T06:59:20.655890Z  INFO teleop_netem::relay::relay: netem relay started listen=127.0.0.1:34705 forward=127.0.0.1:50160 via=127.0.0.1:42988 seed=1"
+            ),
+            Some("127.0.0.1:34705".parse().unwrap())
+        );
+        assert_eq!(parse_listening("listening on nowhere"), None);
+    }
+
+    #[test]
+    fn endpoints_round_trip_through_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = Endpoints {
+            slave: SlaveEndpoint {
+                addr: "127.0.0.1:1".parse().unwrap(),
+                port: 1,
+                pid: 10,
+                log: "s.log".into(),
+                record: None,
+            },
+            netem: NetemEndpoint {
+                addr: "127.0.0.1:2".parse().unwrap(),
+                port: 2,
+                pid: 11,
+                log: "n.log".into(),
+                forward: "127.0.0.1:1".parse().unwrap(),
+            },
+            master: MasterEndpoint {
+                connect: "127.0.0.1:2".parse().unwrap(),
+                pid: 12,
+                log: "m.log".into(),
+                record: Some("m.mcap".into()),
+            },
+            certs: "certs".into(),
+            demo_pid: 9,
+        };
+        let path = dir.path().join("endpoints.json");
+        e.write(&path).unwrap();
+        let back: Endpoints =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(back, e);
+    }
+}
