@@ -47,8 +47,8 @@ pub struct Binaries {
 }
 
 impl Binaries {
-    /// The programs beside the running executable, built first with cargo when some are
-    /// missing and the executable sits in a workspace's target folder.
+    /// The programs beside the running executable; when the executable sits in a workspace's
+    /// target folder, cargo first brings them up to date (building any that are missing).
     pub fn find_or_build() -> anyhow::Result<Binaries> {
         let exe = std::env::current_exe().context("cannot find the path of teleop-lab")?;
         let dir = exe
@@ -56,17 +56,27 @@ impl Binaries {
             .context("teleop-lab's path has no folder")?
             .to_path_buf();
         let missing = missing_in(&dir);
-        if missing.is_empty() {
-            return Ok(Binaries::in_dir(&dir));
-        }
+        // Inside a workspace's target folder, always let cargo bring the siblings up to date
+        // (a no-op when they are): a stale station binary beside a fresh teleop-lab would run
+        // yesterday's code. Elsewhere (an installed teleop-lab), use what is there.
         let Some(build) = BuildPlan::for_profile_dir(&dir) else {
+            if missing.is_empty() {
+                return Ok(Binaries::in_dir(&dir));
+            }
             bail!("{}", missing_message(&dir, &missing));
         };
-        eprintln!(
-            "demo: {} not built yet; building: {}",
-            names(&missing),
-            build.display()
-        );
+        if missing.is_empty() {
+            eprintln!(
+                "demo: bringing the stations and the relay up to date: {}",
+                build.display()
+            );
+        } else {
+            eprintln!(
+                "demo: {} not built yet; building: {}",
+                names(&missing),
+                build.display()
+            );
+        }
         let status = build
             .command()
             .status()
