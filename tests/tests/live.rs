@@ -266,3 +266,36 @@ fn the_default_configuration_round_trips_and_bad_keys_are_named() {
         assert!(help.contains("--print-default-config") && help.contains("--duration-s"));
     }
 }
+
+#[test]
+fn a_mode_switch_while_running_reaches_both_stations() {
+    let dir = certs_dir();
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let addr_s = addr.to_string();
+    let mut master = Process::start_with_stdin(
+        &master_exe(),
+        &[
+            "--connect",
+            &addr_s,
+            "--certs",
+            "certs",
+            "--mode",
+            "hc",
+            "--duration-s",
+            "20",
+        ],
+        dir.path(),
+    );
+    let said_hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    assert!(said_hello.is_some(), "{}", master.stderr().join("\n"));
+    master.send_line("mode kv");
+    // The slave switches at the agreed sequence point; the master renders the new mode once
+    // the slave's acknowledged point arrives.
+    let slave_switched =
+        slave.stderr_line(WAIT, |l| l.contains("mode changed") && l.contains("kv"));
+    assert!(slave_switched.is_some(), "{}", slave.stderr().join("\n"));
+    let master_switched = master.stderr_line(WAIT, |l| {
+        l.contains("rendering mode changed") && l.contains("kv")
+    });
+    assert!(master_switched.is_some(), "{}", master.stderr().join("\n"));
+}
