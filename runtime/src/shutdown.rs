@@ -40,6 +40,30 @@ impl Shutdown {
         self.flag.load(Ordering::Relaxed)
     }
 
+    /// Runs `body` on a named thread (a station's control loop). When it returns — done, or
+    /// with an error, which is logged — the flag is set, so the whole station stops with it.
+    pub fn spawn_loop<F>(
+        &self,
+        name: &str,
+        body: F,
+    ) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>>
+    where
+        F: FnOnce() -> anyhow::Result<()> + Send + 'static,
+    {
+        let shutdown = self.clone();
+        let label = name.to_string();
+        std::thread::Builder::new()
+            .name(label.clone())
+            .spawn(move || {
+                let result = body();
+                if let Err(e) = &result {
+                    tracing::warn!("{label} stopped: {e:#}");
+                }
+                shutdown.trigger();
+                result
+            })
+    }
+
     /// Waits until the flag is set.
     pub async fn wait(&self) {
         let mut rx = self.tx.subscribe();

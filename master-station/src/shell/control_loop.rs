@@ -43,17 +43,9 @@ pub struct LoopContext {
 /// Starts the loop thread. It runs until the stop flag is set; an error (a core that cannot
 /// be built) sets the flag too.
 pub fn spawn(ctx: LoopContext) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>> {
-    std::thread::Builder::new()
-        .name("haptic-loop".into())
-        .spawn(move || {
-            let shutdown = ctx.shutdown.clone();
-            let result = run(ctx);
-            if let Err(e) = &result {
-                warn!("haptic loop stopped: {e:#}");
-            }
-            shutdown.trigger();
-            result
-        })
+    ctx.shutdown
+        .clone()
+        .spawn_loop("haptic-loop", move || run(ctx))
 }
 
 /// A fresh session id (random: DESIGN.md has the master choose it).

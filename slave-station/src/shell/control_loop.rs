@@ -39,17 +39,9 @@ pub struct LoopContext {
 
 /// Starts the loop thread. It runs until the stop flag is set; an error sets the flag too.
 pub fn spawn(ctx: LoopContext) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>> {
-    std::thread::Builder::new()
-        .name("control-loop".into())
-        .spawn(move || {
-            let shutdown = ctx.shutdown.clone();
-            let result = run(ctx);
-            if let Err(e) = &result {
-                warn!("control loop stopped: {e:#}");
-            }
-            shutdown.trigger();
-            result
-        })
+    ctx.shutdown
+        .clone()
+        .spawn_loop("control-loop", move || run(ctx))
 }
 
 fn run(ctx: LoopContext) -> anyhow::Result<()> {
