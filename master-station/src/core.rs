@@ -639,6 +639,11 @@ impl MasterCore {
         self.params.as_ref()
     }
 
+    /// The auto blend weight of HC (1 = pure HC); a cheap getter for per-tick records.
+    pub fn blend_hc(&self) -> f64 {
+        self.blend_hc
+    }
+
     /// The mode being rendered.
     pub fn active_mode(&self) -> Mode {
         self.active

@@ -517,6 +517,11 @@ impl SlaveCore {
         }
     }
 
+    /// Whether the tool is in contact; a cheap getter for per-sample records.
+    pub fn in_contact(&self) -> bool {
+        self.contact.in_contact()
+    }
+
     /// The last estimator output (in contact only).
     pub fn last_estimate(&self) -> Option<Estimate> {
         self.last_estimate

@@ -182,13 +182,9 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
                 xdot_mm_s: st.xdot_mm_s,
                 force_n,
                 target_mm: w.target_mm - surface,
-                in_contact: w.slave.status().in_contact,
+                in_contact: w.slave.in_contact(),
             });
-            if let Some(e) = w
-                .slave
-                .last_estimate()
-                .filter(|_| w.slave.status().in_contact)
-            {
+            if let Some(e) = w.slave.last_estimate().filter(|_| w.slave.in_contact()) {
                 rec.params.push(ParamsRow {
                     time_s: ts,
                     k: e.params.k,
@@ -253,7 +249,7 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
                 force_n: force.predicted_n,
                 rendered_n: w.felt_n,
                 energy_mj: w.energy_mj,
-                blend_hc: w.master.status(t).blend_hc,
+                blend_hc: w.master.blend_hc(),
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {
