@@ -30,6 +30,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bridge;
 pub mod codec;
 pub mod envelope;
 pub mod error;

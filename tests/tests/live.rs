@@ -23,7 +23,8 @@ fn master_exe() -> PathBuf {
 
 /// Starts a slave on `listen` and returns it with the address it bound.
 fn start_slave(dir: &Path, listen: &str, extra: &[&str]) -> (Process, SocketAddr) {
-    let mut args = vec!["--listen", listen, "--certs", "certs"];
+    // No HTTP API: tests run in parallel and the default ports would collide.
+    let mut args = vec!["--listen", listen, "--certs", "certs", "--http", "off"];
     args.extend_from_slice(extra);
     let slave = Process::start(&slave_exe(), &args, dir);
     let line = slave
@@ -64,7 +65,16 @@ fn master_and_slave_connect_and_the_master_feels_the_contact() {
     let addr = addr.to_string();
     let mut master = Process::start(
         &master_exe(),
-        &["--connect", &addr, "--certs", "certs", "--duration-s", "6"],
+        &[
+            "--connect",
+            &addr,
+            "--certs",
+            "certs",
+            "--duration-s",
+            "6",
+            "--http",
+            "off",
+        ],
         dir.path(),
     );
     let status = master.wait(WAIT);
@@ -106,6 +116,8 @@ fn the_master_reconnects_with_a_new_session_after_the_slave_restarts() {
     let mut master = Process::start(
         &master_exe(),
         &[
+            "--http",
+            "off",
             "--connect",
             &addr_s,
             "--certs",
@@ -145,6 +157,8 @@ fn an_e_stop_from_the_console_stays_latched_across_a_reconnection_until_reset() 
     let mut master = Process::start_with_stdin(
         &master_exe(),
         &[
+            "--http",
+            "off",
             "--connect",
             &addr_s,
             "--certs",
@@ -190,6 +204,8 @@ fn a_master_whose_certificate_another_ca_signed_is_refused() {
     let mut master = Process::start(
         &master_exe(),
         &[
+            "--http",
+            "off",
             "--connect",
             &addr,
             "--certs",
@@ -239,6 +255,8 @@ fn the_default_configuration_round_trips_and_bad_keys_are_named() {
                 "default.toml",
                 addr[0],
                 addr[1],
+                "--http",
+                "off",
                 "--duration-s",
                 "0.3",
             ],
@@ -275,6 +293,8 @@ fn a_mode_switch_while_running_reaches_both_stations() {
     let mut master = Process::start_with_stdin(
         &master_exe(),
         &[
+            "--http",
+            "off",
             "--connect",
             &addr_s,
             "--certs",

@@ -41,6 +41,9 @@ fn start_slave(dir: &Path, record: &str, extra: &[&str]) -> (Process, String) {
         "certs",
         "--record",
         record,
+        // No HTTP API: tests run in parallel and the default ports would collide.
+        "--http",
+        "off",
     ];
     args.extend_from_slice(extra);
     let slave = Process::start(&slave_exe(), &args, dir);
@@ -70,6 +73,8 @@ fn both_stations_record_and_the_lab_exports_and_analyzes_the_recordings() {
     let mut master = Process::start(
         &master_exe(),
         &[
+            "--http",
+            "off",
             "--connect",
             &addr,
             "--certs",
@@ -151,7 +156,16 @@ fn a_slave_killed_with_sigkill_leaves_a_recording_readable_to_within_a_second_of
     let started = Instant::now();
     let _master = Process::start(
         &master_exe,
-        &["--connect", &addr, "--certs", "certs", "--duration-s", "20"],
+        &[
+            "--connect",
+            &addr,
+            "--certs",
+            "certs",
+            "--duration-s",
+            "20",
+            "--http",
+            "off",
+        ],
         dir.path(),
     );
     std::thread::sleep(Duration::from_secs(3).saturating_sub(started.elapsed()));

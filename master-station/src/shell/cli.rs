@@ -59,12 +59,25 @@ pub struct Cli {
     /// Seed of the simulated operator and the reconnect jitter. Overrides [operator] seed.
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
+    /// The haptic device: sim (the simulated surgeon and Omni) or udp (an external device
+    /// process over the bridge, [devices.udp], docs/BRIDGE.md). Overrides [devices] kind.
+    #[arg(long, value_name = "KIND")]
+    pub device: Option<teleop_protocol::bridge::DeviceKind>,
     /// Run this many seconds, then stop and exit 0. Default: until Ctrl-C or SIGTERM.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
     /// Record every loop sample and message to this MCAP file. Overrides [record] path.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Serve the HTTP API (docs/API.md) on this ip:port (port 0: any free port; the log says
+    /// `http api listening on ADDR`), or `off`. Overrides [http] listen (default
+    /// 127.0.0.1:7080).
+    #[arg(long, value_name = "ADDR|off")]
+    pub http: Option<String>,
+    /// The file holding the API's bearer token. Overrides $TELEOP_API_TOKEN and [http]
+    /// token_file; without any of them a token is generated and printed once on stdout.
+    #[arg(long, value_name = "PATH")]
+    pub api_token_file: Option<PathBuf>,
 }
 
 const EXAMPLES: &str = "\
@@ -73,6 +86,7 @@ Examples:
   master-station --config master.toml --mode auto --duration-s 60
   master-station --connect 127.0.0.1:4433 --certs certs --record master.mcap
   master-station --print-default-config > master.toml
+  master-station --connect 127.0.0.1:4433 --certs certs --http 127.0.0.1:0 --api-token-file token
   printf 'mode kv\\n' | master-station --connect slave.lab:4433 --certs certs";
 
 impl Cli {
@@ -97,8 +111,17 @@ impl Cli {
         if let Some(seed) = self.seed {
             file.operator.seed = seed;
         }
+        if let Some(kind) = self.device {
+            file.devices.kind = kind;
+        }
         if let Some(path) = &self.record {
             file.record.path = Some(path.clone());
+        }
+        if let Some(listen) = &self.http {
+            listen
+                .parse::<teleop_api::HttpListen>()
+                .map_err(|e| anyhow::anyhow!("--http: {e}"))?;
+            file.http.listen = listen.clone();
         }
         if let Some(d) = self.duration_s {
             anyhow::ensure!(

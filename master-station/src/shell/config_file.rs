@@ -32,6 +32,38 @@ pub struct MasterFile {
     pub operator: OperatorSection,
     /// `[record]`: the MCAP recording.
     pub record: RecordSection,
+    /// `[http]`: the HTTP API.
+    pub http: HttpSection,
+}
+
+/// `[http]`: the HTTP API (docs/API.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HttpSection {
+    /// `ip:port` to serve on (port 0: any free port), or `off`.
+    pub listen: String,
+    /// A file holding the bearer token of the mutating endpoints (absent: `$TELEOP_API_TOKEN`,
+    /// else one generated at start-up and printed once on stdout).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub token_file: Option<PathBuf>,
+}
+
+impl Default for HttpSection {
+    fn default() -> Self {
+        HttpSection {
+            listen: teleop_api::server::MASTER_DEFAULT.into(),
+            token_file: None,
+        }
+    }
+}
+
+impl HttpSection {
+    /// `listen`, parsed; the error names the key.
+    pub fn listen(&self) -> anyhow::Result<teleop_api::HttpListen> {
+        self.listen
+            .parse()
+            .map_err(|e| anyhow::anyhow!("[http] listen: {e}"))
+    }
 }
 
 /// `[record]`.
@@ -85,8 +117,12 @@ impl Default for LogSection {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DevicesSection {
+    /// `sim` (the simulated Omni and operator) or `udp` (an external device, `[devices.udp]`).
+    pub kind: teleop_protocol::bridge::DeviceKind,
     /// `[devices.omni]`: the simulated Phantom Omni.
     pub omni: DeviceConfig,
+    /// `[devices.udp]`: the bridge to an external haptic device.
+    pub udp: super::bridge::UdpDeviceSection,
 }
 
 /// `[operator]`.
@@ -153,6 +189,7 @@ impl MasterFile {
             .omni
             .validate()
             .map_err(|e| anyhow::anyhow!("[devices.omni] {e}"))?;
+        self.devices.udp.validate()?;
         teleop_sim::operator::Operator::new(self.operator.kind, 0, self.operator.params())
             .map_err(|e| anyhow::anyhow!("[operator] {e}"))?;
         if !(self.log.status_every_s >= 0.0 && self.log.status_every_s.is_finite()) {
@@ -162,6 +199,7 @@ impl MasterFile {
             );
         }
         self.connect_addr()?;
+        self.http.listen()?;
         Ok(())
     }
 
@@ -208,5 +246,13 @@ mod tests {
             .contains("target_force_n"));
         let f = MasterFile::parse("[network]\nconnect = \"nowhere\"\n", "x").unwrap();
         assert!(f.validate().unwrap_err().to_string().contains("connect"));
+        let f = MasterFile::parse("[http]\nlisten = \"localhost\"\n", "x").unwrap();
+        let e = f.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("[http] listen") && e.contains("localhost"),
+            "{e}"
+        );
+        let f = MasterFile::parse("[http]\nlisten = \"off\"\n", "x").unwrap();
+        assert_eq!(f.http.listen().unwrap(), teleop_api::HttpListen::Off);
     }
 }

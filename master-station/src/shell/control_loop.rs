@@ -11,7 +11,7 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use super::devices::SimHand;
+use super::devices::Devices;
 use super::record::MasterSample;
 use crate::core::{MasterCore, MasterStatus};
 use std::collections::hash_map::RandomState;
@@ -38,6 +38,8 @@ pub struct LoopContext {
     pub shutdown: Shutdown,
     /// Where to record, with `--record`.
     pub record: Option<RecordSink<MasterSample>>,
+    /// The HTTP API's publisher (absent with `--http off`).
+    pub api: Option<super::api::LoopApi>,
 }
 
 /// Starts the loop thread. It runs until the stop flag is set; an error (a core that cannot
@@ -61,10 +63,11 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         commands,
         shutdown,
         record,
+        mut api,
     } = ctx;
     let cfg = settings.station;
     let mut rec = Tap::new(record, cfg.stale_after_ms);
-    let mut hand = SimHand::new(&settings.operator, &settings.devices)?;
+    let mut hand = Devices::new(&settings.operator, &settings.devices, clock.now_us())?;
     let mut ticker = Ticker::at_rate(clock, cfg.rate_hz);
     let dt_s = ticker.period_us() as f64 * 1e-6;
     let status_every_us = (settings.log.status_every_s * 1e6) as u64;
@@ -98,13 +101,20 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
                     session = s;
                     link_up = true;
                     ever_connected = true;
-                    core = MasterCore::new(crate::MasterConfig { mode, ..cfg }, session_id())?;
+                    let id = session_id();
+                    core = MasterCore::new(crate::MasterConfig { mode, ..cfg }, id)?;
+                    if let Some(a) = &mut api {
+                        a.new_session(s, id);
+                    }
                     announce_mode = true;
                     watch = Watch::default();
                     info!(%peer, session, "connected to the slave: new session, {mode} mode");
                 }
                 Inbound::Stream(p) if p.session == session => {
                     core.handle_stream(now, &p.bytes);
+                    if let Some(a) = &mut api {
+                        a.received(now, &p.bytes);
+                    }
                     rec.message(now, false, Channel::Stream, &p.bytes);
                     heard_stream = true;
                 }
@@ -124,6 +134,9 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         exchange.take_datagrams(&mut datagrams);
         for p in datagrams.drain(..).filter(|p| p.session == session) {
             core.handle_datagram(now, &p.bytes);
+            if let Some(a) = &mut api {
+                a.received(now, &p.bytes);
+            }
             rec.message(now, false, Channel::Datagram, &p.bytes);
         }
         commands.drain_into(&mut cmds);
@@ -131,21 +144,21 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
             match c {
                 Command::Mode(m) => {
                     mode = m;
-                    info!(mode = %m, "mode requested at the console");
+                    info!(mode = %m, "mode requested (console or HTTP API)");
                     core.request_mode(now, m);
                 }
                 Command::EStop => {
-                    warn!("e-stop requested at the console");
+                    warn!("e-stop requested (console or HTTP API)");
                     core.estop(now, EStopReason::Operator);
                 }
                 Command::Reset => {
-                    info!("e-stop reset requested at the console");
+                    info!("e-stop reset requested (console or HTTP API)");
                     core.reset(now);
                 }
             }
         }
 
-        let sample = hand.read(dt_s * (1 + tick.skipped) as f64, ever_connected);
+        let sample = hand.read(now, dt_s * (1 + tick.skipped) as f64, ever_connected);
         core.handle_device(now, sample);
         if announce_mode {
             announce_mode = false;
@@ -172,6 +185,19 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
             rec.tick(now, &sample, force, last_force_n, &status, heard_stream);
         }
         latched = status.estop.map(EStopReason::from);
+        if let Some(a) = &mut api {
+            let requested_n = force.map(|f| f.rendered_n);
+            a.tick(
+                &tick,
+                &status,
+                &core,
+                link_up,
+                sample.x_mm,
+                requested_n,
+                last_force_n,
+                &exchange,
+            );
+        }
         watch.log_changes(&status, &core);
         if status_every_us > 0 && now >= next_status_us {
             next_status_us = now + status_every_us;

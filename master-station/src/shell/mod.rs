@@ -4,18 +4,24 @@
 //! |---|---|
 //! | [`cli`] | the command line; flags override the file |
 //! | [`config_file`] | the TOML file: `[network]`, `[log]`, `[station]`, `[devices]`, `[operator]` |
-//! | [`devices`] | the simulated surgeon and Phantom Omni |
+//! | [`devices`] | the simulated surgeon and Phantom Omni, or the external device |
+//! | [`bridge`] | `[devices] kind = "udp"`: an external haptic device over the UDP bridge |
 //! | [`control_loop`] | the 1 kHz haptic loop thread that owns the core |
 //! | [`network`] | connect, serve the link, reconnect (tokio) |
 //! | [`console`] | `mode NAME`, `estop`, `reset` on stdin |
 //! | [`record`] | what `--record FILE.mcap` writes: the sample topic and the manifest |
+//! | [`api`] | the HTTP API: commands into the console's ring, the loop's 100 Hz status |
 //!
 //! Threads: the haptic loop (absolute deadlines, never awaits), a tokio multi-thread runtime
-//! for the link (two workers), the console reader, and with `--record` the recorder (fed
+//! for the link and the HTTP API (two workers), the console reader, and with `--record` the recorder (fed
 //! through a bounded queue the loop never waits on). The loop and the link exchange encoded
 //! envelopes through a bounded [`Exchange`] (drop-oldest for
-//! datagrams, ordered and bounded for the control stream).
+//! datagrams, ordered and bounded for the control stream). The HTTP API reads what the loop
+//! publishes at 100 Hz (a watch channel and a history ring) and queues its commands into the
+//! console's ring.
 
+pub mod api;
+pub mod bridge;
 pub mod cli;
 pub mod config_file;
 pub mod console;
@@ -49,12 +55,32 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     let shutdown = Shutdown::new();
     let commands = Arc::new(Ring::new(16));
     console::spawn(Arc::clone(&commands));
+    let http = settings.http.listen()?;
+    let (loop_api, feed) = match http {
+        teleop_api::HttpListen::At(_) => {
+            let (a, f) = api::LoopApi::new(&settings);
+            (Some(a), Some(f))
+        }
+        teleop_api::HttpListen::Off => (None, None),
+    };
 
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name("master-net")
         .enable_all()
         .build()?;
+    let _http_server = match (http, feed) {
+        (teleop_api::HttpListen::At(addr), Some(feed)) => Some(api::start(
+            &runtime,
+            addr,
+            cli.api_token_file.as_deref(),
+            &settings,
+            feed,
+            Arc::clone(&commands),
+            shutdown.clone(),
+        )?),
+        _ => None,
+    };
     let target = network::Target {
         addr,
         server_name: settings.network.server_name.clone(),
@@ -68,6 +94,7 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
         commands,
         shutdown: shutdown.clone(),
         record: record_sink,
+        api: loop_api,
     })?;
     let run_for = cli.duration_s.map(Duration::from_secs_f64);
     let net_result = runtime.block_on(async {

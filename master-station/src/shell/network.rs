@@ -1,5 +1,14 @@
 //! The master's network side: connect to the slave with a backoff, serve the link until it
 //! ends, and connect again — each connection a new session.
+//!
+//! Getting back quickly after a slave crash (issue 6: within 1 s of the slave being back)
+//! takes three things: the restarted slave resets the dead connection at the first packet
+//! it gets (its stateless-reset key is derived from its private key, so the master believes
+//! the reset — `teleop_protocol::link`); the backoff between attempts stays at most
+//! [`BACKOFF_MAX`]; and once the path's RTT is known, an attempt that hears nothing is
+//! given up after [`RETRY_HANDSHAKE_RTTS`] round trips (at least [`RETRY_HANDSHAKE_MIN`])
+//! rather than the first attempt's 5 s, so a slave that comes back after the idle timeout
+//! is found by the next attempt, not the one after a long wait.
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -9,6 +18,21 @@ use teleop_protocol::link::{
 };
 use teleop_runtime::{serve_link, Exchange, SessionEnd, Shutdown};
 use tracing::{info, warn};
+
+/// The backoff's ceiling between connection attempts.
+pub const BACKOFF_MAX: Duration = Duration::from_millis(500);
+/// A retry's handshake bound, in round trips of the last session's path.
+pub const RETRY_HANDSHAKE_RTTS: u32 = 8;
+/// The least handshake bound of a retry.
+pub const RETRY_HANDSHAKE_MIN: Duration = Duration::from_millis(1000);
+
+/// The handshake bound of an attempt after a session whose path had `rtt`: a few round
+/// trips, never less than [`RETRY_HANDSHAKE_MIN`] nor more than the configured bound.
+pub fn retry_handshake_timeout(rtt: Duration, configured: Duration) -> Duration {
+    (rtt * RETRY_HANDSHAKE_RTTS)
+        .max(RETRY_HANDSHAKE_MIN)
+        .min(configured)
+}
 
 /// Where and as whom to connect.
 pub struct Target {
@@ -29,8 +53,13 @@ pub async fn run(
     exchange: Arc<Exchange>,
     shutdown: Shutdown,
 ) -> anyhow::Result<()> {
-    let config = LinkConfig::default();
-    let mut backoff = Backoff::new(BackoffConfig::default(), target.seed);
+    let first = LinkConfig::default();
+    let mut config = first.clone();
+    let backoff_config = BackoffConfig {
+        max: BACKOFF_MAX,
+        ..BackoffConfig::default()
+    };
+    let mut backoff = Backoff::new(backoff_config, target.seed);
     let mut session = 0u64;
     info!(addr = %target.addr, server_name = %target.server_name, "connecting to the slave");
     loop {
@@ -59,6 +88,8 @@ pub async fn run(
             Err(e) => anyhow::bail!("cannot connect to the slave at {}: {e}", target.addr),
         };
         session += 1;
+        let rtt = link.stats().rtt;
+        config.handshake_timeout = retry_handshake_timeout(rtt, first.handshake_timeout);
         info!(peer = %link.remote_address(), session, "connected to the slave");
         match serve_link(link, session, Arc::clone(&exchange), shutdown.clone()).await {
             SessionEnd::Stopped => return Ok(()),
@@ -72,5 +103,24 @@ pub async fn run(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_retry_waits_a_few_round_trips_within_bounds() {
+        let five = Duration::from_secs(5);
+        assert_eq!(
+            retry_handshake_timeout(Duration::from_millis(1), five),
+            RETRY_HANDSHAKE_MIN
+        );
+        assert_eq!(
+            retry_handshake_timeout(Duration::from_millis(300), five),
+            Duration::from_millis(2400)
+        );
+        assert_eq!(retry_handshake_timeout(Duration::from_secs(2), five), five);
     }
 }

@@ -33,6 +33,38 @@ pub struct SlaveFile {
     pub environment: EnvironmentSection,
     /// `[record]`: the MCAP recording.
     pub record: RecordSection,
+    /// `[http]`: the HTTP API.
+    pub http: HttpSection,
+}
+
+/// `[http]`: the HTTP API (docs/API.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HttpSection {
+    /// `ip:port` to serve on (port 0: any free port), or `off`.
+    pub listen: String,
+    /// A file holding the bearer token of the mutating endpoints (absent: `$TELEOP_API_TOKEN`,
+    /// else one generated at start-up and printed once on stdout).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub token_file: Option<PathBuf>,
+}
+
+impl Default for HttpSection {
+    fn default() -> Self {
+        HttpSection {
+            listen: teleop_api::server::SLAVE_DEFAULT.into(),
+            token_file: None,
+        }
+    }
+}
+
+impl HttpSection {
+    /// `listen`, parsed; the error names the key.
+    pub fn listen(&self) -> anyhow::Result<teleop_api::HttpListen> {
+        self.listen
+            .parse()
+            .map_err(|e| anyhow::anyhow!("[http] listen: {e}"))
+    }
 }
 
 /// `[record]`.
@@ -85,10 +117,15 @@ impl Default for LogSection {
 pub struct DevicesSection {
     /// Seed of the sensor noise.
     pub seed: u64,
+    /// `sim` (the simulated robot, sensor and tissue) or `udp` (an external robot
+    /// controller, `[devices.udp]`).
+    pub kind: teleop_protocol::bridge::DeviceKind,
     /// `[devices.robot]`.
     pub robot: RobotConfig,
     /// `[devices.sensor]`.
     pub sensor: SensorConfig,
+    /// `[devices.udp]`: the bridge to an external robot controller.
+    pub udp: super::bridge::UdpDeviceSection,
 }
 
 impl Default for DevicesSection {
@@ -100,6 +137,8 @@ impl Default for DevicesSection {
                 ..RobotConfig::default()
             },
             sensor: SensorConfig::default(),
+            kind: Default::default(),
+            udp: Default::default(),
         }
     }
 }
@@ -197,6 +236,7 @@ impl SlaveFile {
         let s = &self.devices.sensor;
         s.validate()
             .map_err(|e| anyhow::anyhow!("[devices.sensor] {e}"))?;
+        self.devices.udp.validate()?;
         let reading_hz = s.sample_rate_hz / s.block as f64;
         if (reading_hz - self.station.rate_hz).abs() > 1e-9 * self.station.rate_hz {
             bail!(
@@ -214,6 +254,7 @@ impl SlaveFile {
             );
         }
         self.environment.load()?;
+        self.http.listen()?;
         Ok(())
     }
 }
@@ -244,6 +285,9 @@ mod tests {
         let f = SlaveFile::parse("[environment]\npreset = \"jelly\"\n", "x").unwrap();
         let e = f.validate().unwrap_err().to_string();
         assert!(e.contains("jelly") && e.contains("tissue"), "{e}");
+        let f = SlaveFile::parse("[http]\nlisten = \"7081\"\n", "x").unwrap();
+        let e = f.validate().unwrap_err().to_string();
+        assert!(e.contains("[http] listen") && e.contains("\"7081\""), "{e}");
         let both = "[environment]\npreset = \"foam\"\nfile = \"x.toml\"\n";
         let f = SlaveFile::parse(both, "x").unwrap();
         assert!(f.validate().unwrap_err().to_string().contains("not both"));

@@ -11,7 +11,7 @@
 //! counted) when full.
 
 use super::config_file::SlaveFile;
-use super::devices::SimWorld;
+use super::devices::Devices;
 use super::record::SlaveSample as SampleRecord;
 use crate::core::{SlaveCore, SlaveSample, SlaveStatus};
 use crate::safety::Watchdog;
@@ -35,6 +35,10 @@ pub struct LoopContext {
     pub shutdown: Shutdown,
     /// Where to record, with `--record`.
     pub record: Option<RecordSink<SampleRecord>>,
+    /// Commands from the HTTP API.
+    pub commands: Arc<teleop_runtime::Ring<super::api::Command>>,
+    /// The HTTP API's publisher (absent with `--http off`).
+    pub api: Option<super::api::LoopApi>,
 }
 
 /// Starts the loop thread. It runs until the stop flag is set; an error sets the flag too.
@@ -51,13 +55,16 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         exchange,
         shutdown,
         record,
+        commands,
+        mut api,
     } = ctx;
+    let mut cmds = Vec::new();
     let mut rec = Tap::new(record);
     let cfg = settings.station;
     let (env_name, env) = settings.environment.load()?;
     let mut ticker = Ticker::at_rate(clock, cfg.rate_hz);
     let start_us = clock.now_us();
-    let mut world = SimWorld::new(&settings.devices, env, start_us)?;
+    let mut world = Devices::new(&settings.devices, env, start_us)?;
     let status_every_us = (settings.log.status_every_s * 1e6) as u64;
     let mut session = 0u64;
     let mut link_up = false;
@@ -79,6 +86,9 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
                     session = s;
                     link_up = true;
                     core = SlaveCore::new(cfg, SessionId(s))?;
+                    if let Some(a) = &mut api {
+                        a.new_session(s);
+                    }
                     watch = Watch::default();
                     info!(%peer, session, "master connected: new session");
                     if let Some(reason) = latched {
@@ -88,6 +98,9 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
                 }
                 Inbound::Stream(p) if p.session == session => {
                     core.handle_stream(now, &p.bytes);
+                    if let Some(a) = &mut api {
+                        a.received(now, &p.bytes, true);
+                    }
                     rec.message(now, false, Channel::Stream, &p.bytes);
                 }
                 Inbound::Stream(_) => {}
@@ -111,10 +124,28 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
         for p in datagrams.drain(..).filter(|p| p.session == session) {
             core.handle_datagram(now, &p.bytes);
             rec.message(now, false, Channel::Datagram, &p.bytes);
+            if let Some(a) = &mut api {
+                a.received(now, &p.bytes, false);
+            }
+        }
+        commands.drain_into(&mut cmds);
+        for c in cmds.drain(..) {
+            match c {
+                super::api::Command::EStop => {
+                    warn!("e-stop requested over HTTP");
+                    core.estop(now, EStopReason::Operator);
+                }
+                super::api::Command::Reset => {
+                    info!("e-stop reset requested over HTTP (the slave's latch)");
+                    core.reset();
+                }
+            }
         }
 
-        last = world.sample(now);
-        core.handle_sample(now, last);
+        if let Some(sample) = world.sample(now) {
+            last = sample;
+            core.handle_sample(now, last);
+        }
         // Without a link the core's messages have nowhere to go (a new session starts afresh).
         while let Some(t) = core.poll_transmit() {
             if link_up {
@@ -131,6 +162,9 @@ fn run(ctx: LoopContext) -> anyhow::Result<()> {
             rec.tick(now, &last, world.surface_mm(now), &status);
         }
         latched = status.estop.map(EStopReason::from);
+        if let Some(a) = &mut api {
+            a.tick(&tick, &status, &core, link_up, &last, &exchange);
+        }
         watch.log_changes(&status, &core);
         if status_every_us > 0 && now >= next_status_us {
             next_status_us = now + status_every_us;

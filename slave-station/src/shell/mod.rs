@@ -4,17 +4,22 @@
 //! |---|---|
 //! | [`cli`] | the command line; flags override the file |
 //! | [`config_file`] | the TOML file: `[network]`, `[log]`, `[station]`, `[devices]`, `[environment]` |
-//! | [`devices`] | the simulated robot, force sensor and tissue (10 kHz physics per tick) |
+//! | [`devices`] | the simulated robot, force sensor and tissue (10 kHz physics per tick), or the external controller |
+//! | [`bridge`] | `[devices] kind = "udp"`: an external robot controller over the UDP bridge |
 //! | [`control_loop`] | the 200 Hz control and estimation loop thread that owns the core |
 //! | [`network`] | accept one master at a time, serve its link (tokio) |
 //! | [`record`] | what `--record FILE.mcap` writes: the sample topic and the manifest |
+//! | [`api`] | the HTTP API: e-stop commands into the loop's ring, the loop's 100 Hz status |
 //!
 //! Threads: the control loop (absolute deadlines, never awaits) and a tokio multi-thread
-//! runtime for the link (two workers), and with `--record` the recorder (fed through a
+//! runtime for the link and the HTTP API (two workers), and with `--record` the recorder (fed through a
 //! bounded queue the loop never waits on). They exchange encoded envelopes through a bounded
 //! [`Exchange`] (drop-oldest for datagrams, ordered and bounded for
-//! the control stream).
+//! the control stream). The HTTP API reads what the loop publishes at 100 Hz (a watch channel
+//! and a history ring) and queues its e-stop commands into a small ring the loop drains.
 
+pub mod api;
+pub mod bridge;
 pub mod cli;
 pub mod config_file;
 pub mod control_loop;
@@ -45,6 +50,15 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     let (recorder, record_sink) = recording.unzip();
     let exchange = Arc::new(Exchange::new());
     let shutdown = Shutdown::new();
+    let commands = Arc::new(teleop_runtime::Ring::new(api::COMMAND_SLOTS));
+    let http = settings.http.listen()?;
+    let (loop_api, feed) = match http {
+        teleop_api::HttpListen::At(_) => {
+            let (a, f) = api::LoopApi::new(&settings);
+            (Some(a), Some(f))
+        }
+        teleop_api::HttpListen::Off => (None, None),
+    };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name("slave-net")
@@ -57,6 +71,18 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     writeln!(out, "listening on {bound}")?;
     out.flush()?;
     drop(out);
+    let _http_server = match (http, feed) {
+        (teleop_api::HttpListen::At(addr), Some(feed)) => Some(api::start(
+            &runtime,
+            addr,
+            cli.api_token_file.as_deref(),
+            &settings,
+            feed,
+            Arc::clone(&commands),
+            shutdown.clone(),
+        )?),
+        _ => None,
+    };
 
     let control = control_loop::spawn(control_loop::LoopContext {
         settings,
@@ -64,6 +90,8 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
         exchange: Arc::clone(&exchange),
         shutdown: shutdown.clone(),
         record: record_sink,
+        commands,
+        api: loop_api,
     })?;
     let run_for = cli.duration_s.map(Duration::from_secs_f64);
     runtime.block_on(async {

@@ -1,0 +1,51 @@
+//! # teleop-api — the HTTP API of the stations and the netem relay
+//!
+//! One job: everything HTTP, written once for `master-station`, `slave-station` and the
+//! `netem` relay (issue 5). The control loops never see it: a station's loop publishes a
+//! small snapshot at ≤ 100 Hz into a [`tokio::sync::watch`] channel and a bounded history
+//! ([`publish`]), and takes commands from the same bounded ring its console feeds
+//! ([`station::StationControl`]). Nothing here can make a loop wait.
+//!
+//! | module | job |
+//! |---|---|
+//! | [`token`] | where the bearer token comes from; a type that never logs it |
+//! | [`auth`] | the constant-time `Authorization: Bearer` check |
+//! | [`cors`] | the CORS layer (any origin; `GET, POST, PUT`; `authorization, content-type`) |
+//! | [`error`] | [`ApiError`]: a status and a `{"error": ...}` body |
+//! | [`server`] | `--http ADDR|off`, bind, log `http api listening on ADDR`, serve |
+//! | [`metrics`] | Prometheus text exposition: writer and checker |
+//! | [`openapi`] | the route table kept equal to the OpenAPI document |
+//! | [`status`] | the JSON shapes: status, sample, history, live frames, commands |
+//! | [`history`] | the 60 s ring of 100 Hz samples |
+//! | [`publish`] | the loop's side: decimation, histograms, loss, the watch channel |
+//! | [`live`] | `GET /api/live`: the WebSocket of coalesced snapshots |
+//! | [`dashboard`] | the embedded dashboard files |
+//! | [`station`] | a station's router and handlers |
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod auth;
+pub mod cors;
+pub mod dashboard;
+pub mod error;
+pub mod history;
+pub mod live;
+pub mod metrics;
+pub mod openapi;
+pub mod publish;
+pub mod server;
+pub mod station;
+pub mod status;
+pub mod token;
+
+pub use auth::{check_bearer, constant_time_eq};
+pub use cors::cors_layer;
+pub use error::{ApiError, ErrorBody};
+pub use metrics::{check_exposition, Exposition, Histogram};
+pub use openapi::{mismatches, DocumentedRouter, RouteEntry};
+pub use server::{serve, serve_in_thread, HttpListen, ServeError, Server, ThreadServer};
+pub use token::{ApiToken, TokenError, TokenSource, TOKEN_ENV};
+
+/// This crate's version, reported as `version` in every status.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,418 @@
+//! A station's HTTP API: the router, its handlers and their OpenAPI document.
+//!
+//! Reads come from the loop's [`Feed`]; the three commands go to the loop through
+//! [`StationControl`] (the station pushes them into the ring its console feeds) after the
+//! bearer check. Every route is added through [`routes`], and a test checks the list
+//! against [`ApiDoc`].
+
+use crate::auth::check_bearer;
+use crate::cors::cors_layer;
+use crate::error::{ApiError, ErrorBody};
+use crate::history::{PERIOD_S, SPAN_S};
+use crate::metrics::{Exposition, CONTENT_TYPE};
+use crate::openapi::DocumentedRouter;
+use crate::publish::Feed;
+use crate::status::{
+    CommandAccepted, EstimatorStatus, HistoryResponse, LinkStatus, LiveFrame, LoopStatus, ModeName,
+    ModeRequest, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status, WatchdogState,
+};
+use crate::token::ApiToken;
+use axum::body::Bytes;
+use axum::extract::{RawQuery, State, WebSocketUpgrade};
+use axum::http::{header, HeaderMap};
+use axum::response::{IntoResponse, Response};
+use axum::{Json, Router};
+use std::sync::Arc;
+use teleop_protocol::Mode;
+use utoipa::OpenApi;
+
+/// What the API asks of the station's control loop. Each call only queues the command (the
+/// loop applies it at its next tick, as it does a console command).
+pub trait StationControl: Send + Sync + 'static {
+    /// Switch the feedback mode; `Ok` with what happens next.
+    fn request_mode(&self, mode: Mode) -> Result<String, ApiError>;
+    /// Latch the e-stop.
+    fn estop(&self) -> Result<String, ApiError>;
+    /// Clear it.
+    fn reset(&self) -> Result<String, ApiError>;
+}
+
+/// The handlers' shared state.
+#[derive(Clone)]
+pub struct StationState {
+    /// The loop's published snapshots and history.
+    pub feed: Feed,
+    /// Where commands go.
+    pub control: Arc<dyn StationControl>,
+    /// The bearer token of the commands.
+    pub token: Arc<ApiToken>,
+}
+
+/// The OpenAPI document of a station.
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "teleop station API",
+        description = "Status, history, metrics, live snapshots and commands of a master- or slave-station. Mutating endpoints need `Authorization: Bearer <token>`."
+    ),
+    paths(
+        get_status,
+        get_history,
+        post_mode,
+        post_estop,
+        post_estop_reset,
+        get_metrics,
+        get_openapi,
+        get_live,
+        crate::dashboard::index,
+        crate::dashboard::asset
+    ),
+    components(schemas(
+        Status, SessionInfo, ModeState, LinkStatus, EstimatorStatus, SafetyStatus, LoopStatus,
+        Sample, ModeName, Role, WatchdogState, HistoryResponse, LiveFrame, ModeRequest,
+        CommandAccepted, ErrorBody
+    )),
+    modifiers(&BearerAuth)
+)]
+pub struct ApiDoc;
+
+/// Adds the `bearer` security scheme.
+struct BearerAuth;
+
+impl utoipa::Modify for BearerAuth {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
+        let components = openapi.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)),
+        );
+    }
+}
+
+/// Every route of a station, recorded for the OpenAPI check.
+pub fn routes() -> DocumentedRouter<StationState> {
+    DocumentedRouter::new()
+        .get("/api/status", get_status)
+        .get("/api/history", get_history)
+        .post("/api/mode", post_mode)
+        .post("/api/estop", post_estop)
+        .post("/api/estop/reset", post_estop_reset)
+        .get("/metrics", get_metrics)
+        .get("/api/openapi.json", get_openapi)
+        .get("/api/live", get_live)
+        .get("/", crate::dashboard::index)
+        .get("/dashboard/{*file}", crate::dashboard::asset)
+}
+
+/// The station's router, CORS included, ready to [`serve`](crate::serve).
+pub fn router(state: StationState) -> Router {
+    let (router, _) = routes().into_parts();
+    router
+        .fallback(not_found)
+        .with_state(state)
+        .layer(cors_layer())
+}
+
+async fn not_found() -> ApiError {
+    ApiError::NotFound("no such endpoint: see GET /api/openapi.json for the list".into())
+}
+
+/// The station's status.
+#[utoipa::path(
+    get,
+    path = "/api/status",
+    tag = "station",
+    responses((status = 200, description = "The latest status (published at 100 Hz)", body = Status))
+)]
+pub async fn get_status(State(s): State<StationState>) -> Json<Status> {
+    Json(s.feed.latest().status.clone())
+}
+
+/// Parses `seconds=N` (1 ≤ N ≤ 60, default 10) from a query string.
+pub fn parse_seconds(query: Option<&str>) -> Result<f64, ApiError> {
+    let Some(raw) = query
+        .into_iter()
+        .flat_map(|q| q.split('&'))
+        .find_map(|kv| kv.strip_prefix("seconds="))
+    else {
+        return Ok(10.0);
+    };
+    match raw.parse::<f64>() {
+        Ok(n) if (1.0..=SPAN_S).contains(&n) => Ok(n),
+        _ => Err(ApiError::BadRequest(format!(
+            "seconds={raw}: expected a number of seconds from 1 to {SPAN_S}"
+        ))),
+    }
+}
+
+/// Recent samples, decimated to 100 Hz.
+#[utoipa::path(
+    get,
+    path = "/api/history",
+    tag = "station",
+    params(("seconds" = Option<f64>, Query, description = "How far back, 1 to 60 s (default 10)")),
+    responses(
+        (status = 200, description = "Samples, oldest first", body = HistoryResponse),
+        (status = 400, description = "seconds out of range", body = ErrorBody)
+    )
+)]
+pub async fn get_history(
+    State(s): State<StationState>,
+    RawQuery(query): RawQuery,
+) -> Result<Json<HistoryResponse>, ApiError> {
+    let seconds = parse_seconds(query.as_deref())?;
+    Ok(Json(HistoryResponse {
+        role: s.feed.role,
+        period_s: PERIOD_S,
+        samples: s.feed.history.last_seconds(seconds),
+    }))
+}
+
+const MODE_NAMES: &str = "direct, spring, kv, hc, wave, auto";
+
+/// Parses a `POST /api/mode` body: `{"mode": NAME}`.
+pub fn parse_mode_body(body: &[u8]) -> Result<Mode, ApiError> {
+    let value: serde_json::Value = serde_json::from_slice(body).map_err(|e| {
+        ApiError::BadRequest(format!(
+            "the body is not JSON ({e}): expected {{\"mode\": NAME}} with NAME one of {MODE_NAMES}"
+        ))
+    })?;
+    let Some(name) = value.get("mode") else {
+        return Err(ApiError::BadRequest(format!(
+            "the body {value} has no \"mode\": expected {{\"mode\": NAME}} with NAME one of {MODE_NAMES}"
+        )));
+    };
+    let Some(name) = name.as_str() else {
+        return Err(ApiError::BadRequest(format!(
+            "mode {name}: expected a string, one of {MODE_NAMES}"
+        )));
+    };
+    name.parse::<Mode>()
+        .map_err(|_| ApiError::BadRequest(format!("mode {name:?}: expected one of {MODE_NAMES}")))
+}
+
+fn accepted(command: &str, mode: Option<Mode>, detail: String) -> Json<CommandAccepted> {
+    Json(CommandAccepted {
+        command: command.into(),
+        mode: mode.map(ModeName::from),
+        detail,
+    })
+}
+
+/// Switches the feedback mode (the master asks the slave; both change at an agreed sequence
+/// point). On the slave: 409, the mode is the master's to choose.
+#[utoipa::path(
+    post,
+    path = "/api/mode",
+    tag = "commands",
+    request_body = ModeRequest,
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Queued for the control loop", body = CommandAccepted),
+        (status = 400, description = "Not {\"mode\": NAME} with a known NAME", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 409, description = "The slave: ask the master", body = ErrorBody),
+        (status = 503, description = "The command queue is full", body = ErrorBody)
+    )
+)]
+pub async fn post_mode(
+    State(s): State<StationState>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> Result<Json<CommandAccepted>, ApiError> {
+    check_bearer(&headers, &s.token)?;
+    let mode = parse_mode_body(&body)?;
+    let detail = s.control.request_mode(mode)?;
+    Ok(accepted("mode", Some(mode), detail))
+}
+
+/// Latches the e-stop (from the master: on both stations; from the slave: the slave holds
+/// and tells the master).
+#[utoipa::path(
+    post,
+    path = "/api/estop",
+    tag = "commands",
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Queued for the control loop", body = CommandAccepted),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 503, description = "The command queue is full", body = ErrorBody)
+    )
+)]
+pub async fn post_estop(
+    State(s): State<StationState>,
+    headers: HeaderMap,
+) -> Result<Json<CommandAccepted>, ApiError> {
+    check_bearer(&headers, &s.token)?;
+    let detail = s.control.estop()?;
+    Ok(accepted("estop", None, detail))
+}
+
+/// Clears the e-stop (from the master: on both stations; from the slave: the slave's own
+/// latch only).
+#[utoipa::path(
+    post,
+    path = "/api/estop/reset",
+    tag = "commands",
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Queued for the control loop", body = CommandAccepted),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 503, description = "The command queue is full", body = ErrorBody)
+    )
+)]
+pub async fn post_estop_reset(
+    State(s): State<StationState>,
+    headers: HeaderMap,
+) -> Result<Json<CommandAccepted>, ApiError> {
+    check_bearer(&headers, &s.token)?;
+    let detail = s.control.reset()?;
+    Ok(accepted("reset", None, detail))
+}
+
+/// The metric names [`render_metrics`] writes (a test checks each is present).
+pub const METRIC_NAMES: &[&str] = &[
+    "teleop_loop_period_us",
+    "teleop_rtt_ms",
+    "teleop_one_way_latency_ms",
+    "teleop_datagrams_sent_total",
+    "teleop_datagrams_received_total",
+    "teleop_datagrams_dropped_total",
+    "teleop_datagrams_invalid_total",
+    "teleop_watchdog_trips_total",
+    "teleop_limits_hit_total",
+    "teleop_loop_overruns_total",
+    "teleop_lambda",
+    "teleop_k",
+    "teleop_b",
+    "teleop_n",
+    "teleop_e_est_n",
+    "teleop_confidence",
+    "teleop_mode",
+    "teleop_link_connected",
+    "teleop_estop_latched",
+    "teleop_loop_rate_hz",
+    "teleop_uptime_seconds",
+];
+
+/// The Prometheus document of a snapshot.
+pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
+    let s = &snapshot.status;
+    let h = &snapshot.histograms;
+    let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let flag = |b: bool| if b { 1.0 } else { 0.0 };
+    let active = s.mode.active;
+    let modes: Vec<(&str, f64)> = Mode::ALL
+        .iter()
+        .map(|m| (m.name(), flag(ModeName::from(*m) == active)))
+        .collect();
+    let mode_labels: Vec<[(&str, &str); 1]> = modes.iter().map(|(n, _)| [("mode", *n)]).collect();
+    let mode_samples: Vec<(&[(&str, &str)], f64)> = mode_labels
+        .iter()
+        .zip(&modes)
+        .map(|(l, (_, v))| (&l[..], *v))
+        .collect();
+    Exposition::new()
+        .histogram(
+            "teleop_loop_period_us",
+            "Control loop wake-up period, microseconds.",
+            &h.period_us,
+        )
+        .histogram(
+            "teleop_rtt_ms",
+            "Heartbeat round-trip time, milliseconds (master only).",
+            &h.rtt_ms,
+        )
+        .histogram(
+            "teleop_one_way_latency_ms",
+            "One-way latency of received envelopes from the clock offset, milliseconds (master only).",
+            &h.one_way_ms,
+        )
+        .counter(
+            "teleop_datagrams_sent_total",
+            "Envelopes sent to the peer.",
+            s.link.datagrams_sent,
+        )
+        .counter(
+            "teleop_datagrams_received_total",
+            "Envelopes received and accepted.",
+            s.link.datagrams_received,
+        )
+        .counter(
+            "teleop_datagrams_dropped_total",
+            "Envelopes dropped as stale or by a full exchange.",
+            s.link.datagrams_dropped,
+        )
+        .counter(
+            "teleop_datagrams_invalid_total",
+            "Envelopes that failed to decode or validate.",
+            s.link.invalid,
+        )
+        .counter(
+            "teleop_watchdog_trips_total",
+            "Watchdog trips.",
+            s.safety.watchdog_trips,
+        )
+        .counter(
+            "teleop_limits_hit_total",
+            "Samples a safety limit acted on.",
+            s.safety.limits_hit,
+        )
+        .counter(
+            "teleop_loop_overruns_total",
+            "Loop deadlines skipped.",
+            s.loop_timing.overruns,
+        )
+        .gauge("teleop_lambda", "Forgetting factor lambda.", nan(s.estimator.lambda))
+        .gauge("teleop_k", "Estimated stiffness K.", nan(s.estimator.k))
+        .gauge("teleop_b", "Estimated damping B.", nan(s.estimator.b))
+        .gauge("teleop_n", "Hunt-Crossley exponent n.", nan(s.estimator.n))
+        .gauge("teleop_e_est_n", "Estimation error e_est, newtons.", nan(s.estimator.e_est_n))
+        .gauge("teleop_confidence", "Model confidence 0-1.", nan(s.estimator.confidence))
+        .gauge_family("teleop_mode", "1 for the active feedback mode.", &mode_samples)
+        .gauge("teleop_link_connected", "1 while the link is up.", flag(s.link.connected))
+        .gauge("teleop_estop_latched", "1 while the e-stop is latched.", flag(s.safety.estop_latched))
+        .gauge("teleop_loop_rate_hz", "Measured loop rate, hertz.", s.loop_timing.rate_hz)
+        .gauge("teleop_uptime_seconds", "Seconds since start.", s.uptime_s)
+        .finish()
+}
+
+/// Prometheus metrics.
+#[utoipa::path(
+    get,
+    path = "/metrics",
+    tag = "station",
+    responses((status = 200, description = "Prometheus text format 0.0.4", content_type = "text/plain", body = String))
+)]
+pub async fn get_metrics(State(s): State<StationState>) -> Response {
+    let text = render_metrics(&s.feed.latest());
+    ([(header::CONTENT_TYPE, CONTENT_TYPE)], text).into_response()
+}
+
+/// This document.
+#[utoipa::path(
+    get,
+    path = "/api/openapi.json",
+    tag = "station",
+    responses((status = 200, description = "The OpenAPI 3.1 document", content_type = "application/json"))
+)]
+pub async fn get_openapi() -> Json<utoipa::openapi::OpenApi> {
+    Json(ApiDoc::openapi())
+}
+
+/// Live snapshots over a WebSocket: a JSON text frame `{"type":"snapshot","status":..,
+/// "samples":[..]}` every 33 ms.
+#[utoipa::path(
+    get,
+    path = "/api/live",
+    tag = "station",
+    responses(
+        (status = 101, description = "WebSocket; frames are LiveFrame JSON", body = LiveFrame),
+        (status = 400, description = "Not a WebSocket upgrade request")
+    )
+)]
+pub async fn get_live(State(s): State<StationState>, ws: WebSocketUpgrade) -> Response {
+    let feed = s.feed.clone();
+    ws.on_upgrade(move |socket| crate::live::run(socket, feed))
+}

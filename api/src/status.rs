@@ -1,0 +1,351 @@
+//! The JSON shapes of the station endpoints (the contract in docs/API.md): status, sample,
+//! history, live frames, commands. Numbers are `null` when unknown.
+
+use serde::{Deserialize, Serialize};
+use teleop_protocol::Mode;
+use utoipa::ToSchema;
+
+/// A feedback mode, as the API writes it (`teleop_protocol::Mode` in lower case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ModeName {
+    /// Direct force feedback.
+    Direct,
+    /// The spring adaptor.
+    Spring,
+    /// Model-mediated, Kelvin-Voigt.
+    Kv,
+    /// Model-mediated, Hunt-Crossley.
+    Hc,
+    /// Wave variables.
+    Wave,
+    /// Hunt-Crossley blended into wave variables by confidence.
+    Auto,
+}
+
+impl From<Mode> for ModeName {
+    fn from(m: Mode) -> Self {
+        match m {
+            Mode::Direct => ModeName::Direct,
+            Mode::Spring => ModeName::Spring,
+            Mode::Kv => ModeName::Kv,
+            Mode::Hc => ModeName::Hc,
+            Mode::Wave => ModeName::Wave,
+            Mode::Auto => ModeName::Auto,
+        }
+    }
+}
+
+impl From<ModeName> for Mode {
+    fn from(m: ModeName) -> Self {
+        match m {
+            ModeName::Direct => Mode::Direct,
+            ModeName::Spring => Mode::Spring,
+            ModeName::Kv => Mode::Kv,
+            ModeName::Hc => Mode::Hc,
+            ModeName::Wave => Mode::Wave,
+            ModeName::Auto => Mode::Auto,
+        }
+    }
+}
+
+/// Which station answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// The surgeon's side.
+    Master,
+    /// The robot's side.
+    Slave,
+}
+
+/// `GET /api/status`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Status {
+    /// `master` or `slave`.
+    pub role: Role,
+    /// The program version.
+    pub version: String,
+    /// Seconds since the station started.
+    pub uptime_s: f64,
+    /// The link session.
+    pub session: SessionInfo,
+    /// The feedback mode.
+    pub mode: ModeState,
+    /// The link to the other station.
+    pub link: LinkStatus,
+    /// The contact model (on the master: as last received from the slave).
+    pub estimator: EstimatorStatus,
+    /// Watchdog, e-stop, limits.
+    pub safety: SafetyStatus,
+    /// The control loop's timing.
+    #[serde(rename = "loop")]
+    pub loop_timing: LoopStatus,
+    /// The newest sample.
+    pub sample: Sample,
+}
+
+/// The session: counted from 1 per connection (0 before the first).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct SessionInfo {
+    /// Connections so far (the current one's number).
+    pub number: u64,
+    /// The session id, 16 hex digits (`null` before the first connection).
+    pub id: Option<String>,
+}
+
+/// Requested and active mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct ModeState {
+    /// The last mode asked for (on the slave: the pending switch, else the active mode).
+    pub requested: ModeName,
+    /// The mode in effect now.
+    pub active: ModeName,
+}
+
+/// The link as this station sees it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct LinkStatus {
+    /// A Hello has been received on the current session and the link is up.
+    pub connected: bool,
+    /// Round-trip time from the heartbeats, ms (the master measures it; `null` on the slave).
+    pub rtt_ms: Option<f64>,
+    /// The peer's clock minus ours, ms (master only).
+    pub clock_offset_ms: Option<f64>,
+    /// Fraction 0–1 of master→slave envelopes lost, from sequence gaps over the last second
+    /// (measured by the slave; `null` on the master).
+    pub loss_down: Option<f64>,
+    /// Fraction 0–1 of slave→master envelopes lost (measured by the master; `null` on the
+    /// slave).
+    pub loss_up: Option<f64>,
+    /// Age of the newest message received from the peer, ms.
+    pub newest_age_ms: Option<f64>,
+    /// Envelopes sent (both channels).
+    pub datagrams_sent: u64,
+    /// Envelopes received and accepted.
+    pub datagrams_received: u64,
+    /// Envelopes dropped: stale (older than the newest) plus those the exchange dropped.
+    pub datagrams_dropped: u64,
+    /// Envelopes that failed to decode or validate.
+    pub invalid: u64,
+}
+
+/// The contact model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct EstimatorStatus {
+    /// `hc` or `kv` (`null` on the master before the first parameter update).
+    pub model: Option<String>,
+    /// Stiffness K (N/mm for KV, N/mm^n for HC).
+    pub k: Option<f64>,
+    /// Damping B.
+    pub b: Option<f64>,
+    /// Hunt-Crossley exponent n (`null` for KV).
+    pub n: Option<f64>,
+    /// Forgetting factor λ of the last estimator sample.
+    pub lambda: Option<f64>,
+    /// Estimation error e_est, N.
+    pub e_est_n: Option<f64>,
+    /// Model confidence 0–1.
+    pub confidence: Option<f64>,
+    /// The tool is in contact (on the master: the rendered surface is engaged).
+    pub in_contact: bool,
+    /// Estimator updates so far (on the master: parameter updates received).
+    pub updates: u64,
+}
+
+/// The watchdog's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum WatchdogState {
+    /// Commands (slave) or upstream messages (master) are fresh, or none expected yet.
+    Ok,
+    /// Slave: holding position; master: fading the force out.
+    Hold,
+    /// Slave: retracting above the surface.
+    Retract,
+}
+
+/// Safety.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct SafetyStatus {
+    /// The watchdog.
+    pub watchdog: WatchdogState,
+    /// The e-stop is latched.
+    pub estop_latched: bool,
+    /// Why, while latched.
+    pub estop_reason: Option<String>,
+    /// Samples a safety limit acted on (slave: force, workspace, speed; master: device force
+    /// saturation).
+    pub limits_hit: u64,
+    /// Watchdog trips (slave: into hold; master: into fading).
+    pub watchdog_trips: u64,
+}
+
+/// Loop timing over the last second.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct LoopStatus {
+    /// Measured tick rate, Hz (nominal until the first second is measured).
+    pub rate_hz: f64,
+    /// Median wake-up period, µs.
+    pub period_p50_us: Option<f64>,
+    /// 99th percentile wake-up period, µs.
+    pub period_p99_us: Option<f64>,
+    /// Deadlines skipped since start.
+    pub overruns: u64,
+}
+
+/// One loop sample, decimated to 100 Hz. The master fills `x_m_mm`, `f_m_n` (rendered) and
+/// `f_s_n` (last slave force heard); the slave fills `x_s_mm`, `x_cmd_mm`, `f_s_n`
+/// (measured) and the estimator fields.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Sample {
+    /// Station time, s since start.
+    pub t_s: f64,
+    /// Master stylus position, mm.
+    pub x_m_mm: Option<f64>,
+    /// Slave tool position, mm.
+    pub x_s_mm: Option<f64>,
+    /// Commanded slave position, mm.
+    pub x_cmd_mm: Option<f64>,
+    /// Force rendered to the operator, N.
+    pub f_m_n: Option<f64>,
+    /// Slave force, N.
+    pub f_s_n: Option<f64>,
+    /// K.
+    pub k: Option<f64>,
+    /// B.
+    pub b: Option<f64>,
+    /// n.
+    pub n: Option<f64>,
+    /// λ.
+    pub lambda: Option<f64>,
+    /// e_est, N.
+    pub e_est_n: Option<f64>,
+    /// RTT, ms.
+    pub rtt_ms: Option<f64>,
+    /// The active mode.
+    pub mode: ModeName,
+}
+
+/// `Some(v)` for a finite `v`, else `None` (JSON `null`).
+pub fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// `GET /api/history`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct HistoryResponse {
+    /// Which station.
+    pub role: Role,
+    /// Seconds between samples (0.01).
+    pub period_s: f64,
+    /// Oldest first.
+    pub samples: Vec<Sample>,
+}
+
+/// A frame of `GET /api/live`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct LiveFrame {
+    /// Always `snapshot`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// The status now.
+    pub status: Status,
+    /// Samples since the previous frame, oldest first.
+    pub samples: Vec<Sample>,
+}
+
+/// `POST /api/mode` body.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct ModeRequest {
+    /// `direct`, `spring`, `kv`, `hc`, `wave` or `auto`.
+    pub mode: String,
+}
+
+/// The answer to an accepted command.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct CommandAccepted {
+    /// `mode`, `estop` or `reset`.
+    pub command: String,
+    /// The mode asked for (`mode` only).
+    pub mode: Option<ModeName>,
+    /// What happens next.
+    pub detail: String,
+}
+
+impl Sample {
+    /// A sample at `t_s` with every measurement unknown.
+    pub fn empty(t_s: f64, mode: Mode) -> Self {
+        Sample {
+            t_s,
+            x_m_mm: None,
+            x_s_mm: None,
+            x_cmd_mm: None,
+            f_m_n: None,
+            f_s_n: None,
+            k: None,
+            b: None,
+            n: None,
+            lambda: None,
+            e_est_n: None,
+            rtt_ms: None,
+            mode: mode.into(),
+        }
+    }
+}
+
+impl Status {
+    /// The status of a station that has just started: no link, nothing measured.
+    pub fn initial(role: Role, mode: Mode, rate_hz: f64) -> Self {
+        Status {
+            role,
+            version: crate::VERSION.into(),
+            uptime_s: 0.0,
+            session: SessionInfo {
+                number: 0,
+                id: None,
+            },
+            mode: ModeState {
+                requested: mode.into(),
+                active: mode.into(),
+            },
+            link: LinkStatus {
+                connected: false,
+                rtt_ms: None,
+                clock_offset_ms: None,
+                loss_down: None,
+                loss_up: None,
+                newest_age_ms: None,
+                datagrams_sent: 0,
+                datagrams_received: 0,
+                datagrams_dropped: 0,
+                invalid: 0,
+            },
+            estimator: EstimatorStatus {
+                model: None,
+                k: None,
+                b: None,
+                n: None,
+                lambda: None,
+                e_est_n: None,
+                confidence: None,
+                in_contact: false,
+                updates: 0,
+            },
+            safety: SafetyStatus {
+                watchdog: WatchdogState::Ok,
+                estop_latched: false,
+                estop_reason: None,
+                limits_hit: 0,
+                watchdog_trips: 0,
+            },
+            loop_timing: LoopStatus {
+                rate_hz,
+                period_p50_us: None,
+                period_p99_us: None,
+                overruns: 0,
+            },
+            sample: Sample::empty(0.0, mode),
+        }
+    }
+}
