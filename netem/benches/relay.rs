@@ -4,6 +4,8 @@
 //!    its send time in each payload; the receiver subtracts it from the arrival time. Reported
 //!    as percentiles of (one-way delay − configured delay), beside the one-way latency of the
 //!    same sender and receiver talking directly, and through the relay at 0 ms.
+//!    A row with the HTTP API changing the impairment every 10 ms shows what live changes
+//!    cost the forwarding threads.
 //! 2. **Throughput**: 64-byte datagrams, as fast as a window of in-flight packets allows (so
 //!    that no kernel buffer overflows), direct and through the relay at 0 ms.
 //!
@@ -21,7 +23,9 @@ use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
 
+use teleop_api::{ApiToken, ThreadServer, TokenSource};
 use teleop_netem::relay::clock::{sleep_until, Clock};
+use teleop_netem::relay::http::{self, NetemApi};
 use teleop_netem::relay::{Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
 use teleop_netem::{LinkConfig, PathConfig};
 
@@ -32,6 +36,10 @@ const PAYLOAD: usize = 64;
 const THROUGHPUT_WINDOW: u64 = 128;
 /// Real-time priority of the SCHED_FIFO runs.
 const RT_PRIORITY: u8 = 10;
+/// How often the live-change row changes the impairment through the HTTP API.
+const CHURN_PERIOD: Duration = Duration::from_millis(10);
+/// The API token of the live-change row.
+const TOKEN: &str = "bench-token";
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -52,7 +60,7 @@ fn main() {
     println!("\ndelay error: {count} packets at {RATE_HZ} Hz, {PAYLOAD}-byte payloads");
     let rows = delay_rows(count);
     for (name, run) in &rows {
-        println!("  {name:<46} {}", run.summary());
+        println!("  {name:<48} {}", run.summary());
     }
 
     // 2. Throughput.
@@ -61,8 +69,8 @@ fn main() {
     );
     let direct_tp = throughput_run(throughput_packets, false);
     let relay_tp = throughput_run(throughput_packets, true);
-    println!("  {:<46} {}", "direct UDP (baseline)", direct_tp.summary());
-    println!("  {:<46} {}", "relay at 0 ms", relay_tp.summary());
+    println!("  {:<48} {}", "direct UDP (baseline)", direct_tp.summary());
+    println!("  {:<48} {}", "relay at 0 ms", relay_tp.summary());
 
     if quick {
         println!("\n(--quick: {out_path} not written)");
@@ -84,18 +92,22 @@ fn delay_rows(count: u64) -> Vec<(&'static str, PacedRun)> {
         ),
         (
             "direct UDP (baseline): one-way latency",
-            paced_run(count, None, None).unwrap(),
+            paced_run(count, None, None, None).unwrap(),
         ),
         (
             "relay at 0 ms: one-way latency",
-            paced_run(count, Some(0.0), None).unwrap(),
+            paced_run(count, Some(0.0), None, None).unwrap(),
         ),
         (
             "relay at 50 ms: one-way − 50 ms",
-            paced_run(count, Some(DELAY_MS), None).unwrap(),
+            paced_run(count, Some(DELAY_MS), None, None).unwrap(),
+        ),
+        (
+            "relay at 50 ms, PUT every 10 ms: one-way − 50 ms",
+            paced_run(count, Some(DELAY_MS), None, Some(CHURN_PERIOD)).unwrap(),
         ),
     ];
-    match paced_run(count, Some(DELAY_MS), Some(RT_PRIORITY)) {
+    match paced_run(count, Some(DELAY_MS), Some(RT_PRIORITY), None) {
         Ok(run) => rows.push(("relay at 50 ms, --rt-priority: one-way − 50 ms", run)),
         Err(err) => println!("  (--rt-priority row skipped: {err})"),
     }
@@ -108,6 +120,8 @@ struct PacedRun {
     errors_ns: Vec<i64>,
     sent: u64,
     relay: Option<RelayStats>,
+    /// Live impairment changes made during the run (the live-change row).
+    changes: Option<u64>,
 }
 
 impl PacedRun {
@@ -154,6 +168,9 @@ impl PacedRun {
                 stats.down.late_max_us, stats.down.late_over_200us
             );
         }
+        if let Some(changes) = self.changes {
+            let _ = write!(s, "  ({changes} live changes)");
+        }
         s
     }
 }
@@ -175,6 +192,7 @@ fn timer_floor(count: u64) -> std::io::Result<PacedRun> {
             errors_ns: late_ns,
             sent: count,
             relay: None,
+            changes: None,
         })
     })
     .join()
@@ -192,11 +210,15 @@ fn start_relay(forward: SocketAddr, delay_ms: f64) -> RelayHandle {
 }
 
 /// `count` packets at [`RATE_HZ`], directly (`delay_ms` = None) or through a relay, whose
-/// threads run under SCHED_FIFO if `rt_priority` is given.
+/// threads run under SCHED_FIFO if `rt_priority` is given. With `churn`, the relay also
+/// serves its HTTP API and a client changes the down direction's impairment through
+/// `PUT /api/netem` every `churn` (its queue limit, between two values far above what the
+/// run holds, so that every packet's delay stays the configured one).
 fn paced_run(
     count: u64,
     delay_ms: Option<f64>,
     rt_priority: Option<u8>,
+    churn: Option<Duration>,
 ) -> Result<PacedRun, RelayError> {
     let receiver = UdpSocket::bind("127.0.0.1:0").unwrap();
     receiver
@@ -213,6 +235,10 @@ fn paced_run(
 
     let clock = Clock::start();
     let done = Arc::new(AtomicBool::new(false));
+    let churner = match (&relay, churn) {
+        (Some(relay), Some(period)) => Some(start_churn(relay, period, Arc::clone(&done))),
+        _ => None,
+    };
     let rx = thread::spawn({
         let done = Arc::clone(&done);
         move || {
@@ -250,11 +276,48 @@ fn paced_run(
     done.store(true, Ordering::Relaxed);
     let mut errors_ns = rx.join().unwrap();
     errors_ns.sort_unstable();
+    let changes = churner.map(|(thread, _server)| thread.join().unwrap());
     Ok(PacedRun {
         errors_ns,
         sent: count,
         relay: relay.map(|r| r.stop().unwrap()),
+        changes,
     })
+}
+
+/// Serve `relay`'s HTTP API and PUT a change every `period` until `done`; the thread returns
+/// how many changes were accepted.
+fn start_churn(
+    relay: &RelayHandle,
+    period: Duration,
+    done: Arc<AtomicBool>,
+) -> (thread::JoinHandle<u64>, ThreadServer) {
+    let token = ApiToken::new(TOKEN, TokenSource::Env).unwrap();
+    let server = http::serve(
+        "127.0.0.1:0".parse().unwrap(),
+        NetemApi::new(relay.control(), token),
+    )
+    .expect("serve the relay's API");
+    let url = format!("http://{}/api/netem", server.addr);
+    let thread = thread::spawn(move || {
+        let mut changes = 0u64;
+        let mut next = Instant::now();
+        while !done.load(Ordering::Relaxed) {
+            let limit = 10_000 - changes % 2;
+            let body = format!(r#"{{"down": {{"queue_limit": {limit}}}}}"#);
+            let reply = ureq::put(&url)
+                .set("Authorization", &format!("Bearer {TOKEN}"))
+                .timeout(Duration::from_secs(5))
+                .send_string(&body);
+            if reply.is_ok_and(|r| r.status() == 200) {
+                changes += 1;
+            }
+            next += period;
+            thread::sleep(next.saturating_duration_since(Instant::now()));
+        }
+        changes
+    });
+    (thread, server)
 }
 
 struct ThroughputRun {
@@ -405,9 +468,14 @@ fn report(
          at 0 ms. The `--rt-priority` row runs the relay's threads (not the sender's or the \
          receiver's) under SCHED_FIFO {RT_PRIORITY}: it helps when other processes load \
          every core, not against late wake-ups from below the operating system (a virtual \
-         machine's host). The last column \
+         machine's host). The `PUT every {} ms` row also serves the HTTP API, \
+         and a client changes the down direction's impairment through it every {} ms (its \
+         queue limit, so that the delay stays {DELAY_MS} ms; each change is re-applied by the \
+         relay's receiver): what live changes cost the forwarding. The last column \
          is the relay's own timer error: when it took each packet out of the model, minus \
-         the release time the model scheduled. Target: relay p99 ≤ 200 µs.\n"
+         the release time the model scheduled. Target: relay p99 ≤ 200 µs.\n",
+        CHURN_PERIOD.as_millis(),
+        CHURN_PERIOD.as_millis(),
     );
     let _ = writeln!(
         s,
@@ -429,6 +497,11 @@ fn report(
             run.over_200us_percent(),
             run.lost()
         );
+    }
+    for (name, run) in rows {
+        if let Some(changes) = run.changes {
+            let _ = writeln!(s, "\n{name}: {changes} changes accepted during the run.");
+        }
     }
     let _ = writeln!(s);
     let _ = writeln!(

@@ -27,6 +27,8 @@
 //! assert_eq!(link.poll_transmit(21_000), Some(b"position".to_vec()));
 //! ```
 
+#![warn(missing_docs)]
+
 mod config;
 mod error;
 mod jitter;

@@ -1,4 +1,5 @@
-//! `netem`: a UDP relay that impairs traffic like tc-netem. `netem --help` explains it.
+//! `netem`: a UDP relay that impairs traffic like tc-netem, with an HTTP API to change the
+//! impairment live. `netem --help` explains it.
 
 use std::io::IsTerminal;
 use std::process::ExitCode;
@@ -9,7 +10,9 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Parser;
 use signal_hook::consts::TERM_SIGNALS;
+use teleop_api::{ApiToken, HttpListen};
 use teleop_netem::relay::cli::Cli;
+use teleop_netem::relay::http::{self, NetemApi};
 use teleop_netem::relay::Relay;
 
 /// How often the main thread looks at the signal flag.
@@ -26,11 +29,7 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .init();
-    match run(
-        config,
-        cli.rt_priority,
-        cli.stats_every_s.map(Duration::from_secs_f64),
-    ) {
+    match run(&cli, config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("netem: error: {err:#}");
@@ -39,11 +38,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(
-    config: teleop_netem::relay::RelayConfig,
-    rt_priority: Option<u8>,
-    stats_every: Option<Duration>,
-) -> anyhow::Result<()> {
+fn run(cli: &Cli, config: teleop_netem::relay::RelayConfig) -> anyhow::Result<()> {
+    let stats_every = cli.stats_every_s.map(Duration::from_secs_f64);
     // First SIGINT/SIGTERM sets the flag; a second one, with the flag already set, exits at
     // once with status 1 (signal-hook's recommended pattern: the order of registration matters).
     let term = Arc::new(AtomicBool::new(false));
@@ -53,6 +49,14 @@ fn run(
         signal_hook::flag::register(signal, Arc::clone(&term))
             .context("cannot install the signal handlers")?;
     }
+    // The token before anything starts: a bad token file stops the start-up.
+    let token = match cli.http {
+        HttpListen::Off => None,
+        HttpListen::At(_) => Some(ApiToken::resolve_from_env(
+            cli.api_token_file.as_deref(),
+            None,
+        )?),
+    };
 
     tracing::info!(
         down = %serde_json::to_string(&config.path.down)?,
@@ -60,13 +64,23 @@ fn run(
         "impairment"
     );
     let relay = Relay::start(config)?;
-    if let Some(priority) = rt_priority {
+    if let Some(priority) = cli.rt_priority {
         relay.set_realtime_priority(priority)?;
     }
+    let server = match (cli.http, token) {
+        (HttpListen::At(addr), Some(token)) => {
+            let server = http::serve(addr, NetemApi::new(relay.control(), token.clone()))?;
+            token.announce_if_generated();
+            Some(server)
+        }
+        _ => None,
+    };
+
     let mut next_report = stats_every.map(|every| Instant::now() + every);
     while !term.load(Ordering::Relaxed) {
         std::thread::sleep(POLL);
         if !relay.is_running() {
+            drop(server);
             relay.stop()?;
             anyhow::bail!("the relay stopped unexpectedly");
         }
@@ -77,6 +91,7 @@ fn run(
             }
         }
     }
+    drop(server);
     let stats = relay.stop()?;
     println!("{}", serde_json::to_string_pretty(&stats)?);
     Ok(())

@@ -8,14 +8,21 @@
 //! the option's name and exit status 2.
 
 use std::net::{SocketAddr, ToSocketAddrs};
+use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use clap::builder::EnumValueParser;
 use clap::error::ErrorKind;
 use clap::{Arg, ArgMatches, Args, Command, CommandFactory, FromArgMatches, Parser, ValueEnum};
+use serde::{Deserialize, Serialize};
+use teleop_api::HttpListen;
 
-use crate::{GilbertElliott, JitterDistribution, LinkConfig, Loss, PathConfig, MAX_DELAY_MS};
+use crate::{GilbertElliott, JitterDistribution, LinkConfig, Loss, PathConfig};
 
+use super::options::{
+    check_correlation, check_gemodel, check_ms, check_probability, check_queue_limit, check_rate,
+    EXPECTED_QUEUE_LIMIT,
+};
 use super::relay::RelayConfig;
 
 const ABOUT: &str = "UDP relay that impairs traffic like tc-netem: delay, jitter, loss, \
@@ -40,7 +47,11 @@ One client at a time: the client is whoever sent to --listen last, and the up di
 delivers to that address (a client that changes port, or a second client, takes the replies \
 over). Up-direction packets released before any client has sent are dropped (`no_peer`).
 
-Probabilities are fractions (0.01) or percentages (1%).";
+Probabilities are fractions (0.01) or percentages (1%).
+
+The impairment can be changed while the relay runs, per direction, through the HTTP API \
+(--http, default 127.0.0.1:7082; see below). A change applies to packets that arrive after \
+it; packets already held keep their release times.";
 
 const AFTER_HELP: &str = "\
 Each impairment option also has --down-* and --up-* forms for one direction: see --help.";
@@ -72,8 +83,28 @@ dropped_loss, dropped_queue, duplicated, reordered, in_queue; sent, send_errors,
 (ICMP port unreachable), no_peer, recv_errors; late_max_us and late_over_200us (how late the \
 timer released packets against their schedule). Also: elapsed_s, seed, client.
 
+HTTP API (--http ADDR, default 127.0.0.1:7082; port 0 picks a free port; --http off disables \
+it). Once bound it logs `http api listening on ADDR` on stderr. Bind it to 127.0.0.1 (the \
+default) unless the network is trusted.
+  GET /api/status          role, version, uptime_s, listen, forward, both directions' impairment
+  GET /api/netem           the impairment: {\"down\": {...}, \"up\": {...}} (down = master → slave)
+  PUT /api/netem           change it live (needs the token); fields left out stay unchanged
+  GET /api/netem/stats     the counters per direction
+  GET /metrics             the counters, Prometheus text format
+  GET /api/openapi.json    the OpenAPI document of all of these
+The impairment fields are the options above with _ for -: delay_ms, jitter_ms, jitter_dist, \
+correlation, loss (a fraction 0–1), gemodel ({\"p\", \"r\", \"loss_bad\", \"loss_good\"} or \
+null), reorder, duplicate, rate_kbit (null: unlimited), queue_limit; the same ranges apply, and \
+a bad value is answered 400 naming it. What GET returns, PUT accepts.
+  curl -X PUT -H \"Authorization: Bearer $TOKEN\" -H 'Content-Type: application/json' \\
+       -d '{\"down\": {\"delay_ms\": 80}, \"up\": {\"loss\": 0.05}}' http://127.0.0.1:7082/api/netem
+
+Token: PUT needs `Authorization: Bearer <token>`. The token is read from --api-token-file \
+PATH (trimmed), else the TELEOP_API_TOKEN environment variable, else generated (32 random \
+hex characters) and printed once on stdout as `api token: <token>`. It is never logged.
+
 Exit status: 0 after SIGINT/SIGTERM; 2 for a bad option (the message names it); 1 if the \
-relay cannot start (e.g. the address is in use) or fails.";
+relay cannot start (e.g. an address is in use, or the token file cannot be read) or fails.";
 
 /// The `netem` command line.
 #[derive(Debug, Clone, PartialEq, Parser)]
@@ -113,6 +144,21 @@ pub struct Cli {
     /// Print the counters on stderr every SECONDS (e.g. 1 or 0.5).
     #[arg(long, value_name = "SECONDS", value_parser = parse_period)]
     pub stats_every_s: Option<f64>,
+
+    /// Serve the HTTP API (read and change the impairment live, counters, metrics) at
+    /// IP:PORT (port 0: any free port), or `off`.
+    #[arg(
+        long,
+        value_name = "ADDR|off",
+        default_value = teleop_api::server::NETEM_DEFAULT,
+        help_heading = "HTTP API"
+    )]
+    pub http: HttpListen,
+
+    /// Read the API token (for PUT /api/netem) from this file, trimmed. [default: the
+    /// TELEOP_API_TOKEN environment variable, else a random token, printed once on stdout]
+    #[arg(long, value_name = "PATH", help_heading = "HTTP API")]
+    pub api_token_file: Option<PathBuf>,
 }
 
 impl Cli {
@@ -154,8 +200,12 @@ fn seed_from_clock() -> u64 {
     crate::derive_seed(nanos, u64::from(std::process::id()))
 }
 
-/// Jitter distribution names, as tc-netem spells them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+/// Jitter distribution names, as tc-netem spells them (on the command line and in the HTTP
+/// API's JSON alike).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize, utoipa::ToSchema,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum JitterDist {
     /// Gaussian, σ = jitter.
     Normal,
@@ -169,7 +219,19 @@ pub enum JitterDist {
         alias = "pareto-normal",
         alias = "pareto_normal"
     )]
+    #[serde(alias = "pareto-normal", alias = "pareto_normal")]
     ParetoNormal,
+}
+
+impl From<JitterDistribution> for JitterDist {
+    fn from(d: JitterDistribution) -> Self {
+        match d {
+            JitterDistribution::Normal => JitterDist::Normal,
+            JitterDistribution::Uniform => JitterDist::Uniform,
+            JitterDistribution::Pareto => JitterDist::Pareto,
+            JitterDistribution::ParetoNormal => JitterDist::ParetoNormal,
+        }
+    }
 }
 
 impl From<JitterDist> for JitterDistribution {
@@ -382,6 +444,22 @@ const DUPLICATE: Opt = opt!("duplicate");
 const RATE: Opt = opt!("rate-kbit");
 const QUEUE: Opt = opt!("queue-limit");
 
+/// Every impairment option's name for both directions (`delay-ms`, ...), in help order: the
+/// HTTP API's field names are these with `_` for `-`.
+#[cfg(test)]
+pub(crate) const IMPAIRMENT_OPTIONS: [&str; 10] = [
+    DELAY.both,
+    JITTER.both,
+    JITTER_DIST.both,
+    CORRELATION.both,
+    LOSS.both,
+    GEMODEL.both,
+    REORDER.both,
+    DUPLICATE.both,
+    RATE.both,
+    QUEUE.both,
+];
+
 /// The option that sets a [`LinkConfig`] field (as [`ConfigError::field`](crate::ConfigError::field) names it).
 fn option_for_field(field: &str) -> Option<Opt> {
     Some(match field {
@@ -514,12 +592,7 @@ fn parse_f64(s: &str) -> Result<f64, String> {
 }
 
 fn parse_ms(s: &str) -> Result<f64, String> {
-    let v = parse_f64(s)?;
-    if (0.0..=MAX_DELAY_MS).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("expected milliseconds in [0, {MAX_DELAY_MS}]"))
-    }
+    check_ms(parse_f64(s)?)
 }
 
 /// A fraction (`0.3`) or a percentage (`30%`).
@@ -531,37 +604,22 @@ fn parse_fraction(s: &str) -> Result<f64, String> {
 }
 
 fn parse_probability(s: &str) -> Result<f64, String> {
-    let v = parse_fraction(s)?;
-    if (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err("expected a probability in [0, 1] (or 0%–100%)".to_owned())
-    }
+    check_probability(parse_fraction(s)?).map_err(|err| format!("{err} (or 0%–100%)"))
 }
 
 fn parse_correlation(s: &str) -> Result<f64, String> {
-    let v = parse_fraction(s)?;
-    if (0.0..1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err("expected a correlation in [0, 1) (or 0%–99.9%)".to_owned())
-    }
+    check_correlation(parse_fraction(s)?).map_err(|err| format!("{err} (or 0%–99.9%)"))
 }
 
 fn parse_rate(s: &str) -> Result<f64, String> {
-    let v = parse_f64(s)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err("expected a rate > 0 kbit/s (omit the option for unlimited)".to_owned())
-    }
+    check_rate(parse_f64(s)?)
+        .map_err(|_| "expected a rate > 0 kbit/s (omit the option for unlimited)".to_owned())
 }
 
 fn parse_queue_limit(s: &str) -> Result<usize, String> {
-    match s.trim().parse::<usize>() {
-        Ok(n) if n >= 1 => Ok(n),
-        _ => Err("expected a whole number of packets ≥ 1".to_owned()),
-    }
+    let err = || format!("expected {EXPECTED_QUEUE_LIMIT}");
+    let n: u64 = s.trim().parse().map_err(|_| err())?;
+    check_queue_limit(n)
 }
 
 fn parse_period(s: &str) -> Result<f64, String> {
@@ -600,12 +658,7 @@ fn parse_gemodel(s: &str) -> Result<GilbertElliott, String> {
             defaults.loss_good
         },
     };
-    if ge.r == 0.0 {
-        return Err(format!(
-            "{EXPECTED}: R must be > 0 (R = 0 never leaves the bad state)"
-        ));
-    }
-    Ok(ge)
+    check_gemodel(ge).map_err(|(name, err)| format!("{EXPECTED}: {name}: {err}"))
 }
 
 #[cfg(test)]

@@ -16,6 +16,14 @@
 //! the threads under `SCHED_FIFO` for machines busy with other work. The [`cli`] module is
 //! the `netem` binary's command line.
 //!
+//! # Live changes
+//!
+//! [`RelayControl::update_config`] (a cloneable handle from [`RelayHandle::control`]) changes
+//! either direction's impairment while the relay runs. A change applies to the packets that
+//! arrive (by their kernel timestamp) after it; packets already held keep the release times
+//! they were given. The relay's threads see a change with one atomic load per packet and never
+//! wait for the writer (see `live.rs`).
+//!
 //! # One client
 //!
 //! The relay serves one client at a time: the client is the source address of the latest
@@ -48,11 +56,15 @@
 
 pub mod cli;
 pub mod clock;
+pub mod http;
+pub mod impairment;
+mod live;
+mod options;
 // The engine lives in `relay/relay.rs`, named after what it is; the parent re-exports it.
 #[allow(clippy::module_inception)]
 mod relay;
 mod rx;
 mod stats;
 
-pub use relay::{Relay, RelayConfig, RelayError, RelayHandle, RECV_TIMEOUT};
+pub use relay::{Relay, RelayConfig, RelayControl, RelayError, RelayHandle, RECV_TIMEOUT};
 pub use stats::{DirectionStats, RelayStats, LATE_THRESHOLD_US};

@@ -18,6 +18,10 @@
 //!   early), then spinning on [`Instant`]. No tokio timer is involved: they round to 1 ms.
 //! - The model bounds what is held (its `queue_limit_packets`, per direction); the sockets'
 //!   kernel buffers bound what waits for a receiver thread.
+//! - The impairment can change while all this runs ([`RelayControl::update_config`]): the
+//!   new config waits in a slot of its own (`live.rs`), and each receiver hands it to its
+//!   direction of the model before the first packet that arrived after the change — one
+//!   atomic load per packet when nothing changed. The timer thread never reads the config.
 
 use std::io;
 use std::net::{Ipv4Addr, Ipv6Addr, SocketAddr, UdpSocket};
@@ -29,6 +33,7 @@ use std::time::{Duration, Instant};
 use crate::{ConfigError, Netem, Path, PathConfig, Payload};
 
 use super::clock::{spin_until, Clock, SPIN_MARGIN};
+use super::live::{Follower, LiveConfig};
 use super::rx::{self, Received};
 use super::stats::{IoCounters, IoEvent, RelayStats};
 
@@ -129,6 +134,7 @@ impl Relay {
     /// Returns once the sockets are bound, so packets sent to
     /// [`local_addr`](RelayHandle::local_addr) after it returns are relayed.
     pub fn start(config: RelayConfig) -> Result<RelayHandle, RelayError> {
+        let live = LiveConfig::new(config.path.clone());
         let path = Path::new(config.path, config.seed)?;
 
         let listen = UdpSocket::bind(config.listen).map_err(|source| RelayError::Bind {
@@ -179,6 +185,7 @@ impl Relay {
             stop: AtomicBool::new(false),
             down_io: IoCounters::default(),
             up_io: IoCounters::default(),
+            live,
         });
         let sockets = Arc::new(Sockets {
             listen,
@@ -252,25 +259,25 @@ impl RelayHandle {
         self.shared.stats()
     }
 
-    /// The impairment in force.
+    /// The impairment as last set: what packets arriving from now on get.
     pub fn config(&self) -> PathConfig {
-        let state = self.shared.lock();
-        PathConfig {
-            down: state.path.down.config().clone(),
-            up: state.path.up.config().clone(),
-        }
+        self.shared.live.get()
     }
 
-    /// Change the impairment of both directions now, live (see [`Netem::set_config`]:
-    /// packets already held keep their release times, new ones use `config`). On error
-    /// nothing changes.
+    /// Change the impairment of both directions now, live: see
+    /// [`RelayControl::set_config`].
     pub fn set_config(&self, config: PathConfig) -> Result<(), ConfigError> {
-        let mut state = self.shared.lock();
-        let now = self.shared.clock.now_us();
-        state.path.set_config(now, config.clone())?;
-        drop(state);
-        tracing::info!(?config, "netem config changed");
-        Ok(())
+        self.control().set_config(config)
+    }
+
+    /// A cloneable handle on the counters and the impairment, for other threads (the HTTP
+    /// API).
+    pub fn control(&self) -> RelayControl {
+        RelayControl {
+            shared: Arc::clone(&self.shared),
+            local_addr: self.local_addr,
+            forward_addr: self.forward_addr,
+        }
     }
 
     /// Run the relay's threads (the timer and both receivers) under `SCHED_FIFO` at
@@ -348,6 +355,77 @@ impl Drop for RelayHandle {
     }
 }
 
+/// A cloneable handle on a relay's counters and impairment (from [`RelayHandle::control`]),
+/// for threads other than the owner's, such as the HTTP API.
+///
+/// It does not keep the relay running: once the [`RelayHandle`] is stopped or dropped, it
+/// reads the final counters, and config changes no longer reach any packet.
+#[derive(Debug, Clone)]
+pub struct RelayControl {
+    shared: Arc<Shared>,
+    local_addr: SocketAddr,
+    forward_addr: SocketAddr,
+}
+
+impl RelayControl {
+    /// The listen socket's address (where the client sends).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local_addr
+    }
+
+    /// The server's address.
+    pub fn forward_addr(&self) -> SocketAddr {
+        self.forward_addr
+    }
+
+    /// The relay's time base (µs since start).
+    pub fn clock(&self) -> Clock {
+        self.shared.clock
+    }
+
+    /// A snapshot of the counters.
+    pub fn stats(&self) -> RelayStats {
+        self.shared.stats()
+    }
+
+    /// The impairment as last set: what packets arriving from now on get.
+    pub fn config(&self) -> PathConfig {
+        self.shared.live.get()
+    }
+
+    /// How many times each direction's impairment has changed since the start: (down, up).
+    pub fn config_changes(&self) -> (u64, u64) {
+        self.shared.live.changes()
+    }
+
+    /// Change the impairment of both directions now, live. Packets that arrive (by their
+    /// kernel timestamp) from now on get `config`; packets already held keep their release
+    /// times (see [`Netem::set_config`] for what carries over). Validates both directions
+    /// before changing either; on error nothing changes.
+    pub fn set_config(&self, config: PathConfig) -> Result<(), ConfigError> {
+        self.update_config::<ConfigError>(|_| Ok(config.clone()))
+            .map(drop)
+    }
+
+    /// Read-modify-write of the impairment, as [`set_config`](Self::set_config): `change`
+    /// gets the config in force and returns the new one (or an error, which changes
+    /// nothing). Concurrent changes are serialised, none is lost; the relay's threads are
+    /// not held up (they see the change with one atomic load per packet). Returns the new
+    /// config.
+    pub fn update_config<E: From<ConfigError>>(
+        &self,
+        change: impl FnOnce(&PathConfig) -> Result<PathConfig, E>,
+    ) -> Result<PathConfig, E> {
+        let new = self.shared.live.update(&self.shared.clock, change)?;
+        tracing::info!(
+            down = %serde_json::to_string(&new.down).unwrap_or_default(),
+            up = %serde_json::to_string(&new.up).unwrap_or_default(),
+            "netem impairment changed"
+        );
+        Ok(new)
+    }
+}
+
 /// A datagram in flight: its payload and the size of the IP and UDP headers it carries on the
 /// wire, which the rate limit counts (as tc-netem counts whole packets).
 #[derive(Debug, Clone)]
@@ -371,7 +449,7 @@ fn header_len(addr: &SocketAddr) -> u8 {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Direction {
+pub(super) enum Direction {
     /// Client → server: in at the listen socket, out at the forward socket.
     Down,
     /// Server → client: in at the forward socket, out at the listen socket.
@@ -379,6 +457,14 @@ enum Direction {
 }
 
 impl Direction {
+    /// 0 for down, 1 for up.
+    pub(super) fn index(self) -> usize {
+        match self {
+            Direction::Down => 0,
+            Direction::Up => 1,
+        }
+    }
+
     fn receiver_name(self) -> &'static str {
         match self {
             Direction::Down => "netem-rx-listen",
@@ -411,6 +497,8 @@ struct Shared {
     stop: AtomicBool,
     down_io: IoCounters,
     up_io: IoCounters,
+    /// The impairment as last set, with its own lock (never taken before `state`).
+    live: LiveConfig,
 }
 
 /// What the lock guards.
@@ -483,6 +571,7 @@ fn run_receiver(shared: &Shared, sockets: &Sockets, direction: Direction) {
     let mut buf = vec![0u8; MAX_DATAGRAM];
     let mut last_arrival_us = 0;
     let mut client_changes = 0u64;
+    let mut follower = Follower::new(direction);
     while !shared.stop.load(Ordering::Relaxed) {
         let Received { len, from, age } = match rx::recv(socket, &mut buf) {
             Ok(received) => received,
@@ -533,6 +622,7 @@ fn run_receiver(shared: &Shared, sockets: &Sockets, direction: Direction) {
             Direction::Down => &mut state.path.down,
             Direction::Up => &mut state.path.up,
         };
+        follower.sync(&shared.live, arrival_us, link);
         link.handle_packet(arrival_us, datagram);
         let next = link.poll_timeout();
         if earlier(next, state.timer_wake_us) {
