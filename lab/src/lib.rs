@@ -14,6 +14,7 @@ pub mod cmd;
 pub mod demo;
 pub mod envspec;
 pub mod io;
+pub mod live;
 pub mod mcap_read;
 pub mod report;
 pub mod summary;

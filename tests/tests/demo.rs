@@ -1,19 +1,21 @@
 //! `teleop-lab demo` as a user runs it: the whole live stack (slave-station, netem,
 //! master-station) on loopback, for a fixed duration or until SIGINT; it writes
-//! endpoints.json while running and summary.json at the end, and leaves no child behind.
+//! endpoints.json while running (with the children's HTTP APIs, the dashboard URL and the
+//! token) and summary.json at the end, and leaves no child behind.
 //!
 //! Every wait has a deadline. The demo is killed when its guard drops, and its children
 //! (whose PIDs endpoints.json names) are killed by [`Orphans`] should a test fail half-way.
 //! No timing is asserted.
 
 use serde_json::Value;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 use teleop_tests::{binary, Process};
 
 /// Startup, the run itself and the stop, with room for a slow machine.
-const WAIT: Duration = Duration::from_secs(120);
+const WAIT: Duration = Duration::from_secs(300);
 
 /// teleop-lab, with the three programs it starts built beside it (the demo looks for them
 /// next to its own executable).
@@ -99,6 +101,94 @@ fn check_endpoints(e: &Value) -> Orphans {
     orphans
 }
 
+/// `GET url` over HTTP/1.1 (loopback, `Connection: close`): the status code and the body.
+fn http_get(url: &str) -> (u16, String) {
+    let rest = url.strip_prefix("http://").expect("an http URL");
+    let (host, path) = rest
+        .split_once('/')
+        .map_or((rest, "/".to_owned()), |(h, p)| (h, format!("/{p}")));
+    let mut stream = std::net::TcpStream::connect(host).expect("the API accepts");
+    stream.set_read_timeout(Some(WAIT)).unwrap();
+    write!(
+        stream,
+        "GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut response = Vec::new();
+    stream.read_to_end(&mut response).expect("a response");
+    let text = String::from_utf8_lossy(&response).into_owned();
+    let (head, body) = text.split_once("\r\n\r\n").expect("headers and a body");
+    let code = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or_else(|| panic!("no status in {head}"));
+    let body = if head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
+        dechunk(body)
+    } else {
+        body.to_owned()
+    };
+    (code, body)
+}
+
+/// The payload of a chunked body.
+fn dechunk(mut body: &str) -> String {
+    let mut out = String::new();
+    for _ in 0..10_000 {
+        let Some((size, rest)) = body.split_once("\r\n") else {
+            break;
+        };
+        let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+        if n == 0 || rest.len() < n {
+            break;
+        }
+        out.push_str(&rest[..n]);
+        body = rest[n..].trim_start_matches("\r\n");
+    }
+    out
+}
+
+/// endpoints.json's HTTP side: the three APIs on loopback, the dashboard with both other
+/// APIs and the token (the one in DIR/api-token, mode 0600), and the master's status.
+fn check_http(e: &Value, out: &Path) {
+    let token = e["token"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no token in {e}"));
+    assert_eq!(token.len(), 32, "{e}");
+    assert!(token.bytes().all(|b| b.is_ascii_hexdigit()), "{e}");
+    let file = out.join("api-token");
+    assert_eq!(std::fs::read_to_string(&file).unwrap().trim(), token);
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&file).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600, "{}", file.display());
+    }
+    let mut urls = Vec::new();
+    for key in ["master_http", "slave_http", "netem_http"] {
+        let url = e[key].as_str().unwrap_or_else(|| panic!("no {key} in {e}"));
+        let addr: std::net::SocketAddr = url.strip_prefix("http://").unwrap().parse().unwrap();
+        assert!(addr.ip().is_loopback() && addr.port() != 0, "{e}");
+        urls.push(url);
+    }
+    assert_eq!(
+        e["dashboard"].as_str().unwrap(),
+        format!(
+            "{}/?slave={}&netem={}#token={token}",
+            urls[0], urls[1], urls[2]
+        ),
+        "{e}"
+    );
+    for (url, role) in [(urls[0], "master"), (urls[1], "slave"), (urls[2], "netem")] {
+        let (code, body) = http_get(&format!("{url}/api/status"));
+        assert_eq!(code, 200, "{url}/api/status: {body}");
+        let v: Value = serde_json::from_str(&body).unwrap_or_else(|e| panic!("{e}: {body}"));
+        assert_eq!(v["role"], role, "{body}");
+    }
+}
+
 /// summary.json: the settings, a finite RMSE or the documented null with its reason, and
 /// every child ended.
 fn check_summary(out: &Path, stopped_by: &str) -> Value {
@@ -181,6 +271,14 @@ fn a_demo_stopped_by_sigint_still_writes_the_summary_and_leaves_no_child() {
     );
     let e = wait_for_endpoints(&out, &demo);
     let _orphans = check_endpoints(&e);
+    check_http(&e, &out);
+    let dashboard = e["dashboard"].as_str().unwrap();
+    let printed = format!("open {dashboard} in a browser");
+    assert!(
+        demo.stderr_line(WAIT, |l| l.contains(&printed)).is_some(),
+        "the dashboard URL is printed:\n{}",
+        demo.stderr().join("\n")
+    );
     std::thread::sleep(Duration::from_secs(4));
     let sent = Command::new("kill")
         .args(["-INT", &demo.id().to_string()])

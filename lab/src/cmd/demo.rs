@@ -2,50 +2,32 @@
 //! master-station over loopback QUIC — until --duration-s or Ctrl-C, then a summary.
 //!
 //! The steps: check the arguments (bad ones exit 2, naming the value); find (or build) the
-//! three programs; make certificates; start the slave on port 0 and wait for its
-//! `listening on ADDR`; start the relay on port 0 in front of it and wait for `netem relay
-//! started listen=ADDR`; start the master at the relay and wait for `connected to the
-//! slave`; write endpoints.json; print progress every few seconds; stop every child in order;
-//! write summary.json. Any failure after the first child started still stops them all and
-//! still writes the summary. The parts live in [`crate::demo`].
+//! three programs; make certificates; start the stack ([`crate::demo::stack`]: the slave, the
+//! relay in front of it and the master at the relay, each on free ports, each serving its
+//! HTTP API on a free port with a fresh token in DIR/api-token); write endpoints.json (with
+//! the HTTP URLs, the dashboard URL and the token) and print the dashboard URL; print
+//! progress every few seconds; stop every child in order; write summary.json. Any failure
+//! after the first child started still stops them all and still writes the summary. The
+//! parts live in [`crate::demo`].
 
 use crate::demo::binaries::Binaries;
-use crate::demo::children::{ChildProcess, Spec};
-use crate::demo::endpoints::{
-    parse_listening, parse_netem_started, write_json, Endpoints, MasterEndpoint, NetemEndpoint,
-    SlaveEndpoint,
+use crate::demo::endpoints::write_json;
+use crate::demo::stack::{
+    certificates, stop_flag, Stack, StackOptions, CERT_FILES, READY_WITHIN, STOP_WITHIN, TOKEN_FILE,
 };
 use crate::demo::status::field;
-use crate::demo::summary::{self, ChildEnd, DemoSummary, Figures, Recordings, Settings};
+use crate::demo::summary::{self, DemoSummary, Figures, Recordings, Settings};
 use crate::demo::DemoArgs;
 use crate::InputError;
 use anyhow::{bail, Context};
-use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
-use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
-use teleop_protocol::link::{keygen_with, KeygenOptions};
-
-/// How long a child may take to become ready.
-const READY_WITHIN: Duration = Duration::from_secs(30);
-/// How long a child may take to exit after SIGINT before it is killed.
-const STOP_WITHIN: Duration = Duration::from_secs(5);
 /// How often the progress line is printed.
 const PROGRESS_EVERY: Duration = Duration::from_secs(5);
 /// How often the main loop looks at the signal flag and the children.
 const POLL: Duration = Duration::from_millis(50);
-/// The files of a certificate folder.
-const CERT_FILES: [&str; 5] = [
-    "ca.pem",
-    "master.pem",
-    "master.key",
-    "slave.pem",
-    "slave.key",
-];
 
 /// The whole command.
 pub fn main(args: &DemoArgs) -> anyhow::Result<()> {
@@ -60,18 +42,12 @@ pub fn main(args: &DemoArgs) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let out = std::path::absolute(&out).unwrap_or(out);
-    let certs = certificates(args, &out)?;
+    let certs = certificates(args.certs.as_deref(), &out)?;
 
     // From here on SIGINT and SIGTERM only set the flag: the demo stops the children itself.
     // A second one, with the flag already set, exits at once with status 130 (the children,
-    // on Linux, then get SIGTERM from the kernel; no summary). The order matters.
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))
-            .context("cannot install the signal handlers")?;
-        signal_hook::flag::register(signal, Arc::clone(&stop))
-            .context("cannot install the signal handlers")?;
-    }
+    // on Linux, then get SIGTERM from the kernel; no summary).
+    let stop = stop_flag()?;
 
     let mut run = Run::new(args, out, certs, bins);
     let result = run.start(&stop).and_then(|()| run.watch(args, &stop));
@@ -171,243 +147,109 @@ fn default_out_dir(base: &Path) -> PathBuf {
     dir
 }
 
-/// --certs, or DIR/certs: kept if complete, else made with keygen.
-fn certificates(args: &DemoArgs, out: &Path) -> anyhow::Result<PathBuf> {
-    if let Some(dir) = &args.certs {
-        return Ok(std::path::absolute(dir).unwrap_or_else(|_| dir.clone()));
-    }
-    let dir = out.join("certs");
-    if CERT_FILES.iter().all(|f| dir.join(f).is_file()) {
-        eprintln!("demo: using the certificates in {}", dir.display());
-        return Ok(dir);
-    }
-    let options = KeygenOptions {
-        overwrite: true,
-        ..KeygenOptions::default()
-    };
-    keygen_with(&dir, &options)
-        .map_err(|e| anyhow::anyhow!("keygen into {}: {e}", dir.display()))?;
-    eprintln!(
-        "demo: made a private CA and the station certificates in {}",
-        dir.display()
-    );
-    Ok(dir)
-}
-
-/// Whether `program --help` lists `--record` (the stations record MCAP when they can).
-fn supports_record(program: &Path) -> bool {
-    Command::new(program)
-        .arg("--help")
-        .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("--record"))
-}
-
-/// The demo's state: the children started so far and what they told us.
+/// The demo's state: the stack (as far as started) and the settings.
 struct Run {
     out: PathBuf,
-    certs: PathBuf,
-    bins: Binaries,
     settings: Settings,
-    slave: Option<ChildProcess>,
-    netem: Option<ChildProcess>,
-    master: Option<ChildProcess>,
-    records: Recordings,
-    ready_at: Option<Instant>,
+    stack: Stack,
 }
 
 impl Run {
     fn new(args: &DemoArgs, out: PathBuf, certs: PathBuf, bins: Binaries) -> Run {
+        let opts = StackOptions {
+            mode: args.mode_name(),
+            env: args.env.clone(),
+            operator: args.operator_name(),
+            delay_ms: args.delay_ms,
+            jitter_ms: args.jitter_ms,
+            loss: args.loss,
+            seed: args.seed,
+            out: out.clone(),
+            certs,
+            record: true,
+            http: true,
+            console: stdin_is_interactive(),
+            netem_stats_every_s: Some(5.0),
+            ready_within: READY_WITHIN,
+        };
         Run {
             out,
-            certs,
-            bins,
-            settings: Settings {
-                mode: args.mode_name(),
-                delay_ms: args.delay_ms,
-                jitter_ms: args.jitter_ms,
-                loss: args.loss,
-                seed: args.seed,
-                env: args.env.clone(),
-                operator: args.operator_name(),
-            },
-            slave: None,
-            netem: None,
-            master: None,
-            records: Recordings {
-                slave: None,
-                master: None,
-            },
-            ready_at: None,
+            settings: opts.settings(),
+            stack: Stack::new(bins, opts),
         }
     }
 
-    /// Starts the three children in turn, each once the one before is ready, then writes
-    /// endpoints.json and says where to look.
+    /// Starts the stack, then writes endpoints.json and says where to look.
     fn start(&mut self, stop: &AtomicBool) -> anyhow::Result<()> {
-        let s = &self.settings;
-        let certs = self.certs.display().to_string();
-        let seed = s.seed.to_string();
-
-        let mut slave_args = vec![
-            "--listen".to_owned(),
-            "127.0.0.1:0".to_owned(),
-            "--certs".to_owned(),
-            certs.clone(),
-            "--mode".to_owned(),
-            s.mode.clone(),
-            "--env".to_owned(),
-            s.env.clone(),
-            "--seed".to_owned(),
-            seed.clone(),
-        ];
-        if supports_record(&self.bins.slave) {
-            let path = self.out.join("slave.mcap");
-            slave_args.extend(["--record".to_owned(), path.display().to_string()]);
-            self.records.slave = Some(path);
-        }
-        let slave = self.slave.insert(ChildProcess::spawn(
-            Spec {
-                name: "slave",
-                program: self.bins.slave.clone(),
-                args: slave_args,
-                ready_marker: "listening on ",
-                status_marker: ": status ",
-                stdin_pipe: false,
-            },
-            &self.out,
-        )?);
-        let line = wait_ready(slave, stop)?;
-        let slave_addr = parse_listening(&line)
-            .with_context(|| format!("slave-station printed {line:?}, not `listening on ADDR`"))?;
-
-        let netem_args = vec![
-            "--listen".to_owned(),
-            "127.0.0.1:0".to_owned(),
-            "--forward".to_owned(),
-            slave_addr.to_string(),
-            "--delay-ms".to_owned(),
-            s.delay_ms.to_string(),
-            "--jitter-ms".to_owned(),
-            s.jitter_ms.to_string(),
-            "--loss".to_owned(),
-            s.loss.to_string(),
-            "--seed".to_owned(),
-            seed.clone(),
-            "--stats-every-s".to_owned(),
-            "5".to_owned(),
-        ];
-        let netem = self.netem.insert(ChildProcess::spawn(
-            Spec {
-                name: "netem",
-                program: self.bins.netem.clone(),
-                args: netem_args,
-                ready_marker: "netem relay started",
-                status_marker: "netem: ",
-                stdin_pipe: false,
-            },
-            &self.out,
-        )?);
-        let line = wait_ready(netem, stop)?;
-        let netem_addr = parse_netem_started(&line)
-            .with_context(|| format!("netem logged {line:?}, without listen=ADDR"))?;
-
-        let mut master_args = vec![
-            "--connect".to_owned(),
-            netem_addr.to_string(),
-            "--certs".to_owned(),
-            certs,
-            "--mode".to_owned(),
-            s.mode.clone(),
-            "--operator".to_owned(),
-            s.operator.clone(),
-            "--seed".to_owned(),
-            seed,
-        ];
-        if supports_record(&self.bins.master) {
-            let path = self.out.join("master.mcap");
-            master_args.extend(["--record".to_owned(), path.display().to_string()]);
-            self.records.master = Some(path);
-        }
-        let forward_stdin = stdin_is_interactive();
-        let master = self.master.insert(ChildProcess::spawn(
-            Spec {
-                name: "master",
-                program: self.bins.master.clone(),
-                args: master_args,
-                ready_marker: "connected to the slave",
-                status_marker: ": status ",
-                stdin_pipe: forward_stdin,
-            },
-            &self.out,
-        )?);
-        if let Some(pipe) = master.take_stdin() {
+        self.stack.start(stop)?;
+        if let Some(pipe) = self.stack.take_master_stdin() {
             forward_stdin_to(pipe);
         }
-        wait_ready(master, stop)?;
-        self.ready_at = Some(Instant::now());
-        self.write_endpoints(slave_addr, netem_addr)?;
-        self.say_where_to_look(slave_addr, netem_addr, forward_stdin);
+        self.stack
+            .endpoints()?
+            .write(&self.out.join("endpoints.json"))?;
+        self.say_where_to_look();
         Ok(())
     }
 
-    fn write_endpoints(
-        &self,
-        slave_addr: SocketAddr,
-        netem_addr: SocketAddr,
-    ) -> anyhow::Result<()> {
-        let (Some(slave), Some(netem), Some(master)) = (&self.slave, &self.netem, &self.master)
-        else {
-            bail!("endpoints.json needs all three children");
-        };
-        Endpoints {
-            slave: SlaveEndpoint {
-                addr: slave_addr,
-                port: slave_addr.port(),
-                pid: slave.pid(),
-                log: slave.log_path().to_path_buf(),
-                record: self.records.slave.clone(),
-            },
-            netem: NetemEndpoint {
-                addr: netem_addr,
-                port: netem_addr.port(),
-                pid: netem.pid(),
-                log: netem.log_path().to_path_buf(),
-                forward: slave_addr,
-            },
-            master: MasterEndpoint {
-                connect: netem_addr,
-                pid: master.pid(),
-                log: master.log_path().to_path_buf(),
-                record: self.records.master.clone(),
-            },
-            certs: self.certs.clone(),
-            demo_pid: std::process::id(),
-        }
-        .write(&self.out.join("endpoints.json"))
-    }
-
-    fn say_where_to_look(&self, slave_addr: SocketAddr, netem_addr: SocketAddr, console: bool) {
+    fn say_where_to_look(&self) {
         let s = &self.settings;
+        let (slave, netem) = (
+            self.stack
+                .slave_addr()
+                .map(|a| a.to_string())
+                .unwrap_or_default(),
+            self.stack
+                .netem_addr()
+                .map(|a| a.to_string())
+                .unwrap_or_default(),
+        );
         eprintln!(
-            "demo: up — slave on {slave_addr}, netem on {netem_addr} ({} ms each way, jitter {} ms, loss {}), master connected; mode {}, env {}, seed {}",
+            "demo: up — slave on {slave}, netem on {netem} ({} ms each way, jitter {} ms, loss {}), master connected; mode {}, env {}, seed {}",
             s.delay_ms, s.jitter_ms, s.loss, s.mode, s.env, s.seed
         );
+        let http = self.stack.http();
+        for (who, a) in [
+            ("master", http.master),
+            ("slave", http.slave),
+            ("netem", http.netem),
+        ] {
+            if let Some(a) = a {
+                eprintln!("demo: {who} API on http://{a}");
+            }
+        }
+        for note in self.stack.http_notes() {
+            eprintln!("demo: {note}");
+        }
+        let seeds = self.stack.seeds().difference();
+        if !seeds.is_empty() {
+            eprintln!("demo: note: {seeds}");
+        }
+        match self.stack.dashboard_url() {
+            Some(url) => {
+                eprintln!();
+                eprintln!("demo: open {url} in a browser");
+                eprintln!();
+            }
+            None => eprintln!("demo: no dashboard (the master serves no HTTP API)"),
+        }
         eprintln!("demo: files in {}:", self.out.display());
-        eprintln!("  endpoints.json   addresses, ports, PIDs, log and recording paths");
+        eprintln!("  endpoints.json   addresses, ports, PIDs, HTTP URLs, token, logs, recordings");
+        if self.stack.token().is_some() {
+            eprintln!("  {TOKEN_FILE:<16} the API token (mode 0600), given to all three");
+        }
         for name in ["slave", "netem", "master"] {
             let log = format!("{name}.log");
             eprintln!("  {log:<16} its stdout and stderr (tail -f to follow)");
         }
-        for (who, p) in [
-            ("slave", &self.records.slave),
-            ("master", &self.records.master),
-        ] {
+        let r = self.stack.recordings();
+        for (who, p) in [("slave", &r.slave), ("master", &r.master)] {
             if let Some(p) = p {
                 eprintln!("  {:<16} the {who}'s recording", file_name(p));
             }
         }
         eprintln!("  summary.json     written at the end");
-        if console {
+        if self.stack.options().console {
             eprintln!("demo: lines typed here go to the master: `mode NAME`, `estop`, `reset`");
         }
     }
@@ -415,7 +257,7 @@ impl Run {
     /// Runs until the duration, a signal or a child's exit; prints progress. Returns what
     /// ended it.
     fn watch(&mut self, args: &DemoArgs, stop: &AtomicBool) -> anyhow::Result<String> {
-        let started = self.ready_at.unwrap_or_else(Instant::now);
+        let started = self.stack.ready_at().unwrap_or_else(Instant::now);
         let until = args
             .duration_s
             .map(|d| started + Duration::from_secs_f64(d));
@@ -433,20 +275,15 @@ impl Run {
             if until.is_some_and(|u| now >= u) {
                 return Ok("duration".into());
             }
-            for c in [&mut self.slave, &mut self.netem, &mut self.master]
-                .into_iter()
-                .flatten()
-            {
-                if let Some(ended) = c.poll_exit()? {
-                    eprintln!(
-                        "demo: {} exited ({}); stopping; its log {}:\n{}",
-                        c.name(),
-                        ended.status,
-                        c.log_path().display(),
-                        c.tail()
-                    );
-                    return Ok(format!("{} exited", c.name()));
-                }
+            if let Some(exit) = self.stack.poll_exit()? {
+                eprintln!(
+                    "demo: {} exited ({}); stopping; its log {}:\n{}",
+                    exit.name,
+                    exit.ended.status,
+                    exit.log.display(),
+                    exit.tail
+                );
+                return Ok(format!("{} exited", exit.name));
             }
             if now >= next_progress {
                 eprintln!("{}", self.progress(now - started));
@@ -458,7 +295,7 @@ impl Run {
 
     /// `demo: 15 s  master session=1 link_up=true mode=hc force_n=… x_mm=… …`.
     fn progress(&self, elapsed: Duration) -> String {
-        let status = self.master.as_ref().and_then(ChildProcess::last_status);
+        let status = self.stack.master_status();
         let fields = status.as_deref().map_or_else(
             || "no status line yet".to_owned(),
             |line| {
@@ -477,45 +314,11 @@ impl Run {
     /// Stops every child (master first, then the relay and the slave) and writes the
     /// summary (when at least the slave started).
     fn finish(&mut self, stopped_by: String) -> anyhow::Result<()> {
-        let run_s = self.ready_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
-        // (name, pid, log, how it ended)
-        let mut results = Vec::with_capacity(3);
-        if let Some(m) = &mut self.master {
-            let r = m.interrupt().and_then(|()| m.finish(STOP_WITHIN));
-            results.push((m.name(), m.pid(), m.log_path().to_path_buf(), r));
-        }
-        // The relay and the slave stop together: SIGINT to both, then wait for each.
-        let mut asked = Vec::with_capacity(2);
-        for c in [&mut self.netem, &mut self.slave].into_iter().flatten() {
-            asked.push(c.interrupt());
-        }
-        for (c, asked) in [&mut self.netem, &mut self.slave]
-            .into_iter()
-            .flatten()
-            .zip(asked)
-        {
-            // A failed SIGINT still ends in a kill at the deadline.
-            let r = c.finish(STOP_WITHIN).and_then(|e| asked.map(|()| e));
-            results.push((c.name(), c.pid(), c.log_path().to_path_buf(), r));
-        }
-        let mut ends = BTreeMap::new();
-        let mut stop_errors = Vec::new();
-        for (name, pid, log, r) in results {
-            match r {
-                Ok(e) => {
-                    ends.insert(
-                        name.to_owned(),
-                        ChildEnd {
-                            pid,
-                            status: e.status,
-                            killed: e.killed,
-                            log,
-                        },
-                    );
-                }
-                Err(e) => stop_errors.push(format!("{name}: {e:#}")),
-            }
-        }
+        let run_s = self
+            .stack
+            .ready_at()
+            .map_or(0.0, |t| t.elapsed().as_secs_f64());
+        let ends = self.stack.stop()?;
         for (name, e) in &ends {
             if e.killed {
                 eprintln!(
@@ -524,13 +327,11 @@ impl Run {
                 );
             }
         }
-        if !stop_errors.is_empty() {
-            bail!("cannot stop the children: {}", stop_errors.join("; "));
-        }
-        if self.slave.is_none() {
+        if !self.stack.any_started() {
             return Ok(());
         }
         let figures = self.figures(run_s);
+        let r = self.stack.recordings();
         let summary = DemoSummary {
             settings: self.settings.clone(),
             figures,
@@ -538,13 +339,10 @@ impl Run {
             stopped_by,
             children: ends,
             recordings: Recordings {
-                slave: self.records.slave.clone().filter(|p| p.is_file()),
-                master: self.records.master.clone().filter(|p| p.is_file()),
+                slave: r.slave.clone().filter(|p| p.is_file()),
+                master: r.master.clone().filter(|p| p.is_file()),
             },
-            netem: self
-                .netem
-                .as_ref()
-                .and_then(|n| summary::netem_counters(&n.stdout_lines())),
+            netem: self.stack.netem_counters(),
         };
         let path = self.out.join("summary.json");
         write_json(&path, &serde_json::to_value(&summary)?)?;
@@ -559,7 +357,8 @@ impl Run {
         let logs = || {
             summary::from_status_lines(&self.out.join("master.log"), &self.out.join("slave.log"))
         };
-        let (Some(slave), Some(master)) = (&self.records.slave, &self.records.master) else {
+        let r = self.stack.recordings();
+        let (Some(slave), Some(master)) = (&r.slave, &r.master) else {
             return logs();
         };
         if !(slave.is_file() && master.is_file()) {
@@ -576,11 +375,6 @@ impl Run {
             }
         }
     }
-}
-
-/// Waits for `child`'s readiness line, giving up on a signal.
-fn wait_ready(child: &mut ChildProcess, stop: &AtomicBool) -> anyhow::Result<String> {
-    child.wait_ready(READY_WITHIN, stop)
 }
 
 fn file_name(p: &Path) -> String {

@@ -180,6 +180,16 @@ impl Sweep {
         trial_config(&args, t.mode, t.delay_ms, t.seed)
     }
 
+    /// The `--env` item environment `env` of the plan came from (a preset or a FILE.toml).
+    pub fn env_spec(&self, env: usize) -> &str {
+        &self.env_specs[env]
+    }
+
+    /// The file-name stem of environment `env` of the plan.
+    pub fn env_stem(&self, env: usize) -> &str {
+        &self.env_stems[env]
+    }
+
     /// This invocation's trials (its shard) with their configurations.
     pub fn trials(&self) -> Result<Vec<(TrialSpec, TrialConfig)>, InputError> {
         self.plan
@@ -259,7 +269,7 @@ fn run_trials(
 /// manifest, the detail figures (`details` drawn, `extra_figures` (name, bytes) copied as they
 /// are, e.g. the shards' figures for a merge). The caller then writes results and report, which
 /// list the figures present.
-pub(crate) fn write_prelude(
+pub fn write_prelude(
     out: &Path,
     manifest: &Manifest,
     details: &[DetailSeries],
@@ -280,6 +290,9 @@ pub(crate) fn write_prelude(
 /// The whole command.
 pub fn main(args: &SweepArgs) -> anyhow::Result<()> {
     let sweep = Sweep::from_args(args)?;
+    if args.live {
+        return crate::sweep::live::main(args, &sweep);
+    }
     check_out_dir("--out", &args.out)?;
     let trials = sweep.trials()?;
     let total = sweep.plan.trials().len();

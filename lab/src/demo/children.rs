@@ -42,12 +42,17 @@ pub struct Spec {
     pub program: PathBuf,
     /// Its arguments.
     pub args: Vec<String>,
-    /// The child is ready once a line (stdout or stderr) contains this.
+    /// The child is ready once a line (stdout or stderr) contains this — a line that also
+    /// contains one of the [`Spec::watch`] markers never counts (`listening on ` is in
+    /// `http api listening on ` too).
     pub ready_marker: &'static str,
     /// A stderr line containing this is a status line (the last one is kept).
     pub status_marker: &'static str,
     /// Give the child a stdin pipe ([`ChildProcess::take_stdin`]); otherwise /dev/null.
     pub stdin_pipe: bool,
+    /// More markers to watch for: the first line (either stream) containing each is kept
+    /// ([`ChildProcess::wait_line`]), e.g. `http api listening on `.
+    pub watch: &'static [&'static str],
 }
 
 /// What the reader threads saw.
@@ -55,6 +60,8 @@ pub struct Spec {
 struct Seen {
     stdout: Vec<String>,
     ready_line: Option<String>,
+    /// Per [`Spec::watch`] marker, the first line containing it.
+    watched: Vec<Option<String>>,
     last_status: Option<String>,
     /// The last few stderr lines, for error messages.
     tail: std::collections::VecDeque<String>,
@@ -119,6 +126,7 @@ impl ChildProcess {
             .spawn()
             .with_context(|| format!("cannot start {}", spec.program.display()))?;
         let shared = Arc::new(Shared::default());
+        shared.lock().watched = vec![None; spec.watch.len()];
         let mut readers = Vec::with_capacity(2);
         let out = child.stdout.take().context("stdout is piped")?;
         let err = child.stderr.take().context("stderr is piped")?;
@@ -208,6 +216,48 @@ impl ChildProcess {
             }
             let seen = self.shared.lock();
             if seen.ready_line.is_none() {
+                let step = (deadline - now).min(Duration::from_millis(50));
+                drop(self.shared.changed.wait_timeout(seen, step));
+            }
+        }
+    }
+
+    /// Waits up to `within` for the first line containing `marker` (one of [`Spec::watch`]);
+    /// `Ok(None)` when the time passes or the child ends without printing one; an error when
+    /// `marker` is not watched or `cancel` is set.
+    pub fn wait_line(
+        &mut self,
+        marker: &str,
+        within: Duration,
+        cancel: &AtomicBool,
+    ) -> anyhow::Result<Option<String>> {
+        let Some(k) = self.spec.watch.iter().position(|m| *m == marker) else {
+            bail!("{} is not watched for {marker:?}", self.name());
+        };
+        let deadline = Instant::now() + within;
+        loop {
+            if cancel.load(Ordering::Relaxed) {
+                bail!(
+                    "interrupted while waiting for {} to print {marker:?}",
+                    self.name()
+                );
+            }
+            {
+                let seen = self.shared.lock();
+                if let Some(line) = &seen.watched[k] {
+                    return Ok(Some(line.clone()));
+                }
+                if seen.closed == 2 {
+                    return Ok(None);
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline || self.poll_exit()?.is_some() {
+                self.join_readers(Duration::from_millis(500));
+                return Ok(self.shared.lock().watched[k].clone());
+            }
+            let seen = self.shared.lock();
+            if seen.watched[k].is_none() {
                 let step = (deadline - now).min(Duration::from_millis(50));
                 drop(self.shared.changed.wait_timeout(seen, step));
             }
@@ -361,8 +411,16 @@ fn read_lines(
         }
         let line = String::from_utf8_lossy(&buf).trim_end().to_owned();
         let mut seen = shared.lock();
-        if seen.ready_line.is_none() && line.contains(spec.ready_marker) {
+        if seen.ready_line.is_none()
+            && line.contains(spec.ready_marker)
+            && !spec.watch.iter().any(|w| line.contains(w))
+        {
             seen.ready_line = Some(line.clone());
+        }
+        for (k, marker) in spec.watch.iter().enumerate() {
+            if seen.watched[k].is_none() && line.contains(marker) {
+                seen.watched[k] = Some(line.clone());
+            }
         }
         match stream {
             Stream::Stdout => {
@@ -455,6 +513,7 @@ mod tests {
             ready_marker: ready,
             status_marker: " status ",
             stdin_pipe: false,
+            watch: &["http on "],
         }
     }
 
@@ -463,7 +522,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut c = ChildProcess::spawn(
             sh(
-                "echo 'listening on 127.0.0.1:9'; echo 'x status a=1' >&2; echo 'x status a=2' >&2; exec sleep 30",
+                "echo 'z http on listening on 127.0.0.1:7' >&2; echo 'x status a=1' >&2; echo 'x status a=2' >&2; sleep 0.2; echo 'listening on 127.0.0.1:9'; exec sleep 30",
                 "listening on",
             ),
             dir.path(),
@@ -473,6 +532,10 @@ mod tests {
             .wait_ready(Duration::from_secs(10), &AtomicBool::new(false))
             .unwrap();
         assert_eq!(line, "listening on 127.0.0.1:9");
+        let http = c
+            .wait_line("http on ", Duration::from_secs(10), &AtomicBool::new(false))
+            .unwrap();
+        assert_eq!(http.as_deref(), Some("z http on listening on 127.0.0.1:7"));
         let pid = c.pid();
         c.interrupt().unwrap();
         let ended = c.finish(Duration::from_secs(10)).unwrap();
@@ -501,6 +564,18 @@ mod tests {
         .unwrap();
         c.wait_ready(Duration::from_secs(10), &AtomicBool::new(false))
             .unwrap();
+        // Never printed: the wait ends at its deadline with nothing.
+        let none = c
+            .wait_line(
+                "http on ",
+                Duration::from_millis(200),
+                &AtomicBool::new(false),
+            )
+            .unwrap();
+        assert_eq!(none, None);
+        assert!(c
+            .wait_line("not watched", Duration::ZERO, &AtomicBool::new(false))
+            .is_err());
         c.interrupt().unwrap();
         let ended = c.finish(Duration::from_millis(300)).unwrap();
         assert!(ended.killed, "{ended:?}");

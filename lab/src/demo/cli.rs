@@ -11,17 +11,31 @@ What it starts (every child a real process on 127.0.0.1, QUIC with mutual TLS):
   netem           --listen 127.0.0.1:0 --forward SLAVE: --delay-ms each way, seeded
   master-station  --connect NETEM: the simulated surgeon palpating through the relay
 
+Each child also serves its HTTP API on a free loopback port (--http 127.0.0.1:0) with one
+fresh token (32 hex characters from /dev/urandom) in DIR/api-token (mode 0600), given to all
+three with --api-token-file. The demo prints the dashboard URL — the master's page with both
+other APIs in the query string and the token in the fragment:
+  open http://127.0.0.1:M/?slave=http://127.0.0.1:S&netem=http://127.0.0.1:N#token=… in a browser
+
 Certificates: made with keygen into DIR/certs unless --certs names a folder holding ca.pem,
 master.pem, master.key, slave.pem and slave.key.
+
+Seeds: --seed S gives the master's operator and the slave's force sensor the seeds that
+`teleop-lab run --seed S` gives them (the lab's derivations), so the simulated surgeon makes
+the same strokes as in the lab; a derived seed above 2^63 - 1 (which the stations' TOML
+cannot hold) is passed with its top bit cleared, and the demo says so.
 
 Files in DIR (default: ./runs/demo-YYYYmmdd-HHMMSS, UTC):
   slave.log, netem.log, master.log   each child's stdout and stderr, written as it runs
                                      (`tail -f DIR/master.log` to watch the status lines)
-  endpoints.json                     addresses, ports, PIDs, log and recording paths; written
-                                     once all three are up
+  endpoints.json                     addresses, ports, PIDs, log and recording paths, and
+                                     master_http, slave_http, netem_http, dashboard, token;
+                                     written once all three are up
+  api-token                          the API token (mode 0600)
   slave.mcap, master.mcap            the stations' recordings, when they support --record
-  summary.json                       at the end: prediction RMSE, max force, uplink rate, the
-                                     settings, where the figures came from
+  summary.json                       at the end: prediction RMSE (over the operator's
+                                     palpation phase, recovered from the recordings), max
+                                     force, uplink rate, the settings, where they came from
 
 Readiness: the slave has printed `listening on ADDR`, the relay has logged `netem relay
 started`, the master has logged `connected to the slave`. Every few seconds a progress line

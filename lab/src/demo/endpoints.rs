@@ -8,10 +8,15 @@
 //!               "forward": "127.0.0.1:40001" },
 //!   "master": { "connect": "127.0.0.1:40002", "pid": 1236, "log": "…/master.log",
 //!               "record": "…/master.mcap" },
-//!   "certs": "…/certs", "demo_pid": 1233 }
+//!   "certs": "…/certs", "demo_pid": 1233,
+//!   "master_http": "http://127.0.0.1:40003", "slave_http": "http://127.0.0.1:40004",
+//!   "netem_http": "http://127.0.0.1:40005",
+//!   "dashboard": "http://127.0.0.1:40003/?slave=http://127.0.0.1:40004&netem=http://127.0.0.1:40005#token=…",
+//!   "token": "0123…cdef", "token_file": "…/api-token" }
 //! ```
 //!
-//! `record` is null when the station cannot record (it has no `--record` option).
+//! `record` is null when the station cannot record (it has no `--record` option); the HTTP
+//! fields are null when a child serves no HTTP API (see the demo's start-up notes).
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -74,6 +79,26 @@ pub struct Endpoints {
     pub certs: PathBuf,
     /// The demo's own process id (SIGINT or SIGTERM to it stops everything cleanly).
     pub demo_pid: u32,
+    /// The HTTP APIs, the dashboard and the token (top-level fields in the file).
+    #[serde(flatten)]
+    pub http: HttpEndpoints,
+}
+
+/// The HTTP side of a running stack.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct HttpEndpoints {
+    /// master-station's API and dashboard, `http://ip:port`.
+    pub master_http: Option<String>,
+    /// slave-station's API, `http://ip:port`.
+    pub slave_http: Option<String>,
+    /// The relay's API, `http://ip:port`.
+    pub netem_http: Option<String>,
+    /// The page that shows both stations: master's `/?slave=…&netem=…#token=…`.
+    pub dashboard: Option<String>,
+    /// The bearer token of every mutating endpoint.
+    pub token: Option<String>,
+    /// The file holding it (mode 0600).
+    pub token_file: Option<PathBuf>,
 }
 
 impl Endpoints {
@@ -152,11 +177,20 @@ mod tests {
             },
             certs: "certs".into(),
             demo_pid: 9,
+            http: HttpEndpoints {
+                master_http: Some("http://127.0.0.1:3".into()),
+                token: Some("ab".into()),
+                ..HttpEndpoints::default()
+            },
         };
         let path = dir.path().join("endpoints.json");
         e.write(&path).unwrap();
-        let back: Endpoints =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let back: Endpoints = serde_json::from_str(&text).unwrap();
         assert_eq!(back, e);
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["master_http"], "http://127.0.0.1:3", "{v}");
+        assert_eq!(v["token"], "ab", "{v}");
+        assert!(v["slave_http"].is_null(), "{v}");
     }
 }

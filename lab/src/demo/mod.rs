@@ -9,13 +9,15 @@
 //! | [`binaries`] | finding the sibling binaries (and building them inside a workspace) |
 //! | [`children`] | spawning a child, capturing its output to a log file, readiness, clean stop |
 //! | [`status`] | parsing the stations' log lines (`status key=value …`) |
-//! | [`endpoints`] | `endpoints.json`: addresses, ports, PIDs, logs, recordings |
+//! | [`endpoints`] | `endpoints.json`: addresses, ports, PIDs, HTTP URLs, token, logs, recordings |
+//! | [`stack`] | the three children as one piece: start on free ports, wait, stop (also for `sweep --live`) |
 //! | [`summary`] | `summary.json`: the figures of the run, from the recordings or the logs |
 
 pub mod binaries;
 pub mod children;
 pub mod cli;
 pub mod endpoints;
+pub mod stack;
 pub mod status;
 pub mod summary;
 

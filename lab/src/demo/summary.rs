@@ -5,11 +5,12 @@
 //! the uplink packet rate, beside the settings. `source` says where they come from:
 //!
 //! - `"mcap recordings"`: both stations recorded (`--record`). The prediction error is
-//!   [`analyze_mcaps`] (`teleop-lab analyze --slave-mcap … --master-mcap …`): every 200 Hz
+//!   the lab's (`teleop-lab analyze --slave-mcap … --master-mcap …` matching): every 200 Hz
 //!   slave sample against the 1 kHz master samples, the slave's times put on the master's
 //!   clock with the offset the master measured. The recordings do not mark the palpation
-//!   phase, so the slave samples from 10 s after the master's recording began are evaluated
-//!   (from half-way when the recording is shorter than 20 s). The largest force is over
+//!   phase; it is recovered by replaying the master's operator from its manifest and the
+//!   recorded felt force ([`crate::live::recordings`]), and the slave samples of that phase
+//!   are evaluated — the window `teleop-lab run` evaluates. The largest force is over
 //!   every slave sample; the uplink rate is the slave's `/messages/sent` count over the time
 //!   the stack was up.
 //! - `"status lines"`: the stations' once-a-second status lines in their logs. The master's
@@ -24,7 +25,6 @@
 //!   connection (the slave's status lines carry no sent counter).
 
 use super::status::LogLine;
-use crate::cmd::analyze::analyze_mcaps;
 use crate::mcap_read::read_station_log;
 use anyhow::Context;
 use serde::Serialize;
@@ -310,35 +310,45 @@ pub fn figures(
 }
 
 /// The figures from the two recordings; `up_s` is how long the stack was up (the
-/// denominator of the uplink rate; the master's recording span when 0).
+/// denominator of the uplink rate; the master's recording span when 0). The recordings
+/// become the lab's trial output ([`crate::live::recordings`]: operator time from the
+/// operator's replayed start, the palpation phase from the replayed operator) and the lab's
+/// own metric code ([`crate::trial::summarize`]) computes the prediction error over the
+/// palpation phase — the window `teleop-lab run` evaluates. When the operator never reached
+/// palpation (a short run), the slave samples of the whole run are evaluated.
 pub fn from_recordings(slave: &Path, master: &Path, up_s: f64) -> anyhow::Result<Figures> {
     let s = read_station_log(slave)?;
     let m = read_station_log(master)?;
     let (s_rec, m_rec) = (s.records(), m.records());
-    let (Some(first), Some(last)) = (m_rec.first(), m_rec.last()) else {
+    if m_rec.is_empty() {
         anyhow::bail!("no samples in {}", master.display());
+    }
+    let live = crate::live::recordings::from_logs(&s, &m, None)
+        .with_context(|| format!("aligning {} with {}", slave.display(), master.display()))?;
+    let out = &live.output;
+    let (from_s, to_s, why) = match out.palpation_s {
+        Some((a, b)) => (
+            a,
+            b,
+            format!(
+                "slave samples of the operator's palpation phase, {a:.2}–{b:.2} s of operator \
+                 time (from the replayed operator, as `teleop-lab run` evaluates it)"
+            ),
+        ),
+        None => (
+            0.0,
+            live.covered_s,
+            "every slave sample: the operator never reached its palpation phase".to_owned(),
+        ),
     };
-    let span = last.time_s - first.time_s;
-    let (after, why) = fallback_from_s(span);
-    let why = why
-        .replace("the master connected", "the master's recording began")
-        .replace("the connection", "the master's recording")
-        .replace("the logs do not", "the recordings do not");
-    let from_s = first.time_s + after;
-    let p = analyze_mcaps(slave, master, from_s)
-        .with_context(|| format!("analyze {} against {}", slave.display(), master.display()))?;
+    let p = crate::trial::prediction_over(out, from_s, to_s);
     let max_force_n = s_rec.iter().map(|r| r.force_n).reduce(f64::max);
-    let sent = s
-        .counts
-        .get(teleop_runtime::recorder::TOPIC_SENT)
-        .copied()
-        .unwrap_or(0);
-    let seconds = if up_s > 0.0 { up_s } else { span };
-    let uplink = (seconds > 0.0).then(|| sent as f64 / seconds);
+    let seconds = if up_s > 0.0 { up_s } else { live.covered_s };
+    let uplink = (seconds > 0.0).then(|| live.slave_sent as f64 / seconds);
     let mut f = figures(
         "mcap recordings",
         &p,
-        after,
+        from_s,
         &why,
         max_force_n,
         uplink,
