@@ -137,6 +137,10 @@ pub enum Command {
     /// into its own folder and join them with `teleop-lab merge`: the merged report is the
     /// one the unsharded sweep writes. A progress bar goes to stderr (hidden when stderr is
     /// not a terminal or TELEOP_NO_PROGRESS is set).
+    ///
+    /// With --live the same grid runs over the real processes in real time (see --live),
+    /// one trial after another, with a line per trial; Ctrl-C stops the running trial
+    /// cleanly and writes the report of the trials finished so far.
     #[command(verbatim_doc_comment)]
     #[command(allow_negative_numbers = true, after_help = SWEEP_EXAMPLES)]
     Sweep(SweepArgs),
@@ -165,6 +169,11 @@ pub enum Command {
     /// the end; runs --duration-s or until Ctrl-C, which stops every child cleanly.
     #[command(allow_negative_numbers = true, after_help = crate::demo::cli::DEMO_AFTER_HELP)]
     Demo(crate::demo::DemoArgs),
+    /// A long live session at a bad network (default 10 min, 300 ms, 5 % loss), watching for
+    /// leaks: the children's resident memory (start, after warm-up, end, peak), loop overruns
+    /// and datagrams lost, in DIR/soak.json; exits 1 if any child's memory grew by more than
+    /// --max-growth-mib after the warm-up, or a child died.
+    Soak(crate::cmd::soak::SoakArgs),
 }
 
 const SWEEP_EXAMPLES: &str = "\
@@ -178,6 +187,11 @@ Examples:
 
   # Chapter 6: the foam is swapped for tissue mid-trial; plots the estimates and λ over time.
   teleop-lab sweep --modes hc,auto --delays-ms 300 --env foam-to-tissue --out sweeps/switch
+
+  # The same grid live (real processes, real time), beside a lab sweep of it.
+  teleop-lab sweep --modes hc,direct --delays-ms 0,100 --duration-s 10 --out sweeps/lab
+  teleop-lab sweep --modes hc,direct --delays-ms 0,100 --duration-s 10 --live \\
+      --compare-lab sweeps/lab --out sweeps/live
 
   # The deadband uplink against 200 Hz parameters (judged in the report's targets).
   teleop-lab sweep --modes hc --delays-ms 0,300,2000 --compare-uplink deadband:0.05 \\
@@ -467,6 +481,23 @@ pub struct SweepArgs {
     /// Run only the K-th of N disjoint slices of the trial list (1 ≤ K ≤ N), e.g. `2/4`.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
+    /// Run every trial live instead of in virtual time: slave-station, the netem relay and
+    /// master-station as real processes on loopback, in real time, one trial at a time (each
+    /// takes its --duration-s), both stations recording. The rows (same results.csv columns)
+    /// come from the recordings through the lab's own metric code; each trial's logs and
+    /// recordings stay in DIR/live/<trial>/. Not with --compare-uplink or an --uplink other
+    /// than `every` (the stations have no option for them), nor --jobs above 1.
+    #[arg(long)]
+    pub live: bool,
+    /// With --live: a lab sweep's folder whose results.csv rows go beside the live rows in
+    /// DIR/lab_vs_live.csv and DIR/lab_vs_live.md, with the live/lab ratio of each figure.
+    /// Without it those files use each live trial's virtual-time twin, run in-process.
+    #[arg(long, value_name = "LAB_DIR", requires = "live")]
+    pub compare_lab: Option<PathBuf>,
+    /// With --live: the certificate folder (`teleop-lab keygen --out DIR`). Default: a fresh
+    /// set in DIR/certs.
+    #[arg(long, value_name = "DIR", requires = "live")]
+    pub certs: Option<PathBuf>,
     /// Output folder (created; an earlier sweep's files there are replaced).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,

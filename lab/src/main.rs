@@ -20,6 +20,7 @@ fn main() -> ExitCode {
         Command::Merge(a) => cmd::merge::main(a),
         Command::Thesis(a) => cmd::thesis::main(a),
         Command::Demo(a) => cmd::demo::main(a),
+        Command::Soak(a) => cmd::soak::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

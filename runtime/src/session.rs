@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::Duration;
 use teleop_protocol::link::{CloseCode, Link, LinkError};
 use teleop_protocol::{decode, encode};
-use tracing::{debug, warn};
+use tracing::{debug, info, warn};
 
 /// How long an orderly close may wait for the peer to acknowledge the control stream.
 const CLOSE_WITHIN: Duration = Duration::from_millis(300);
@@ -80,6 +80,20 @@ pub async fn serve_link(
         }
         () = shutdown.wait() => SessionEnd::Stopped,
     };
+    // The link drops invalid and stale datagrams before the core sees them: say how many,
+    // so a flood of bad input is accounted for (issue 6). Frames received but in none of the
+    // three counts were pushed out of a full receive queue unread.
+    let stats = link.stats();
+    info!(
+        session,
+        datagrams_received = stats.datagrams_received,
+        datagrams_invalid = stats.datagrams_invalid,
+        datagrams_stale = stats.datagrams_stale,
+        datagram_frames_rx = stats.datagram_frames_rx,
+        control_received = stats.control_received,
+        control_invalid = stats.control_invalid,
+        "link counters at the session's end"
+    );
     match end {
         SessionEnd::Stopped => {
             // Let the sender flush what the loop queued last, then close in order.

@@ -8,6 +8,7 @@ pub mod fit;
 pub mod keygen;
 pub mod merge;
 pub mod run;
+pub mod soak;
 pub mod sweep;
 pub mod synth;
 pub mod thesis;

@@ -68,6 +68,9 @@ pub struct TrialConfig {
     pub duration_s: f64,
     /// Mode switches requested by the master during the trial: (time s, mode).
     pub switches: Vec<(f64, Mode)>,
+    /// Link cuts: (from s, to s) windows of 100 % loss both ways. Datagrams sent in a window
+    /// are lost; control-stream messages (reliable) are held and delivered when it ends.
+    pub outages_s: Vec<(f64, f64)>,
     /// Master station settings.
     pub master: MasterConfig,
     /// Slave station settings.
@@ -93,6 +96,7 @@ impl TrialConfig {
             seed,
             duration_s: 60.0,
             switches: Vec::new(),
+            outages_s: Vec::new(),
             master: MasterConfig::default(),
             slave: SlaveConfig::default(),
         }
@@ -116,6 +120,12 @@ impl TrialConfig {
             },
             ..LinkConfig::with_delay_ms(self.delay_ms)
         }
+    }
+
+    /// Whether the link is cut at `t_us` (inside one of [`TrialConfig::outages_s`]).
+    pub fn cut_at(&self, t_us: u64) -> bool {
+        let t = t_us as f64 * 1e-6;
+        self.outages_s.iter().any(|&(a, b)| t >= a && t < b)
     }
 
     /// The control stream's path: the same delay and jitter, no loss (it is reliable).

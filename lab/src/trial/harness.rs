@@ -48,8 +48,26 @@ struct World {
     uplink: u64,
 }
 
+/// Which core a [`run_observed`] observer is called after.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ticked {
+    /// The master's 1 kHz tick.
+    Master,
+    /// The slave's 200 Hz tick.
+    Slave,
+}
+
 /// Runs one trial to completion. Deterministic: the same config gives the same output.
 pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
+    run_observed(cfg, |_, _, _, _| {})
+}
+
+/// [`run`], calling `observe(t_us, which, master, slave)` after every master and slave tick,
+/// so a test can follow the cores' internal state (watchdog, fade, blend) in virtual time.
+pub fn run_observed(
+    cfg: &TrialConfig,
+    mut observe: impl FnMut(u64, Ticked, &MasterCore, &SlaveCore),
+) -> Result<TrialOutput, String> {
     let session = SessionId(cfg.seed);
     let mut params = OperatorParams::default();
     if cfg.env.switches() {
@@ -122,6 +140,7 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
     let mut palpation: (Option<f64>, Option<f64>) = (None, None);
     let (mut next_master, mut next_slave) = (0u64, slave_dt_us);
     let mut physics_us = 0u64;
+    let (mut held_down, mut held_up): (Vec<Vec<u8>>, Vec<Vec<u8>>) = (Vec::new(), Vec::new());
     loop {
         let t = [
             Some(next_master),
@@ -137,6 +156,17 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
         .expect("ticks are always scheduled");
         if t > end_us {
             break;
+        }
+        // A link cut: what is sent now is lost (datagrams) or held (the reliable stream, sent
+        // on when the cut ends).
+        let cut = cfg.cut_at(t);
+        if !cut {
+            for b in held_down.drain(..) {
+                w.down_ctl.handle_packet(t, b);
+            }
+            for b in held_up.drain(..) {
+                w.up_ctl.handle_packet(t, b);
+            }
         }
         while let Some(b) = w.down_ctl.poll_transmit(t) {
             w.slave.handle_stream(t, &b);
@@ -199,11 +229,15 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
                 match tx.channel {
                     Channel::Datagram => {
                         w.uplink += 1;
-                        w.up.handle_packet(t, tx.bytes)
+                        if !cut {
+                            w.up.handle_packet(t, tx.bytes)
+                        }
                     }
+                    Channel::Stream if cut => held_up.push(tx.bytes),
                     Channel::Stream => w.up_ctl.handle_packet(t, tx.bytes),
                 }
             }
+            observe(t, Ticked::Slave, &w.master, &w.slave);
             next_slave += slave_dt_us;
         }
         if t == next_master {
@@ -253,10 +287,13 @@ pub fn run(cfg: &TrialConfig) -> Result<TrialOutput, String> {
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {
+                    Channel::Datagram if cut => {}
                     Channel::Datagram => w.down.handle_packet(t, tx.bytes),
+                    Channel::Stream if cut => held_down.push(tx.bytes),
                     Channel::Stream => w.down_ctl.handle_packet(t, tx.bytes),
                 }
             }
+            observe(t, Ticked::Master, &w.master, &w.slave);
             next_master += master_dt_us;
         }
     }

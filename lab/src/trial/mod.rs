@@ -9,6 +9,6 @@ mod metrics;
 mod records;
 
 pub use config::{EnvChoice, TrialConfig};
-pub use harness::{run, TrialOutput};
+pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use metrics::{prediction_over, slave_records, summarize};
 pub use records::{MasterRow, ParamsRow, Records, SlaveRow};
