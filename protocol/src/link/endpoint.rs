@@ -47,6 +47,11 @@ pub struct LinkConfig {
     /// Default 5 s. Also bounds how long one silent client can hold up
     /// [`Listener::accept`].
     pub handshake_timeout: Duration,
+    /// The round-trip time QUIC assumes before it has measured one: default 100 ms
+    /// (quinn's own is 333 ms). It sets how soon an unanswered Initial packet is sent
+    /// again, so a master retrying a slave that is just coming back gets in within a few
+    /// hundred ms; on a longer path the extra early Initial is harmless.
+    pub initial_rtt: Duration,
     /// Size of quinn's outgoing datagram queue, in slots of one real-time datagram
     /// ([`DATAGRAM_SLOT_BYTES`](super::datagrams::DATAGRAM_SLOT_BYTES)): default 4, i.e. at
     /// most ≈ 4 ms of 1 kHz commands can wait; when full the oldest queued datagram is
@@ -67,6 +72,7 @@ impl Default for LinkConfig {
             keep_alive_interval: Duration::from_secs(1),
             idle_timeout: Duration::from_secs(10),
             handshake_timeout: Duration::from_secs(5),
+            initial_rtt: Duration::from_millis(100),
             datagram_send_slots: 4,
             datagram_receive_slots: 64,
             congestion: CongestionControl::default(),
@@ -86,6 +92,7 @@ impl LinkConfig {
         let mut t = TransportConfig::default();
         t.keep_alive_interval(Some(self.keep_alive_interval))
             .max_idle_timeout(Some(idle))
+            .initial_rtt(self.initial_rtt)
             .max_concurrent_bidi_streams(VarInt::from_u32(match local {
                 Role::Slave => 1,
                 Role::Master => 0,
@@ -380,6 +387,32 @@ impl fmt::Debug for Link {
     }
 }
 
+/// The slave's endpoint on `addr`, its stateless resets and its connection-ID check keyed by
+/// secrets derived from its private key ([`TlsIdentity::derived_secret`]) rather than random
+/// ones: the same after a restart, so when a crashed slave comes back it recognises the
+/// master's packets on the dead connection as its own (quinn drops packets whose CID fails
+/// the keyed check without a word) and answers them with a reset the master believes; the
+/// master then reconnects at once (RFC 9000 §10.3) instead of after the idle timeout.
+fn server_endpoint(
+    server_config: quinn::ServerConfig,
+    addr: SocketAddr,
+    identity: &TlsIdentity,
+) -> std::io::Result<Endpoint> {
+    let socket = std::net::UdpSocket::bind(addr)?;
+    let runtime = quinn::default_runtime()
+        .ok_or_else(|| std::io::Error::other("no tokio runtime to run the QUIC endpoint on"))?;
+    let secret = identity.derived_secret(b"quic stateless reset");
+    let reset_key = ring::hmac::Key::new(ring::hmac::HMAC_SHA256, &secret);
+    let cid_secret = identity.derived_secret(b"quic connection id");
+    let cid_key = u64::from_le_bytes(cid_secret[..8].try_into().expect("8 of 32 bytes"));
+    let mut endpoint_config = quinn::EndpointConfig::new(Arc::new(reset_key));
+    endpoint_config.cid_generator(move || {
+        Box::new(quinn_proto::HashedConnectionIdGenerator::from_key(cid_key))
+            as Box<dyn quinn::ConnectionIdGenerator>
+    });
+    Endpoint::new(endpoint_config, Some(server_config), socket, runtime)
+}
+
 /// The slave's listening endpoint.
 #[derive(Debug)]
 pub struct Listener {
@@ -401,7 +434,7 @@ impl Link {
         config: &LinkConfig,
     ) -> Result<Listener, LinkError> {
         let server_config = config.server_config(identity)?;
-        let endpoint = Endpoint::server(server_config, addr)
+        let endpoint = server_endpoint(server_config, addr, identity)
             .map_err(|source| LinkError::Bind { addr, source })?;
         info!(
             addr = %endpoint.local_addr().unwrap_or(addr),

@@ -486,6 +486,22 @@ impl Clone for TlsIdentity {
 }
 
 impl TlsIdentity {
+    /// A 32-byte secret derived from this station's private key (SHA-256 over a label and
+    /// the key's DER): stable across restarts of the station, unguessable without the key.
+    /// The slave keys its QUIC stateless resets with it, so that a master still talking to
+    /// a crashed slave's connection is reset by the restarted slave at once instead of
+    /// waiting for the idle timeout.
+    pub(crate) fn derived_secret(&self, label: &[u8]) -> [u8; 32] {
+        let mut ctx = ring::digest::Context::new(&ring::digest::SHA256);
+        ctx.update(b"teleop/1 derived secret\0");
+        ctx.update(label);
+        ctx.update(&[0]);
+        ctx.update(self.key.secret_der());
+        let mut out = [0u8; 32];
+        out.copy_from_slice(ctx.finish().as_ref());
+        out
+    }
+
     /// Reads a station's certificate (PEM, the leaf first, then any intermediates), its
     /// private key (PEM, PKCS#8, SEC1 or PKCS#1) and the CA certificate(s) it trusts (PEM).
     /// Errors name the file and what was wrong with it.
