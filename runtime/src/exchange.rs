@@ -135,6 +135,13 @@ pub struct ExchangeCounters {
     pub out_datagrams_dropped: u64,
     /// Sessions ended because a control-stream ring was full.
     pub stream_overflows: u64,
+    /// Datagrams the link refused as invalid before any core saw them, over all sessions
+    /// (brought up to date by [`serve_link`](crate::serve_link) every
+    /// [`LINK_COUNTS_EVERY`](crate::session::LINK_COUNTS_EVERY)).
+    pub link_invalid: u64,
+    /// Datagrams the link dropped as stale (an older sequence number: a replay or a
+    /// reordering), over all sessions, likewise.
+    pub link_stale: u64,
 }
 
 /// The two-way exchange; share it as an `Arc`.
@@ -149,6 +156,8 @@ pub struct Exchange {
     in_datagrams_dropped: AtomicU64,
     out_datagrams_dropped: AtomicU64,
     stream_overflows: AtomicU64,
+    link_invalid: AtomicU64,
+    link_stale: AtomicU64,
 }
 
 impl Default for Exchange {
@@ -176,6 +185,8 @@ impl Exchange {
             in_datagrams_dropped: AtomicU64::new(0),
             out_datagrams_dropped: AtomicU64::new(0),
             stream_overflows: AtomicU64::new(0),
+            link_invalid: AtomicU64::new(0),
+            link_stale: AtomicU64::new(0),
         }
     }
 
@@ -226,7 +237,15 @@ impl Exchange {
             in_datagrams_dropped: self.in_datagrams_dropped.load(Ordering::Relaxed),
             out_datagrams_dropped: self.out_datagrams_dropped.load(Ordering::Relaxed),
             stream_overflows: self.stream_overflows.load(Ordering::Relaxed),
+            link_invalid: self.link_invalid.load(Ordering::Relaxed),
+            link_stale: self.link_stale.load(Ordering::Relaxed),
         }
+    }
+
+    /// Adds what the link refused since the last call: `invalid` and `stale` datagrams.
+    pub fn add_link_rejections(&self, invalid: u64, stale: u64) {
+        self.link_invalid.fetch_add(invalid, Ordering::Relaxed);
+        self.link_stale.fetch_add(stale, Ordering::Relaxed);
     }
 
     // ---- the network's side ---------------------------------------------------------------

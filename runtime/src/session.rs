@@ -16,9 +16,13 @@ use crate::exchange::{Exchange, Inbound, Packet};
 use crate::shutdown::Shutdown;
 use std::sync::Arc;
 use std::time::Duration;
-use teleop_protocol::link::{CloseCode, Link, LinkError};
+use teleop_protocol::link::{CloseCode, Link, LinkError, LinkStats};
 use teleop_protocol::{decode, encode};
 use tracing::{debug, info, warn};
+
+/// How often the link's invalid and stale counts are copied into the exchange's counters
+/// (which the stations' status and `/metrics` show).
+pub const LINK_COUNTS_EVERY: Duration = Duration::from_millis(100);
 
 /// How long an orderly close may wait for the peer to acknowledge the control stream.
 const CLOSE_WITHIN: Duration = Duration::from_millis(300);
@@ -71,8 +75,10 @@ pub async fn serve_link(
         shutdown.clone(),
     ));
     let mut sender_done = false;
+    let mut copied = LinkRejections::default();
     let end = tokio::select! {
         end = receive_datagrams(&link, session, &exchange) => end,
+        never = copy_link_rejections(&link, &exchange, &mut copied) => match never {},
         end = receive_control(&link, session, &exchange) => end,
         end = &mut sender => {
             sender_done = true;
@@ -84,6 +90,7 @@ pub async fn serve_link(
     // so a flood of bad input is accounted for (issue 6). Frames received but in none of the
     // three counts were pushed out of a full receive queue unread.
     let stats = link.stats();
+    copied.bring_up_to_date(&stats, &exchange);
     info!(
         session,
         datagrams_received = stats.datagrams_received,
@@ -120,6 +127,39 @@ pub async fn serve_link(
         warn!(session, "the control loop is not draining its events");
     }
     end
+}
+
+/// What of a link's invalid and stale counts is already in the exchange.
+#[derive(Debug, Default)]
+struct LinkRejections {
+    invalid: u64,
+    stale: u64,
+}
+
+impl LinkRejections {
+    fn bring_up_to_date(&mut self, stats: &LinkStats, exchange: &Exchange) {
+        let invalid = stats.datagrams_invalid.saturating_sub(self.invalid);
+        let stale = stats.datagrams_stale.saturating_sub(self.stale);
+        if invalid + stale > 0 {
+            exchange.add_link_rejections(invalid, stale);
+        }
+        self.invalid = stats.datagrams_invalid.max(self.invalid);
+        self.stale = stats.datagrams_stale.max(self.stale);
+    }
+}
+
+/// Copies the link's rejections into the exchange every [`LINK_COUNTS_EVERY`]; never ends.
+async fn copy_link_rejections(
+    link: &Link,
+    exchange: &Exchange,
+    copied: &mut LinkRejections,
+) -> std::convert::Infallible {
+    let mut every = tokio::time::interval(LINK_COUNTS_EVERY);
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        every.tick().await;
+        copied.bring_up_to_date(&link.stats(), exchange);
+    }
 }
 
 async fn receive_datagrams(link: &Link, session: u64, exchange: &Exchange) -> SessionEnd {

@@ -63,14 +63,10 @@ fn certs_dir() -> tempfile::TempDir {
 }
 
 fn start_slave(dir: &Path, extra: &[&str]) -> (Process, SocketAddr) {
-    let mut args = vec![
-        "--listen",
-        "127.0.0.1:0",
-        "--certs",
-        "certs",
-        "--http",
-        "off",
-    ];
+    let mut args = vec!["--listen", "127.0.0.1:0", "--certs", "certs"];
+    if !extra.contains(&"--http") {
+        args.extend_from_slice(&["--http", "off"]);
+    }
     args.extend_from_slice(extra);
     let slave = Process::start(&slave_exe(), &args, dir);
     let line = slave
@@ -446,7 +442,14 @@ async fn flood(addr: SocketAddr, certs: &Path) -> Sent {
 #[test]
 fn a_million_malformed_datagrams_are_counted_invalid_and_the_slave_keeps_tracking() {
     let dir = certs_dir();
-    let (mut slave, addr) = start_slave(dir.path(), &["--record", "slave.mcap"]);
+    let (mut slave, addr) = start_slave(
+        dir.path(),
+        &["--record", "slave.mcap", "--http", "127.0.0.1:0"],
+    );
+    let http = slave
+        .stderr_line(WAIT, |l| l.contains("http api listening on "))
+        .and_then(|l| l.rsplit(' ').next().map(str::to_owned))
+        .unwrap_or_else(|| panic!("no http line:\n{}", slave.stderr().join("\n")));
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -505,6 +508,28 @@ fn a_million_malformed_datagrams_are_counted_invalid_and_the_slave_keeps_trackin
             "most of the flood was read and counted invalid: {counters}"
         );
     }
+
+    // The station's status counts what the link refused too (not only what its core saw).
+    let status_invalid = || -> u64 {
+        let body: serde_json::Value = ureq::get(&format!("http://{http}/api/status"))
+            .timeout(Duration::from_secs(10))
+            .call()
+            .expect("GET /api/status")
+            .into_string()
+            .map(|t| serde_json::from_str(&t).expect("status JSON"))
+            .expect("status body");
+        body["link"]["invalid"].as_u64().expect("link.invalid")
+    };
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut shown = status_invalid();
+    while shown < invalid && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+        shown = status_invalid();
+    }
+    assert_eq!(
+        shown, invalid,
+        "/api/status link.invalid against the link's count"
+    );
 
     // Stop the slave in order so that the recording is complete.
     let pid = slave.id().to_string();
@@ -649,8 +674,7 @@ fn refused_master(dir: &Path, slave_certs: &str, master_certs: &str) -> (String,
 /// The slave refused the master's certificate, said why (`reason`), and accepted no master.
 fn assert_slave_refused(slave: &Process, reason: &str) {
     let refusal = slave.stderr_line(WAIT, |l| {
-        l.contains("refused a master: its certificate is not signed by our CA")
-            && l.contains(reason)
+        l.contains("refused a master: ") && l.contains(reason)
     });
     assert!(refusal.is_some(), "{}", slave.stderr().join("\n"));
     assert!(!slave
@@ -672,7 +696,7 @@ fn an_expired_master_certificate_is_refused_by_the_slave() {
     )
     .unwrap();
     let (_log, slave) = refused_master(dir.path(), "certs", "certs");
-    assert_slave_refused(&slave, "certificate expired");
+    assert_slave_refused(&slave, "its certificate has expired");
 }
 
 /// PEM armour for DER bytes (rcgen's PEM writer needs a feature the workspace leaves off).
@@ -722,5 +746,5 @@ fn a_self_signed_master_certificate_is_refused_by_the_slave() {
     // The files load as an identity: the refusal below is the handshake's, not a bad file.
     TlsIdentity::load_dir(&own, Role::Master).expect("a loadable self-signed identity");
     let (_log, slave) = refused_master(dir.path(), "certs", "self");
-    assert_slave_refused(&slave, "UnknownIssuer");
+    assert_slave_refused(&slave, "its certificate is not signed by our CA (");
 }

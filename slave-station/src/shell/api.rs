@@ -216,8 +216,11 @@ impl LoopApi {
                     .map(|t| now.saturating_sub(t) as f64 / 1000.0),
                 datagrams_sent: wire.sent,
                 datagrams_received: wire.received,
-                datagrams_dropped: wire.stale + exchange.counters().in_datagrams_dropped,
-                invalid: wire.invalid,
+                // The link refuses invalid and stale datagrams before the core: both counted.
+                datagrams_dropped: wire.stale
+                    + exchange.counters().in_datagrams_dropped
+                    + exchange.counters().link_stale,
+                invalid: wire.invalid + exchange.counters().link_invalid,
             },
             estimator: EstimatorStatus {
                 model: Some(model.into()),

@@ -62,6 +62,19 @@ async fn turn_away_others(listener: &Listener) -> std::convert::Infallible {
 
 /// One line on a failed handshake, naming a certificate refusal as such (the link has
 /// logged rustls' reason already).
+/// Why rustls refused a master's certificate, in words, from its error text.
+fn refusal_reason(error: &str) -> &'static str {
+    if error.contains("xpired") {
+        "its certificate has expired"
+    } else if error.contains("NotValidYet") || error.contains("not valid yet") {
+        "its certificate is not valid yet"
+    } else if error.contains("UnknownIssuer") {
+        "its certificate is not signed by our CA"
+    } else {
+        "its certificate was not accepted"
+    }
+}
+
 fn log_refusal(e: &LinkError) {
     match e {
         LinkError::Handshake {
@@ -69,12 +82,34 @@ fn log_refusal(e: &LinkError) {
             source: quinn::ConnectionError::TransportError(_),
         } if e.is_tls_refusal() => warn!(
             %peer,
-            "refused a master: its certificate is not signed by our CA ({e})"
+            "refused a master: {} ({e})",
+            refusal_reason(&e.to_string())
         ),
         LinkError::Handshake { peer, .. } if e.is_tls_refusal() => warn!(
             %peer,
             "a master refused our certificate: its CA did not sign ours ({e})"
         ),
         other => warn!("no link with a master: {other}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::refusal_reason;
+
+    #[test]
+    fn refusals_are_worded_by_their_cause() {
+        assert_eq!(
+            refusal_reason("invalid peer certificate: UnknownIssuer"),
+            "its certificate is not signed by our CA"
+        );
+        assert_eq!(
+            refusal_reason("invalid peer certificate: certificate expired: verification time 1 (UNIX), but certificate is not valid after 0"),
+            "its certificate has expired"
+        );
+        assert_eq!(
+            refusal_reason("invalid peer certificate: BadSignature"),
+            "its certificate was not accepted"
+        );
     }
 }
