@@ -39,6 +39,11 @@ impl ApiError {
             ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
         }
     }
+
+    /// 503 for a command the control loop's full command queue could not take.
+    pub fn queue_full() -> Self {
+        ApiError::Unavailable("the control loop's command queue is full: retry in a moment".into())
+    }
 }
 
 /// The JSON body of every error response.

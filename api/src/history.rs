@@ -90,23 +90,12 @@ impl History {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::status::ModeName;
+    use teleop_protocol::Mode;
 
     fn sample(t_s: f64) -> Sample {
         Sample {
-            t_s,
             x_m_mm: Some(t_s),
-            x_s_mm: None,
-            x_cmd_mm: None,
-            f_m_n: None,
-            f_s_n: None,
-            k: None,
-            b: None,
-            n: None,
-            lambda: None,
-            e_est_n: None,
-            rtt_ms: None,
-            mode: ModeName::Hc,
+            ..Sample::empty(t_s, Mode::Hc)
         }
     }
 

@@ -14,13 +14,16 @@
 //! | [`error`] | [`ApiError`]: a status and a `{"error": ...}` body |
 //! | [`server`] | `--http ADDR|off`, bind, log `http api listening on ADDR`, serve |
 //! | [`metrics`] | Prometheus text exposition: writer and checker |
-//! | [`openapi`] | the route table kept equal to the OpenAPI document |
+//! | [`openapi`] | the route table kept equal to the OpenAPI document; the `bearer` scheme |
+//! | [`router`] | an API's finished router: 404 fallback, state, CORS |
 //! | [`status`] | the JSON shapes: status, sample, history, live frames, commands |
 //! | [`history`] | the 60 s ring of 100 Hz samples |
 //! | [`publish`] | the loop's side: decimation, histograms, loss, the watch channel |
 //! | [`live`] | `GET /api/live`: the WebSocket of coalesced snapshots |
 //! | [`dashboard`] | the embedded dashboard files |
 //! | [`station`] | a station's router and handlers |
+//! | [`http_section`] | a station's `[http]` section: listen address, token file |
+//! | [`launch`] | starting a station's API: the loop's side first, the server on the runtime |
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -30,10 +33,13 @@ pub mod cors;
 pub mod dashboard;
 pub mod error;
 pub mod history;
+pub mod http_section;
+pub mod launch;
 pub mod live;
 pub mod metrics;
 pub mod openapi;
 pub mod publish;
+pub mod router;
 pub mod server;
 pub mod station;
 pub mod status;
@@ -43,7 +49,7 @@ pub use auth::{check_bearer, constant_time_eq};
 pub use cors::cors_layer;
 pub use error::{ApiError, ErrorBody};
 pub use metrics::{check_exposition, Exposition, Histogram};
-pub use openapi::{mismatches, DocumentedRouter, RouteEntry};
+pub use openapi::{mismatches, BearerAuth, DocumentedRouter, RouteEntry};
 pub use server::{serve, serve_in_thread, HttpListen, ServeError, Server, ThreadServer};
 pub use token::{ApiToken, TokenError, TokenSource, TOKEN_ENV};
 

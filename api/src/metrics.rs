@@ -1,10 +1,17 @@
 //! Prometheus text exposition (format 0.0.4): a writer for counters, gauges and
-//! explicit-bucket histograms, and a strict line checker for tests.
+//! explicit-bucket histograms, the `/metrics` response, and a strict line checker for tests.
 
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
 use std::fmt::Write as _;
 
 /// The `Content-Type` of a `/metrics` response.
 pub const CONTENT_TYPE: &str = "text/plain; version=0.0.4; charset=utf-8";
+
+/// The `/metrics` response of an exposition document: `text` with [`CONTENT_TYPE`].
+pub fn response(text: String) -> Response {
+    ([(header::CONTENT_TYPE, CONTENT_TYPE)], text).into_response()
+}
 
 /// A histogram with explicit upper bounds (`le`), as Prometheus keeps them.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,7 +12,7 @@ use crate::history::{History, PERIOD_S};
 use crate::metrics::Histogram;
 use crate::status::{LoopStatus, Role, Sample, Status};
 use std::sync::Arc;
-use teleop_protocol::PROTOCOL_VERSION;
+use teleop_protocol::{WireCounters, PROTOCOL_VERSION};
 use tokio::sync::watch;
 
 /// Loop-period histogram bounds, µs.
@@ -312,6 +312,17 @@ impl Publisher {
             status,
             histograms: self.histograms.clone(),
         }));
+    }
+}
+
+/// The sum of two sessions' wire counters: a station keeps the counters of the sessions
+/// before this one (each session has a fresh core, counting from zero) and adds the current.
+pub fn add_wire(a: WireCounters, b: WireCounters) -> WireCounters {
+    WireCounters {
+        received: a.received + b.received,
+        invalid: a.invalid + b.invalid,
+        stale: a.stale + b.stale,
+        sent: a.sent + b.sent,
     }
 }
 

@@ -6,11 +6,10 @@
 //! against [`ApiDoc`].
 
 use crate::auth::check_bearer;
-use crate::cors::cors_layer;
 use crate::error::{ApiError, ErrorBody};
 use crate::history::{PERIOD_S, SPAN_S};
-use crate::metrics::{Exposition, CONTENT_TYPE};
-use crate::openapi::DocumentedRouter;
+use crate::metrics::Exposition;
+use crate::openapi::{BearerAuth, DocumentedRouter};
 use crate::publish::Feed;
 use crate::status::{
     CommandAccepted, EstimatorStatus, HistoryResponse, LinkStatus, LiveFrame, LoopStatus, ModeName,
@@ -19,8 +18,8 @@ use crate::status::{
 use crate::token::ApiToken;
 use axum::body::Bytes;
 use axum::extract::{RawQuery, State, WebSocketUpgrade};
-use axum::http::{header, HeaderMap};
-use axum::response::{IntoResponse, Response};
+use axum::http::HeaderMap;
+use axum::response::Response;
 use axum::{Json, Router};
 use std::sync::Arc;
 use teleop_protocol::Mode;
@@ -76,20 +75,6 @@ pub struct StationState {
 )]
 pub struct ApiDoc;
 
-/// Adds the `bearer` security scheme.
-struct BearerAuth;
-
-impl utoipa::Modify for BearerAuth {
-    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
-        use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
-        let components = openapi.components.get_or_insert_with(Default::default);
-        components.add_security_scheme(
-            "bearer",
-            SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)),
-        );
-    }
-}
-
 /// Every route of a station, recorded for the OpenAPI check.
 pub fn routes() -> DocumentedRouter<StationState> {
     DocumentedRouter::new()
@@ -107,15 +92,7 @@ pub fn routes() -> DocumentedRouter<StationState> {
 
 /// The station's router, CORS included, ready to [`serve`](crate::serve).
 pub fn router(state: StationState) -> Router {
-    let (router, _) = routes().into_parts();
-    router
-        .fallback(not_found)
-        .with_state(state)
-        .layer(cors_layer())
-}
-
-async fn not_found() -> ApiError {
-    ApiError::NotFound("no such endpoint: see GET /api/openapi.json for the list".into())
+    crate::router::finish(routes(), state)
 }
 
 /// The station's status.
@@ -200,6 +177,30 @@ fn accepted(command: &str, mode: Option<Mode>, detail: String) -> Json<CommandAc
     })
 }
 
+/// The answers every command can get (`POST /api/mode` adds 400 and 409).
+#[derive(utoipa::IntoResponses)]
+#[allow(dead_code)] // only its OpenAPI description is used
+enum CommandResponses {
+    #[response(status = 200, description = "Queued for the control loop")]
+    Queued(CommandAccepted),
+    #[response(status = 401, description = "Missing or wrong token")]
+    Unauthorized(ErrorBody),
+    #[response(status = 503, description = "The command queue is full")]
+    Full(ErrorBody),
+}
+
+/// The bearer check, then the command `call` queues, answered as `command`.
+fn command(
+    s: &StationState,
+    headers: &HeaderMap,
+    command: &str,
+    call: fn(&dyn StationControl) -> Result<String, ApiError>,
+) -> Result<Json<CommandAccepted>, ApiError> {
+    check_bearer(headers, &s.token)?;
+    let detail = call(&*s.control)?;
+    Ok(accepted(command, None, detail))
+}
+
 /// Switches the feedback mode (the master asks the slave; both change at an agreed sequence
 /// point). On the slave: 409, the mode is the master's to choose.
 #[utoipa::path(
@@ -209,11 +210,9 @@ fn accepted(command: &str, mode: Option<Mode>, detail: String) -> Json<CommandAc
     request_body = ModeRequest,
     security(("bearer" = [])),
     responses(
-        (status = 200, description = "Queued for the control loop", body = CommandAccepted),
+        CommandResponses,
         (status = 400, description = "Not {\"mode\": NAME} with a known NAME", body = ErrorBody),
-        (status = 401, description = "Missing or wrong token", body = ErrorBody),
-        (status = 409, description = "The slave: ask the master", body = ErrorBody),
-        (status = 503, description = "The command queue is full", body = ErrorBody)
+        (status = 409, description = "The slave: ask the master", body = ErrorBody)
     )
 )]
 pub async fn post_mode(
@@ -234,19 +233,13 @@ pub async fn post_mode(
     path = "/api/estop",
     tag = "commands",
     security(("bearer" = [])),
-    responses(
-        (status = 200, description = "Queued for the control loop", body = CommandAccepted),
-        (status = 401, description = "Missing or wrong token", body = ErrorBody),
-        (status = 503, description = "The command queue is full", body = ErrorBody)
-    )
+    responses(CommandResponses)
 )]
 pub async fn post_estop(
     State(s): State<StationState>,
     headers: HeaderMap,
 ) -> Result<Json<CommandAccepted>, ApiError> {
-    check_bearer(&headers, &s.token)?;
-    let detail = s.control.estop()?;
-    Ok(accepted("estop", None, detail))
+    command(&s, &headers, "estop", |c| c.estop())
 }
 
 /// Clears the e-stop (from the master: on both stations; from the slave: the slave's own
@@ -256,19 +249,13 @@ pub async fn post_estop(
     path = "/api/estop/reset",
     tag = "commands",
     security(("bearer" = [])),
-    responses(
-        (status = 200, description = "Queued for the control loop", body = CommandAccepted),
-        (status = 401, description = "Missing or wrong token", body = ErrorBody),
-        (status = 503, description = "The command queue is full", body = ErrorBody)
-    )
+    responses(CommandResponses)
 )]
 pub async fn post_estop_reset(
     State(s): State<StationState>,
     headers: HeaderMap,
 ) -> Result<Json<CommandAccepted>, ApiError> {
-    check_bearer(&headers, &s.token)?;
-    let detail = s.control.reset()?;
-    Ok(accepted("reset", None, detail))
+    command(&s, &headers, "reset", |c| c.reset())
 }
 
 /// The metric names [`render_metrics`] writes (a test checks each is present).
@@ -386,8 +373,7 @@ pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
     responses((status = 200, description = "Prometheus text format 0.0.4", content_type = "text/plain", body = String))
 )]
 pub async fn get_metrics(State(s): State<StationState>) -> Response {
-    let text = render_metrics(&s.feed.latest());
-    ([(header::CONTENT_TYPE, CONTENT_TYPE)], text).into_response()
+    crate::metrics::response(render_metrics(&s.feed.latest()))
 }
 
 /// This document.

@@ -163,6 +163,33 @@ impl Clock {
     }
 }
 
+/// The once-a-second stdout line's timing and its bridge counters.
+struct StatusLine {
+    /// The next line is due at this tick time, µs.
+    next_us: u64,
+}
+
+impl StatusLine {
+    /// The first line at 1 s.
+    fn new() -> Self {
+        StatusLine { next_us: 1_000_000 }
+    }
+
+    /// When a line is due at `now_us` (then the next is due a second later): the counters'
+    /// part of it.
+    fn due(&mut self, now_us: u64, ep: &Endpoint) -> Option<String> {
+        if now_us < self.next_us {
+            return None;
+        }
+        self.next_us += 1_000_000;
+        let c = ep.counters();
+        Some(format!(
+            "sent={} valid={} invalid={}",
+            c.sent, c.valid, c.invalid
+        ))
+    }
+}
+
 /// The hand on the Omni: 1 kHz, Stylus out, Force in.
 fn run_master(args: &Args) -> Result<(), String> {
     let params = OperatorParams {
@@ -183,7 +210,7 @@ fn run_master(args: &Args) -> Result<(), String> {
     );
     let dt_s = 0.001;
     let (mut t_s, mut started, mut felt_n) = (0.0, false, 0.0);
-    let mut next_line_us = 1_000_000;
+    let mut status = StatusLine::new();
     while let Some(now_us) = clock.tick() {
         if let Some(p) = ep.poll(now_us) {
             if let Payload::Force(f) = p.payload {
@@ -208,18 +235,13 @@ fn run_master(args: &Args) -> Result<(), String> {
                 v_mm_s: r.xdot_mm_s,
             }),
         );
-        if now_us >= next_line_us {
-            next_line_us += 1_000_000;
-            let c = ep.counters();
+        if let Some(counters) = status.due(now_us, &ep) {
             println!(
-                "t={:.0}s phase={:?} x_mm={:.2} felt_n={:.3} sent={} valid={} invalid={}",
+                "t={:.0}s phase={:?} x_mm={:.2} felt_n={:.3} {counters}",
                 now_us as f64 * 1e-6,
                 operator.phase(),
                 r.x_mm,
                 felt_n,
-                c.sent,
-                c.valid,
-                c.invalid
             );
         }
     }
@@ -245,7 +267,7 @@ fn run_slave(args: &Args) -> Result<(), String> {
         args.station, args.bind
     );
     let (mut target_mm, mut force_n, mut t_s) = (robot_cfg.x0_mm, 0.0, 0.0);
-    let mut next_line_us = 1_000_000;
+    let mut status = StatusLine::new();
     while let Some(now_us) = clock.tick() {
         if let Some(p) = ep.poll(now_us) {
             if let Payload::Command(c) = p.payload {
@@ -271,19 +293,14 @@ fn run_slave(args: &Args) -> Result<(), String> {
                 f_n: force_n,
             }),
         );
-        if now_us >= next_line_us {
-            next_line_us += 1_000_000;
-            let c = ep.counters();
+        if let Some(counters) = status.due(now_us, &ep) {
             println!(
-                "t={:.0}s x_mm={:.2} target_mm={:.2} force_n={:.3} depth_mm={:.2} sent={} valid={} invalid={}",
+                "t={:.0}s x_mm={:.2} target_mm={:.2} force_n={:.3} depth_mm={:.2} {counters}",
                 now_us as f64 * 1e-6,
                 st.x_mm,
                 target_mm,
                 force_n,
                 st.x_mm - env.surface_mm(t_s),
-                c.sent,
-                c.valid,
-                c.invalid
             );
         }
     }

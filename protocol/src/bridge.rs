@@ -7,7 +7,8 @@
 //! kind, non-zero reserved bytes, a NaN, an infinity or a value outside the configured
 //! [`Limits`] — with a typed [`BridgeError`] naming the field, the value and what was
 //! expected. Old and duplicate sequence numbers are refused by [`endpoint::Endpoint`], which
-//! holds the state; the decoder itself is pure.
+//! holds the state; the decoder itself is pure. [`station::StationLink`] is what both
+//! stations put on top of it.
 //!
 //! | kind | code | direction | bytes | fields after the 24-byte header |
 //! |---|---|---|---|---|
@@ -26,6 +27,7 @@
 //! ```
 
 pub mod endpoint;
+pub mod station;
 
 use crate::validate::{Bounds, FORCE_N, POSITION_MM, VELOCITY_MM_S};
 use serde::{Deserialize, Serialize};

@@ -9,10 +9,16 @@
 //!   exists only for a package's own binaries, and cargo does not build a dependency's;
 //! - [`Process`] runs one, collects its stdout and stderr line by line, waits for a line or
 //!   an exit with a deadline, and kills the child when dropped, so a failing test leaves no
-//!   process behind.
+//!   process behind;
+//! - [`start_slave`] and [`start_master`] start the stations the way most tests do (certificates
+//!   in `certs`, no HTTP API unless asked), [`listening_addr`] and [`http_addr`] read the
+//!   addresses they bound from their start-up lines;
+//! - [`assert_slave_refused`] checks a slave's verdict on a master's certificate;
+//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line.
 
 use std::io::Write;
 use std::io::{BufRead, BufReader, Read};
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Condvar, Mutex, OnceLock};
@@ -231,4 +237,129 @@ impl Drop for Process {
             self.kill();
         }
     }
+}
+
+/// The `slave-station` binary, built first (see [`binary`]).
+pub fn slave_exe() -> PathBuf {
+    binary("slave-station", "slave-station")
+}
+
+/// The `master-station` binary, built first (see [`binary`]).
+pub fn master_exe() -> PathBuf {
+    binary("master-station", "master-station")
+}
+
+/// `base` followed by `--certs certs` and `--http off` (each unless `extra` names that option
+/// itself), then `extra`. No HTTP API by default: tests run in parallel and the default ports
+/// would collide.
+fn station_args<'a>(base: [&'a str; 2], extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = base.to_vec();
+    if !extra.contains(&"--certs") {
+        args.extend_from_slice(&["--certs", "certs"]);
+    }
+    if !extra.contains(&"--http") {
+        args.extend_from_slice(&["--http", "off"]);
+    }
+    args.extend_from_slice(extra);
+    args
+}
+
+/// Starts `slave-station --listen LISTEN --certs certs --http off EXTRA` in `dir` (`--certs`
+/// and `--http` left to `extra` when it names them) and waits up to `within` for its
+/// `listening on ADDR` line; returns it with that address. Panics with its stderr if the line
+/// does not come.
+pub fn start_slave(
+    dir: &Path,
+    listen: &str,
+    extra: &[&str],
+    within: Duration,
+) -> (Process, SocketAddr) {
+    let slave = Process::start(
+        &slave_exe(),
+        &station_args(["--listen", listen], extra),
+        dir,
+    );
+    let addr = listening_addr(&slave, within);
+    (slave, addr)
+}
+
+/// Starts `master-station --connect CONNECT --certs certs --http off EXTRA` in `dir`
+/// (`--certs` and `--http` left to `extra` when it names them).
+pub fn start_master(dir: &Path, connect: &str, extra: &[&str]) -> Process {
+    Process::start(
+        &master_exe(),
+        &station_args(["--connect", connect], extra),
+        dir,
+    )
+}
+
+/// Like [`start_master`], with stdin a pipe that [`Process::send_line`] writes to (the
+/// console).
+pub fn start_master_with_stdin(dir: &Path, connect: &str, extra: &[&str]) -> Process {
+    Process::start_with_stdin(
+        &master_exe(),
+        &station_args(["--connect", connect], extra),
+        dir,
+    )
+}
+
+/// The address of a slave's `listening on ADDR` stdout line, waiting up to `within`; panics
+/// with its stderr if the line does not come.
+pub fn listening_addr(slave: &Process, within: Duration) -> SocketAddr {
+    let line = slave
+        .stdout_line(within, |l| l.starts_with("listening on "))
+        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
+    line["listening on ".len()..]
+        .parse()
+        .unwrap_or_else(|e| panic!("{line}: {e}"))
+}
+
+/// The address of a program's `http api listening on ADDR` log line (its first word after
+/// the phrase), waiting up to `within`; panics with its stderr if the line does not come.
+pub fn http_addr(p: &Process, within: Duration) -> SocketAddr {
+    const PHRASE: &str = "http api listening on ";
+    let line = p
+        .stderr_line(within, |l| l.contains(PHRASE))
+        .unwrap_or_else(|| panic!("no `{PHRASE}`:\n{}", p.stderr().join("\n")));
+    let at = line.find(PHRASE).expect("matched") + PHRASE.len();
+    line[at..]
+        .split_whitespace()
+        .next()
+        .unwrap_or_else(|| panic!("no address: {line}"))
+        .parse()
+        .unwrap_or_else(|e| panic!("{line}: {e}"))
+}
+
+/// Asserts that `slave` refused a master's certificate, saying why, and accepted no master:
+/// waits up to `within` for a stderr line with `refused a master: ` that also contains
+/// `reason`, and panics with its stderr if none comes.
+pub fn assert_slave_refused(slave: &Process, reason: &str, within: Duration) {
+    let refusal = slave.stderr_line(within, |l| {
+        l.contains("refused a master: ") && l.contains(reason)
+    });
+    assert!(refusal.is_some(), "{}", slave.stderr().join("\n"));
+    assert!(!slave
+        .stderr()
+        .iter()
+        .any(|l| l.contains("accepted a master")));
+}
+
+/// The value of `key=` in a log line, if present.
+pub fn log_field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
+    line.split_whitespace()
+        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
+}
+
+/// Seconds since midnight (UTC) of a log line's `2026-12-12T08:48:11.401577Z` timestamp,
+/// plus 86 400 per day of the month, so that two lines of one test compare. Panics if the
+/// line does not start with one.
+pub fn log_time_s(line: &str) -> f64 {
+    let t = line
+        .get(..27)
+        .unwrap_or_else(|| panic!("no timestamp: {line}"));
+    let num = |r: std::ops::Range<usize>| -> f64 {
+        t[r].parse()
+            .unwrap_or_else(|e| panic!("bad timestamp {t}: {e}"))
+    };
+    num(8..10) * 86_400.0 + num(11..13) * 3_600.0 + num(14..16) * 60.0 + num(17..26)
 }

@@ -8,30 +8,12 @@
 //! judged as performance.
 
 use serde_json::Value;
-use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 use teleop_protocol::link::keygen;
-use teleop_tests::{binary, Process};
+use teleop_tests::{http_addr, master_exe, slave_exe, start_master, start_slave, Process};
 
 const WAIT: Duration = Duration::from_secs(30);
-
-fn slave_exe() -> PathBuf {
-    binary("slave-station", "slave-station")
-}
-
-fn master_exe() -> PathBuf {
-    binary("master-station", "master-station")
-}
-
-/// The address in the `http api listening on ADDR` log line.
-fn http_addr(p: &Process) -> SocketAddr {
-    let line = p
-        .stderr_line(WAIT, |l| l.contains("http api listening on "))
-        .unwrap_or_else(|| panic!("no `http api listening on`:\n{}", p.stderr().join("\n")));
-    let at = line.find("http api listening on ").unwrap() + "http api listening on ".len();
-    line[at..].trim().parse().expect("an ip:port")
-}
 
 struct Station {
     process: Process,
@@ -42,39 +24,25 @@ struct Station {
 fn start_pair(dir: &Path) -> (Station, String, Station, String) {
     // Build both first, so that the slave's duration is not spent building the master.
     let _ = master_exe();
-    let slave = Process::start(
-        &slave_exe(),
-        &[
-            "--listen",
-            "127.0.0.1:0",
-            "--certs",
-            "certs",
-            "--http",
-            "127.0.0.1:0",
-            "--duration-s",
-            "90",
-        ],
+    let (slave, quic) = start_slave(
         dir,
+        "127.0.0.1:0",
+        &["--http", "127.0.0.1:0", "--duration-s", "90"],
+        WAIT,
     );
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
-    let quic = line["listening on ".len()..].to_string();
+    let quic = quic.to_string();
     let token_line = slave
         .stdout_line(WAIT, |l| l.starts_with("api token: "))
         .unwrap_or_else(|| panic!("no `api token:` on stdout:\n{:?}", slave.stdout()));
     let slave_token = token_line["api token: ".len()..].trim().to_string();
-    let slave_base = format!("http://{}", http_addr(&slave));
+    let slave_base = format!("http://{}", http_addr(&slave, WAIT));
 
     let master_token = "master-token-from-a-file-0042".to_string();
     std::fs::write(dir.join("master.token"), format!("{master_token}\n")).unwrap();
-    let master = Process::start(
-        &master_exe(),
+    let master = start_master(
+        dir,
+        &quic,
         &[
-            "--connect",
-            &quic,
-            "--certs",
-            "certs",
             "--http",
             "127.0.0.1:0",
             "--api-token-file",
@@ -82,9 +50,8 @@ fn start_pair(dir: &Path) -> (Station, String, Station, String) {
             "--duration-s",
             "80",
         ],
-        dir,
     );
-    let master_base = format!("http://{}", http_addr(&master));
+    let master_base = format!("http://{}", http_addr(&master, WAIT));
     (
         Station {
             process: slave,
@@ -115,6 +82,12 @@ fn call(method: &str, url: &str, token: Option<&str>, body: Option<&str>) -> (u1
         Err(e) => panic!("{method} {url}: {e}"),
     };
     (resp.status(), resp.into_string().unwrap())
+}
+
+/// `POST BASE/api/PATH` with `token` and no body; asserts 200.
+fn post_ok(base: &str, path: &str, token: &str) {
+    let (code, body) = call("POST", &format!("{base}/api/{path}"), Some(token), None);
+    assert_eq!(code, 200, "{body}");
 }
 
 fn json(body: &str) -> Value {
@@ -263,44 +236,20 @@ fn the_api_reports_both_stations_and_its_commands_reach_both_cores() {
     wait_both(both, "kv active on both", |v| v["mode"]["active"] == "kv");
 
     // E-stop from the master latches both; reset from the master clears both.
-    let (code, body) = call(
-        "POST",
-        &format!("{}/api/estop", master.base),
-        Some(&master_token),
-        None,
-    );
-    assert_eq!(code, 200, "{body}");
+    post_ok(&master.base, "estop", &master_token);
     wait_both(both, "e-stop latched on both", |v| {
         v["safety"]["estop_latched"] == true
     });
-    let (code, _) = call(
-        "POST",
-        &format!("{}/api/estop/reset", master.base),
-        Some(&master_token),
-        None,
-    );
-    assert_eq!(code, 200);
+    post_ok(&master.base, "estop/reset", &master_token);
     wait_both(both, "e-stop cleared on both", |v| {
         v["safety"]["estop_latched"] == false
     });
     // E-stop from the slave reaches the master too.
-    let (code, _) = call(
-        "POST",
-        &format!("{}/api/estop", slave.base),
-        Some(&slave_token),
-        None,
-    );
-    assert_eq!(code, 200);
+    post_ok(&slave.base, "estop", &slave_token);
     wait_both(both, "slave e-stop latched on both", |v| {
         v["safety"]["estop_latched"] == true
     });
-    let (code, _) = call(
-        "POST",
-        &format!("{}/api/estop/reset", master.base),
-        Some(&master_token),
-        None,
-    );
-    assert_eq!(code, 200);
+    post_ok(&master.base, "estop/reset", &master_token);
     wait_both(both, "cleared again", |v| {
         v["safety"]["estop_latched"] == false
     });
@@ -399,18 +348,7 @@ fn the_api_reports_both_stations_and_its_commands_reach_both_cores() {
 fn a_bad_http_address_and_a_taken_port_stop_start_up_naming_the_address() {
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
-    let mut p = Process::start(
-        &master_exe(),
-        &[
-            "--connect",
-            "127.0.0.1:9",
-            "--certs",
-            "certs",
-            "--http",
-            "localhost",
-        ],
-        dir.path(),
-    );
+    let mut p = start_master(dir.path(), "127.0.0.1:9", &["--http", "localhost"]);
     assert!(!p.wait(WAIT).success());
     let log = p.stderr().join("\n");
     assert!(

@@ -22,7 +22,7 @@ use teleop_protocol::bridge::{
     decode, encode, Command, Force, Kind, Limits, Packet, Payload, Reason, RobotState, Stylus,
 };
 use teleop_protocol::link::keygen;
-use teleop_tests::{binary, Process};
+use teleop_tests::{log_field, Process};
 
 const WAIT: Duration = Duration::from_secs(30);
 
@@ -34,14 +34,8 @@ fn live() -> MutexGuard<'static, ()> {
     LIVE.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// The value of `key=` in a log line, if present.
-fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
-}
-
 fn num(line: &str, key: &str) -> u64 {
-    field(line, key)
+    log_field(line, key)
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no {key}= in {line}"))
 }
@@ -53,10 +47,13 @@ fn certs_dir() -> tempfile::TempDir {
 }
 
 /// Writes `[devices] kind = "udp"` with the bridge on a free port and `peer` as the device.
+/// The silence timeout is 250 ms rather than the default 100 ms: the test's own device
+/// stalls for longer than 100 ms now and then on a loaded two-core machine, and a silence in
+/// mid-flood restarts the bridge's sequence numbers, which spoils the exact counts.
 fn udp_config(dir: &Path, name: &str, peer: SocketAddr) -> String {
     let text = format!(
         "[devices]\nkind = \"udp\"\n\n[devices.udp]\nbind = \"127.0.0.1:0\"\npeer = \"{peer}\"\n\
-         timeout_ms = 100.0\n"
+         timeout_ms = 250.0\n"
     );
     std::fs::write(dir.join(name), text).unwrap();
     name.to_owned()
@@ -67,42 +64,21 @@ fn bridge_addr(p: &Process) -> SocketAddr {
     let line = p
         .stderr_line(WAIT, |l| l.contains("device bridge open"))
         .unwrap_or_else(|| panic!("no bridge line:\n{}", p.stderr().join("\n")));
-    field(&line, "bind").unwrap().parse().unwrap()
+    log_field(&line, "bind").unwrap().parse().unwrap()
 }
 
+/// A slave for 600 s on a free port, with `extra`; returns it with its address.
 fn start_slave(dir: &Path, extra: &[&str]) -> (Process, SocketAddr) {
-    let mut args = vec![
-        "--listen",
-        "127.0.0.1:0",
-        "--certs",
-        "certs",
-        "--http",
-        "off",
-        "--duration-s",
-        "600",
-    ];
+    let mut args = vec!["--duration-s", "600"];
     args.extend_from_slice(extra);
-    let slave = Process::start(&binary("slave-station", "slave-station"), &args, dir);
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
-    (slave, line["listening on ".len()..].parse().unwrap())
+    teleop_tests::start_slave(dir, "127.0.0.1:0", &args, WAIT)
 }
 
+/// A master for 600 s connecting to `slave`, with `extra`.
 fn start_master(dir: &Path, slave: SocketAddr, extra: &[&str]) -> Process {
-    let addr = slave.to_string();
-    let mut args = vec![
-        "--connect",
-        &addr,
-        "--certs",
-        "certs",
-        "--http",
-        "off",
-        "--duration-s",
-        "600",
-    ];
+    let mut args = vec!["--duration-s", "600"];
     args.extend_from_slice(extra);
-    Process::start(&binary("master-station", "master-station"), &args, dir)
+    teleop_tests::start_master(dir, &slave.to_string(), &args)
 }
 
 /// The last line matching `pred`, waiting up to `within` for one that also satisfies `done`.
@@ -389,7 +365,8 @@ fn the_slave_counts_every_bad_robot_packet_keeps_tracking_and_holds_when_the_rob
     let slave_log = || slave.stderr().join("\n");
     // Every bad packet counted under its reason, every valid one accepted.
     let line = wait_line(&slave, WAIT, |l| {
-        l.contains("bridge: dropped") && field(l, "invalid") == Some(&sent.bad_total().to_string())
+        l.contains("bridge: dropped")
+            && log_field(l, "invalid") == Some(&sent.bad_total().to_string())
     })
     .unwrap_or_else(|| panic!("sent {sent:?}; no line with that count:\n{}", slave_log()));
     sent.check(&line);
@@ -422,7 +399,7 @@ fn the_slave_counts_every_bad_robot_packet_keeps_tracking_and_holds_when_the_rob
         .filter(|l| l.contains(" status ") && l.contains("force_n="))
         .collect();
     assert!(
-        status.iter().all(|l| field(l, "force_n")
+        status.iter().all(|l| log_field(l, "force_n")
             .and_then(|f| f.parse::<f64>().ok())
             .is_none_or(|f| f.is_nan() || (0.0..=K_N_MM * 50.0).contains(&f))),
         "a force the test never sent reached the core:\n{}",
@@ -431,9 +408,10 @@ fn the_slave_counts_every_bad_robot_packet_keeps_tracking_and_holds_when_the_rob
     let k: Vec<f64> = status
         .iter()
         .filter(|l| {
-            field(l, "in_contact") == Some("true") && field(l, "watchdog") == Some("Tracking")
+            log_field(l, "in_contact") == Some("true")
+                && log_field(l, "watchdog") == Some("Tracking")
         })
-        .filter_map(|l| field(l, "k")?.parse().ok())
+        .filter_map(|l| log_field(l, "k")?.parse().ok())
         .collect();
     assert!(
         k.last()
@@ -446,7 +424,7 @@ fn the_slave_counts_every_bad_robot_packet_keeps_tracking_and_holds_when_the_rob
     assert!(log.contains("the robot controller is silent"), "{log}");
     let held: Vec<f64> = commands
         .iter()
-        .filter(|(t, _)| t.duration_since(silent_from) > Duration::from_millis(300))
+        .filter(|(t, _)| t.duration_since(silent_from) > Duration::from_millis(600))
         .map(|&(_, x)| x)
         .collect();
     assert!(
@@ -571,7 +549,8 @@ fn the_master_counts_every_bad_stylus_packet_renders_within_limits_and_zero_when
     }
 
     let line = wait_line(&master, WAIT, |l| {
-        l.contains("bridge: dropped") && field(l, "invalid") == Some(&sent.bad_total().to_string())
+        l.contains("bridge: dropped")
+            && log_field(l, "invalid") == Some(&sent.bad_total().to_string())
     })
     .unwrap_or_else(|| {
         panic!(
@@ -603,8 +582,8 @@ fn the_master_counts_every_bad_stylus_packet_renders_within_limits_and_zero_when
     let s = slave.stderr();
     let targets: Vec<f64> = s
         .iter()
-        .filter(|l| l.contains(" status ") && field(l, "watchdog") == Some("Tracking"))
-        .filter_map(|l| field(l, "target_mm")?.parse().ok())
+        .filter(|l| l.contains(" status ") && log_field(l, "watchdog") == Some("Tracking"))
+        .filter_map(|l| log_field(l, "target_mm")?.parse().ok())
         .collect();
     assert!(
         targets.iter().all(|&t| (-5.5..=HOLD_MM + 0.5).contains(&t)),
@@ -615,10 +594,10 @@ fn the_master_counts_every_bad_stylus_packet_renders_within_limits_and_zero_when
         "the slave did not follow the held stylus: {targets:?}\n{}",
         s.join("\n")
     );
-    // Silence: zero force (past the 100 ms timeout and the slew), and the slave holds.
+    // Silence: zero force (past the 250 ms timeout and the slew), and the slave holds.
     let late: Vec<f64> = forces
         .iter()
-        .filter(|(t, _)| t.duration_since(silent_from) > Duration::from_millis(300))
+        .filter(|(t, _)| t.duration_since(silent_from) > Duration::from_millis(600))
         .map(|&(_, f)| f)
         .collect();
     assert!(

@@ -5,9 +5,9 @@
 //! listens or connects, with a message that names the key (and the value, and the file where
 //! the parser knows it). `live.rs` covers a misspelt top-level `[station]` key.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
-use teleop_tests::{binary, Process};
+use teleop_tests::{master_exe, slave_exe, Process};
 
 const WAIT: Duration = Duration::from_secs(30);
 
@@ -57,14 +57,6 @@ fn check(exe: &Path, breakages: &[Breakage]) {
         assert!(!stdout.contains("listening on"), "{stdout}");
         assert!(!log.contains("connecting to the slave"), "{log}");
     }
-}
-
-fn slave_exe() -> PathBuf {
-    binary("slave-station", "slave-station")
-}
-
-fn master_exe() -> PathBuf {
-    binary("master-station", "master-station")
 }
 
 #[test]

@@ -12,11 +12,9 @@
 //! `recording.rs` checks that the killed slave's recording is readable to within 1 s of the
 //! kill.
 
-use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 use teleop_protocol::link::keygen;
-use teleop_tests::{binary, Process};
+use teleop_tests::{log_field, log_time_s, start_master, start_slave};
 
 const WAIT: Duration = Duration::from_secs(40);
 /// The bound, ms.
@@ -24,64 +22,17 @@ const RECONNECT_BOUND_MS: f64 = 1_000.0;
 /// What a loaded CI machine (two cores, other test binaries building) may add to it, ms.
 const NOISE_MARGIN_MS: f64 = 1_000.0;
 
-fn slave_exe() -> PathBuf {
-    binary("slave-station", "slave-station")
-}
-
-fn master_exe() -> PathBuf {
-    binary("master-station", "master-station")
-}
-
-fn start_slave(dir: &Path, listen: &str) -> (Process, SocketAddr) {
-    let slave = Process::start(
-        &slave_exe(),
-        &["--listen", listen, "--certs", "certs", "--http", "off"],
-        dir,
-    );
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
-    (slave, line["listening on ".len()..].parse().unwrap())
-}
-
-fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
-}
-
-/// Seconds since midnight (UTC) of a log line's `2026-12-12T08:48:11.401577Z` timestamp,
-/// plus 86 400 per day of the month, so that two lines of one test compare.
-fn log_time_s(line: &str) -> f64 {
-    let t = line
-        .get(..27)
-        .unwrap_or_else(|| panic!("no timestamp: {line}"));
-    let num = |r: std::ops::Range<usize>| -> f64 {
-        t[r].parse()
-            .unwrap_or_else(|e| panic!("bad timestamp {t}: {e}"))
-    };
-    num(8..10) * 86_400.0 + num(11..13) * 3_600.0 + num(14..16) * 60.0 + num(17..26)
-}
-
 /// Kills the slave mid-session, waits `down`, starts a new one on the same port; returns the
 /// ms from the new slave's `slave listening` line to the master's next `connected`.
 fn kill_and_restart(down: Duration) -> f64 {
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
-    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0");
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
     let addr = addr.to_string();
-    let mut master = Process::start(
-        &master_exe(),
-        &[
-            "--connect",
-            &addr,
-            "--certs",
-            "certs",
-            "--duration-s",
-            &(25.0 + down.as_secs_f64()).to_string(),
-            "--http",
-            "off",
-        ],
+    let mut master = start_master(
         dir.path(),
+        &addr,
+        &["--duration-s", &(25.0 + down.as_secs_f64()).to_string()],
     );
     let hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
     assert!(hello.is_some(), "{}", master.stderr().join("\n"));
@@ -89,13 +40,13 @@ fn kill_and_restart(down: Duration) -> f64 {
     std::thread::sleep(Duration::from_secs(1));
     slave.kill();
     std::thread::sleep(down);
-    let (slave2, _) = start_slave(dir.path(), &addr);
+    let (slave2, _) = start_slave(dir.path(), &addr, &[], WAIT);
     let back = slave2
         .stderr_line(WAIT, |l| l.contains("slave listening"))
         .expect("the new slave logs its socket");
     let reconnected = master
         .stderr_line(WAIT, |l| {
-            l.contains("connected to the slave") && field(l, "session") == Some("2")
+            l.contains("connected to the slave") && log_field(l, "session") == Some("2")
         })
         .unwrap_or_else(|| panic!("no second session:\n{}", master.stderr().join("\n")));
     let said_hello = slave2.stderr_line(WAIT, |l| l.contains("the master said hello"));
@@ -109,16 +60,17 @@ fn kill_and_restart(down: Duration) -> f64 {
         master
             .stderr()
             .iter()
-            .any(|l| l.contains("session ended") && field(l, "session") == Some("1")),
+            .any(|l| l.contains("session ended") && log_field(l, "session") == Some("1")),
         "{log}"
     );
     (log_time_s(&reconnected) - log_time_s(&back)) * 1000.0
 }
 
-#[test]
-fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_at_once() {
-    let ms = kill_and_restart(Duration::ZERO);
-    eprintln!("slave killed and restarted at once: reconnected {ms:.0} ms after it was back");
+/// Runs [`kill_and_restart`] with `down`, prints the figure after `what`, and asserts the
+/// bound (plus the noise margin).
+fn assert_reconnects_in_time(down: Duration, what: &str) {
+    let ms = kill_and_restart(down);
+    eprintln!("{what}: reconnected {ms:.0} ms after it was back");
     assert!(
         ms <= RECONNECT_BOUND_MS + NOISE_MARGIN_MS,
         "reconnected {ms:.0} ms after the slave was back"
@@ -126,23 +78,18 @@ fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_at_once()
 }
 
 #[test]
+fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_at_once() {
+    assert_reconnects_in_time(Duration::ZERO, "slave killed and restarted at once");
+}
+
+#[test]
 fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_after_3_s() {
-    let ms = kill_and_restart(Duration::from_secs(3));
-    eprintln!("slave killed, back after 3 s: reconnected {ms:.0} ms after it was back");
-    assert!(
-        ms <= RECONNECT_BOUND_MS + NOISE_MARGIN_MS,
-        "reconnected {ms:.0} ms after the slave was back"
-    );
+    assert_reconnects_in_time(Duration::from_secs(3), "slave killed, back after 3 s");
 }
 
 /// Down longer than the idle timeout: the master has given the session up and is retrying
 /// (backoff ≤ 500 ms, handshake attempts of a few round trips, at least 1 s).
 #[test]
 fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_after_12_s() {
-    let ms = kill_and_restart(Duration::from_secs(12));
-    eprintln!("slave killed, back after 12 s: reconnected {ms:.0} ms after it was back");
-    assert!(
-        ms <= RECONNECT_BOUND_MS + NOISE_MARGIN_MS,
-        "reconnected {ms:.0} ms after the slave was back"
-    );
+    assert_reconnects_in_time(Duration::from_secs(12), "slave killed, back after 12 s");
 }

@@ -78,12 +78,23 @@ fn rows(path: &Path) -> usize {
         .saturating_sub(1)
 }
 
+/// The environment, operator and length of both the live trial and the lab's (after the
+/// mode, delay and seed, spelt per command).
+const SAME_TRIAL: [&str; 6] = [
+    "--env",
+    "foam",
+    "--operator",
+    "palpation",
+    "--duration-s",
+    "10",
+];
+
 #[test]
 fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
     let exe = lab_exe();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let grid = [
+    let mut grid = vec![
         "--modes",
         "hc",
         "--delays-ms",
@@ -92,16 +103,11 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
         "1",
         "--seed-base",
         "1",
-        "--env",
-        "foam",
-        "--operator",
-        "palpation",
-        "--duration-s",
-        "10",
     ];
+    grid.extend(SAME_TRIAL);
     let live = d.join("live");
     let mut args = vec!["sweep", "--live"];
-    args.extend(grid);
+    args.extend(&grid);
     args.extend(["--out", live.to_str().unwrap()]);
     let log = run(&exe, &args, d).join("\n");
     assert!(log.contains("[1/1] hc 100 ms seed 1 on foam"), "{log}");
@@ -109,7 +115,7 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
     // The lab's sweep over the same grid: the same results.csv columns.
     let lab_sweep = d.join("lab-sweep");
     let mut args = vec!["sweep"];
-    args.extend(grid);
+    args.extend(&grid);
     args.extend(["--out", lab_sweep.to_str().unwrap()]);
     run(&exe, &args, d);
     let header = |p: &Path| {
@@ -157,27 +163,10 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
 
     // The lab trial, independently: `run` then `analyze` from the same start.
     let lab = d.join("lab-run");
-    run(
-        &exe,
-        &[
-            "run",
-            "--mode",
-            "hc",
-            "--delay-ms",
-            "100",
-            "--seed",
-            "1",
-            "--env",
-            "foam",
-            "--operator",
-            "palpation",
-            "--duration-s",
-            "10",
-            "--out",
-            lab.to_str().unwrap(),
-        ],
-        d,
-    );
+    let mut args = vec!["run", "--mode", "hc", "--delay-ms", "100", "--seed", "1"];
+    args.extend(SAME_TRIAL);
+    args.extend(["--out", lab.to_str().unwrap()]);
+    run(&exe, &args, d);
     let from = from_s.to_string();
     let analyzed = run(
         &exe,

@@ -17,30 +17,15 @@ use std::io::{BufReader, Read};
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use teleop_protocol::link::keygen;
-use teleop_tests::{binary, Process};
+use teleop_tests::{
+    binary, http_addr, log_field, log_time_s, master_exe, start_master, start_slave, Process,
+};
 
 const WAIT: Duration = Duration::from_secs(40);
 /// The relay's one-way delay, ms.
 const DELAY_MS: f64 = 20.0;
 /// What a loaded two-core machine may add to a wall-clock figure, ms.
 const MARGIN_MS: f64 = 150.0;
-
-fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
-}
-
-/// Seconds (of the month) of a log line's `2026-12-12T08:48:11.401577Z` timestamp.
-fn log_time_s(line: &str) -> f64 {
-    let t = line
-        .get(..27)
-        .unwrap_or_else(|| panic!("no timestamp: {line}"));
-    let num = |r: std::ops::Range<usize>| -> f64 {
-        t[r].parse()
-            .unwrap_or_else(|e| panic!("bad timestamp {t}: {e}"))
-    };
-    num(8..10) * 86_400.0 + num(11..13) * 3_600.0 + num(14..16) * 60.0 + num(17..26)
-}
 
 /// Now, on the same scale as [`log_time_s`] (UTC).
 fn now_s() -> f64 {
@@ -79,19 +64,6 @@ fn interrupt(p: &Process) {
     assert!(ok.success());
 }
 
-fn http_line(p: &Process) -> SocketAddr {
-    let l = p
-        .stderr_line(WAIT, |l| l.contains("http api listening on "))
-        .unwrap_or_else(|| panic!("no http line:\n{}", p.stderr().join("\n")));
-    let at = l.find("http api listening on ").unwrap() + "http api listening on ".len();
-    l[at..]
-        .split_whitespace()
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap_or_else(|e| panic!("{l}: {e}"))
-}
-
 #[test]
 fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_without_a_jump() {
     let dir = tempfile::tempdir().unwrap();
@@ -99,7 +71,7 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     let d = dir.path();
     std::fs::write(d.join("token"), "link-cut-test-token\n").unwrap();
     // The master's status every 10 ms, to time the fade.
-    let out = std::process::Command::new(binary("master-station", "master-station"))
+    let out = std::process::Command::new(master_exe())
         .arg("--print-default-config")
         .output()
         .unwrap();
@@ -111,26 +83,13 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     assert!(config.contains("status_every_s = 0.01"));
     std::fs::write(d.join("master.toml"), config).unwrap();
 
-    let slave = Process::start(
-        &binary("slave-station", "slave-station"),
-        &[
-            "--listen",
-            "127.0.0.1:0",
-            "--certs",
-            "certs",
-            "--http",
-            "off",
-            "--mode",
-            "auto",
-            "--record",
-            "slave.mcap",
-        ],
+    let (slave, slave_addr) = start_slave(
         d,
+        "127.0.0.1:0",
+        &["--mode", "auto", "--record", "slave.mcap"],
+        WAIT,
     );
-    let l = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("{}", slave.stderr().join("\n")));
-    let slave_addr = l["listening on ".len()..].to_owned();
+    let slave_addr = slave_addr.to_string();
     let netem = Process::start(
         &binary("teleop-netem", "netem"),
         &[
@@ -150,25 +109,19 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     let started = netem
         .stderr_line(WAIT, |l| l.contains("netem relay started"))
         .unwrap_or_else(|| panic!("{}", netem.stderr().join("\n")));
-    let relay = field(&started, "listen").unwrap().to_owned();
-    let http = http_line(&netem);
-    let mut master = Process::start(
-        &binary("master-station", "master-station"),
+    let relay = log_field(&started, "listen").unwrap().to_owned();
+    let http = http_addr(&netem, WAIT);
+    let mut master = start_master(
+        d,
+        &relay,
         &[
             "--config",
             "master.toml",
-            "--connect",
-            &relay,
-            "--certs",
-            "certs",
-            "--http",
-            "off",
             "--mode",
             "auto",
             "--duration-s",
             "30",
         ],
-        d,
     );
     let hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
     assert!(hello.is_some(), "{}", master.stderr().join("\n"));
@@ -214,7 +167,7 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     let zero = mlog
         .iter()
         .filter(|l| l.contains(" status ") && log_time_s(l) >= stale_s)
-        .find(|l| field(l, "fade") == Some("0.00") && field(l, "force_n") == Some("0.000"))
+        .find(|l| log_field(l, "fade") == Some("0.00") && log_field(l, "force_n") == Some("0.000"))
         .unwrap_or_else(|| panic!("the force never reached 0:\n{}", mlog.join("\n")));
     let fade_ms = (log_time_s(zero) - stale_s) * 1000.0;
     let noticed_ms = (stale_s - cut_s) * 1000.0;
@@ -240,7 +193,7 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     assert!(mlog
         .iter()
         .filter(|l| l.contains(" status "))
-        .all(|l| field(l, "session").is_none_or(|s| s == "0" || s == "1")));
+        .all(|l| log_field(l, "session").is_none_or(|s| s == "0" || s == "1")));
 
     // No jump in the slave's target, in the whole recording.
     interrupt(&slave);

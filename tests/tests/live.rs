@@ -5,45 +5,14 @@
 //! Every wait has a deadline and every child is killed when its guard drops. No timing is
 //! asserted: the loop period figures in the status lines are only parsed, never judged.
 
-use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 use teleop_protocol::link::keygen;
-use teleop_tests::{binary, Process};
+use teleop_tests::{
+    assert_slave_refused, log_field, master_exe, slave_exe, start_master, start_master_with_stdin,
+    start_slave, Process,
+};
 
 const WAIT: Duration = Duration::from_secs(30);
-
-fn slave_exe() -> PathBuf {
-    binary("slave-station", "slave-station")
-}
-
-fn master_exe() -> PathBuf {
-    binary("master-station", "master-station")
-}
-
-/// Starts a slave on `listen` and returns it with the address it bound.
-fn start_slave(dir: &Path, listen: &str, extra: &[&str]) -> (Process, SocketAddr) {
-    // No HTTP API: tests run in parallel and the default ports would collide.
-    let mut args = vec!["--listen", listen, "--certs", "certs", "--http", "off"];
-    args.extend_from_slice(extra);
-    let slave = Process::start(&slave_exe(), &args, dir);
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| {
-            panic!(
-                "no `listening on` line; stderr:\n{}",
-                slave.stderr().join("\n")
-            )
-        });
-    let addr = line["listening on ".len()..].parse().expect("an address");
-    (slave, addr)
-}
-
-/// The value of `key=` in a log line, if present.
-fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
-}
 
 fn status_lines(p: &Process) -> Vec<String> {
     p.stderr()
@@ -61,29 +30,16 @@ fn certs_dir() -> tempfile::TempDir {
 #[test]
 fn master_and_slave_connect_and_the_master_feels_the_contact() {
     let dir = certs_dir();
-    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &["--duration-s", "10"]);
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &["--duration-s", "10"], WAIT);
     let addr = addr.to_string();
-    let mut master = Process::start(
-        &master_exe(),
-        &[
-            "--connect",
-            &addr,
-            "--certs",
-            "certs",
-            "--duration-s",
-            "6",
-            "--http",
-            "off",
-        ],
-        dir.path(),
-    );
+    let mut master = start_master(dir.path(), &addr, &["--duration-s", "6"]);
     let status = master.wait(WAIT);
     let log = master.stderr().join("\n");
     assert!(status.success(), "master exited with {status}:\n{log}");
     assert!(log.contains("connected to the slave"), "{log}");
     let forces: Vec<f64> = status_lines(&master)
         .iter()
-        .filter_map(|l| field(l, "force_n")?.parse().ok())
+        .filter_map(|l| log_field(l, "force_n")?.parse().ok())
         .collect();
     assert!(!forces.is_empty(), "no status line with a force:\n{log}");
     assert!(forces.iter().all(|f| f.is_finite()), "{forces:?}");
@@ -94,7 +50,7 @@ fn master_and_slave_connect_and_the_master_feels_the_contact() {
     // The loop period is reported (not judged: no timing assertions in tests).
     assert!(status_lines(&master)
         .iter()
-        .any(|l| field(l, "period_mean_us").is_some_and(|v| v.parse::<f64>().is_ok())));
+        .any(|l| log_field(l, "period_mean_us").is_some_and(|v| v.parse::<f64>().is_ok())));
 
     let status = slave.wait(WAIT);
     let slave_log = slave.stderr().join("\n");
@@ -102,7 +58,7 @@ fn master_and_slave_connect_and_the_master_feels_the_contact() {
     assert!(
         status_lines(&slave)
             .iter()
-            .any(|l| field(l, "in_contact") == Some("true")),
+            .any(|l| log_field(l, "in_contact") == Some("true")),
         "the slave was never in contact:\n{slave_log}"
     );
     assert!(slave_log.contains("accepted a master"), "{slave_log}");
@@ -111,22 +67,9 @@ fn master_and_slave_connect_and_the_master_feels_the_contact() {
 #[test]
 fn the_master_reconnects_with_a_new_session_after_the_slave_restarts() {
     let dir = certs_dir();
-    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
     let addr_s = addr.to_string();
-    let mut master = Process::start(
-        &master_exe(),
-        &[
-            "--http",
-            "off",
-            "--connect",
-            &addr_s,
-            "--certs",
-            "certs",
-            "--duration-s",
-            "15",
-        ],
-        dir.path(),
-    );
+    let mut master = start_master(dir.path(), &addr_s, &["--duration-s", "15"]);
     assert!(
         master
             .stderr_line(WAIT, |l| l.contains("the slave said hello"))
@@ -136,9 +79,9 @@ fn the_master_reconnects_with_a_new_session_after_the_slave_restarts() {
     );
     // The slave dies without a word; a new one comes up on the same port.
     slave.kill();
-    let (_slave2, _) = start_slave(dir.path(), &addr_s, &[]);
+    let (_slave2, _) = start_slave(dir.path(), &addr_s, &[], WAIT);
     let reconnected = master.stderr_line(WAIT, |l| {
-        l.contains("connected to the slave") && field(l, "session") == Some("2")
+        l.contains("connected to the slave") && log_field(l, "session") == Some("2")
     });
     assert!(
         reconnected.is_some(),
@@ -152,22 +95,9 @@ fn the_master_reconnects_with_a_new_session_after_the_slave_restarts() {
 #[test]
 fn an_e_stop_from_the_console_stays_latched_across_a_reconnection_until_reset() {
     let dir = certs_dir();
-    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let (mut slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
     let addr_s = addr.to_string();
-    let mut master = Process::start_with_stdin(
-        &master_exe(),
-        &[
-            "--http",
-            "off",
-            "--connect",
-            &addr_s,
-            "--certs",
-            "certs",
-            "--duration-s",
-            "20",
-        ],
-        dir.path(),
-    );
+    let mut master = start_master_with_stdin(dir.path(), &addr_s, &["--duration-s", "20"]);
     let said_hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
     assert!(said_hello.is_some(), "{}", master.stderr().join("\n"));
     master.send_line("estop");
@@ -175,7 +105,7 @@ fn an_e_stop_from_the_console_stays_latched_across_a_reconnection_until_reset() 
     assert!(latched(&slave).is_some(), "{}", slave.stderr().join("\n"));
     // A new slave on the same port: the master's next session carries the e-stop over.
     slave.kill();
-    let (slave2, _) = start_slave(dir.path(), &addr_s, &[]);
+    let (slave2, _) = start_slave(dir.path(), &addr_s, &[], WAIT);
     assert!(latched(&slave2).is_some(), "{}", slave2.stderr().join("\n"));
     assert!(master
         .stderr()
@@ -199,34 +129,22 @@ fn a_master_whose_certificate_another_ca_signed_is_refused() {
     for f in ["master.pem", "master.key"] {
         std::fs::copy(other.path().join(f), intruder.join(f)).unwrap();
     }
-    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
     let addr = addr.to_string();
-    let mut master = Process::start(
-        &master_exe(),
-        &[
-            "--http",
-            "off",
-            "--connect",
-            &addr,
-            "--certs",
-            "intruder",
-            "--duration-s",
-            "20",
-        ],
+    let mut master = start_master(
         dir.path(),
+        &addr,
+        &["--certs", "intruder", "--duration-s", "20"],
     );
     let status = master.wait(WAIT);
     let log = master.stderr().join("\n");
     assert!(!status.success(), "the intruder was not refused:\n{log}");
     assert!(log.contains("refused"), "{log}");
-    let refusal = slave.stderr_line(WAIT, |l| {
-        l.contains("refused a master: its certificate is not signed by our CA")
-    });
-    assert!(refusal.is_some(), "{}", slave.stderr().join("\n"));
-    assert!(!slave
-        .stderr()
-        .iter()
-        .any(|l| l.contains("accepted a master")));
+    assert_slave_refused(
+        &slave,
+        "refused a master: its certificate is not signed by our CA",
+        WAIT,
+    );
 }
 
 #[test]
@@ -288,24 +206,10 @@ fn the_default_configuration_round_trips_and_bad_keys_are_named() {
 #[test]
 fn a_mode_switch_while_running_reaches_both_stations() {
     let dir = certs_dir();
-    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[]);
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
     let addr_s = addr.to_string();
-    let mut master = Process::start_with_stdin(
-        &master_exe(),
-        &[
-            "--http",
-            "off",
-            "--connect",
-            &addr_s,
-            "--certs",
-            "certs",
-            "--mode",
-            "hc",
-            "--duration-s",
-            "20",
-        ],
-        dir.path(),
-    );
+    let mut master =
+        start_master_with_stdin(dir.path(), &addr_s, &["--mode", "hc", "--duration-s", "20"]);
     let said_hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
     assert!(said_hello.is_some(), "{}", master.stderr().join("\n"));
     master.send_line("mode kv");

@@ -25,7 +25,7 @@
 
 use std::io::BufReader;
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use teleop_protocol::link::control_stream::{encode_frame, FrameDecoder, PREFACE};
@@ -36,7 +36,9 @@ use teleop_protocol::{
     ParameterUpdate, PositionCommand, Role, SessionId, WaveDirection, WaveVariable,
     PROTOCOL_VERSION,
 };
-use teleop_tests::{binary, Process};
+use teleop_tests::{
+    assert_slave_refused, http_addr, log_field, start_master, start_slave, Process,
+};
 
 const WAIT: Duration = Duration::from_secs(30);
 /// Bad datagrams in the flood (issue 6: one million).
@@ -52,33 +54,10 @@ const REPLAY_EVERY: u64 = 7;
 /// The whole flood must end within this (it takes far less; a bound, not a judgement).
 const FLOOD_LIMIT: Duration = Duration::from_secs(600);
 
-fn slave_exe() -> PathBuf {
-    binary("slave-station", "slave-station")
-}
-
 fn certs_dir() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
     dir
-}
-
-fn start_slave(dir: &Path, extra: &[&str]) -> (Process, SocketAddr) {
-    let mut args = vec!["--listen", "127.0.0.1:0", "--certs", "certs"];
-    if !extra.contains(&"--http") {
-        args.extend_from_slice(&["--http", "off"]);
-    }
-    args.extend_from_slice(extra);
-    let slave = Process::start(&slave_exe(), &args, dir);
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
-    (slave, line["listening on ".len()..].parse().unwrap())
-}
-
-/// The value of `key=` in a log line.
-fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
 }
 
 /// splitmix64: a small deterministic generator for the flood's variety.
@@ -444,12 +423,11 @@ fn a_million_malformed_datagrams_are_counted_invalid_and_the_slave_keeps_trackin
     let dir = certs_dir();
     let (mut slave, addr) = start_slave(
         dir.path(),
+        "127.0.0.1:0",
         &["--record", "slave.mcap", "--http", "127.0.0.1:0"],
+        WAIT,
     );
-    let http = slave
-        .stderr_line(WAIT, |l| l.contains("http api listening on "))
-        .and_then(|l| l.rsplit(' ').next().map(str::to_owned))
-        .unwrap_or_else(|| panic!("no http line:\n{}", slave.stderr().join("\n")));
+    let http = http_addr(&slave, WAIT);
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -467,7 +445,7 @@ fn a_million_malformed_datagrams_are_counted_invalid_and_the_slave_keeps_trackin
         .stderr_line(WAIT, |l| l.contains("link counters at the session's end"))
         .unwrap_or_else(|| panic!("no link counters:\n{}", slave.stderr().join("\n")));
     let count = |k: &str| -> u64 {
-        field(&counters, k)
+        log_field(&counters, k)
             .unwrap_or_else(|| panic!("no {k} in {counters}"))
             .parse()
             .unwrap()
@@ -634,53 +612,17 @@ fn a_million_malformed_datagrams_are_counted_invalid_and_the_slave_keeps_trackin
 /// Starts a slave with the certificates in `slave_certs` and a master with those in
 /// `master_certs`, which runs for a few seconds. Returns the master's log and the slave.
 fn refused_master(dir: &Path, slave_certs: &str, master_certs: &str) -> (String, Process) {
-    let slave = Process::start(
-        &slave_exe(),
-        &[
-            "--listen",
-            "127.0.0.1:0",
-            "--certs",
-            slave_certs,
-            "--http",
-            "off",
-        ],
+    let (slave, addr) = start_slave(dir, "127.0.0.1:0", &["--certs", slave_certs], WAIT);
+    let mut master = start_master(
         dir,
-    );
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
-    let addr = line["listening on ".len()..].to_owned();
-    let mut master = Process::start(
-        &binary("master-station", "master-station"),
-        &[
-            "--connect",
-            &addr,
-            "--certs",
-            master_certs,
-            "--duration-s",
-            "4",
-            "--http",
-            "off",
-        ],
-        dir,
+        &addr.to_string(),
+        &["--certs", master_certs, "--duration-s", "4"],
     );
     // The master keeps retrying or gives up, depending on when it learns of the refusal
     // (reported in docs/RELIABILITY.md); the slave's verdict is what is checked.
     let _status = master.wait(WAIT);
     let log = master.stderr().join("\n");
     (log, slave)
-}
-
-/// The slave refused the master's certificate, said why (`reason`), and accepted no master.
-fn assert_slave_refused(slave: &Process, reason: &str) {
-    let refusal = slave.stderr_line(WAIT, |l| {
-        l.contains("refused a master: ") && l.contains(reason)
-    });
-    assert!(refusal.is_some(), "{}", slave.stderr().join("\n"));
-    assert!(!slave
-        .stderr()
-        .iter()
-        .any(|l| l.contains("accepted a master")));
 }
 
 #[test]
@@ -696,7 +638,7 @@ fn an_expired_master_certificate_is_refused_by_the_slave() {
     )
     .unwrap();
     let (_log, slave) = refused_master(dir.path(), "certs", "certs");
-    assert_slave_refused(&slave, "its certificate has expired");
+    assert_slave_refused(&slave, "its certificate has expired", WAIT);
 }
 
 /// PEM armour for DER bytes (rcgen's PEM writer needs a feature the workspace leaves off).
@@ -746,5 +688,5 @@ fn a_self_signed_master_certificate_is_refused_by_the_slave() {
     // The files load as an identity: the refusal below is the handshake's, not a bad file.
     TlsIdentity::load_dir(&own, Role::Master).expect("a loadable self-signed identity");
     let (_log, slave) = refused_master(dir.path(), "certs", "self");
-    assert_slave_refused(&slave, "its certificate is not signed by our CA (");
+    assert_slave_refused(&slave, "its certificate is not signed by our CA (", WAIT);
 }

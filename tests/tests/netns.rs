@@ -16,7 +16,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
-use teleop_tests::{binary, Process};
+use teleop_tests::{binary, log_field, Process};
 
 const WAIT: Duration = Duration::from_secs(30);
 /// The relay's one-way delay, each direction, ms.
@@ -166,10 +166,19 @@ fn http_off(exe: &Path) -> Vec<&'static str> {
     }
 }
 
-/// The value of `key=` in a log line, if present.
-fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
-    line.split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
+/// A master's arguments: dial `connect` with the certificates in `certs`, run for
+/// `duration_s`, no HTTP API if `exe` has one.
+fn master_args<'a>(exe: &Path, connect: &'a str, duration_s: &'a str) -> Vec<&'a str> {
+    let mut args = vec![
+        "--connect",
+        connect,
+        "--certs",
+        "certs",
+        "--duration-s",
+        duration_s,
+    ];
+    args.extend(http_off(exe));
+    args
 }
 
 /// The values of numeric field `key` over a station's status lines, in order.
@@ -177,7 +186,7 @@ fn status_fields(p: &Process, key: &str) -> Vec<u64> {
     p.stderr()
         .iter()
         .filter(|l| l.contains(" status "))
-        .filter_map(|l| field(l, key)?.parse().ok())
+        .filter_map(|l| log_field(l, key)?.parse().ok())
         .collect()
 }
 
@@ -264,21 +273,13 @@ fn master_relay_and_slave_on_three_hosts_talk_only_through_the_relay() {
     assert!(
         started
             .as_deref()
-            .is_some_and(|l| field(l, "listen") == Some(relay_listen.as_str())),
+            .is_some_and(|l| log_field(l, "listen") == Some(relay_listen.as_str())),
         "relay stderr:\n{}",
         relay.stderr().join("\n")
     );
 
-    let mut master_args = vec![
-        "--connect",
-        relay_listen.as_str(),
-        "--certs",
-        "certs",
-        "--duration-s",
-        "8",
-    ];
-    master_args.extend(http_off(&master_exe));
-    let mut master = start_in(&hosts.master, &master_exe, &master_args, dir.path());
+    let via_relay = master_args(&master_exe, &relay_listen, "8");
+    let mut master = start_in(&hosts.master, &master_exe, &via_relay, dir.path());
     let status = master.wait(WAIT);
     let log = master.stderr().join("\n");
     assert!(status.success(), "master exited with {status}:\n{log}");
@@ -339,15 +340,7 @@ fn master_relay_and_slave_on_three_hosts_talk_only_through_the_relay() {
         .iter()
         .filter(|l| l.contains("accepted a master"))
         .count();
-    let mut direct_args = vec![
-        "--connect",
-        slave_listen.as_str(),
-        "--certs",
-        "certs",
-        "--duration-s",
-        "3",
-    ];
-    direct_args.extend(http_off(&master_exe));
+    let direct_args = master_args(&master_exe, &slave_listen, "3");
     let mut direct = start_in(&hosts.master, &master_exe, &direct_args, dir.path());
     direct.wait(WAIT);
     let direct_log = direct.stderr().join("\n");

@@ -10,17 +10,9 @@ use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use teleop_protocol::link::keygen;
-use teleop_tests::{binary, Process};
+use teleop_tests::{binary, master_exe, slave_exe, start_master, start_slave, Process};
 
 const WAIT: Duration = Duration::from_secs(30);
-
-fn slave_exe() -> PathBuf {
-    binary("slave-station", "slave-station")
-}
-
-fn master_exe() -> PathBuf {
-    binary("master-station", "master-station")
-}
 
 fn lab_exe() -> PathBuf {
     binary("teleop-lab", "teleop-lab")
@@ -33,25 +25,11 @@ fn certs_dir() -> tempfile::TempDir {
 }
 
 /// Starts a slave recording to `record` and returns it with its address.
-fn start_slave(dir: &Path, record: &str, extra: &[&str]) -> (Process, String) {
-    let mut args = vec![
-        "--listen",
-        "127.0.0.1:0",
-        "--certs",
-        "certs",
-        "--record",
-        record,
-        // No HTTP API: tests run in parallel and the default ports would collide.
-        "--http",
-        "off",
-    ];
+fn start_recording_slave(dir: &Path, record: &str, extra: &[&str]) -> (Process, String) {
+    let mut args = vec!["--record", record];
     args.extend_from_slice(extra);
-    let slave = Process::start(&slave_exe(), &args, dir);
-    let line = slave
-        .stdout_line(WAIT, |l| l.starts_with("listening on "))
-        .unwrap_or_else(|| panic!("no `listening on`:\n{}", slave.stderr().join("\n")));
-    let addr = line["listening on ".len()..].to_string();
-    (slave, addr)
+    let (slave, addr) = start_slave(dir, "127.0.0.1:0", &args, WAIT);
+    (slave, addr.to_string())
 }
 
 /// Runs `teleop-lab ARGS` in `dir` to completion; returns its stdout, panicking on failure.
@@ -69,22 +47,12 @@ fn lab(dir: &Path, args: &[&str]) -> String {
 #[test]
 fn both_stations_record_and_the_lab_exports_and_analyzes_the_recordings() {
     let dir = certs_dir();
-    let (mut slave, addr) = start_slave(dir.path(), "slave.mcap", &["--duration-s", "10"]);
-    let mut master = Process::start(
-        &master_exe(),
-        &[
-            "--http",
-            "off",
-            "--connect",
-            &addr,
-            "--certs",
-            "certs",
-            "--duration-s",
-            "6",
-            "--record",
-            "master.mcap",
-        ],
+    let (mut slave, addr) =
+        start_recording_slave(dir.path(), "slave.mcap", &["--duration-s", "10"]);
+    let mut master = start_master(
         dir.path(),
+        &addr,
+        &["--duration-s", "6", "--record", "master.mcap"],
     );
     let status = master.wait(WAIT);
     assert!(status.success(), "{}", master.stderr().join("\n"));
@@ -150,24 +118,11 @@ fn both_stations_record_and_the_lab_exports_and_analyzes_the_recordings() {
 fn a_slave_killed_with_sigkill_leaves_a_recording_readable_to_within_a_second_of_the_kill() {
     let dir = certs_dir();
     // Build both first, so that the 3 s count from the slave's start.
-    let master_exe = master_exe();
+    let _ = master_exe();
     let _ = slave_exe();
-    let (mut slave, addr) = start_slave(dir.path(), "slave.mcap", &[]);
+    let (mut slave, addr) = start_recording_slave(dir.path(), "slave.mcap", &[]);
     let started = Instant::now();
-    let _master = Process::start(
-        &master_exe,
-        &[
-            "--connect",
-            &addr,
-            "--certs",
-            "certs",
-            "--duration-s",
-            "20",
-            "--http",
-            "off",
-        ],
-        dir.path(),
-    );
+    let _master = start_master(dir.path(), &addr, &["--duration-s", "20"]);
     std::thread::sleep(Duration::from_secs(3).saturating_sub(started.elapsed()));
     let killed_unix_ns = SystemTime::now()
         .duration_since(UNIX_EPOCH)

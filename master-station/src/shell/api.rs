@@ -11,7 +11,7 @@ use super::config_file::MasterFile;
 use super::console::Command;
 use crate::core::{MasterCore, MasterStatus};
 use std::sync::Arc;
-use teleop_api::publish::{Feed, Publisher};
+use teleop_api::publish::{add_wire, Feed, Publisher};
 use teleop_api::station::StationControl;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
@@ -29,11 +29,9 @@ pub struct ApiControl {
 
 impl ApiControl {
     fn push(&self, c: Command) -> Result<(), ApiError> {
-        self.commands.try_push(c).map_err(|_| {
-            ApiError::Unavailable(
-                "the control loop's command queue is full: retry in a moment".into(),
-            )
-        })
+        self.commands
+            .try_push(c)
+            .map_err(|_| ApiError::queue_full())
     }
 }
 
@@ -53,15 +51,6 @@ impl StationControl for ApiControl {
     fn reset(&self) -> Result<String, ApiError> {
         self.push(Command::Reset)?;
         Ok("e-stop cleared on the master and on the slave".into())
-    }
-}
-
-fn add(a: WireCounters, b: WireCounters) -> WireCounters {
-    WireCounters {
-        received: a.received + b.received,
-        invalid: a.invalid + b.invalid,
-        stale: a.stale + b.stale,
-        sent: a.sent + b.sent,
     }
 }
 
@@ -109,7 +98,7 @@ impl LoopApi {
 
     /// A new session with a fresh core.
     pub fn new_session(&mut self, session: u64, id: SessionId) {
-        self.base = add(self.base, self.last);
+        self.base = add_wire(self.base, self.last);
         self.last = WireCounters::default();
         self.session = session;
         self.session_id = Some(id);
@@ -180,7 +169,7 @@ impl LoopApi {
         felt_n: f64,
         exchange: &Exchange,
     ) -> Status {
-        let wire = add(self.base, self.last);
+        let wire = add_wire(self.base, self.last);
         let params = core.params();
         let model = params.map(|p| match p.params {
             ContactParams::Kv { .. } => "kv".to_owned(),
@@ -253,30 +242,4 @@ impl LoopApi {
             sample,
         }
     }
-}
-
-/// Resolves the token (printing a generated one once on stdout), binds `addr` and serves the
-/// master's API on `runtime` until `shutdown`. The error names the address on a failed bind.
-pub fn start(
-    runtime: &tokio::runtime::Runtime,
-    addr: std::net::SocketAddr,
-    token_flag: Option<&std::path::Path>,
-    settings: &MasterFile,
-    feed: Feed,
-    commands: Arc<Ring<Command>>,
-    shutdown: teleop_runtime::Shutdown,
-) -> anyhow::Result<teleop_api::Server> {
-    let token =
-        teleop_api::ApiToken::resolve_from_env(token_flag, settings.http.token_file.as_deref())?;
-    let state = teleop_api::station::StationState {
-        feed,
-        control: Arc::new(ApiControl { commands }),
-        token: Arc::new(token.clone()),
-    };
-    let router = teleop_api::station::router(state);
-    let server = runtime.block_on(teleop_api::serve(addr, router, async move {
-        shutdown.wait().await
-    }))?;
-    token.announce_if_generated();
-    Ok(server)
 }

@@ -11,11 +11,10 @@
 use crate::core::DeviceSample;
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
-use teleop_protocol::bridge::endpoint::{BridgeCounters, Endpoint, EndpointConfig};
+use teleop_protocol::bridge::endpoint::{BridgeCounters, EndpointConfig};
+use teleop_protocol::bridge::station::{Device, SectionKeys, StationLink};
 use teleop_protocol::bridge::{Force, Kind, Limits, Payload};
 use teleop_protocol::validate::FORCE_N;
-use teleop_protocol::Bounds;
-use tracing::{info, warn};
 
 /// `[devices.udp]`: the bridge to an external haptic device.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,106 +48,63 @@ impl Default for UdpDeviceSection {
 }
 
 impl UdpDeviceSection {
-    fn endpoint(&self) -> EndpointConfig {
-        EndpointConfig {
-            bind: self.bind,
-            peer: self.peer,
-            allow_remote: self.allow_remote,
-            timeout_ms: self.timeout_ms,
+    fn keys(&self) -> SectionKeys {
+        SectionKeys {
+            endpoint: EndpointConfig {
+                bind: self.bind,
+                peer: self.peer,
+                allow_remote: self.allow_remote,
+                timeout_ms: self.timeout_ms,
+            },
+            x_range_mm: self.x_range_mm,
+            v_max_mm_s: self.v_max_mm_s,
         }
     }
 
     /// The accepted ranges of `Stylus` fields.
     pub fn limits(&self) -> Limits {
-        Limits {
-            x_mm: Bounds::closed(self.x_range_mm[0], self.x_range_mm[1], "mm"),
-            v_mm_s: Bounds::symmetric(self.v_max_mm_s, "mm/s"),
-            f_n: FORCE_N,
-        }
+        self.keys().limits(FORCE_N)
     }
 
     /// Checks every value; the error names the key.
     pub fn validate(&self) -> anyhow::Result<()> {
-        self.endpoint()
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[devices.udp] {e}"))?;
-        let [lo, hi] = self.x_range_mm;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            anyhow::bail!("[devices.udp] x_range_mm = [{lo}, {hi}]: expected [min, max] mm, finite, min < max");
-        }
-        if !(self.v_max_mm_s > 0.0 && self.v_max_mm_s.is_finite()) {
-            anyhow::bail!(
-                "[devices.udp] v_max_mm_s = {}: expected mm/s > 0",
-                self.v_max_mm_s
-            );
-        }
-        Ok(())
+        Ok(self.keys().validate()?)
     }
 }
+
+/// The haptic device, for the bridge's log lines.
+const DEVICE: Device = Device {
+    name: "haptic device",
+    sends: Kind::Stylus,
+    when_silent: "rendering zero force, no commands to the slave",
+    when_heard: "tracking the stylus",
+};
 
 /// The external haptic device.
 #[derive(Debug)]
 pub struct UdpStylus {
-    endpoint: Endpoint,
+    link: StationLink,
     last: Option<DeviceSample>,
-    silent: bool,
-    now_us: u64,
 }
 
 impl UdpStylus {
     /// Binds the bridge at station time `now_us`.
     pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
-        let endpoint = Endpoint::open(
-            &section.endpoint(),
-            Kind::Stylus,
-            section.limits(),
-            "haptic device",
-            now_us,
-        )
-        .map_err(|e| anyhow::anyhow!("[devices.udp] bind = {}: {e}", section.bind))?;
-        let bound = endpoint.local_addr()?;
-        info!(
-            bind = %bound,
-            peer = %section.peer,
-            "device bridge open: waiting for Stylus packets from the haptic device"
-        );
-        Ok(UdpStylus {
-            endpoint,
-            last: None,
-            // Until the first packet the device counts as quiet (no "silent" warning for that).
-            silent: true,
-            now_us,
-        })
+        let link = StationLink::open(&section.keys().endpoint, DEVICE, section.limits(), now_us)?;
+        Ok(UdpStylus { link, last: None })
     }
 
     /// The stylus for this tick: the newest valid packet, the last one within the timeout,
     /// or a non-finite sample (the core's "no device") once silent.
     pub fn read(&mut self, now_us: u64) -> DeviceSample {
-        self.now_us = now_us;
-        if let Some(p) = self.endpoint.poll(now_us) {
-            if let Payload::Stylus(s) = p.payload {
-                self.last = Some(DeviceSample {
-                    x_mm: s.x_mm,
-                    xdot_mm_s: s.v_mm_s,
-                });
-            }
-        }
-        let silent = self.endpoint.is_silent(now_us);
-        // For the log: "heard" once a valid packet came, "silent" after the timeout.
-        let quiet = silent || self.endpoint.last_valid_us().is_none();
-        if quiet != self.silent {
-            self.silent = quiet;
-            if quiet {
-                warn!(
-                    "the haptic device is silent (no valid Stylus packet for longer than the \
-                     timeout): rendering zero force, no commands to the slave"
-                );
-            } else {
-                info!("the haptic device is heard: tracking the stylus");
-            }
+        if let Some(Payload::Stylus(s)) = self.link.poll(now_us) {
+            self.last = Some(DeviceSample {
+                x_mm: s.x_mm,
+                xdot_mm_s: s.v_mm_s,
+            });
         }
         match self.last {
-            Some(s) if !silent => s,
+            Some(s) if !self.link.is_silent() => s,
             _ => DeviceSample {
                 x_mm: f64::NAN,
                 xdot_mm_s: f64::NAN,
@@ -158,8 +114,7 @@ impl UdpStylus {
 
     /// Sends the core's force to the device; returns it (the device saturates on its own).
     pub fn render(&mut self, force_n: f64) -> f64 {
-        self.endpoint
-            .send(self.now_us, Payload::Force(Force { f_n: force_n }));
+        self.link.send(Payload::Force(Force { f_n: force_n }));
         force_n
     }
 
@@ -170,7 +125,7 @@ impl UdpStylus {
 
     /// The bridge's counters.
     pub fn counters(&self) -> BridgeCounters {
-        self.endpoint.counters()
+        self.link.counters()
     }
 }
 
@@ -244,7 +199,7 @@ mod tests {
         };
         let mut stylus = UdpStylus::open(&section, 0).unwrap();
         assert!(stylus.read(0).x_mm.is_nan(), "no device yet");
-        dev.connect(stylus.endpoint.local_addr().unwrap()).unwrap();
+        dev.connect(stylus.link.local_addr().unwrap()).unwrap();
         let send = |seq, x_mm| {
             let p = Packet {
                 seq,

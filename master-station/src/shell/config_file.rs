@@ -10,6 +10,7 @@ use anyhow::{bail, Context};
 use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, ToSocketAddrs};
 use std::path::{Path, PathBuf};
+use teleop_api::http_section::{HttpSection, Master};
 use teleop_sim::device::DeviceConfig;
 use teleop_sim::operator::{HandParams, OperatorKind, OperatorParams, PalpationParams, SineParams};
 
@@ -33,37 +34,7 @@ pub struct MasterFile {
     /// `[record]`: the MCAP recording.
     pub record: RecordSection,
     /// `[http]`: the HTTP API.
-    pub http: HttpSection,
-}
-
-/// `[http]`: the HTTP API (docs/API.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct HttpSection {
-    /// `ip:port` to serve on (port 0: any free port), or `off`.
-    pub listen: String,
-    /// A file holding the bearer token of the mutating endpoints (absent: `$TELEOP_API_TOKEN`,
-    /// else one generated at start-up and printed once on stdout).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub token_file: Option<PathBuf>,
-}
-
-impl Default for HttpSection {
-    fn default() -> Self {
-        HttpSection {
-            listen: teleop_api::server::MASTER_DEFAULT.into(),
-            token_file: None,
-        }
-    }
-}
-
-impl HttpSection {
-    /// `listen`, parsed; the error names the key.
-    pub fn listen(&self) -> anyhow::Result<teleop_api::HttpListen> {
-        self.listen
-            .parse()
-            .map_err(|e| anyhow::anyhow!("[http] listen: {e}"))
-    }
+    pub http: HttpSection<Master>,
 }
 
 /// `[record]`.

@@ -14,13 +14,41 @@ use super::{decode, encode_into, BridgeError, Kind, Limits, Packet, Payload, Rea
 use serde::Serialize;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
-use tracing::{info, warn};
+use tracing::warn;
 
 /// At most this many datagrams are read per poll, so a flood cannot hold a loop tick.
 pub const MAX_PER_POLL: usize = 4096;
 
 /// At most one line about refused packets per this many µs.
 const LOG_EVERY_US: u64 = 1_000_000;
+
+/// Logs, at `$level`, the [`BridgeCounters`] `$c` as fields in this order: `received`,
+/// `valid`, the counters named in the first list, `invalid`, one field per
+/// [`Reason`](super::Reason) (named by [`Reason::name`](super::Reason::name)), the counters
+/// named in the second list; then the message. The one list of reason fields for every line.
+macro_rules! log_counters {
+    ($level:ident, $c:expr, [$($before:ident),*], [$($after:ident),*], $($message:tt)+) => {{
+        let c: &BridgeCounters = $c;
+        let r = &c.by_reason;
+        tracing::$level!(
+            received = c.received,
+            valid = c.valid,
+            $($before = c.$before,)*
+            invalid = c.invalid,
+            oversize = r.oversize,
+            truncated = r.truncated,
+            magic = r.magic,
+            version = r.version,
+            kind = r.kind,
+            reserved = r.reserved,
+            non_finite = r.non_finite,
+            out_of_range = r.out_of_range,
+            stale = r.stale,
+            $($after = c.$after,)*
+            $($message)+
+        )
+    }};
+}
 
 /// Where an endpoint listens and whom it talks to.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -241,20 +269,11 @@ impl Endpoint {
         {
             return;
         }
-        let r = &c.by_reason;
-        warn!(
-            received = c.received,
-            valid = c.valid,
-            invalid = c.invalid,
-            oversize = r.oversize,
-            truncated = r.truncated,
-            magic = r.magic,
-            version = r.version,
-            kind = r.kind,
-            reserved = r.reserved,
-            non_finite = r.non_finite,
-            out_of_range = r.out_of_range,
-            stale = r.stale,
+        log_counters!(
+            warn,
+            c,
+            [],
+            [],
             "bridge: dropped {} invalid packets from the {} since the last line; the last: {}",
             c.invalid - self.logged_invalid,
             self.name,
@@ -308,25 +327,11 @@ impl Endpoint {
 impl Drop for Endpoint {
     /// The totals, once, when the station stops.
     fn drop(&mut self) {
-        let c = &self.counters;
-        let r = &c.by_reason;
-        info!(
-            received = c.received,
-            valid = c.valid,
-            superseded = c.superseded,
-            invalid = c.invalid,
-            oversize = r.oversize,
-            truncated = r.truncated,
-            magic = r.magic,
-            version = r.version,
-            kind = r.kind,
-            reserved = r.reserved,
-            non_finite = r.non_finite,
-            out_of_range = r.out_of_range,
-            stale = r.stale,
-            sent = c.sent,
-            send_errors = c.send_errors,
-            silences = c.silences,
+        log_counters!(
+            info,
+            &self.counters,
+            [superseded],
+            [sent, send_errors, silences],
             "bridge to the {} closed",
             self.name
         );

@@ -16,7 +16,7 @@ use super::config_file::SlaveFile;
 use crate::core::{SlaveCore, SlaveSample, SlaveStatus};
 use crate::safety::{LimitHits, Watchdog};
 use std::sync::Arc;
-use teleop_api::publish::{Feed, Publisher};
+use teleop_api::publish::{add_wire, Feed, Publisher};
 use teleop_api::station::StationControl;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
@@ -47,11 +47,9 @@ pub struct ApiControl {
 
 impl ApiControl {
     fn push(&self, c: Command) -> Result<(), ApiError> {
-        self.commands.try_push(c).map_err(|_| {
-            ApiError::Unavailable(
-                "the control loop's command queue is full: retry in a moment".into(),
-            )
-        })
+        self.commands
+            .try_push(c)
+            .map_err(|_| ApiError::queue_full())
     }
 }
 
@@ -70,15 +68,6 @@ impl StationControl for ApiControl {
     fn reset(&self) -> Result<String, ApiError> {
         self.push(Command::Reset)?;
         Ok("the slave's e-stop latch cleared; reset on the master to clear both".into())
-    }
-}
-
-fn add(a: WireCounters, b: WireCounters) -> WireCounters {
-    WireCounters {
-        received: a.received + b.received,
-        invalid: a.invalid + b.invalid,
-        stale: a.stale + b.stale,
-        sent: a.sent + b.sent,
     }
 }
 
@@ -122,7 +111,7 @@ impl LoopApi {
     /// A new session with a fresh core.
     pub fn new_session(&mut self, session: u64) {
         self.base = (
-            add(self.base.0, self.last.0),
+            add_wire(self.base.0, self.last.0),
             add_limits(self.base.1, self.last.1),
         );
         self.last = Default::default();
@@ -175,7 +164,7 @@ impl LoopApi {
         sample: &SlaveSample,
         exchange: &Exchange,
     ) -> Status {
-        let wire = add(self.base.0, self.last.0);
+        let wire = add_wire(self.base.0, self.last.0);
         let limits = add_limits(self.base.1, self.last.1);
         let model = match core.params().model {
             Model::Kv => "kv",
@@ -248,30 +237,4 @@ impl LoopApi {
             sample,
         }
     }
-}
-
-/// Resolves the token (printing a generated one once on stdout), binds `addr` and serves the
-/// slave's API on `runtime` until `shutdown`. The error names the address on a failed bind.
-pub fn start(
-    runtime: &tokio::runtime::Runtime,
-    addr: std::net::SocketAddr,
-    token_flag: Option<&std::path::Path>,
-    settings: &SlaveFile,
-    feed: Feed,
-    commands: Arc<Ring<Command>>,
-    shutdown: teleop_runtime::Shutdown,
-) -> anyhow::Result<teleop_api::Server> {
-    let token =
-        teleop_api::ApiToken::resolve_from_env(token_flag, settings.http.token_file.as_deref())?;
-    let state = teleop_api::station::StationState {
-        feed,
-        control: Arc::new(ApiControl { commands }),
-        token: Arc::new(token.clone()),
-    };
-    let router = teleop_api::station::router(state);
-    let server = runtime.block_on(teleop_api::serve(addr, router, async move {
-        shutdown.wait().await
-    }))?;
-    token.announce_if_generated();
-    Ok(server)
 }

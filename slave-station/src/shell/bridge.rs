@@ -12,10 +12,10 @@
 use crate::core::SlaveSample;
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
-use teleop_protocol::bridge::endpoint::{BridgeCounters, Endpoint, EndpointConfig};
+use teleop_protocol::bridge::endpoint::{BridgeCounters, EndpointConfig};
+use teleop_protocol::bridge::station::{positive, Device, SectionKeys, StationLink};
 use teleop_protocol::bridge::{Command, Kind, Limits, Payload};
 use teleop_protocol::Bounds;
-use tracing::{info, warn};
 
 /// `[devices.udp]`: the bridge to an external robot controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,78 +52,54 @@ impl Default for UdpDeviceSection {
 }
 
 impl UdpDeviceSection {
-    fn endpoint(&self) -> EndpointConfig {
-        EndpointConfig {
-            bind: self.bind,
-            peer: self.peer,
-            allow_remote: self.allow_remote,
-            timeout_ms: self.timeout_ms,
+    fn keys(&self) -> SectionKeys {
+        SectionKeys {
+            endpoint: EndpointConfig {
+                bind: self.bind,
+                peer: self.peer,
+                allow_remote: self.allow_remote,
+                timeout_ms: self.timeout_ms,
+            },
+            x_range_mm: self.x_range_mm,
+            v_max_mm_s: self.v_max_mm_s,
         }
     }
 
     /// The accepted ranges of `RobotState` fields.
     pub fn limits(&self) -> Limits {
-        Limits {
-            x_mm: Bounds::closed(self.x_range_mm[0], self.x_range_mm[1], "mm"),
-            v_mm_s: Bounds::symmetric(self.v_max_mm_s, "mm/s"),
-            f_n: Bounds::symmetric(self.f_max_n, "N"),
-        }
+        self.keys().limits(Bounds::symmetric(self.f_max_n, "N"))
     }
 
     /// Checks every value; the error names the key.
     pub fn validate(&self) -> anyhow::Result<()> {
-        self.endpoint()
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[devices.udp] {e}"))?;
-        let [lo, hi] = self.x_range_mm;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            anyhow::bail!(
-                "[devices.udp] x_range_mm = [{lo}, {hi}]: expected [min, max] mm, finite, min < max"
-            );
-        }
-        for (key, v, unit) in [
-            ("v_max_mm_s", self.v_max_mm_s, "mm/s"),
-            ("f_max_n", self.f_max_n, "N"),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                anyhow::bail!("[devices.udp] {key} = {v}: expected {unit} > 0");
-            }
-        }
+        self.keys().validate()?;
+        positive("f_max_n", self.f_max_n, "N")?;
         Ok(())
     }
 }
 
+/// The robot controller, for the bridge's log lines.
+const ROBOT: Device = Device {
+    name: "robot controller",
+    sends: Kind::RobotState,
+    when_silent: "holding the target, nothing goes to the master",
+    when_heard: "sampling it",
+};
+
 /// The external robot controller.
 #[derive(Debug)]
 pub struct UdpRobot {
-    endpoint: Endpoint,
+    link: StationLink,
     target_mm: Option<f64>,
-    silent: bool,
-    now_us: u64,
 }
 
 impl UdpRobot {
     /// Binds the bridge at station time `now_us`.
     pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
-        let endpoint = Endpoint::open(
-            &section.endpoint(),
-            Kind::RobotState,
-            section.limits(),
-            "robot controller",
-            now_us,
-        )
-        .map_err(|e| anyhow::anyhow!("[devices.udp] bind = {}: {e}", section.bind))?;
-        let bound = endpoint.local_addr()?;
-        info!(
-            bind = %bound,
-            peer = %section.peer,
-            "device bridge open: waiting for RobotState packets from the robot controller"
-        );
+        let link = StationLink::open(&section.keys().endpoint, ROBOT, section.limits(), now_us)?;
         Ok(UdpRobot {
-            endpoint,
+            link,
             target_mm: None,
-            silent: true,
-            now_us,
         })
     }
 
@@ -131,33 +107,18 @@ impl UdpRobot {
     /// last target is sent again); a non-finite sample (the core's "sensor failed") once
     /// silent.
     pub fn sample(&mut self, now_us: u64) -> Option<SlaveSample> {
-        self.now_us = now_us;
-        let fresh = self.endpoint.poll(now_us).and_then(|p| match p.payload {
-            Payload::RobotState(r) => Some(SlaveSample {
+        let fresh = match self.link.poll(now_us) {
+            Some(Payload::RobotState(r)) => Some(SlaveSample {
                 x_mm: r.x_mm,
                 xdot_mm_s: r.v_mm_s,
                 force_n: r.f_n,
             }),
             _ => None,
-        });
-        let silent = self.endpoint.is_silent(now_us);
-        // For the log: "heard" once a valid packet came, "silent" after the timeout.
-        let quiet = silent || self.endpoint.last_valid_us().is_none();
-        if quiet != self.silent {
-            self.silent = quiet;
-            if quiet {
-                warn!(
-                    "the robot controller is silent (no valid RobotState packet for longer than \
-                     the timeout): holding the target, nothing goes to the master"
-                );
-            } else {
-                info!("the robot controller is heard: sampling it");
-            }
-        }
+        };
         if fresh.is_some() {
             return fresh;
         }
-        if silent {
+        if self.link.is_silent() {
             return Some(SlaveSample {
                 x_mm: f64::NAN,
                 xdot_mm_s: f64::NAN,
@@ -177,14 +138,13 @@ impl UdpRobot {
 
     fn send_target(&mut self) {
         if let Some(x_cmd_mm) = self.target_mm {
-            self.endpoint
-                .send(self.now_us, Payload::Command(Command { x_cmd_mm }));
+            self.link.send(Payload::Command(Command { x_cmd_mm }));
         }
     }
 
     /// The bridge's counters.
     pub fn counters(&self) -> BridgeCounters {
-        self.endpoint.counters()
+        self.link.counters()
     }
 }
 
@@ -248,7 +208,7 @@ mod tests {
             ..Default::default()
         };
         let mut udp = UdpRobot::open(&section, 0).unwrap();
-        robot.connect(udp.endpoint.local_addr().unwrap()).unwrap();
+        robot.connect(udp.link.local_addr().unwrap()).unwrap();
         assert_eq!(udp.sample(0), None, "nothing yet, within the timeout");
         let send = |seq, f_n| {
             let p = Packet {

@@ -51,14 +51,11 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     let exchange = Arc::new(Exchange::new());
     let shutdown = Shutdown::new();
     let commands = Arc::new(teleop_runtime::Ring::new(api::COMMAND_SLOTS));
-    let http = settings.http.listen()?;
-    let (loop_api, feed) = match http {
-        teleop_api::HttpListen::At(_) => {
-            let (a, f) = api::LoopApi::new(&settings);
-            (Some(a), Some(f))
-        }
-        teleop_api::HttpListen::Off => (None, None),
-    };
+    let api_control = Arc::new(api::ApiControl {
+        commands: Arc::clone(&commands),
+    });
+    let (loop_api, http_server) =
+        teleop_api::launch::plan(&settings.http, api_control, || api::LoopApi::new(&settings))?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name("slave-net")
@@ -71,18 +68,14 @@ pub fn run(cli: &cli::Cli) -> anyhow::Result<()> {
     writeln!(out, "listening on {bound}")?;
     out.flush()?;
     drop(out);
-    let _http_server = match (http, feed) {
-        (teleop_api::HttpListen::At(addr), Some(feed)) => Some(api::start(
-            &runtime,
-            addr,
-            cli.api_token_file.as_deref(),
-            &settings,
-            feed,
-            Arc::clone(&commands),
-            shutdown.clone(),
-        )?),
-        _ => None,
-    };
+    let stop = shutdown.clone();
+    let _http_server = http_server
+        .map(|s| {
+            s.start(&runtime, cli.api_token_file.as_deref(), async move {
+                stop.wait().await
+            })
+        })
+        .transpose()?;
 
     let control = control_loop::spawn(control_loop::LoopContext {
         settings,

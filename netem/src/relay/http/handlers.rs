@@ -2,11 +2,11 @@
 
 use axum::body::Bytes;
 use axum::extract::State;
-use axum::http::{header, HeaderMap};
-use axum::response::{IntoResponse, Response};
+use axum::http::HeaderMap;
+use axum::response::Response;
 use axum::Json;
 use serde::{Deserialize, Serialize};
-use teleop_api::{check_bearer, ApiError, ErrorBody};
+use teleop_api::{check_bearer, ApiError, BearerAuth, ErrorBody};
 use utoipa::{OpenApi, ToSchema};
 
 use super::NetemApi;
@@ -31,20 +31,6 @@ use crate::relay::{DirectionStats, RelayStats};
     modifiers(&BearerAuth)
 )]
 pub struct ApiDoc;
-
-/// Adds the `bearer` security scheme.
-struct BearerAuth;
-
-impl utoipa::Modify for BearerAuth {
-    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
-        use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
-        let components = openapi.components.get_or_insert_with(Default::default);
-        components.add_security_scheme(
-            "bearer",
-            SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)),
-        );
-    }
-}
 
 /// `GET /api/status`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -251,11 +237,7 @@ pub async fn get_metrics(State(api): State<NetemApi>) -> Response {
         control.config_changes(),
         &control.config(),
     );
-    (
-        [(header::CONTENT_TYPE, teleop_api::metrics::CONTENT_TYPE)],
-        text,
-    )
-        .into_response()
+    teleop_api::metrics::response(text)
 }
 
 /// This document.

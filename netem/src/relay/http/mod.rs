@@ -9,8 +9,9 @@
 //! | `GET /metrics` | the same counters, Prometheus text 0.0.4 |
 //! | `GET /api/openapi.json` | the OpenAPI document ([`ApiDoc`]) |
 //!
-//! The generic pieces (token, bearer check, CORS, serving on a thread of its own, the
-//! Prometheus writer, the route list kept equal to the OpenAPI document) are `teleop-api`'s.
+//! The generic pieces (token, bearer check, CORS, the 404 fallback, serving on a thread of its
+//! own, the Prometheus writer, the route list kept equal to the OpenAPI document, the `bearer`
+//! security scheme) are `teleop-api`'s.
 //! The server runs on a small single-threaded tokio runtime of its own
 //! ([`teleop_api::serve_in_thread`]); the relay's receiver and timer threads never wait for
 //! it (a change is published with one atomic store, see [`RelayControl::update_config`]).
@@ -25,7 +26,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 use axum::Router;
-use teleop_api::{cors_layer, ApiError, ApiToken, DocumentedRouter, ServeError, ThreadServer};
+use teleop_api::{ApiToken, DocumentedRouter, ServeError, ThreadServer};
 use utoipa::OpenApi;
 
 use super::RelayControl;
@@ -66,20 +67,12 @@ pub fn routes() -> DocumentedRouter<NetemApi> {
 
 /// The relay's router, CORS included.
 pub fn router(api: NetemApi) -> Router {
-    let (router, _) = routes().into_parts();
-    router
-        .fallback(not_found)
-        .with_state(api)
-        .layer(cors_layer())
+    teleop_api::router::finish(routes(), api)
 }
 
 /// The OpenAPI document of the relay's API.
 pub fn openapi() -> utoipa::openapi::OpenApi {
     ApiDoc::openapi()
-}
-
-async fn not_found() -> ApiError {
-    ApiError::NotFound("no such endpoint: see GET /api/openapi.json for the list".into())
 }
 
 /// Serve the API at `addr` (port 0: any free port) on a thread `netem-http` with its own
