@@ -90,7 +90,7 @@ impl History {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use teleop_protocol::Mode;
+    use teleop_wire::Mode;
 
     fn sample(t_s: f64) -> Sample {
         Sample {

@@ -12,7 +12,7 @@ use crate::history::{History, PERIOD_S};
 use crate::metrics::Histogram;
 use crate::status::{LoopStatus, Role, Sample, Status};
 use std::sync::Arc;
-use teleop_protocol::{WireCounters, PROTOCOL_VERSION};
+use teleop_wire::{WireCounters, PROTOCOL_VERSION};
 use tokio::sync::watch;
 
 /// Loop-period histogram bounds, µs.
@@ -363,7 +363,7 @@ mod tests {
 
     #[test]
     fn the_header_is_peeked_from_a_real_envelope() {
-        use teleop_protocol::{codec, Envelope, Message};
+        use teleop_wire::{codec, Envelope, Message};
         let bytes = codec::encode(&Envelope::new(42, 1_234, Message::Reset));
         assert_eq!(peek_header(&bytes), Some((42, 1_234)));
         assert_eq!(peek_header(&bytes[..10]), None);

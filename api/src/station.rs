@@ -22,7 +22,7 @@ use axum::http::HeaderMap;
 use axum::response::Response;
 use axum::{Json, Router};
 use std::sync::Arc;
-use teleop_protocol::Mode;
+use teleop_wire::Mode;
 use utoipa::OpenApi;
 
 /// What the API asks of the station's control loop. Each call only queues the command (the

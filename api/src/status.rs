@@ -2,10 +2,10 @@
 //! history, live frames, commands. Numbers are `null` when unknown.
 
 use serde::{Deserialize, Serialize};
-use teleop_protocol::Mode;
+use teleop_wire::Mode;
 use utoipa::ToSchema;
 
-/// A feedback mode, as the API writes it (`teleop_protocol::Mode` in lower case).
+/// A feedback mode, as the API writes it (`teleop_wire::Mode` in lower case).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum ModeName {

@@ -13,7 +13,7 @@ use teleop_api::publish::Publisher;
 use teleop_api::station::{self, StationControl, StationState, METRIC_NAMES};
 use teleop_api::status::{Role, Status};
 use teleop_api::{check_exposition, ApiError, ApiToken, TokenSource};
-use teleop_protocol::Mode;
+use teleop_wire::Mode;
 
 const TOKEN: &str = "test-token-0123456789";
 

@@ -4,9 +4,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use teleop_protocol::decode;
-use teleop_protocol::link::control_stream::{FrameDecoder, LENGTH_PREFIX_LEN, MAX_FRAME_LEN};
-use teleop_protocol::MAX_ENCODED_LEN;
+use teleop_wire::decode;
+use teleop_link::control_stream::{FrameDecoder, LENGTH_PREFIX_LEN, MAX_FRAME_LEN};
+use teleop_wire::MAX_ENCODED_LEN;
 
 fuzz_target!(|data: &[u8]| {
     // The first byte chooses the piece size (1..=256), the rest is the stream.

@@ -6,8 +6,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use teleop_protocol::link::datagrams::DatagramFilter;
-use teleop_protocol::{
+use teleop_link::datagrams::DatagramFilter;
+use teleop_wire::{
     decode, encode, Channel, ContactParams, Message, Validate, Wire, PROTOCOL_VERSION,
 };
 

@@ -1,5 +1,5 @@
 //! Reading a station's MCAP recording (`master-station --record`, `slave-station --record`;
-//! the format is documented in `teleop_runtime::recorder`).
+//! the format is documented in `teleop_station::recorder`).
 //!
 //! One pass with the mcap crate's sans-IO linear reader over the file, which needs neither
 //! the summary section nor the end magic: a file whose station was killed (SIGKILL, power
@@ -7,16 +7,16 @@
 //! reading ([`StationLog::stopped_early`] says why). A finished file reads to its footer.
 
 use anyhow::{bail, Context};
-use master_station::shell::record::{MasterSample, SAMPLE_TOPIC as MASTER_TOPIC};
 use mcap::records::Record as McapRecord;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Deserialize;
-use slave_station::shell::record::{SlaveSample, SAMPLE_TOPIC as SLAVE_TOPIC};
 use std::collections::{BTreeMap, HashMap};
 use std::io::Read;
 use std::path::Path;
 use teleop_control::record::Record;
-use teleop_runtime::recorder::{MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK};
+use teleop_station::master::record::{MasterSample, SAMPLE_TOPIC as MASTER_TOPIC};
+use teleop_station::recorder::{MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK};
+use teleop_station::slave::record::{SlaveSample, SAMPLE_TOPIC as SLAVE_TOPIC};
 
 /// One station's recording as the record format needs it.
 #[derive(Debug, Clone, PartialEq)]
@@ -214,7 +214,7 @@ pub fn read_station_record(path: &Path) -> anyhow::Result<StationRecord> {
 mod tests {
     use super::*;
     use std::time::Instant;
-    use teleop_runtime::recorder::{Entry, Manifest, Recorder};
+    use teleop_station::recorder::{Entry, Manifest, Recorder};
 
     fn master_sample(k: u64) -> MasterSample {
         MasterSample {

@@ -529,8 +529,8 @@ fn keygen_makes_a_ca_and_two_certificates_and_never_overwrites_silently() {
         assert!(text.starts_with("-----BEGIN "), "{f} is PEM");
     }
     // The identities load as the stations will load them.
-    for role in [teleop_protocol::Role::Master, teleop_protocol::Role::Slave] {
-        teleop_protocol::link::TlsIdentity::load_dir(&out, role).unwrap();
+    for role in [teleop_wire::Role::Master, teleop_wire::Role::Slave] {
+        teleop_link::TlsIdentity::load_dir(&out, role).unwrap();
     }
     let again = lab(&["keygen", "--out", out.to_str().unwrap()]);
     assert_eq!(again.status.code(), Some(1));

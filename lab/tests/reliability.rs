@@ -13,10 +13,10 @@
 //!
 //! Figures are printed (`--nocapture`) for docs/RELIABILITY.md.
 
-use slave_station::Watchdog;
 use teleop_lab::trial::{run, run_observed, summarize, EnvChoice, Ticked, TrialConfig};
-use teleop_protocol::Mode;
 use teleop_sim::operator::OperatorKind;
+use teleop_slave_core::Watchdog;
+use teleop_wire::Mode;
 
 fn trial(mode: Mode, delay_ms: f64, seconds: f64, seed: u64) -> TrialConfig {
     let mut c = TrialConfig::new(

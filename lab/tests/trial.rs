@@ -3,8 +3,8 @@
 
 use std::process::Command;
 use teleop_lab::trial::{run, summarize, EnvChoice, TrialConfig};
-use teleop_protocol::Mode;
 use teleop_sim::operator::OperatorKind;
+use teleop_wire::Mode;
 
 fn trial(mode: Mode, delay_ms: f64, seconds: f64) -> TrialConfig {
     let mut c = TrialConfig::new(

@@ -37,7 +37,6 @@ mod model;
 mod path;
 mod payload;
 mod queue;
-pub mod relay;
 mod rng;
 mod stats;
 

@@ -10,7 +10,7 @@
 use serde_json::Value;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use teleop_protocol::link::keygen;
+use teleop_link::keygen;
 use teleop_tests::{http_addr, master_exe, slave_exe, start_master, start_slave, Process};
 
 const WAIT: Duration = Duration::from_secs(30);

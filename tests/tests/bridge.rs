@@ -18,11 +18,11 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
-use teleop_protocol::bridge::{
+use teleop_link::keygen;
+use teleop_tests::{log_field, Process};
+use teleop_wire::bridge::{
     decode, encode, Command, Force, Kind, Limits, Packet, Payload, Reason, RobotState, Stylus,
 };
-use teleop_protocol::link::keygen;
-use teleop_tests::{log_field, Process};
 
 const WAIT: Duration = Duration::from_secs(30);
 

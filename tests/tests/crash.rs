@@ -13,7 +13,7 @@
 //! kill.
 
 use std::time::Duration;
-use teleop_protocol::link::keygen;
+use teleop_link::keygen;
 use teleop_tests::{log_field, log_time_s, start_master, start_slave};
 
 const WAIT: Duration = Duration::from_secs(40);

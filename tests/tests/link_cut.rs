@@ -16,7 +16,7 @@
 use std::io::{BufReader, Read};
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
-use teleop_protocol::link::keygen;
+use teleop_link::keygen;
 use teleop_tests::{
     binary, http_addr, log_field, log_time_s, master_exe, start_master, start_slave, Process,
 };

@@ -6,7 +6,7 @@
 //! asserted: the loop period figures in the status lines are only parsed, never judged.
 
 use std::time::Duration;
-use teleop_protocol::link::keygen;
+use teleop_link::keygen;
 use teleop_tests::{
     assert_slave_refused, log_field, master_exe, slave_exe, start_master, start_master_with_stdin,
     start_slave, Process,

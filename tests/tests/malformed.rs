@@ -28,16 +28,16 @@ use std::net::SocketAddr;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use teleop_protocol::link::control_stream::{encode_frame, FrameDecoder, PREFACE};
-use teleop_protocol::link::datagrams::{DatagramFilter, DatagramRejection};
-use teleop_protocol::link::{keygen, keygen_with, KeygenOptions, TlsIdentity, Validity};
-use teleop_protocol::{
+use teleop_link::control_stream::{encode_frame, FrameDecoder, PREFACE};
+use teleop_link::datagrams::{DatagramFilter, DatagramRejection};
+use teleop_link::{keygen, keygen_with, KeygenOptions, TlsIdentity, Validity};
+use teleop_tests::{
+    assert_slave_refused, http_addr, log_field, start_master, start_slave, Process,
+};
+use teleop_wire::{
     decode, encode, EStop, EStopReason, Envelope, ForceSample, Hello, Message, ModeSwitch,
     ParameterUpdate, PositionCommand, Role, SessionId, WaveDirection, WaveVariable,
     PROTOCOL_VERSION,
-};
-use teleop_tests::{
-    assert_slave_refused, http_addr, log_field, start_master, start_slave, Process,
 };
 
 const WAIT: Duration = Duration::from_secs(30);
@@ -159,7 +159,7 @@ fn bad_datagram(class: usize, seq: u64, rng: &mut Rng, max_len: usize) -> Vec<u8
         7 => {
             // A parameter update with ContactParams tag 2+ or a `valid` byte of 2+.
             let update = ParameterUpdate {
-                params: teleop_protocol::ContactParams::Hc {
+                params: teleop_wire::ContactParams::Hc {
                     k: 0.5,
                     b: 0.01,
                     n: 2.0,
@@ -187,7 +187,7 @@ fn bad_datagram(class: usize, seq: u64, rng: &mut Rng, max_len: usize) -> Vec<u8
                 }),
                 1 => Message::Reset,
                 2 => Message::ModeSwitch(ModeSwitch {
-                    mode: teleop_protocol::Mode::Wave,
+                    mode: teleop_wire::Mode::Wave,
                     at_seq: 0,
                 }),
                 _ => Message::Hello(Hello {

@@ -9,7 +9,7 @@
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-use teleop_protocol::link::keygen;
+use teleop_link::keygen;
 use teleop_tests::{binary, master_exe, slave_exe, start_master, start_slave, Process};
 
 const WAIT: Duration = Duration::from_secs(30);

@@ -98,7 +98,7 @@ fn check_args(args: &DemoArgs) -> Result<(), InputError> {
         check_arg("--duration-s", d, d > 0.0, "seconds > 0")?;
     }
     if let Err(e) =
-        slave_station::shell::config_file::EnvironmentSection::from_flag(&args.env).load()
+        teleop_station::slave::config_file::EnvironmentSection::from_flag(&args.env).load()
     {
         return Err(InputError::whole(
             "--env",

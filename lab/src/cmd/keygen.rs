@@ -2,7 +2,7 @@
 
 use crate::cli::KeygenArgs;
 use crate::InputError;
-use teleop_protocol::link::{keygen_with, KeygenOptions, Validity};
+use teleop_link::{keygen_with, KeygenOptions, Validity};
 
 /// The whole command.
 pub fn main(args: &KeygenArgs) -> anyhow::Result<()> {

@@ -7,10 +7,10 @@ use crate::summary::TrialSummary;
 use crate::trial::{self, EnvChoice, TrialConfig};
 use crate::InputError;
 use anyhow::Context;
-use slave_station::Uplink;
 use std::path::Path;
-use teleop_protocol::Mode;
 use teleop_sim::operator::OperatorKind;
+use teleop_slave_core::Uplink;
+use teleop_wire::Mode;
 
 impl From<ModeArg> for Mode {
     fn from(m: ModeArg) -> Mode {

@@ -18,10 +18,10 @@ use crate::trial::TrialConfig;
 use crate::InputError;
 use anyhow::Context;
 use clap::ValueEnum;
-use slave_station::Uplink;
 use std::path::Path;
 use std::time::Instant;
 use teleop_sim::environment::Environment;
+use teleop_slave_core::Uplink;
 
 /// A validated sweep: the plan, its settings and how to run this invocation's part of it.
 #[derive(Debug, Clone)]
@@ -109,7 +109,7 @@ impl Sweep {
                     uplink: c.clone(),
                     ..t.clone()
                 };
-                trial_config(&t, teleop_protocol::Mode::Hc, d0, s0).map_err(|mut e| {
+                trial_config(&t, teleop_wire::Mode::Hc, d0, s0).map_err(|mut e| {
                     if e.source == "--uplink" {
                         e.source = "--compare-uplink".to_string();
                     }

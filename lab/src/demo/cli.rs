@@ -48,7 +48,7 @@ the demo exits 1): each child gets SIGINT (master first, then the relay and the 
 without a summary; on Linux the children get SIGTERM whenever the demo dies.
 
 Logs: the children run with RUST_LOG=info (the demo reads their info lines); set
-TELEOP_DEMO_LOG to give them another filter, e.g. TELEOP_DEMO_LOG=info,teleop_protocol=debug.
+TELEOP_DEMO_LOG to give them another filter, e.g. TELEOP_DEMO_LOG=info,teleop_wire=debug.
 
 Binaries: slave-station, master-station and netem are taken from the folder of teleop-lab
 itself (target/release/ after `cargo build --release --workspace`). Run from a workspace

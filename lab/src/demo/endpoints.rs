@@ -144,7 +144,7 @@ mod tests {
         );
         assert_eq!(
             parse_netem_started(
-                "2026-12-12T06:59:20.655890Z  INFO teleop_netem::relay::relay: netem relay started listen=127.0.0.1:34705 forward=127.0.0.1:50160 via=127.0.0.1:42988 seed=1"
+                "2026-12-12T06:59:20.655890Z  INFO teleop_netem_relay::relay: netem relay started listen=127.0.0.1:34705 forward=127.0.0.1:50160 via=127.0.0.1:42988 seed=1"
             ),
             Some("127.0.0.1:34705".parse().unwrap())
         );

@@ -53,7 +53,7 @@ use std::process::{ChildStdin, Command};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use teleop_protocol::link::{keygen_with, KeygenOptions};
+use teleop_link::{keygen_with, KeygenOptions};
 
 /// How long a child may take to become ready (and to log its HTTP address).
 pub const READY_WITHIN: Duration = Duration::from_secs(30);

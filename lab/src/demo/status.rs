@@ -1,7 +1,7 @@
 //! The stations' log lines, as `tracing` writes them without colours:
 //!
 //! ```text
-//! 2026-12-12T06:59:24.135124Z  INFO master_station::shell::control_loop: status session=1 link_up=true force_n=0.043 …
+//! 2026-12-12T06:59:24.135124Z  INFO teleop_station::master::control_loop: status session=1 link_up=true force_n=0.043 …
 //! ```
 //!
 //! A line is a UTC timestamp, a level, a target, a message and `key=value` fields. Both
@@ -97,7 +97,7 @@ mod tests {
     #[test]
     fn a_status_line_parses() {
         let l = LogLine::parse(
-            "2026-12-12T06:59:24.135124Z  INFO master_station::shell::control_loop: status session=1 link_up=true mode=hc force_n=0.043 x_mm=2.15",
+            "2026-12-12T06:59:24.135124Z  INFO teleop_station::master::control_loop: status session=1 link_up=true mode=hc force_n=0.043 x_mm=2.15",
         )
         .unwrap();
         assert!(l.is("status"));

@@ -32,11 +32,11 @@ use crate::cmd::analyze::median_offset_us;
 use crate::mcap_read::{read_station_log, StationLog};
 use crate::trial::{MasterRow, ParamsRow, Records, SlaveRow, TrialOutput};
 use anyhow::{bail, Context};
-use master_station::shell::config_file::MasterFile;
-use master_station::shell::record::MasterSample;
 use std::path::Path;
 use teleop_sim::device::HapticDevice;
 use teleop_sim::operator::{Operator, Phase};
+use teleop_station::master::config_file::MasterFile;
+use teleop_station::master::record::MasterSample;
 
 /// Ticks before the first recorded movement among which the start is searched.
 const START_SEARCH_TICKS: usize = 400;
@@ -203,7 +203,7 @@ pub fn from_logs(
     let window_s = end_s.min(covered_s);
     let slave_sent = s
         .counts
-        .get(teleop_runtime::recorder::TOPIC_SENT)
+        .get(teleop_station::recorder::TOPIC_SENT)
         .copied()
         .unwrap_or(0);
     let uplink_datagrams = if covered_s > 0.0 {

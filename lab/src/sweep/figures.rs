@@ -17,7 +17,7 @@ use crate::report::{
 };
 use crate::trial::TrialOutput;
 use std::path::{Path, PathBuf};
-use teleop_protocol::Mode;
+use teleop_wire::Mode;
 
 /// The file-name prefixes of the detail figures (the aggregate ones are the report layer's).
 pub const DETAIL_PREFIXES: [&str; 3] = ["force_indentation_", "force_time_", "params_"];

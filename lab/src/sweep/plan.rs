@@ -11,7 +11,7 @@
 use crate::report::order::mode_rank;
 use crate::InputError;
 use std::fmt;
-use teleop_protocol::Mode;
+use teleop_wire::Mode;
 
 /// The default `--modes`: all six.
 pub const DEFAULT_MODES: &str = "direct,spring,kv,hc,wave,auto";

@@ -22,8 +22,8 @@ use teleop_control::forgetting::Forgetting;
 use teleop_control::metrics::estimation_rmse;
 use teleop_control::metrics::fit::{optimal_solution, Fit};
 use teleop_control::model::Model;
-use teleop_protocol::Mode;
 use teleop_sim::operator::OperatorKind;
+use teleop_wire::Mode;
 
 /// The static forgetting factor of Table 4.2.
 pub const LAMBDA: f64 = 0.999;

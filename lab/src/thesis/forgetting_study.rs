@@ -22,9 +22,9 @@ use teleop_control::metrics::rmse;
 use teleop_control::model::Model;
 use teleop_control::record::Record;
 use teleop_control::robust::{PassivityProjection, RobustOptions};
-use teleop_protocol::Mode;
 use teleop_sim::environment::presets::FOAM_TO_TISSUE_AT_S;
 use teleop_sim::operator::OperatorKind;
+use teleop_wire::Mode;
 
 /// The shortest trial that holds both materials, s.
 pub const MIN_DURATION_S: f64 = 60.0;

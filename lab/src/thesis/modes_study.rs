@@ -19,8 +19,8 @@ use teleop_control::metrics::fit::optimal_solution;
 use teleop_control::metrics::rmse;
 use teleop_control::model::Model;
 use teleop_control::record::Record;
-use teleop_protocol::Mode;
 use teleop_sim::operator::OperatorKind;
+use teleop_wire::Mode;
 
 /// The modes, in the thesis's order.
 pub const MODES: [Mode; 4] = [Mode::Direct, Mode::Spring, Mode::Kv, Mode::Hc];

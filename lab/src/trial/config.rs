@@ -1,11 +1,11 @@
 //! What a trial is made of.
 
-use master_station::MasterConfig;
-use slave_station::{SlaveConfig, Uplink};
+use teleop_master_core::MasterConfig;
 use teleop_netem::{JitterDistribution, LinkConfig, Loss};
-use teleop_protocol::Mode;
 use teleop_sim::environment::Environment;
 use teleop_sim::operator::OperatorKind;
+use teleop_slave_core::{SlaveConfig, Uplink};
+use teleop_wire::Mode;
 
 /// An environment and the name it goes by in reports.
 #[derive(Debug, Clone)]

@@ -2,14 +2,14 @@
 
 use super::config::TrialConfig;
 use super::records::{MasterRow, ParamsRow, Records, SlaveRow};
-use master_station::{DeviceSample, MasterCore};
-use slave_station::{SlaveCore, SlaveSample};
+use teleop_master_core::{DeviceSample, MasterCore};
 use teleop_netem::{derive_seed, Netem};
-use teleop_protocol::{Channel, SessionId};
 use teleop_sim::device::{DeviceConfig, HapticDevice};
 use teleop_sim::operator::{Operator, OperatorKind, OperatorParams, Phase};
 use teleop_sim::robot::{RobotConfig, SlaveRobot};
 use teleop_sim::sensor::{ForceSensor, SensorConfig};
+use teleop_slave_core::{SlaveCore, SlaveSample};
+use teleop_wire::{Channel, SessionId};
 
 /// A trial's records and the facts the metrics need.
 #[derive(Debug, Clone)]
@@ -126,7 +126,7 @@ pub fn run_observed(
     let slave_dt_us = (1e6 / cfg.slave.rate_hz).round() as u64;
     let sub_us = 100u64; // 10 kHz physics and force sensor
     let end_us = (cfg.duration_s * 1e6).round() as u64;
-    let mut switches: Vec<(u64, teleop_protocol::Mode)> = cfg
+    let mut switches: Vec<(u64, teleop_wire::Mode)> = cfg
         .switches
         .iter()
         .map(|&(t, m)| ((t * 1e6) as u64, m))
@@ -311,5 +311,5 @@ pub fn run_observed(
     })
 }
 
-use master_station::MasterConfig;
-use slave_station::SlaveConfig;
+use teleop_master_core::MasterConfig;
+use teleop_slave_core::SlaveConfig;

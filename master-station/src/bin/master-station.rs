@@ -1,8 +1,8 @@
 //! `master-station`: parses the command line and runs the station (`--help` explains it).
 
 use clap::Parser;
-use master_station::shell::{self, cli::Cli, config_file::DEFAULT_TOML};
 use std::process::ExitCode;
+use teleop_station::master::{self, cli::Cli, config_file::DEFAULT_TOML};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -10,8 +10,8 @@ fn main() -> ExitCode {
         print!("{DEFAULT_TOML}");
         return ExitCode::SUCCESS;
     }
-    teleop_runtime::logging::init("info");
-    match shell::run(&cli) {
+    teleop_station::logging::init("info");
+    match master::run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("master-station: error: {e:#}");

@@ -1,0 +1,531 @@
+//! One-way command latency through the live link, beside raw UDP in the same run.
+//!
+//! A sender thread paced like the master's haptic loop (1 kHz, absolute deadlines, sleep and
+//! then spin the last 150 µs) sends one position-command envelope per tick; a receiver in the
+//! same process notes when it has it. Both ends read one clock (`Instant`, ns), through side
+//! tables indexed by sequence number, so no clock offset enters. Three transports, each
+//! given the same number of commands of the same encoded size:
+//!
+//! 1. **raw UDP** (baseline): `std::net::UdpSocket`, encode + `send`; a blocking receiver
+//!    thread `recv`s and decodes (which validates).
+//! 2. **tokio UDP** (diagnostic): the same datagrams, received by a task on a 2-worker tokio
+//!    runtime, as the stations' network tasks are: what the runtime's wake-up alone costs.
+//! 3. **QUIC link**: `Link::send_datagram` from the sender thread (it encodes and validates);
+//!    `Link::recv_datagram` in a task on the slave's own 2-worker runtime (decodes,
+//!    validates, drops stale). QUIC with mutual TLS over 127.0.0.1, DATAGRAM frames.
+//!
+//! Runs are interleaved — every round runs each transport once, in a rotating order — so
+//! that the machine's load falls on all of them alike. Printed: p50/p99/p99.9/max per
+//! transport over all rounds, the link/raw ratios against the targets (p50 ≤ 1.5 ×,
+//! p99 ≤ 2 ×), the per-round p50 ratio, and the CPU share of the sender thread (the loop's
+//! cost of sending) and of the whole process during each transport's runs.
+//!
+//! ```text
+//! cargo bench -p teleop-protocol --bench link_latency              # 10 rounds × 1000 each
+//! cargo bench -p teleop-protocol --bench link_latency -- --quick   # 2 rounds × 500 each
+//! cargo bench -p teleop-protocol --bench link_latency -- --rounds 20 --per-round 1000
+//! cargo bench -p teleop-protocol --bench link_latency -- --workers 1   # 1-worker runtimes
+//! ```
+//!
+//! Loopback only; nothing is asserted (DESIGN.md §10): it prints figures.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use teleop_link::{KeygenOptions, Link, Pki};
+use teleop_wire::{decode, encode, Envelope, Message, PositionCommand, Role};
+
+const RATE_HZ: u64 = 1_000;
+/// The master's loop spins this long before each deadline (`teleop_station::SPIN_MARGIN`).
+const SPIN_MARGIN: Duration = Duration::from_micros(150);
+/// Commands per transport sent before measuring (connection warm, caches hot), not counted.
+const WARM_UP_N: u64 = 200;
+/// How long a run waits for its last datagrams after the last send.
+const DRAIN: Duration = Duration::from_millis(100);
+const TARGET_P50_RATIO: f64 = 1.5;
+const TARGET_P99_RATIO: f64 = 2.0;
+
+/// The transports, in table order.
+const TRANSPORTS: [&str; 3] = ["raw UDP (baseline)", "tokio UDP (diagnostic)", "QUIC link"];
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let number = |flag: &str, default: u64| -> u64 {
+        match args.iter().position(|a| a == flag) {
+            None => default,
+            Some(i) => {
+                let value = args.get(i + 1).map(String::as_str).unwrap_or("");
+                value.parse().unwrap_or_else(|_| {
+                    eprintln!("{flag} {value:?}: expected a whole number > 0");
+                    std::process::exit(2)
+                })
+            }
+        }
+    };
+    let rounds = number("--rounds", if quick { 2 } else { 10 }).max(1);
+    let per_round = number("--per-round", if quick { 500 } else { 1_000 }).max(1);
+
+    let workers = number("--workers", 2).max(1) as usize;
+    let bench = Bench::new(WARM_UP_N + rounds * per_round, workers);
+    let size = encode(&command(0, 0)).len();
+    println!(
+        "link latency: {rounds} rounds × {per_round} commands per transport at {RATE_HZ} Hz, \
+         {size}-byte envelopes (PositionCommand), loopback, tokio runtimes of {workers} \
+         worker(s) ({}; load {})",
+        machine(),
+        loadavg()
+    );
+
+    let mut results: Vec<Samples> = TRANSPORTS.iter().map(|_| Samples::default()).collect();
+    let mut round_p50_ratio = Vec::new();
+    for (t, result) in results.iter_mut().enumerate() {
+        bench.run(t, WARM_UP_N, result, false);
+    }
+    for round in 0..rounds {
+        let mut p50 = [0.0; TRANSPORTS.len()];
+        for k in 0..TRANSPORTS.len() {
+            let t = (k + round as usize) % TRANSPORTS.len();
+            let mut this_round = Samples::default();
+            bench.run(t, per_round, &mut this_round, true);
+            p50[t] = this_round.percentile_us(0.50);
+            results[t].absorb(this_round);
+        }
+        round_p50_ratio.push(p50[2] / p50[0]);
+    }
+    println!("load after: {}", loadavg());
+
+    println!(
+        "\n{:<24} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>8} {:>11} {:>12}",
+        "transport",
+        "n",
+        "lost",
+        "p50 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs",
+        "mean µs",
+        "sender CPU",
+        "process CPU"
+    );
+    for (name, r) in TRANSPORTS.iter().zip(&results) {
+        println!(
+            "{name:<24} {:>6} {:>5} {:>8.1} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>10.1}% {:>11.1}%",
+            r.latency_ns.len(),
+            r.lost,
+            r.percentile_us(0.50),
+            r.percentile_us(0.99),
+            r.percentile_us(0.999),
+            r.percentile_us(1.0),
+            r.mean_us(),
+            100.0 * r.sender_cpu_share(),
+            100.0 * r.process_cpu_share(),
+        );
+    }
+    let (raw, link) = (&results[0], &results[2]);
+    let verdict = |ratio: f64, target: f64| if ratio <= target { "met" } else { "MISSED" };
+    let p50 = link.percentile_us(0.50) / raw.percentile_us(0.50);
+    let p99 = link.percentile_us(0.99) / raw.percentile_us(0.99);
+    let p999 = link.percentile_us(0.999) / raw.percentile_us(0.999);
+    println!("\nQUIC link / raw UDP:");
+    println!(
+        "  p50   {p50:.2} ×  (target ≤ {TARGET_P50_RATIO} ×: {})",
+        verdict(p50, TARGET_P50_RATIO)
+    );
+    println!(
+        "  p99   {p99:.2} ×  (target ≤ {TARGET_P99_RATIO} ×: {})",
+        verdict(p99, TARGET_P99_RATIO)
+    );
+    println!("  p99.9 {p999:.2} ×");
+    let tokio = &results[1];
+    println!(
+        "  of the p50 excess over raw UDP, the tokio wake-up alone (tokio UDP − raw) is \
+         {:.1} µs of {:.1} µs",
+        tokio.percentile_us(0.50) - raw.percentile_us(0.50),
+        link.percentile_us(0.50) - raw.percentile_us(0.50)
+    );
+    let rounds_text: Vec<String> = round_p50_ratio.iter().map(|r| format!("{r:.2}")).collect();
+    println!("  p50 ratio per round: {}", rounds_text.join(" "));
+    println!("  link counters: {}", bench.link_counters());
+    bench.stop();
+}
+
+/// The envelope the master sends every tick.
+fn command(seq: u64, sent_us: u64) -> Envelope {
+    Envelope::new(
+        seq,
+        sent_us,
+        Message::PositionCommand(PositionCommand {
+            x_mm: [0.25 * (seq % 40) as f64, -3.0, 12.5],
+            xdot_mm_s: [1.5, 0.0, -20.0],
+        }),
+    )
+}
+
+/// Send and arrival times by sequence number, ns since the epoch (0: not yet).
+struct Table {
+    sent_ns: Vec<AtomicU64>,
+    arrived_ns: Vec<AtomicU64>,
+}
+
+impl Table {
+    fn new(len: u64) -> Table {
+        let slots = || (0..len).map(|_| AtomicU64::new(0)).collect();
+        Table {
+            sent_ns: slots(),
+            arrived_ns: slots(),
+        }
+    }
+
+    fn arrived(&self, epoch: Instant, seq: u64) {
+        if let Some(slot) = self.arrived_ns.get(seq as usize) {
+            slot.store(ns_since(epoch), Ordering::Release);
+        }
+    }
+}
+
+fn ns_since(epoch: Instant) -> u64 {
+    u64::try_from(epoch.elapsed().as_nanos())
+        .unwrap_or(u64::MAX)
+        .max(1)
+}
+
+/// One transport's sender half, used from the paced sender thread.
+enum Sender {
+    Udp(UdpSocket),
+    Link(Link),
+}
+
+impl Sender {
+    fn send(&self, envelope: &Envelope) {
+        match self {
+            Sender::Udp(socket) => {
+                // A full socket buffer or ICMP error shows up as a lost sample.
+                let _ = socket.send(&encode(envelope));
+            }
+            Sender::Link(link) => {
+                // Err only when the connection is gone; the samples then count as lost.
+                let _ = link.send_datagram(envelope);
+            }
+        }
+    }
+}
+
+/// Everything the runs share: the epoch, one table and one sender per transport, the
+/// receivers, and the runtimes that must outlive the link.
+struct Bench {
+    epoch: Instant,
+    tables: Vec<Arc<Table>>,
+    senders: Vec<Arc<Sender>>,
+    next_seq: Vec<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    receivers: Vec<thread::JoinHandle<()>>,
+    /// The slave's end of the link (its counters).
+    slave_link: Link,
+    _runtimes: Vec<tokio::runtime::Runtime>,
+}
+
+/// The stations' network runtime: tokio, multi-threaded, two workers (`--workers N` to try
+/// another count).
+fn station_runtime(name: &str, workers: usize) -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(workers)
+        .thread_name(name)
+        .enable_all()
+        .build()
+        .expect("a tokio runtime")
+}
+
+impl Bench {
+    fn new(commands_n: u64, workers: usize) -> Bench {
+        let epoch = Instant::now();
+        let stop = Arc::new(AtomicBool::new(false));
+        let tables: Vec<Arc<Table>> = TRANSPORTS
+            .iter()
+            .map(|_| Arc::new(Table::new(commands_n)))
+            .collect();
+        let loopback: SocketAddr = "127.0.0.1:0".parse().unwrap();
+
+        // 1. Raw UDP: a blocking receiver thread.
+        let raw_rx = UdpSocket::bind(loopback).expect("bind a UDP socket");
+        raw_rx
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
+        let raw_tx = UdpSocket::bind(loopback).expect("bind a UDP socket");
+        raw_tx.connect(raw_rx.local_addr().unwrap()).unwrap();
+        let raw_receiver = {
+            let (table, stop) = (Arc::clone(&tables[0]), Arc::clone(&stop));
+            thread::spawn(move || {
+                let mut buf = [0u8; 2048];
+                while !stop.load(Ordering::Relaxed) {
+                    if let Ok(n) = raw_rx.recv(&mut buf) {
+                        if let Ok(e) = decode(&buf[..n]) {
+                            table.arrived(epoch, e.seq);
+                        }
+                    }
+                }
+            })
+        };
+
+        // 2. tokio UDP: the receiver is a task on its own runtime.
+        let tokio_rt = station_runtime("bench-udp", workers);
+        let tokio_tx = UdpSocket::bind(loopback).expect("bind a UDP socket");
+        let tokio_rx = {
+            let socket = UdpSocket::bind(loopback).expect("bind a UDP socket");
+            socket.set_nonblocking(true).unwrap();
+            let _guard = tokio_rt.enter();
+            tokio::net::UdpSocket::from_std(socket).expect("a tokio socket")
+        };
+        tokio_tx.connect(tokio_rx.local_addr().unwrap()).unwrap();
+        {
+            let table = Arc::clone(&tables[1]);
+            tokio_rt.spawn(async move {
+                let mut buf = [0u8; 2048];
+                while let Ok(n) = tokio_rx.recv(&mut buf).await {
+                    if let Ok(e) = decode(&buf[..n]) {
+                        table.arrived(epoch, e.seq);
+                    }
+                }
+            });
+        }
+
+        // 3. The QUIC link: the slave's runtime accepts and receives, the master's connects.
+        let pki = Pki::generate(&KeygenOptions::default()).expect("certificates");
+        let slave_rt = station_runtime("bench-slave", workers);
+        let master_rt = station_runtime("bench-master", workers);
+        let listener = {
+            let _guard = slave_rt.enter();
+            Link::listen(loopback, &pki.identity(Role::Slave).unwrap()).expect("listen")
+        };
+        let slave_addr = listener.local_addr().unwrap();
+        let accepted = slave_rt.spawn(async move {
+            let link = listener
+                .accept()
+                .await
+                .expect("the slave accepts the master");
+            (listener, link)
+        });
+        let master = master_rt
+            .block_on(Link::connect(
+                slave_addr,
+                &pki.identity(Role::Master).unwrap(),
+                "slave",
+            ))
+            .expect("the master connects");
+        let (listener, slave) = slave_rt.block_on(accepted).expect("the accept task");
+        let slave_link = slave.clone();
+        {
+            let table = Arc::clone(&tables[2]);
+            slave_rt.spawn(async move {
+                let _listener = listener;
+                while let Ok(e) = slave.recv_datagram().await {
+                    table.arrived(epoch, e.seq);
+                }
+            });
+        }
+
+        Bench {
+            epoch,
+            tables,
+            senders: vec![
+                Arc::new(Sender::Udp(raw_tx)),
+                Arc::new(Sender::Udp(tokio_tx)),
+                Arc::new(Sender::Link(master)),
+            ],
+            next_seq: TRANSPORTS.iter().map(|_| AtomicU64::new(0)).collect(),
+            stop,
+            receivers: vec![raw_receiver],
+            slave_link,
+            _runtimes: vec![tokio_rt, slave_rt, master_rt],
+        }
+    }
+
+    /// Sends `count` commands at 1 kHz over transport `t` from a fresh paced thread, waits
+    /// for the stragglers, and adds the latencies (if `keep`) to `out`.
+    fn run(&self, t: usize, count: u64, out: &mut Samples, keep: bool) {
+        let first = self.next_seq[t].fetch_add(count, Ordering::Relaxed);
+        let (sender, table, epoch) = (
+            Arc::clone(&self.senders[t]),
+            Arc::clone(&self.tables[t]),
+            self.epoch,
+        );
+        let process_cpu_before = process_cpu_ns();
+        let wall = Instant::now();
+        let sender_cpu_ns = thread::Builder::new()
+            .name("bench-sender".into())
+            .spawn(move || {
+                let cpu_before = thread_cpu_ns();
+                let period = Duration::from_nanos(1_000_000_000 / RATE_HZ);
+                let start = Instant::now() + period;
+                for k in 0..count {
+                    sleep_then_spin_until(start + period * k as u32);
+                    let seq = first + k;
+                    let sent = ns_since(epoch);
+                    table.sent_ns[seq as usize].store(sent, Ordering::Release);
+                    sender.send(&command(seq, sent / 1_000));
+                }
+                thread_cpu_ns().saturating_sub(cpu_before)
+            })
+            .expect("spawn the sender")
+            .join()
+            .expect("the sender thread");
+        thread::sleep(DRAIN);
+        let wall_ns = wall.elapsed().as_nanos() as u64;
+        // The sender thread has exited: its time is no longer among the process's tasks.
+        let process_cpu_ns = process_cpu_ns().saturating_sub(process_cpu_before) + sender_cpu_ns;
+        if !keep {
+            return;
+        }
+        let table = &self.tables[t];
+        for seq in first..first + count {
+            let sent = table.sent_ns[seq as usize].load(Ordering::Acquire);
+            let arrived = table.arrived_ns[seq as usize].load(Ordering::Acquire);
+            if arrived == 0 || sent == 0 {
+                out.lost += 1;
+            } else {
+                out.latency_ns.push(arrived.saturating_sub(sent));
+            }
+        }
+        // The sender's share is over its sending time (count periods), the process's over
+        // the whole run including the drain.
+        out.sender_cpu_ns += sender_cpu_ns;
+        out.sender_wall_ns += count * 1_000_000_000 / RATE_HZ;
+        out.process_cpu_ns += process_cpu_ns;
+        out.process_wall_ns += wall_ns;
+    }
+
+    /// Where the link's missing commands went: the master's send queue displaced them, or
+    /// the slave dropped them as stale (reordered), or neither (lost on the way).
+    fn link_counters(&self) -> String {
+        let Sender::Link(master) = &*self.senders[2] else {
+            return String::new();
+        };
+        let (m, s) = (master.stats(), self.slave_link.stats());
+        format!(
+            "sent {} (displaced from the send queue {}), received {} (stale {}, invalid {}), \
+             QUIC packets sent {} lost {}",
+            m.datagrams_sent,
+            m.datagrams_displaced,
+            s.datagrams_received,
+            s.datagrams_stale,
+            s.datagrams_invalid,
+            m.sent_packets,
+            m.lost_packets
+        )
+    }
+
+    fn stop(self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for r in self.receivers {
+            let _ = r.join();
+        }
+        if let Sender::Link(link) = &*self.senders[2] {
+            link.close();
+        }
+    }
+}
+
+/// Sleeps until `SPIN_MARGIN` before `deadline`, then spins to it (the master loop's way).
+fn sleep_then_spin_until(deadline: Instant) {
+    let now = Instant::now();
+    if let Some(coarse) = deadline.checked_sub(SPIN_MARGIN) {
+        if coarse > now {
+            thread::sleep(coarse - now);
+        }
+    }
+    while Instant::now() < deadline {
+        std::hint::spin_loop();
+    }
+}
+
+/// Latencies and CPU time of one transport.
+#[derive(Debug, Default)]
+struct Samples {
+    latency_ns: Vec<u64>,
+    lost: u64,
+    sender_cpu_ns: u64,
+    sender_wall_ns: u64,
+    process_cpu_ns: u64,
+    process_wall_ns: u64,
+}
+
+impl Samples {
+    fn absorb(&mut self, other: Samples) {
+        self.latency_ns.extend(other.latency_ns);
+        self.lost += other.lost;
+        self.sender_cpu_ns += other.sender_cpu_ns;
+        self.sender_wall_ns += other.sender_wall_ns;
+        self.process_cpu_ns += other.process_cpu_ns;
+        self.process_wall_ns += other.process_wall_ns;
+    }
+
+    /// The `q` quantile (nearest rank), µs; NaN without samples.
+    fn percentile_us(&self, q: f64) -> f64 {
+        let mut v = self.latency_ns.clone();
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        v.sort_unstable();
+        let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+        v[rank - 1] as f64 / 1_000.0
+    }
+
+    fn mean_us(&self) -> f64 {
+        let n = self.latency_ns.len().max(1) as f64;
+        self.latency_ns.iter().sum::<u64>() as f64 / n / 1_000.0
+    }
+
+    fn sender_cpu_share(&self) -> f64 {
+        self.sender_cpu_ns as f64 / self.sender_wall_ns.max(1) as f64
+    }
+
+    fn process_cpu_share(&self) -> f64 {
+        self.process_cpu_ns as f64 / self.process_wall_ns.max(1) as f64
+    }
+}
+
+/// CPU time of the calling thread, ns (`/proc/thread-self/schedstat`: time on a CPU).
+fn thread_cpu_ns() -> u64 {
+    schedstat_ns("/proc/thread-self/schedstat")
+}
+
+/// CPU time of every thread of this process now, ns.
+fn process_cpu_ns() -> u64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0;
+    };
+    tasks
+        .filter_map(Result::ok)
+        .map(|t| schedstat_ns(&t.path().join("schedstat").to_string_lossy()))
+        .sum()
+}
+
+fn schedstat_ns(path: &str) -> u64 {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+fn machine() -> String {
+    let cores = thread::available_parallelism().map_or(0, |n| n.get());
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_owned())
+        })
+        .unwrap_or_else(|| "?".to_owned());
+    format!("{cores} cores, {cpu}")
+}
+
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".to_owned())
+}

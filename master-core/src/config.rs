@@ -1,0 +1,193 @@
+//! The master station's configuration: validated, with units and defaults in the docs.
+
+use serde::{Deserialize, Serialize};
+use teleop_control::ConfigError;
+use teleop_wire::Mode;
+
+/// Everything the master core needs to know.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MasterConfig {
+    /// Haptic loop rate, Hz (1000).
+    pub rate_hz: f64,
+    /// The mode at start-up. `hc` until the wave-variable path is passive in closed loop (the
+    /// design's default is `auto`; see docs/BENCHMARKS.md, "open problems").
+    pub mode: Mode,
+    /// Low-pass on the stylus position used for prediction, Hz; `None` = unfiltered. Table 6.2
+    /// filters x_m and ẋ_m at 3 Hz; we default x_m to unfiltered because at 1 Hz palpation a
+    /// 3 Hz filter lags the position by ~50 ms — ~0.6 mm, or ~0.3 N of prediction error on foam —
+    /// while the device's 0.055 mm resolution makes position noise negligible.
+    pub filter_x_hz: Option<f64>,
+    /// Low-pass on the stylus velocity, Hz (Table 6.2: 3).
+    pub filter_xdot_hz: Option<f64>,
+    /// Low-pass on the received slave force in `direct` and `spring`, Hz (thesis §5.1.2: 3).
+    pub filter_force_hz: Option<f64>,
+    /// Device force limit, N (Phantom Omni, Table 3.4: 3.3).
+    pub force_max_n: f64,
+    /// Largest rate of change of the rendered force, N/s (500 N/s = 0.5 N per ms).
+    pub slew_n_per_s: f64,
+    /// The slave counts as silent after this long without an upstream datagram, ms.
+    pub stale_after_ms: f64,
+    /// Once silent, the force fades to zero over this long, ms.
+    pub fade_ms: f64,
+    /// When the slave is heard again, the force fades back in over this long, ms.
+    pub fade_in_ms: f64,
+    /// Wave impedance b, N·s/mm (must match the slave's).
+    pub wave_b: f64,
+    /// How fast the rendered surface may migrate to the estimated one, mm/s (see `render`).
+    pub surface_migration_mm_s: f64,
+    /// Cross-fade between the old and the new mode's force after a switch, ms.
+    pub crossfade_ms: f64,
+    /// `auto`: largest rate of change of the HC/wave blend weight, 1/s.
+    pub blend_rate_per_s: f64,
+    /// Energy-budgeted passivity controller at the master port in kv, hc, wave and auto.
+    /// Off by default: in closed loop with the simulated hand the controller, once its budget
+    /// is exhausted, turns the hand's small reversals into a sustained oscillation (see
+    /// docs/BENCHMARKS.md, "open problems"); with it off the appeared-spring energy of late
+    /// model arrival shows in `passivity_min_mj` instead of being hidden.
+    pub passivity_controller: bool,
+    /// Largest damping added to repay energy debt, N·s/mm (see `debt_scale_mj`).
+    pub debt_damping_max: f64,
+    /// Debt at which the repaying damping reaches `debt_damping_max`, mJ.
+    pub debt_scale_mj: f64,
+    /// Spring adaptor cap K_max, N/mm (eq. 5.3: 0.5).
+    pub spring_k_max: f64,
+    /// Send a position command every this many loop ticks (1 = every tick).
+    pub command_every: u32,
+    /// Heartbeat (clock sync) interval on the control stream, ms.
+    pub heartbeat_ms: f64,
+}
+
+impl Default for MasterConfig {
+    fn default() -> Self {
+        MasterConfig {
+            rate_hz: 1000.0,
+            mode: Mode::Hc,
+            filter_x_hz: None,
+            filter_xdot_hz: Some(3.0),
+            filter_force_hz: Some(3.0),
+            force_max_n: 3.3,
+            slew_n_per_s: 500.0,
+            stale_after_ms: 250.0,
+            fade_ms: 50.0,
+            fade_in_ms: 200.0,
+            wave_b: 0.02,
+            surface_migration_mm_s: 2.0,
+            crossfade_ms: 100.0,
+            blend_rate_per_s: 2.0,
+            passivity_controller: false,
+            debt_damping_max: 0.05,
+            debt_scale_mj: 0.5,
+            spring_k_max: 0.5,
+            command_every: 1,
+            heartbeat_ms: 100.0,
+        }
+    }
+}
+
+impl MasterConfig {
+    /// Checks every value; the error names the first one out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let c = ConfigError::check;
+        c(
+            "rate_hz",
+            self.rate_hz,
+            self.rate_hz > 0.0 && self.rate_hz <= 20_000.0,
+            "a rate in (0, 20000] Hz",
+        )?;
+        for (name, f) in [
+            ("filter_x_hz", self.filter_x_hz),
+            ("filter_xdot_hz", self.filter_xdot_hz),
+            ("filter_force_hz", self.filter_force_hz),
+        ] {
+            if let Some(f) = f {
+                c(
+                    name,
+                    f,
+                    f > 0.0 && f < self.rate_hz / 2.0,
+                    "a cut-off below rate_hz / 2",
+                )?;
+            }
+        }
+        c(
+            "force_max_n",
+            self.force_max_n,
+            self.force_max_n > 0.0,
+            "> 0 N",
+        )?;
+        c(
+            "slew_n_per_s",
+            self.slew_n_per_s,
+            self.slew_n_per_s > 0.0,
+            "> 0 N/s",
+        )?;
+        c(
+            "stale_after_ms",
+            self.stale_after_ms,
+            self.stale_after_ms > 0.0,
+            "> 0 ms",
+        )?;
+        c("fade_ms", self.fade_ms, self.fade_ms > 0.0, "> 0 ms")?;
+        c(
+            "fade_in_ms",
+            self.fade_in_ms,
+            self.fade_in_ms > 0.0,
+            "> 0 ms",
+        )?;
+        c(
+            "wave_b",
+            self.wave_b,
+            self.wave_b >= 0.001 && self.wave_b <= 10.0,
+            "[0.001, 10] N·s/mm",
+        )?;
+        c(
+            "surface_migration_mm_s",
+            self.surface_migration_mm_s,
+            self.surface_migration_mm_s > 0.0,
+            "> 0 mm/s",
+        )?;
+        c(
+            "crossfade_ms",
+            self.crossfade_ms,
+            self.crossfade_ms >= 0.0,
+            ">= 0 ms",
+        )?;
+        c(
+            "blend_rate_per_s",
+            self.blend_rate_per_s,
+            self.blend_rate_per_s > 0.0,
+            "> 0 1/s",
+        )?;
+        c(
+            "debt_damping_max",
+            self.debt_damping_max,
+            self.debt_damping_max >= 0.0,
+            ">= 0 N·s/mm",
+        )?;
+        c(
+            "debt_scale_mj",
+            self.debt_scale_mj,
+            self.debt_scale_mj > 0.0,
+            "> 0 mJ",
+        )?;
+        c(
+            "spring_k_max",
+            self.spring_k_max,
+            self.spring_k_max >= 0.0,
+            ">= 0 N/mm",
+        )?;
+        c(
+            "command_every",
+            f64::from(self.command_every),
+            self.command_every >= 1,
+            ">= 1",
+        )?;
+        c(
+            "heartbeat_ms",
+            self.heartbeat_ms,
+            self.heartbeat_ms > 0.0,
+            "> 0 ms",
+        )?;
+        Ok(())
+    }
+}

@@ -1,0 +1,23 @@
+//! # master-station — the surgeon's side
+//!
+//! One job: `MasterCore`, the sans-IO state machine of the master station: it takes haptic
+//! device samples and received datagrams, renders the local virtual environment from the
+//! parameters the slave estimated (thesis eq. 4.6, 5.4, 5.5) — or direct force, the spring
+//! adaptor or wave variables — and emits position commands and device forces, with the
+//! stale-link fade, saturation, slew limit and passivity controller inside. The
+//! `master-station` binary drives this core; so does `teleop-lab`, in virtual time.
+//!
+//! [`shell`] is that binary's I/O half — CLI and TOML file, the 1 kHz haptic loop thread, the
+//! QUIC link with reconnection, the simulated devices; the core modules never use it.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod core;
+pub mod surface;
+
+pub use crate::config::MasterConfig;
+pub use crate::core::{
+    DeviceSample, MasterCore, MasterCounters, MasterForce, MasterStatus, Transmit,
+};

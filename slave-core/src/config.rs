@@ -1,0 +1,333 @@
+//! The slave station's configuration: validated, with units and defaults in the docs.
+
+use serde::{Deserialize, Serialize};
+use teleop_control::contact::ContactConfig;
+use teleop_control::forgetting::{AdaptiveLambda, Forgetting};
+use teleop_control::model::Model;
+use teleop_control::ConfigError;
+use teleop_wire::Mode;
+
+/// How often parameters go upstream.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "policy", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Uplink {
+    /// Every estimator sample (200 Hz by default).
+    Every,
+    /// A perceptual deadband: send when any of K, B, n or the surface changes by more than
+    /// `relative` (fraction) since the last sent update, or after `max_interval_ms` at the
+    /// latest.
+    Deadband {
+        /// Relative change that triggers a send (e.g. 0.05 = 5 %).
+        relative: f64,
+        /// Longest gap between updates, ms.
+        max_interval_ms: f64,
+    },
+}
+
+impl std::str::FromStr for Uplink {
+    type Err = String;
+    /// `every`, `deadband:R` or `deadband:R:MS`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || {
+            format!("uplink `{s}`: expected `every`, `deadband:R` or `deadband:R:MAX_MS` (R a fraction such as 0.05)")
+        };
+        match s.split(':').collect::<Vec<_>>()[..] {
+            ["every"] => Ok(Uplink::Every),
+            ["deadband", r] => Ok(Uplink::Deadband {
+                relative: r.parse().map_err(|_| bad())?,
+                max_interval_ms: 100.0,
+            }),
+            ["deadband", r, ms] => Ok(Uplink::Deadband {
+                relative: r.parse().map_err(|_| bad())?,
+                max_interval_ms: ms.parse().map_err(|_| bad())?,
+            }),
+            _ => Err(bad()),
+        }
+    }
+}
+
+/// Everything the slave core needs to know.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlaveConfig {
+    /// Control and estimation rate, Hz (thesis: 200).
+    pub rate_hz: f64,
+    /// The mode at start-up. `hc` until the wave-variable path is passive in closed loop (the
+    /// design's default is `auto`; see docs/BENCHMARKS.md, "open problems").
+    pub mode: Mode,
+    /// Cut-off of the filter applied alike to x, ẋ and F before estimation, Hz (Table 6.2: 10).
+    pub filter_hz: f64,
+    /// Contact detection (thesis §6.1.3: 10 samples above 0.1 N).
+    pub contact: ContactSettings,
+    /// A static forgetting factor instead of the adaptive one (Table 5.1: 0.995); `None` =
+    /// adaptive (eq. 6.7, chapter 6).
+    pub lambda_static: Option<f64>,
+    /// Adaptive forgetting (eq. 6.7): λ_min.
+    pub lambda_min: f64,
+    /// Adaptive forgetting: e_max, N.
+    pub e_max_n: f64,
+    /// Adaptive forgetting: steepness SF.
+    pub sf: f64,
+    /// Upper bound on trace(P) (no windup when excitation is poor).
+    pub covariance_trace_max: f64,
+    /// Smallest and largest published Hunt-Crossley exponent.
+    pub n_range: [f64; 2],
+    /// How often parameters go upstream.
+    pub uplink: Uplink,
+    /// Estimation error at which the confidence reaches 0, N. The confidence is
+    /// (e_bad − ē)/(e_bad − e_good), clamped to [0, 1], with ē the average of |e_est| over
+    /// ~`confidence_window_s`.
+    pub confidence_e_n: f64,
+    /// Estimation error at or below which the confidence is 1, N (about the sensor's noise).
+    pub confidence_good_n: f64,
+    /// Averaging window of |e_est| for the confidence, s.
+    pub confidence_window_s: f64,
+    /// Updates needed before the model is called valid.
+    pub min_updates: u32,
+    /// Wave impedance b, N·s/mm.
+    pub wave_b: f64,
+    /// Wave mode: gain pulling the integrated wave position towards the master's, 1/s.
+    pub wave_drift_gain_per_s: f64,
+    /// Safety limits and the watchdog.
+    pub safety: SafetyConfig,
+}
+
+/// Contact detection thresholds (see [`ContactConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactSettings {
+    /// Force that counts towards contact, N.
+    pub f_on_n: f64,
+    /// Force that counts towards release, N.
+    pub f_off_n: f64,
+    /// Consecutive samples to register contact.
+    pub count_on: u32,
+    /// Consecutive samples to release it.
+    pub count_off: u32,
+    /// The surface is placed at the last sample at or below this force before contact, N.
+    pub f_quiet_n: f64,
+}
+
+impl Default for ContactSettings {
+    fn default() -> Self {
+        let c = ContactConfig::default();
+        ContactSettings {
+            f_on_n: c.f_on_n,
+            f_off_n: c.f_off_n,
+            count_on: c.count_on,
+            count_off: c.count_off,
+            f_quiet_n: c.f_quiet_n,
+        }
+    }
+}
+
+/// Limits and the watchdog (DESIGN.md §8).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Hold position after this long without a valid command, ms.
+    pub hold_after_ms: f64,
+    /// Retract to the pre-contact position after this long, ms.
+    pub retract_after_ms: f64,
+    /// How far above the detected surface "pre-contact" is, mm.
+    pub retract_clearance_mm: f64,
+    /// Largest speed of the position target, mm/s (Table 3.1: 92).
+    pub speed_max_mm_s: f64,
+    /// Workspace along the tool axis, [min, max] mm.
+    pub workspace_mm: [f64; 2],
+    /// Above this measured force the target may not go deeper, N.
+    pub force_max_n: f64,
+    /// Above this measured force the e-stop latches, N.
+    pub force_estop_n: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            hold_after_ms: 100.0,
+            retract_after_ms: 1000.0,
+            retract_clearance_mm: 2.0,
+            speed_max_mm_s: 92.0,
+            workspace_mm: [-50.0, 50.0],
+            force_max_n: 8.0,
+            force_estop_n: 12.0,
+        }
+    }
+}
+
+impl Default for SlaveConfig {
+    fn default() -> Self {
+        SlaveConfig {
+            rate_hz: 200.0,
+            mode: Mode::Hc,
+            filter_hz: 10.0,
+            contact: ContactSettings::default(),
+            lambda_static: None,
+            lambda_min: AdaptiveLambda::DEFAULT_LAMBDA_MIN,
+            e_max_n: AdaptiveLambda::DEFAULT_E_MAX_N,
+            sf: AdaptiveLambda::DEFAULT_SF,
+            covariance_trace_max: 10.0,
+            n_range: [1.0, 3.0],
+            uplink: Uplink::Every,
+            confidence_e_n: 0.25,
+            confidence_good_n: 0.05,
+            confidence_window_s: 0.5,
+            min_updates: 20,
+            wave_b: 0.02,
+            wave_drift_gain_per_s: 1.0,
+            safety: SafetyConfig::default(),
+        }
+    }
+}
+
+impl SlaveConfig {
+    /// The estimator's forgetting policy.
+    pub fn forgetting(&self) -> Result<Forgetting, ConfigError> {
+        match self.lambda_static {
+            Some(l) => Forgetting::fixed(l),
+            None => Ok(Forgetting::Adaptive(AdaptiveLambda::new(
+                self.lambda_min,
+                self.e_max_n,
+                self.sf,
+            )?)),
+        }
+    }
+
+    /// The model estimated in a mode: Kelvin-Voigt in `kv`, Hunt-Crossley otherwise.
+    pub fn model_for(mode: Mode) -> Model {
+        if mode == Mode::Kv {
+            Model::Kv
+        } else {
+            Model::Hc
+        }
+    }
+
+    /// The contact detector's configuration.
+    pub fn contact_config(&self) -> ContactConfig {
+        ContactConfig {
+            f_on_n: self.contact.f_on_n,
+            f_off_n: self.contact.f_off_n,
+            count_on: self.contact.count_on,
+            count_off: self.contact.count_off,
+            f_quiet_n: self.contact.f_quiet_n,
+        }
+    }
+
+    /// Checks every value; the error names the first one out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let c = ConfigError::check;
+        c(
+            "rate_hz",
+            self.rate_hz,
+            self.rate_hz > 0.0 && self.rate_hz <= 10_000.0,
+            "a rate in (0, 10000] Hz",
+        )?;
+        c(
+            "filter_hz",
+            self.filter_hz,
+            self.filter_hz > 0.0 && self.filter_hz < self.rate_hz / 2.0,
+            "a cut-off below rate_hz / 2",
+        )?;
+        self.contact_config().validate()?;
+        self.forgetting()?;
+        c(
+            "covariance_trace_max",
+            self.covariance_trace_max,
+            self.covariance_trace_max > 0.0,
+            "> 0",
+        )?;
+        c("n_range[0]", self.n_range[0], self.n_range[0] > 0.0, "> 0")?;
+        c(
+            "n_range[1]",
+            self.n_range[1],
+            self.n_range[1] >= self.n_range[0] && self.n_range[1] <= 5.0,
+            "n_range[0] <= n_range[1] <= 5",
+        )?;
+        if let Uplink::Deadband {
+            relative,
+            max_interval_ms,
+        } = self.uplink
+        {
+            c(
+                "uplink.relative",
+                relative,
+                relative > 0.0 && relative < 10.0,
+                "a fraction in (0, 10)",
+            )?;
+            c(
+                "uplink.max_interval_ms",
+                max_interval_ms,
+                max_interval_ms > 0.0 && max_interval_ms <= 10_000.0,
+                "(0, 10000] ms",
+            )?;
+        }
+        c(
+            "confidence_e_n",
+            self.confidence_e_n,
+            self.confidence_e_n > 0.0,
+            "> 0 N",
+        )?;
+        c(
+            "confidence_window_s",
+            self.confidence_window_s,
+            self.confidence_window_s > 0.0,
+            "> 0 s",
+        )?;
+        c(
+            "wave_b",
+            self.wave_b,
+            self.wave_b >= 0.001 && self.wave_b <= 10.0,
+            "[0.001, 10] N·s/mm",
+        )?;
+        c(
+            "wave_drift_gain_per_s",
+            self.wave_drift_gain_per_s,
+            self.wave_drift_gain_per_s >= 0.0,
+            ">= 0 1/s",
+        )?;
+        let s = &self.safety;
+        c(
+            "safety.hold_after_ms",
+            s.hold_after_ms,
+            s.hold_after_ms > 0.0,
+            "> 0 ms",
+        )?;
+        c(
+            "safety.retract_after_ms",
+            s.retract_after_ms,
+            s.retract_after_ms > s.hold_after_ms,
+            "> hold_after_ms",
+        )?;
+        c(
+            "safety.retract_clearance_mm",
+            s.retract_clearance_mm,
+            s.retract_clearance_mm >= 0.0,
+            ">= 0 mm",
+        )?;
+        c(
+            "safety.speed_max_mm_s",
+            s.speed_max_mm_s,
+            s.speed_max_mm_s > 0.0,
+            "> 0 mm/s",
+        )?;
+        c(
+            "safety.workspace_mm[1]",
+            s.workspace_mm[1],
+            s.workspace_mm[1] > s.workspace_mm[0],
+            "> workspace_mm[0]",
+        )?;
+        c(
+            "safety.force_max_n",
+            s.force_max_n,
+            s.force_max_n > 0.0,
+            "> 0 N",
+        )?;
+        c(
+            "safety.force_estop_n",
+            s.force_estop_n,
+            s.force_estop_n >= s.force_max_n,
+            ">= force_max_n",
+        )?;
+        Ok(())
+    }
+}

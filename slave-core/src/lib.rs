@@ -1,0 +1,25 @@
+//! # slave-station — the robot's side
+//!
+//! One job: `SlaveCore`, the sans-IO state machine of the slave station: it tracks the newest
+//! position command, filters x, ẋ and F alike, detects contact and the surface, estimates the
+//! contact environment online (EWRLS with adaptive forgetting, thesis ch. 4 and 6, with the
+//! live guards on) and publishes only the parameters upstream — with the watchdog, limits and
+//! e-stop inside. The `slave-station` binary drives this core; so does `teleop-lab`, in
+//! virtual time.
+//!
+//! [`shell`] is that binary's I/O half — CLI and TOML file, the 200 Hz loop thread with the
+//! simulated robot, sensor and tissue, the QUIC listener; the core modules never use it.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod core;
+pub mod publish;
+pub mod safety;
+
+pub use crate::config::{SafetyConfig, SlaveConfig, Uplink};
+pub use crate::core::{
+    SlaveActuation, SlaveCore, SlaveCounters, SlaveSample, SlaveStatus, Transmit,
+};
+pub use crate::safety::Watchdog;

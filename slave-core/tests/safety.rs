@@ -1,0 +1,300 @@
+//! SlaveCore's safety behaviour in virtual time: watchdog, e-stop, limits, bad input, replay,
+//! mode switches. The core is driven directly with encoded envelopes, as the lab and the live
+//! binary drive it.
+
+use teleop_slave_core::{SlaveConfig, SlaveCore, SlaveSample, Watchdog};
+use teleop_wire::{
+    encode, EStop, EStopReason, Envelope, Message, Mode, ModeSwitch, PositionCommand, SeqCounter,
+    SessionId, TOOL_AXIS,
+};
+
+struct Rig {
+    core: SlaveCore,
+    seq: SeqCounter,
+    x_mm: f64,
+    force_n: f64,
+}
+
+impl Rig {
+    fn new() -> Self {
+        Rig {
+            core: SlaveCore::new(SlaveConfig::default(), SessionId(7)).unwrap(),
+            seq: SeqCounter::default(),
+            x_mm: 0.0,
+            force_n: 0.0,
+        }
+    }
+
+    fn command(&mut self, now_us: u64, x: f64) -> u64 {
+        let mut pos = [0.0; 3];
+        pos[TOOL_AXIS] = x;
+        let env = self.seq.wrap(
+            now_us,
+            Message::PositionCommand(PositionCommand {
+                x_mm: pos,
+                xdot_mm_s: [0.0; 3],
+            }),
+        );
+        self.core.handle_datagram(now_us, &encode(&env));
+        env.seq
+    }
+
+    fn stream(&mut self, now_us: u64, body: Message) {
+        let env = self.seq.wrap(now_us, body);
+        self.core.handle_stream(now_us, &encode(&env));
+    }
+
+    /// One 5 ms sample with the robot exactly at its last target; returns the new target.
+    fn sample(&mut self, now_us: u64) -> f64 {
+        self.core.handle_sample(
+            now_us,
+            SlaveSample {
+                x_mm: self.x_mm,
+                xdot_mm_s: 0.0,
+                force_n: self.force_n,
+            },
+        );
+        let t = self
+            .core
+            .poll_actuation()
+            .expect("one actuation per sample")
+            .x_target_mm;
+        assert!(t.is_finite());
+        self.x_mm = t;
+        while self.core.poll_transmit().is_some() {}
+        t
+    }
+}
+
+#[test]
+fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
+    let mut r = Rig::new();
+    // Make contact so that a surface is known: press on a "tissue" at x ≥ 0.
+    for i in 0..400u64 {
+        let t = i * 5_000;
+        for k in 0..5 {
+            r.command(t + k * 1_000, 3.0);
+        }
+        r.force_n = (0.4 * r.x_mm).max(0.0);
+        r.sample(t + 5_000);
+    }
+    assert!(r.core.status().in_contact);
+    let surface = r.core.status().surface_mm.unwrap();
+    assert!(
+        (2.0..=3.0).contains(&r.x_mm),
+        "tracking the 3 mm command: {}",
+        r.x_mm
+    );
+    let last_cmd = 399 * 5_000 + 4_000;
+    // Commands stop. Samples continue every 5 ms.
+    let mut states = Vec::new();
+    let mut t = 400 * 5_000;
+    while t <= last_cmd + 1_600_000 {
+        let held_before = r.x_mm;
+        r.force_n = (0.4 * r.x_mm).max(0.0);
+        let target = r.sample(t);
+        let wd = r.core.status().watchdog;
+        let age_ms = (t - last_cmd) as f64 / 1000.0;
+        match wd {
+            Watchdog::Tracking => assert!(age_ms <= 100.0, "tracking at {age_ms} ms"),
+            Watchdog::Holding => {
+                assert!(age_ms > 100.0 && age_ms <= 1000.0, "holding at {age_ms} ms");
+                assert_eq!(target, held_before, "holding means no motion");
+            }
+            Watchdog::Retracting => {
+                assert!(age_ms > 1000.0, "retracting at {age_ms} ms");
+                assert!(target <= held_before, "retracting never goes deeper");
+                assert!(held_before - target <= 92.0 * 0.005 + 1e-9, "speed-limited");
+            }
+            Watchdog::Waiting => panic!("never waiting after commands"),
+        }
+        states.push(wd);
+        t += 5_000;
+    }
+    assert!(states.contains(&Watchdog::Holding) && states.contains(&Watchdog::Retracting));
+    // Retracted to the pre-contact position: 2 mm above the detected surface.
+    assert!(
+        (r.x_mm - (surface - 2.0)).abs() < 1e-9,
+        "x = {}, surface = {surface}",
+        r.x_mm
+    );
+    assert_eq!(r.core.status().limits.watchdog_trips, 1);
+    // Commands again: tracking resumes, speed-limited (no jump).
+    let before = r.x_mm;
+    r.command(t, 3.0);
+    let after = r.sample(t + 1000);
+    assert_eq!(r.core.status().watchdog, Watchdog::Tracking);
+    assert!(after > before && after - before <= 0.46 + 1e-9);
+}
+
+#[test]
+fn estop_latches_until_reset() {
+    let mut r = Rig::new();
+    r.command(0, 1.0);
+    r.sample(5_000);
+    r.stream(
+        6_000,
+        Message::EStop(EStop {
+            reason: EStopReason::Operator,
+        }),
+    );
+    let held = r.x_mm;
+    for i in 2..100u64 {
+        r.command(i * 5_000 - 1_000, 10.0);
+        assert_eq!(r.sample(i * 5_000), held, "latched: commands are ignored");
+    }
+    assert_eq!(r.core.status().estop, Some(EStopReason::Operator.code()));
+    r.stream(500_000, Message::Reset);
+    r.command(501_000, 10.0);
+    assert!(r.sample(505_000) > held);
+    assert_eq!(r.core.status().estop, None);
+}
+
+#[test]
+fn force_above_the_estop_limit_latches_it() {
+    let mut r = Rig::new();
+    r.command(0, 5.0);
+    r.force_n = 20.0;
+    r.sample(5_000);
+    assert_eq!(r.core.status().estop, Some(EStopReason::ForceLimit.code()));
+}
+
+#[test]
+fn limits_clamp_the_target() {
+    let mut r = Rig::new();
+    // Far command: 0.46 mm per 5 ms at most (92 mm/s).
+    r.command(0, 40.0);
+    assert!((r.sample(5_000) - 0.46).abs() < 1e-12);
+    // Beyond the workspace: clamped at 50 mm.
+    for i in 2..400u64 {
+        r.command(i * 5_000 - 1_000, 80.0);
+        r.sample(i * 5_000);
+    }
+    assert_eq!(r.x_mm, 50.0);
+    let hits = r.core.status().limits;
+    assert!(hits.workspace > 0 && hits.speed > 0);
+    // Force above force_max: no deeper, but retreat allowed.
+    r.force_n = 9.0;
+    r.command(2_000_000, 60.0);
+    assert_eq!(r.sample(2_005_000), 50.0);
+    r.command(2_006_000, 45.0);
+    assert!(r.sample(2_010_000) < 50.0);
+    assert!(r.core.status().limits.force > 0);
+}
+
+#[test]
+fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
+    let mut r = Rig::new();
+    r.command(0, 2.0);
+    let t0 = r.sample(5_000);
+    // Garbage, truncated and NaN-carrying datagrams.
+    r.core.handle_datagram(6_000, b"not an envelope");
+    let mut pos = [0.0; 3];
+    pos[TOOL_AXIS] = f64::NAN;
+    let nan = Envelope::new(
+        1000,
+        6_000,
+        Message::PositionCommand(PositionCommand {
+            x_mm: pos,
+            xdot_mm_s: [0.0; 3],
+        }),
+    );
+    r.core.handle_datagram(6_000, &encode(&nan));
+    let bytes = encode(&nan);
+    r.core.handle_datagram(6_000, &bytes[..bytes.len() - 3]);
+    assert_eq!(r.core.status().counters.wire.invalid, 3);
+    // A replayed (old-sequence) command is dropped as stale.
+    let mut old_pos = [0.0; 3];
+    old_pos[TOOL_AXIS] = -30.0;
+    let replay = Envelope::new(
+        0,
+        0,
+        Message::PositionCommand(PositionCommand {
+            x_mm: old_pos,
+            xdot_mm_s: [0.0; 3],
+        }),
+    );
+    r.core.handle_datagram(7_000, &encode(&replay));
+    assert_eq!(r.core.status().counters.wire.stale, 1);
+    // A NaN sensor sample is ignored too.
+    r.core.handle_sample(
+        8_000,
+        SlaveSample {
+            x_mm: f64::NAN,
+            xdot_mm_s: 0.0,
+            force_n: 0.0,
+        },
+    );
+    assert_eq!(r.core.poll_actuation().unwrap().x_target_mm, t0);
+    assert_eq!(r.core.status().counters.invalid_samples, 1);
+    let t1 = r.sample(10_000);
+    assert!(
+        t1 >= t0 && t1 <= 2.0,
+        "still tracking the valid 2 mm command: {t1}"
+    );
+}
+
+#[test]
+fn mode_switch_happens_at_the_agreed_sequence_point() {
+    let mut r = Rig::new();
+    r.command(0, 0.0);
+    r.sample(5_000);
+    let next = r.seq.peek();
+    // The switch itself takes number `next`; the commands after it take next + 1, next + 2.
+    r.stream(
+        6_000,
+        Message::ModeSwitch(ModeSwitch {
+            mode: Mode::Direct,
+            at_seq: next + 2,
+        }),
+    );
+    // Commands before the sequence point: still hc.
+    r.command(7_000, 0.0);
+    r.sample(10_000);
+    assert_eq!(r.core.status().mode, Mode::Hc);
+    assert_eq!(r.core.status().pending_mode, Some(Mode::Direct));
+    r.command(11_000, 0.0);
+    // The first command at or after at_seq switches, and the slave acknowledges.
+    r.core.handle_sample(15_000, SlaveSample::default());
+    let mut acked = false;
+    let mut forces = 0;
+    while let Some(tx) = r.core.poll_transmit() {
+        let env = teleop_wire::decode(&tx.bytes).unwrap();
+        match env.body {
+            Message::ModeAck(a) => {
+                acked = a.mode == Mode::Direct;
+            }
+            Message::ForceSample(_) => forces += 1,
+            _ => {}
+        }
+    }
+    assert_eq!(r.core.status().mode, Mode::Direct);
+    assert!(acked, "ModeAck sent");
+    assert_eq!(forces, 1, "direct mode sends the measured force upstream");
+}
+
+#[test]
+fn a_static_forgetting_factor_is_honoured() {
+    let cfg = SlaveConfig {
+        lambda_static: Some(0.995),
+        ..SlaveConfig::default()
+    };
+    assert_eq!(
+        cfg.forgetting().unwrap(),
+        teleop_control::forgetting::Forgetting::Static(0.995)
+    );
+    assert_eq!(
+        SlaveConfig {
+            lambda_static: Some(1.5),
+            ..SlaveConfig::default()
+        }
+        .validate()
+        .unwrap_err()
+        .name,
+        "lambda"
+    );
+    assert!(matches!(
+        SlaveConfig::default().forgetting().unwrap(),
+        teleop_control::forgetting::Forgetting::Adaptive(_)
+    ));
+}

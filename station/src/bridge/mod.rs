@@ -1,0 +1,6 @@
+//! The external-device UDP bridge on the station side: the socket [`endpoint`] that refuses
+//! what a station must not act on, and the [`station`] glue both roles put on top of it. The
+//! packet format itself is pure and lives in `teleop_wire::bridge`.
+
+pub mod endpoint;
+pub mod station;

@@ -1,0 +1,42 @@
+//! # teleop-runtime — what the two station binaries share at run time
+//!
+//! One job: the plumbing between a station's real-time control loop and its network, written
+//! once for `master-station` and `slave-station` (DESIGN.md §6):
+//!
+//! - [`clock`]: the station clock, monotonic µs since start — the time base the cores take;
+//! - [`deadline`]: a loop thread's absolute-deadline [`Ticker`] (sleep, then spin the last
+//!   [`SPIN_MARGIN`]) and the [`PeriodStats`] it measures;
+//! - [`exchange`]: the bounded [`Exchange`] through which the loop and the network tasks
+//!   swap encoded envelopes — drop-oldest for datagrams, bounded and ordered for the control
+//!   stream, every item tagged with its session so nothing crosses from one connection into
+//!   the next; never an unbounded queue;
+//! - [`session`]: the network side of one established [`Link`](teleop_link::Link):
+//!   the tokio tasks that move bytes between it and the exchange until it ends;
+//! - [`shutdown`]: Ctrl-C / SIGTERM / a run duration as one stop flag both sides can see;
+//! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`);
+//! - [`recorder`]: the MCAP recording — a bounded, never-blocking queue from the loop to a
+//!   recorder thread that writes JSON messages and flushes at least every 500 ms.
+//!
+//! The stations' cores stay sans-IO; this crate holds no control logic. Tokio is for the
+//! network only: the loops run on their own threads and never await.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod bridge;
+pub mod clock;
+pub mod deadline;
+pub mod exchange;
+pub mod logging;
+pub mod master;
+pub mod recorder;
+pub mod session;
+pub mod shutdown;
+pub mod slave;
+
+pub use clock::StationClock;
+pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
+pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring};
+pub use recorder::{Entry, Manifest, RecordSink, Recorder, SafetyKind, TopicSpec};
+pub use session::{serve_link, SessionEnd};
+pub use shutdown::Shutdown;

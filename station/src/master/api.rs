@@ -1,0 +1,245 @@
+//! The master's HTTP API (issue 5): the commands it takes (into the console's ring, so
+//! they reach the core exactly as typed ones do) and the loop's side of the status it
+//! publishes — at 100 Hz at most, never waiting (see [`teleop_api::publish`]).
+//!
+//! What the master reports: its own link view (RTT, clock offset, the slave→master loss
+//! `loss_up` from sequence gaps; `loss_down` is the slave's to measure), the model it renders
+//! as last received from the slave, the force fade as its watchdog (`hold` while the slave is
+//! silent), device force saturations as `limits_hit`.
+
+use super::config_file::MasterFile;
+use super::console::Command;
+use crate::{Exchange, Ring, Tick};
+use std::sync::Arc;
+use teleop_api::publish::{add_wire, Feed, Publisher};
+use teleop_api::station::StationControl;
+use teleop_api::status::{
+    finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
+    Status, WatchdogState,
+};
+use teleop_api::ApiError;
+use teleop_master_core::core::{MasterCore, MasterStatus};
+use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
+
+/// Commands from HTTP, queued like console lines.
+pub struct ApiControl {
+    /// The console's ring.
+    pub commands: Arc<Ring<Command>>,
+}
+
+impl ApiControl {
+    fn push(&self, c: Command) -> Result<(), ApiError> {
+        self.commands
+            .try_push(c)
+            .map_err(|_| ApiError::queue_full())
+    }
+}
+
+impl StationControl for ApiControl {
+    fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
+        self.push(Command::Mode(mode))?;
+        Ok(format!(
+            "the master asks the slave for {mode}; both switch at an agreed sequence point"
+        ))
+    }
+
+    fn estop(&self) -> Result<String, ApiError> {
+        self.push(Command::EStop)?;
+        Ok("e-stop latched on the master and sent to the slave".into())
+    }
+
+    fn reset(&self) -> Result<String, ApiError> {
+        self.push(Command::Reset)?;
+        Ok("e-stop cleared on the master and on the slave".into())
+    }
+}
+
+/// The loop's side: the publisher and what the status needs beyond the core's.
+pub struct LoopApi {
+    publisher: Publisher,
+    session: u64,
+    session_id: Option<SessionId>,
+    /// Counters of the sessions before this one (each session has a fresh core).
+    base: WireCounters,
+    last: WireCounters,
+    stale: bool,
+    watchdog_trips: u64,
+    limits_hit: u64,
+    updates: u64,
+    slave_force_n: Option<f64>,
+    rtt_us: Option<u64>,
+    offset_us: Option<i64>,
+    stale_after_ms: f64,
+}
+
+impl LoopApi {
+    /// The publisher for this configuration, and the feed for the server.
+    pub fn new(settings: &MasterFile) -> (LoopApi, Feed) {
+        let cfg = &settings.station;
+        let initial = Status::initial(Role::Master, cfg.mode, cfg.rate_hz);
+        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
+        let api = LoopApi {
+            publisher,
+            session: 0,
+            session_id: None,
+            base: WireCounters::default(),
+            last: WireCounters::default(),
+            stale: false,
+            watchdog_trips: 0,
+            limits_hit: 0,
+            updates: 0,
+            slave_force_n: None,
+            rtt_us: None,
+            offset_us: None,
+            stale_after_ms: cfg.stale_after_ms,
+        };
+        (api, feed)
+    }
+
+    /// A new session with a fresh core.
+    pub fn new_session(&mut self, session: u64, id: SessionId) {
+        self.base = add_wire(self.base, self.last);
+        self.last = WireCounters::default();
+        self.session = session;
+        self.session_id = Some(id);
+        self.slave_force_n = None;
+        self.offset_us = None;
+        self.publisher.new_session();
+    }
+
+    /// An envelope received from the slave on the current session.
+    pub fn received(&mut self, now_us: u64, bytes: &[u8]) {
+        self.publisher.received(now_us, bytes, self.offset_us);
+        if let Ok(env) = teleop_wire::decode(bytes) {
+            match env.body {
+                Message::ParameterUpdate(_) => self.updates += 1,
+                Message::ForceSample(f) => self.slave_force_n = Some(f.force_n),
+                _ => {}
+            }
+        }
+    }
+
+    /// Every tick, after the force was rendered: `requested_n` is what the core asked for
+    /// (`None` without a force this tick), `felt_n` what the device exerts.
+    #[allow(clippy::too_many_arguments)]
+    pub fn tick(
+        &mut self,
+        tick: &Tick,
+        s: &MasterStatus,
+        core: &MasterCore,
+        link_up: bool,
+        stylus_mm: f64,
+        requested_n: Option<f64>,
+        felt_n: f64,
+        exchange: &Exchange,
+    ) {
+        let now = tick.due_us;
+        self.publisher.tick(now + tick.late_us, tick.skipped);
+        self.last = s.counters.wire;
+        self.offset_us = s.clock_offset_us;
+        if requested_n.is_some_and(|r| (r - felt_n).abs() > 1e-9) {
+            self.limits_hit += 1;
+        }
+        let stale = s.connected && s.link_age_ms.is_none_or(|a| a > self.stale_after_ms);
+        if stale && !self.stale {
+            self.watchdog_trips += 1;
+        }
+        self.stale = stale;
+        if s.rtt_us.is_some() && s.rtt_us != self.rtt_us {
+            if let Some(rtt) = s.rtt_us {
+                self.publisher.observe_rtt(rtt as f64 / 1000.0);
+            }
+        }
+        self.rtt_us = s.rtt_us;
+        if !self.publisher.due(now) {
+            return;
+        }
+        let status = self.status(now, s, core, link_up, stylus_mm, felt_n, exchange);
+        self.publisher.publish(now, status);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn status(
+        &self,
+        now: u64,
+        s: &MasterStatus,
+        core: &MasterCore,
+        link_up: bool,
+        stylus_mm: f64,
+        felt_n: f64,
+        exchange: &Exchange,
+    ) -> Status {
+        let wire = add_wire(self.base, self.last);
+        let params = core.params();
+        let model = params.map(|p| match p.params {
+            ContactParams::Kv { .. } => "kv".to_owned(),
+            ContactParams::Hc { .. } => "hc".to_owned(),
+        });
+        let rtt_ms = s.rtt_us.map(|r| r as f64 / 1000.0);
+        let sample = Sample {
+            t_s: now as f64 * 1e-6,
+            x_m_mm: finite(stylus_mm),
+            f_m_n: finite(felt_n),
+            f_s_n: self.slave_force_n,
+            k: finite(s.k),
+            b: finite(s.b),
+            n: finite(s.n),
+            lambda: finite(s.lambda),
+            e_est_n: finite(s.e_est_n),
+            rtt_ms,
+            ..Sample::empty(now as f64 * 1e-6, s.active_mode)
+        };
+        Status {
+            role: Role::Master,
+            version: teleop_api::VERSION.into(),
+            uptime_s: now as f64 * 1e-6,
+            session: SessionInfo {
+                number: self.session,
+                id: self.session_id.map(|id| format!("{:016x}", id.0)),
+            },
+            mode: ModeState {
+                requested: s.requested_mode.into(),
+                active: s.active_mode.into(),
+            },
+            link: LinkStatus {
+                connected: link_up && s.connected,
+                rtt_ms,
+                clock_offset_ms: s.clock_offset_us.map(|o| o as f64 / 1000.0),
+                loss_down: None,
+                loss_up: self.publisher.loss(),
+                newest_age_ms: s.link_age_ms,
+                datagrams_sent: wire.sent,
+                datagrams_received: wire.received,
+                // The link refuses invalid and stale datagrams before the core: both counted.
+                datagrams_dropped: wire.stale
+                    + exchange.counters().in_datagrams_dropped
+                    + exchange.counters().link_stale,
+                invalid: wire.invalid + exchange.counters().link_invalid,
+            },
+            estimator: EstimatorStatus {
+                model,
+                k: finite(s.k),
+                b: finite(s.b),
+                n: finite(s.n),
+                lambda: finite(s.lambda),
+                e_est_n: finite(s.e_est_n),
+                confidence: params.map(|p| p.confidence),
+                in_contact: params.is_some_and(|p| p.valid),
+                updates: self.updates,
+            },
+            safety: SafetyStatus {
+                watchdog: if self.stale {
+                    WatchdogState::Hold
+                } else {
+                    WatchdogState::Ok
+                },
+                estop_latched: s.estop.is_some(),
+                estop_reason: s.estop.map(|c| EStopReason::from(c).to_string()),
+                limits_hit: self.limits_hit,
+                watchdog_trips: self.watchdog_trips,
+            },
+            loop_timing: self.publisher.loop_status(),
+            sample,
+        }
+    }
+}

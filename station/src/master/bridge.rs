@@ -1,0 +1,239 @@
+//! `[devices] kind = "udp"`: the stylus of an external haptic-device process, over the UDP
+//! bridge of [`teleop_wire::bridge`] (docs/BRIDGE.md).
+//!
+//! Each tick the loop reads the newest valid `Stylus` packet; between packets the last one
+//! holds. When none has arrived for `timeout_ms` (or none yet), the core is handed a
+//! non-finite sample — its documented "no device" input: it renders zero force (through the
+//! slew limit) and sends no position command, so the slave's watchdog holds and then
+//! retracts, as for a lost link. The core's force goes back to the device as a `Force` packet
+//! every tick.
+
+use crate::bridge::endpoint::{BridgeCounters, EndpointConfig};
+use crate::bridge::station::{Device, SectionKeys, StationLink};
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use teleop_master_core::core::DeviceSample;
+use teleop_wire::bridge::{Force, Kind, Limits, Payload};
+use teleop_wire::validate::FORCE_N;
+
+/// `[devices.udp]`: the bridge to an external haptic device.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UdpDeviceSection {
+    /// Where the station listens for `Stylus` packets (port 0: any free port, logged).
+    pub bind: SocketAddr,
+    /// The device process's address: the only source accepted, where `Force` packets go.
+    pub peer: SocketAddr,
+    /// Allow non-loopback addresses (the bridge is not authenticated).
+    pub allow_remote: bool,
+    /// No valid packet for longer than this: the device counts as silent, ms.
+    pub timeout_ms: f64,
+    /// Accepted stylus positions, `[min, max]` mm.
+    pub x_range_mm: [f64; 2],
+    /// Accepted stylus speed, mm/s (symmetric).
+    pub v_max_mm_s: f64,
+}
+
+impl Default for UdpDeviceSection {
+    fn default() -> Self {
+        UdpDeviceSection {
+            bind: SocketAddr::from(([127, 0, 0, 1], 7090)),
+            peer: SocketAddr::from(([127, 0, 0, 1], 7091)),
+            allow_remote: false,
+            timeout_ms: 100.0,
+            x_range_mm: [-60.0, 60.0],
+            v_max_mm_s: 1000.0,
+        }
+    }
+}
+
+impl UdpDeviceSection {
+    fn keys(&self) -> SectionKeys {
+        SectionKeys {
+            endpoint: EndpointConfig {
+                bind: self.bind,
+                peer: self.peer,
+                allow_remote: self.allow_remote,
+                timeout_ms: self.timeout_ms,
+            },
+            x_range_mm: self.x_range_mm,
+            v_max_mm_s: self.v_max_mm_s,
+        }
+    }
+
+    /// The accepted ranges of `Stylus` fields.
+    pub fn limits(&self) -> Limits {
+        self.keys().limits(FORCE_N)
+    }
+
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        Ok(self.keys().validate()?)
+    }
+}
+
+/// The haptic device, for the bridge's log lines.
+const DEVICE: Device = Device {
+    name: "haptic device",
+    sends: Kind::Stylus,
+    when_silent: "rendering zero force, no commands to the slave",
+    when_heard: "tracking the stylus",
+};
+
+/// The external haptic device.
+#[derive(Debug)]
+pub struct UdpStylus {
+    link: StationLink,
+    last: Option<DeviceSample>,
+}
+
+impl UdpStylus {
+    /// Binds the bridge at station time `now_us`.
+    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
+        let link = StationLink::open(&section.keys().endpoint, DEVICE, section.limits(), now_us)?;
+        Ok(UdpStylus { link, last: None })
+    }
+
+    /// The stylus for this tick: the newest valid packet, the last one within the timeout,
+    /// or a non-finite sample (the core's "no device") once silent.
+    pub fn read(&mut self, now_us: u64) -> DeviceSample {
+        if let Some(Payload::Stylus(s)) = self.link.poll(now_us) {
+            self.last = Some(DeviceSample {
+                x_mm: s.x_mm,
+                xdot_mm_s: s.v_mm_s,
+            });
+        }
+        match self.last {
+            Some(s) if !self.link.is_silent() => s,
+            _ => DeviceSample {
+                x_mm: f64::NAN,
+                xdot_mm_s: f64::NAN,
+            },
+        }
+    }
+
+    /// Sends the core's force to the device; returns it (the device saturates on its own).
+    pub fn render(&mut self, force_n: f64) -> f64 {
+        self.link.send(Payload::Force(Force { f_n: force_n }));
+        force_n
+    }
+
+    /// The last valid stylus position, mm (NaN before the first).
+    pub fn x_mm(&self) -> f64 {
+        self.last.map_or(f64::NAN, |s| s.x_mm)
+    }
+
+    /// The bridge's counters.
+    pub fn counters(&self) -> BridgeCounters {
+        self.link.counters()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::net::UdpSocket;
+    use std::time::{Duration, Instant};
+    use teleop_wire::bridge::{decode, encode, Packet, Stylus};
+
+    #[test]
+    fn the_device_flag_and_the_file_choose_the_bridge() {
+        use crate::master::cli::Cli;
+        use clap::Parser;
+        use teleop_wire::bridge::DeviceKind;
+        let cli = Cli::parse_from(["master-station", "--device", "udp"]);
+        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Udp);
+        let cli = Cli::parse_from(["master-station"]);
+        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Sim);
+        assert!(Cli::try_parse_from(["master-station", "--device", "usb"]).is_err());
+        let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
+        let file = super::super::config_file::MasterFile::parse(text, "x.toml").unwrap();
+        assert_eq!(file.devices.kind, DeviceKind::Udp);
+        let e = file.validate().unwrap_err().to_string();
+        assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
+        let typo = "[devices.udp]\ntimeout = 5.0\n";
+        let e = super::super::config_file::MasterFile::parse(typo, "x.toml").unwrap_err();
+        assert!(format!("{e:#}").contains("timeout"), "{e:#}");
+    }
+
+    #[test]
+    fn bad_sections_are_refused_by_key() {
+        UdpDeviceSection::default().validate().unwrap();
+        let e = |s: UdpDeviceSection| s.validate().unwrap_err().to_string();
+        let remote = UdpDeviceSection {
+            peer: "192.168.1.5:7091".parse().unwrap(),
+            ..Default::default()
+        };
+        assert!(e(remote.clone())
+            .starts_with("[devices.udp] peer = 192.168.1.5:7091: expected a loopback"));
+        UdpDeviceSection {
+            allow_remote: true,
+            ..remote
+        }
+        .validate()
+        .unwrap();
+        let e2 = e(UdpDeviceSection {
+            x_range_mm: [5.0, -5.0],
+            ..Default::default()
+        });
+        assert!(e2.contains("x_range_mm"), "{e2}");
+        let e3 = e(UdpDeviceSection {
+            v_max_mm_s: f64::INFINITY,
+            ..Default::default()
+        });
+        assert!(e3.contains("v_max_mm_s"), "{e3}");
+        assert!(e(UdpDeviceSection {
+            timeout_ms: 0.0,
+            ..Default::default()
+        })
+        .contains("timeout_ms"));
+    }
+
+    #[test]
+    fn holds_the_last_stylus_then_reports_no_device_and_sends_the_force() {
+        let dev = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let section = UdpDeviceSection {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: dev.local_addr().unwrap(),
+            ..Default::default()
+        };
+        let mut stylus = UdpStylus::open(&section, 0).unwrap();
+        assert!(stylus.read(0).x_mm.is_nan(), "no device yet");
+        dev.connect(stylus.link.local_addr().unwrap()).unwrap();
+        let send = |seq, x_mm| {
+            let p = Packet {
+                seq,
+                t_us: 0,
+                payload: Payload::Stylus(Stylus { x_mm, v_mm_s: 1.0 }),
+            };
+            dev.send(&encode(&p)).unwrap();
+        };
+        send(1, 99.0); // outside x_range_mm: refused
+        send(2, -4.0);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let mut s = stylus.read(1_000);
+        while s.x_mm.is_nan() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
+            s = stylus.read(1_000);
+        }
+        assert_eq!(
+            s,
+            DeviceSample {
+                x_mm: -4.0,
+                xdot_mm_s: 1.0
+            }
+        );
+        assert_eq!(stylus.counters().by_reason.out_of_range, 1);
+        // Held within the timeout (100 ms), then no device.
+        assert_eq!(stylus.read(101_000).x_mm, -4.0);
+        assert!(stylus.read(101_001).x_mm.is_nan());
+        assert!(stylus.read(101_001).xdot_mm_s.is_nan());
+        stylus.render(1.25);
+        dev.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let mut buf = [0; 64];
+        let n = dev.recv(&mut buf).unwrap();
+        let p = decode(&buf[..n], Kind::Force, &Limits::WIRE).unwrap();
+        assert_eq!(p.payload, Payload::Force(Force { f_n: 1.25 }));
+        assert_eq!(p.t_us, 101_001);
+    }
+}

@@ -1,0 +1,136 @@
+//! The master's devices, `[devices] kind`: the simulated surgeon ([`Operator`]) holding a
+//! simulated Phantom Omni ([`HapticDevice`]), wired as the lab's virtual-time harness wires
+//! them (`sim`), or an external haptic-device process over the UDP bridge (`udp`,
+//! [`UdpStylus`]). The loop sees one [`Devices`] either way.
+
+use super::bridge::UdpStylus;
+use super::config_file::{DevicesSection, OperatorSection};
+use teleop_master_core::core::DeviceSample;
+use teleop_sim::device::HapticDevice;
+use teleop_sim::operator::{Operator, Phase};
+use teleop_wire::bridge::DeviceKind;
+
+/// The haptic device of `[devices] kind`. Each tick: [`Devices::read`], give the sample to
+/// the core, then [`Devices::render`] the core's force.
+#[derive(Debug)]
+pub enum Devices {
+    /// The simulated surgeon and Omni.
+    Sim(SimHand),
+    /// An external device over the bridge.
+    Udp(Box<UdpStylus>),
+}
+
+impl Devices {
+    /// The devices of the configuration; `now_us` (station time) starts the bridge's
+    /// silence clock.
+    pub fn new(
+        operator: &OperatorSection,
+        devices: &DevicesSection,
+        now_us: u64,
+    ) -> anyhow::Result<Self> {
+        Ok(match devices.kind {
+            DeviceKind::Sim => Devices::Sim(SimHand::new(operator, devices)?),
+            DeviceKind::Udp => Devices::Udp(Box::new(UdpStylus::open(&devices.udp, now_us)?)),
+        })
+    }
+
+    /// The stylus reading at station time `now_us`, `dt_s` after the last. `go`: the
+    /// simulated operator may start (the link is up); an external device moves on its own.
+    pub fn read(&mut self, now_us: u64, dt_s: f64, go: bool) -> DeviceSample {
+        match self {
+            Devices::Sim(hand) => hand.read(dt_s, go),
+            Devices::Udp(stylus) => stylus.read(now_us),
+        }
+    }
+
+    /// Applies the core's force; returns what the device exerts, N (the simulated Omni
+    /// saturates it; an external device is sent it as it is).
+    pub fn render(&mut self, force_n: f64) -> f64 {
+        match self {
+            Devices::Sim(hand) => hand.render(force_n),
+            Devices::Udp(stylus) => stylus.render(force_n),
+        }
+    }
+
+    /// The bridge's counters (received, valid, invalid by reason, …) with an external
+    /// device; None with the simulated one. For status pages and metrics.
+    pub fn bridge_counters(&self) -> Option<crate::bridge::endpoint::BridgeCounters> {
+        match self {
+            Devices::Sim(_) => None,
+            Devices::Udp(stylus) => Some(stylus.counters()),
+        }
+    }
+
+    /// The stylus position, mm.
+    pub fn x_mm(&self) -> f64 {
+        match self {
+            Devices::Sim(hand) => hand.x_mm(),
+            Devices::Udp(stylus) => stylus.x_mm(),
+        }
+    }
+}
+
+/// The hand on the stylus. Each tick: [`SimHand::read`], give the sample to the core, then
+/// [`SimHand::render`] the core's force; the hand moves over the next tick under it.
+#[derive(Debug)]
+pub struct SimHand {
+    operator: Operator,
+    device: HapticDevice,
+    /// Operator time, s: runs only once the operator has started.
+    t_s: f64,
+    started: bool,
+    felt_n: f64,
+    x_mm: f64,
+}
+
+impl SimHand {
+    /// The operator and device of the configuration.
+    pub fn new(operator: &OperatorSection, devices: &DevicesSection) -> anyhow::Result<Self> {
+        let op = Operator::new(operator.kind, operator.seed, operator.params())
+            .map_err(|e| anyhow::anyhow!("[operator] {e}"))?;
+        let device =
+            HapticDevice::new(devices.omni).map_err(|e| anyhow::anyhow!("[devices.omni] {e}"))?;
+        Ok(SimHand {
+            operator: op,
+            device,
+            t_s: 0.0,
+            started: false,
+            felt_n: 0.0,
+            x_mm: f64::NAN,
+        })
+    }
+
+    /// The stylus reading after `dt_s` more of operator time. Until `go` is first true the
+    /// operator rests at the start (a surgeon waits for the link before palpating).
+    pub fn read(&mut self, dt_s: f64, go: bool) -> DeviceSample {
+        self.started |= go;
+        let hand = if self.started {
+            self.t_s += dt_s;
+            self.operator.step(self.t_s - dt_s, dt_s, self.felt_n)
+        } else {
+            self.operator.step(0.0, 0.0, 0.0)
+        };
+        self.x_mm = hand.x_mm;
+        let r = self.device.read(self.t_s, hand.x_mm, hand.xdot_mm_s);
+        DeviceSample {
+            x_mm: r.x_mm,
+            xdot_mm_s: r.xdot_mm_s,
+        }
+    }
+
+    /// Applies the core's force; returns what the motors exert (saturated), N.
+    pub fn render(&mut self, force_n: f64) -> f64 {
+        self.felt_n = self.device.render_force(force_n);
+        self.felt_n
+    }
+
+    /// The stylus position, mm.
+    pub fn x_mm(&self) -> f64 {
+        self.x_mm
+    }
+
+    /// The protocol phase the operator is in.
+    pub fn phase(&self) -> Phase {
+        self.operator.phase()
+    }
+}

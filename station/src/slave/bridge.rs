@@ -1,0 +1,258 @@
+//! `[devices] kind = "udp"`: an external robot controller (robot, environment and force
+//! sensor) over the UDP bridge of [`teleop_wire::bridge`] (docs/BRIDGE.md), in place of
+//! the simulated world at the same point of the loop.
+//!
+//! Each tick the newest valid `RobotState` packet is the core's sample; a tick without one
+//! gives the core no sample (it is driven per sensor sample). When none has arrived for
+//! `timeout_ms` (or none yet), the core is handed a non-finite sample — its documented
+//! "sensor failed" input: it holds the target and publishes nothing upstream, so the master's
+//! stale-link fade takes the force away. The newest target goes back to the controller as a
+//! `Command` packet every tick, from the first valid sample on.
+
+use crate::bridge::endpoint::{BridgeCounters, EndpointConfig};
+use crate::bridge::station::{positive, Device, SectionKeys, StationLink};
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use teleop_slave_core::core::SlaveSample;
+use teleop_wire::bridge::{Command, Kind, Limits, Payload};
+use teleop_wire::Bounds;
+
+/// `[devices.udp]`: the bridge to an external robot controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UdpDeviceSection {
+    /// Where the station listens for `RobotState` packets (port 0: any free port, logged).
+    pub bind: SocketAddr,
+    /// The controller's address: the only source accepted, where `Command` packets go.
+    pub peer: SocketAddr,
+    /// Allow non-loopback addresses (the bridge is not authenticated).
+    pub allow_remote: bool,
+    /// No valid packet for longer than this: the controller counts as silent, ms.
+    pub timeout_ms: f64,
+    /// Accepted tool positions, `[min, max]` mm.
+    pub x_range_mm: [f64; 2],
+    /// Accepted tool speed, mm/s (symmetric).
+    pub v_max_mm_s: f64,
+    /// Accepted measured force, N (symmetric).
+    pub f_max_n: f64,
+}
+
+impl Default for UdpDeviceSection {
+    fn default() -> Self {
+        UdpDeviceSection {
+            bind: SocketAddr::from(([127, 0, 0, 1], 7092)),
+            peer: SocketAddr::from(([127, 0, 0, 1], 7093)),
+            allow_remote: false,
+            timeout_ms: 100.0,
+            x_range_mm: [-100.0, 100.0],
+            v_max_mm_s: 1000.0,
+            f_max_n: 100.0,
+        }
+    }
+}
+
+impl UdpDeviceSection {
+    fn keys(&self) -> SectionKeys {
+        SectionKeys {
+            endpoint: EndpointConfig {
+                bind: self.bind,
+                peer: self.peer,
+                allow_remote: self.allow_remote,
+                timeout_ms: self.timeout_ms,
+            },
+            x_range_mm: self.x_range_mm,
+            v_max_mm_s: self.v_max_mm_s,
+        }
+    }
+
+    /// The accepted ranges of `RobotState` fields.
+    pub fn limits(&self) -> Limits {
+        self.keys().limits(Bounds::symmetric(self.f_max_n, "N"))
+    }
+
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.keys().validate()?;
+        positive("f_max_n", self.f_max_n, "N")?;
+        Ok(())
+    }
+}
+
+/// The robot controller, for the bridge's log lines.
+const ROBOT: Device = Device {
+    name: "robot controller",
+    sends: Kind::RobotState,
+    when_silent: "holding the target, nothing goes to the master",
+    when_heard: "sampling it",
+};
+
+/// The external robot controller.
+#[derive(Debug)]
+pub struct UdpRobot {
+    link: StationLink,
+    target_mm: Option<f64>,
+}
+
+impl UdpRobot {
+    /// Binds the bridge at station time `now_us`.
+    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
+        let link = StationLink::open(&section.keys().endpoint, ROBOT, section.limits(), now_us)?;
+        Ok(UdpRobot {
+            link,
+            target_mm: None,
+        })
+    }
+
+    /// The sample for this tick: the newest valid packet; none on a tick without one (the
+    /// last target is sent again); a non-finite sample (the core's "sensor failed") once
+    /// silent.
+    pub fn sample(&mut self, now_us: u64) -> Option<SlaveSample> {
+        let fresh = match self.link.poll(now_us) {
+            Some(Payload::RobotState(r)) => Some(SlaveSample {
+                x_mm: r.x_mm,
+                xdot_mm_s: r.v_mm_s,
+                force_n: r.f_n,
+            }),
+            _ => None,
+        };
+        if fresh.is_some() {
+            return fresh;
+        }
+        if self.link.is_silent() {
+            return Some(SlaveSample {
+                x_mm: f64::NAN,
+                xdot_mm_s: f64::NAN,
+                force_n: f64::NAN,
+            });
+        }
+        // No sample this tick: the core does not act, the controller keeps its target.
+        self.send_target();
+        None
+    }
+
+    /// The core's new position target, mm: sent now.
+    pub fn actuate(&mut self, x_target_mm: f64) {
+        self.target_mm = Some(x_target_mm);
+        self.send_target();
+    }
+
+    fn send_target(&mut self) {
+        if let Some(x_cmd_mm) = self.target_mm {
+            self.link.send(Payload::Command(Command { x_cmd_mm }));
+        }
+    }
+
+    /// The bridge's counters.
+    pub fn counters(&self) -> BridgeCounters {
+        self.link.counters()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::net::UdpSocket;
+    use std::time::{Duration, Instant};
+    use teleop_wire::bridge::{decode, encode, Packet, RobotState};
+
+    #[test]
+    fn the_device_flag_and_the_file_choose_the_bridge() {
+        use crate::slave::cli::Cli;
+        use clap::Parser;
+        use teleop_wire::bridge::DeviceKind;
+        let cli = Cli::parse_from(["slave-station", "--device", "udp"]);
+        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Udp);
+        let cli = Cli::parse_from(["slave-station"]);
+        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Sim);
+        assert!(Cli::try_parse_from(["slave-station", "--device", "usb"]).is_err());
+        let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
+        let file = super::super::config_file::SlaveFile::parse(text, "x.toml").unwrap();
+        assert_eq!(file.devices.kind, DeviceKind::Udp);
+        let e = file.validate().unwrap_err().to_string();
+        assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
+        let typo = "[devices.udp]\ntimeout = 5.0\n";
+        let e = super::super::config_file::SlaveFile::parse(typo, "x.toml").unwrap_err();
+        assert!(format!("{e:#}").contains("timeout"), "{e:#}");
+    }
+
+    #[test]
+    fn bad_sections_are_refused_by_key() {
+        UdpDeviceSection::default().validate().unwrap();
+        let e = |s: UdpDeviceSection| s.validate().unwrap_err().to_string();
+        let s = e(UdpDeviceSection {
+            bind: "0.0.0.0:7092".parse().unwrap(),
+            ..Default::default()
+        });
+        assert!(
+            s.starts_with("[devices.udp] bind = 0.0.0.0:7092: expected a loopback"),
+            "{s}"
+        );
+        assert!(e(UdpDeviceSection {
+            f_max_n: -1.0,
+            ..Default::default()
+        })
+        .contains("f_max_n = -1"));
+        assert!(e(UdpDeviceSection {
+            x_range_mm: [f64::NAN, 1.0],
+            ..Default::default()
+        })
+        .contains("x_range_mm"));
+    }
+
+    #[test]
+    fn samples_skip_quiet_ticks_fail_when_silent_and_commands_repeat() {
+        let robot = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let section = UdpDeviceSection {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: robot.local_addr().unwrap(),
+            ..Default::default()
+        };
+        let mut udp = UdpRobot::open(&section, 0).unwrap();
+        robot.connect(udp.link.local_addr().unwrap()).unwrap();
+        assert_eq!(udp.sample(0), None, "nothing yet, within the timeout");
+        let send = |seq, f_n| {
+            let p = Packet {
+                seq,
+                t_us: 0,
+                payload: Payload::RobotState(RobotState {
+                    x_mm: 2.0,
+                    v_mm_s: 0.5,
+                    f_n,
+                }),
+            };
+            robot.send(&encode(&p)).unwrap();
+        };
+        send(1, 1e6); // beyond f_max_n: refused
+        send(2, 1.5);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let mut s = udp.sample(5_000);
+        while s.is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
+            s = udp.sample(5_000);
+        }
+        assert_eq!(
+            s,
+            Some(SlaveSample {
+                x_mm: 2.0,
+                xdot_mm_s: 0.5,
+                force_n: 1.5
+            })
+        );
+        assert_eq!(udp.counters().by_reason.out_of_range, 1);
+        udp.actuate(2.25);
+        assert_eq!(udp.sample(10_000), None, "a quiet tick");
+        assert_eq!(udp.sample(105_000), None, "still within the timeout");
+        let s = udp.sample(105_001).expect("silent: a failed sample");
+        assert!(s.x_mm.is_nan() && s.force_n.is_nan());
+        robot
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        let mut buf = [0; 64];
+        for t_us in [5_000, 10_000, 105_000] {
+            let n = robot.recv(&mut buf).unwrap();
+            let p = decode(&buf[..n], Kind::Command, &Limits::WIRE).unwrap();
+            assert_eq!(p.payload, Payload::Command(Command { x_cmd_mm: 2.25 }));
+            assert_eq!(p.t_us, t_us);
+        }
+    }
+}

@@ -1,0 +1,270 @@
+//! The slave station's TOML file: sections, defaults, loading and validation.
+//!
+//! `slave-station --print-default-config` prints [`DEFAULT_TOML`], which documents every
+//! key (unit, default, meaning) and parses back to [`SlaveFile::default`] (a test checks
+//! both). Unknown keys are refused by name (every section is `deny_unknown_fields`), and
+//! [`SlaveFile::validate`] checks every value, naming the section and key.
+
+use anyhow::{bail, Context};
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use teleop_api::http_section::{HttpSection, Slave};
+use teleop_sim::environment::{presets::PRESETS, Environment};
+use teleop_sim::robot::RobotConfig;
+use teleop_sim::sensor::SensorConfig;
+use teleop_slave_core::config::SlaveConfig;
+
+/// The documented default configuration.
+pub const DEFAULT_TOML: &str = include_str!("default.toml");
+
+/// The whole file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlaveFile {
+    /// `[network]`: where to listen, and the certificates.
+    pub network: NetworkSection,
+    /// `[log]`: the status line.
+    pub log: LogSection,
+    /// `[station]`: the core's configuration ([`SlaveConfig`]).
+    pub station: SlaveConfig,
+    /// `[devices]`: robot and force sensor.
+    pub devices: DevicesSection,
+    /// `[environment]`: the simulated tissue.
+    pub environment: EnvironmentSection,
+    /// `[record]`: the MCAP recording.
+    pub record: RecordSection,
+    /// `[http]`: the HTTP API.
+    pub http: HttpSection<Slave>,
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    /// Record to this MCAP file (absent: no recording).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathBuf>,
+}
+
+/// `[network]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkSection {
+    /// The listening address.
+    pub listen: SocketAddr,
+    /// Directory with `ca.pem`, `slave.pem`, `slave.key`.
+    pub cert_dir: PathBuf,
+}
+
+impl Default for NetworkSection {
+    fn default() -> Self {
+        NetworkSection {
+            listen: SocketAddr::from(([127, 0, 0, 1], 4433)),
+            cert_dir: "certs".into(),
+        }
+    }
+}
+
+/// `[log]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogSection {
+    /// Seconds between status lines; 0 = none.
+    pub status_every_s: f64,
+}
+
+impl Default for LogSection {
+    fn default() -> Self {
+        LogSection {
+            status_every_s: 1.0,
+        }
+    }
+}
+
+/// `[devices]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DevicesSection {
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// `sim` (the simulated robot, sensor and tissue) or `udp` (an external robot
+    /// controller, `[devices.udp]`).
+    pub kind: teleop_wire::bridge::DeviceKind,
+    /// `[devices.robot]`.
+    pub robot: RobotConfig,
+    /// `[devices.sensor]`.
+    pub sensor: SensorConfig,
+    /// `[devices.udp]`: the bridge to an external robot controller.
+    pub udp: super::bridge::UdpDeviceSection,
+}
+
+impl Default for DevicesSection {
+    fn default() -> Self {
+        DevicesSection {
+            seed: 1,
+            robot: RobotConfig {
+                x0_mm: -5.0,
+                ..RobotConfig::default()
+            },
+            sensor: SensorConfig::default(),
+            kind: Default::default(),
+            udp: Default::default(),
+        }
+    }
+}
+
+/// `[environment]`: exactly one of `preset` and `file` (a missing section means the `foam`
+/// preset; a section names its own choice, so neither key defaults inside it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSection {
+    /// A preset name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// An environment TOML file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<PathBuf>,
+}
+
+impl Default for EnvironmentSection {
+    fn default() -> Self {
+        EnvironmentSection {
+            preset: Some("foam".into()),
+            file: None,
+        }
+    }
+}
+
+impl EnvironmentSection {
+    /// `--env`: a preset name, or a path ending in `.toml`.
+    pub fn from_flag(spec: &str) -> Self {
+        if spec.ends_with(".toml") {
+            EnvironmentSection {
+                preset: None,
+                file: Some(spec.into()),
+            }
+        } else {
+            EnvironmentSection {
+                preset: Some(spec.into()),
+                file: None,
+            }
+        }
+    }
+
+    /// The environment, with a name for the log.
+    pub fn load(&self) -> anyhow::Result<(String, Environment)> {
+        match (&self.preset, &self.file) {
+            (Some(name), None) => {
+                let env = Environment::preset(name).map_err(|_| {
+                    anyhow::anyhow!(
+                        "[environment] preset = {name:?}: expected one of {} (or file = \"X.toml\")",
+                        PRESETS.join(", ")
+                    )
+                })?;
+                Ok((name.clone(), env))
+            }
+            (None, Some(path)) => {
+                let text = std::fs::read_to_string(path).with_context(|| {
+                    format!("[environment] file = {:?}: cannot be read", path.display())
+                })?;
+                let env = Environment::from_toml_str(&text)
+                    .with_context(|| format!("[environment] file = {:?}", path.display()))?;
+                Ok((path.display().to_string(), env))
+            }
+            (Some(_), Some(_)) => bail!("[environment]: give `preset` or `file`, not both"),
+            (None, None) => bail!(
+                "[environment]: give `preset` ({}) or `file`",
+                PRESETS.join(", ")
+            ),
+        }
+    }
+}
+
+impl SlaveFile {
+    /// Parses `text` (from `origin`, for messages) without validating values.
+    pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
+        toml::from_str(text).with_context(|| format!("{origin}: not a valid slave configuration"))
+    }
+
+    /// Reads and parses a file.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the configuration {}", path.display()))?;
+        SlaveFile::parse(&text, &path.display().to_string())
+    }
+
+    /// Checks every value (and loads the environment once); the error names the section and
+    /// key.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.station
+            .validate()
+            .map_err(|e| anyhow::anyhow!("[station] {e}"))?;
+        self.devices
+            .robot
+            .validate()
+            .map_err(|e| anyhow::anyhow!("[devices.robot] {e}"))?;
+        let s = &self.devices.sensor;
+        s.validate()
+            .map_err(|e| anyhow::anyhow!("[devices.sensor] {e}"))?;
+        self.devices.udp.validate()?;
+        let reading_hz = s.sample_rate_hz / s.block as f64;
+        if (reading_hz - self.station.rate_hz).abs() > 1e-9 * self.station.rate_hz {
+            bail!(
+                "[devices.sensor] sample_rate_hz / block = {} / {} = {reading_hz} Hz: expected \
+                 the control rate, [station] rate_hz = {} Hz (one reading per tick)",
+                s.sample_rate_hz,
+                s.block,
+                self.station.rate_hz
+            );
+        }
+        if !(self.log.status_every_s >= 0.0 && self.log.status_every_s.is_finite()) {
+            bail!(
+                "[log] status_every_s = {}: expected seconds >= 0",
+                self.log.status_every_s
+            );
+        }
+        self.environment.load()?;
+        self.http.listen()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_documented_default_parses_back_to_the_defaults_and_lists_every_key() {
+        let parsed = SlaveFile::parse(DEFAULT_TOML, "default.toml").unwrap();
+        assert_eq!(parsed, SlaveFile::default());
+        let written: toml::Value = toml::from_str(DEFAULT_TOML).unwrap();
+        let defaults = toml::Value::try_from(SlaveFile::default()).unwrap();
+        assert_eq!(written, defaults);
+        parsed.validate().unwrap();
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_named() {
+        let e = SlaveFile::parse("[station.safety]\nhold_ms = 1.0\n", "x.toml").unwrap_err();
+        assert!(format!("{e:#}").contains("hold_ms"), "{e:#}");
+        let f = SlaveFile::parse("[station]\nfilter_hz = 500.0\n", "x").unwrap();
+        let e = f.validate().unwrap_err().to_string();
+        assert!(e.contains("[station]") && e.contains("filter_hz"), "{e}");
+        let f = SlaveFile::parse("[devices.sensor]\nblock = 10\n", "x").unwrap();
+        assert!(f.validate().unwrap_err().to_string().contains("rate_hz"));
+        let f = SlaveFile::parse("[environment]\npreset = \"jelly\"\n", "x").unwrap();
+        let e = f.validate().unwrap_err().to_string();
+        assert!(e.contains("jelly") && e.contains("tissue"), "{e}");
+        let f = SlaveFile::parse("[http]\nlisten = \"7081\"\n", "x").unwrap();
+        let e = f.validate().unwrap_err().to_string();
+        assert!(e.contains("[http] listen") && e.contains("\"7081\""), "{e}");
+        let both = "[environment]\npreset = \"foam\"\nfile = \"x.toml\"\n";
+        let f = SlaveFile::parse(both, "x").unwrap();
+        assert!(f.validate().unwrap_err().to_string().contains("not both"));
+        assert_eq!(
+            EnvironmentSection::from_flag("t.toml").file,
+            Some(PathBuf::from("t.toml"))
+        );
+    }
+}

@@ -1,0 +1,54 @@
+//! # teleop-protocol — what travels between the stations
+//!
+//! One job: the wire messages (position commands downstream; parameters, forces and wave
+//! variables upstream; control messages on a reliable stream), their envelope (version,
+//! sequence number, sender timestamp), the one codec module (bincode 2, fixed-width
+//! little-endian) and validation of every received value. Later also the QUIC link helpers.
+//!
+//! - [`message`]: the messages, their fields and units ([`Message`]);
+//! - [`mode`]: the feedback [`Mode`];
+//! - [`envelope`]: the [`Envelope`] and [`PROTOCOL_VERSION`];
+//! - [`codec`]: [`encode`] and [`decode`], the only code that knows the byte format;
+//! - [`validate`]: the accepted ranges, as constants, and the [`Validate`] checks;
+//! - [`error`]: [`DecodeError`], [`ValidationError`], [`ParseModeError`].
+//!
+//! [`decode`] returns only validated envelopes: a NaN, an infinity, an out-of-range value,
+//! another version or a malformed datagram comes back as a typed error that names the field,
+//! the value and what was expected, so nothing invalid can reach an actuator.
+//!
+//! ```
+//! use teleop_wire::{decode, encode, Envelope, ForceSample, Message};
+//!
+//! let sent = Envelope::new(7, 1_250, Message::ForceSample(ForceSample {
+//!     force_n: 0.8,
+//!     x_s_mm: 12.5,
+//!     xdot_s_mm_s: -3.0,
+//! }));
+//! let bytes = encode(&sent);
+//! assert_eq!(decode(&bytes), Ok(sent));
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod bridge;
+pub mod codec;
+pub mod envelope;
+pub mod error;
+pub mod message;
+pub mod mode;
+pub mod sequence;
+pub mod validate;
+pub mod wire;
+
+pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
+pub use envelope::{Envelope, PROTOCOL_VERSION};
+pub use error::{DecodeError, ParseModeError, ValidationError};
+pub use message::{
+    Channel, ClockSample, ContactParams, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
+    Hello, Message, ModeAck, ModeSwitch, ParameterUpdate, PositionCommand, Role, SessionId,
+    WaveDirection, WaveVariable, TOOL_AXIS,
+};
+pub use mode::Mode;
+pub use sequence::{NewestWins, SeqCounter};
+pub use validate::{Bounds, Validate};
+pub use wire::{Transmit, Wire, WireCounters};
