@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""An independent, deliberately plain implementation of ESTIMATION.md in numpy.
+"""An independent, deliberately plain implementation of docs/ESTIMATION.md in numpy.
 
 It exists to cross-check `teleop-lab estimate` and `teleop-lab analyze`: it shares no code
 with the Rust implementation and follows the document's wording line by line (the a1..a4
