@@ -7,32 +7,11 @@
 
 use libfuzzer_sys::fuzz_target;
 use teleop_link::datagrams::DatagramFilter;
-use teleop_wire::{
-    decode, encode, Channel, ContactParams, Message, Validate, Wire, PROTOCOL_VERSION,
-};
+use teleop_wire::{decode, encode, Channel, Validate, Wire, PROTOCOL_VERSION};
 
-/// Every f64 a message carries, read field by field (independently of `validate`).
-fn floats(m: &Message) -> Vec<f64> {
-    match m {
-        Message::PositionCommand(p) => p.x_mm.iter().chain(&p.xdot_mm_s).copied().collect(),
-        Message::ParameterUpdate(u) => {
-            let mut v = match u.params {
-                ContactParams::Kv { k, b } => vec![k, b],
-                ContactParams::Hc { k, b, n } => vec![k, b, n],
-            };
-            v.extend([u.surface_mm, u.lambda, u.e_est_n, u.confidence]);
-            v
-        }
-        Message::ForceSample(f) => vec![f.force_n, f.x_s_mm, f.xdot_s_mm_s],
-        Message::WaveVariable(w) => vec![w.value, w.integral, w.x_mm, w.b_n_s_mm],
-        Message::Hello(_)
-        | Message::ModeSwitch(_)
-        | Message::ModeAck(_)
-        | Message::EStop(_)
-        | Message::Reset
-        | Message::Heartbeat(_) => Vec::new(),
-    }
-}
+#[path = "../../wire/tests/support/floats.rs"]
+mod floats;
+use floats::floats;
 
 fuzz_target!(|data: &[u8]| {
     let decoded = decode(data);

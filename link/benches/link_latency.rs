@@ -29,6 +29,9 @@
 //!
 //! Loopback only; nothing is asserted (DESIGN.md §10): it prints figures.
 
+#[path = "../../tools/bench/host.rs"]
+mod host;
+use host::{loadavg, machine, process_cpu_ns, thread_cpu_ns};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -485,47 +488,4 @@ impl Samples {
     fn process_cpu_share(&self) -> f64 {
         self.process_cpu_ns as f64 / self.process_wall_ns.max(1) as f64
     }
-}
-
-/// CPU time of the calling thread, ns (`/proc/thread-self/schedstat`: time on a CPU).
-fn thread_cpu_ns() -> u64 {
-    schedstat_ns("/proc/thread-self/schedstat")
-}
-
-/// CPU time of every thread of this process now, ns.
-fn process_cpu_ns() -> u64 {
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
-        return 0;
-    };
-    tasks
-        .filter_map(Result::ok)
-        .map(|t| schedstat_ns(&t.path().join("schedstat").to_string_lossy()))
-        .sum()
-}
-
-fn schedstat_ns(path: &str) -> u64 {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse().ok())
-        .unwrap_or(0)
-}
-
-fn machine() -> String {
-    let cores = thread::available_parallelism().map_or(0, |n| n.get());
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_owned())
-        })
-        .unwrap_or_else(|| "?".to_owned());
-    format!("{cores} cores, {cpu}")
-}
-
-fn loadavg() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".to_owned())
 }

@@ -18,32 +18,10 @@ mod support;
 
 use proptest::prelude::*;
 use std::path::Path;
+use support::floats::floats;
 use teleop_link::control_stream::{FrameDecoder, MAX_FRAME_LEN};
 use teleop_link::datagrams::DatagramFilter;
 use teleop_wire::*;
-
-/// Every f64 a message carries, field by field (independently of `validate`).
-fn floats(m: &Message) -> Vec<f64> {
-    match m {
-        Message::PositionCommand(p) => p.x_mm.iter().chain(&p.xdot_mm_s).copied().collect(),
-        Message::ParameterUpdate(u) => {
-            let mut v = match u.params {
-                ContactParams::Kv { k, b } => vec![k, b],
-                ContactParams::Hc { k, b, n } => vec![k, b, n],
-            };
-            v.extend([u.surface_mm, u.lambda, u.e_est_n, u.confidence]);
-            v
-        }
-        Message::ForceSample(f) => vec![f.force_n, f.x_s_mm, f.xdot_s_mm_s],
-        Message::WaveVariable(w) => vec![w.value, w.integral, w.x_mm, w.b_n_s_mm],
-        Message::Hello(_)
-        | Message::ModeSwitch(_)
-        | Message::ModeAck(_)
-        | Message::EStop(_)
-        | Message::Reset
-        | Message::Heartbeat(_) => Vec::new(),
-    }
-}
 
 /// The decoder's contract for one input; `Err` describes the breach.
 fn check_decode(bytes: &[u8]) -> Result<Option<Envelope>, String> {

@@ -10,12 +10,15 @@
 //!    that no kernel buffer overflows), direct and through the relay at 0 ms.
 //!
 //! ```text
-//! cargo bench -p teleop-netem --bench relay              # full run, writes netem/BENCH_RESULTS.md
-//! cargo bench -p teleop-netem --bench relay -- --quick   # 1 s per case, writes nothing
+//! cargo bench -p teleop-netem-relay --bench relay              # full run, writes netem/BENCH_RESULTS.md
+//! cargo bench -p teleop-netem-relay --bench relay -- --quick   # 1 s per case, writes nothing
 //! ```
 //!
 //! Loopback only. Timing is never asserted: this prints figures (DESIGN.md §10).
 
+#[path = "../../tools/bench/host.rs"]
+mod host;
+use host::{loadavg, machine};
 use std::fmt::Write as _;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -29,7 +32,7 @@ use teleop_netem_relay::clock::{sleep_until, Clock};
 use teleop_netem_relay::http::{self, NetemApi};
 use teleop_netem_relay::{Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
 
-const COMMAND: &str = "cargo bench -p teleop-netem --bench relay";
+const COMMAND: &str = "cargo bench -p teleop-netem-relay --bench relay";
 const DELAY_MS: f64 = 50.0;
 const RATE_HZ: u64 = 1_000;
 const PAYLOAD: usize = 64;
@@ -410,23 +413,6 @@ fn throughput_run(count: u64, through_relay: bool) -> ThroughputRun {
     }
 }
 
-fn machine() -> String {
-    let cores = thread::available_parallelism().map_or(0, |n| n.get());
-    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_else(|_| "?".to_owned());
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_owned())
-        })
-        .unwrap_or_else(|| "?".to_owned());
-    format!("{cores} cores, {cpu}, Linux {kernel}")
-}
-
 fn utc_now() -> String {
     std::process::Command::new("date")
         .args(["-u", "+%Y-%m-%d %H:%M UTC"])
@@ -435,13 +421,6 @@ fn utc_now() -> String {
         .and_then(|o| String::from_utf8(o.stdout).ok())
         .map(|s| s.trim().to_owned())
         .unwrap_or_else(|| "?".to_owned())
-}
-
-/// The 1, 5 and 15 min load averages: other processes compete for the 2 cores.
-fn loadavg() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".to_owned())
 }
 
 fn report(

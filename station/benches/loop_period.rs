@@ -30,7 +30,10 @@
 //!
 //! Nothing is asserted (DESIGN.md §10): it prints figures.
 
-use std::path::{Path, PathBuf};
+#[path = "../../tools/bench/host.rs"]
+mod host;
+use host::{loadavg, machine, schedstat_ns, thread_cpu_ns};
+use std::path::PathBuf;
 use std::thread;
 use std::time::{Duration, Instant};
 
@@ -281,20 +284,6 @@ fn quantile_us(v: &[u64], q: f64) -> f64 {
     v[rank - 1] as f64 / 1_000.0
 }
 
-/// The thread's time on a CPU, ns, from a `schedstat` file (None if unreadable).
-fn schedstat_ns(path: &Path) -> Option<u64> {
-    std::fs::read_to_string(path)
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
-}
-
-fn thread_cpu_ns() -> u64 {
-    schedstat_ns(Path::new("/proc/thread-self/schedstat")).unwrap_or(0)
-}
-
 /// Prints the CPU share of thread `name` of process `pid` over `over`.
 fn measure_thread_of(pid: &str, name: &str, over: Duration) {
     let tasks = PathBuf::from(format!("/proc/{pid}/task"));
@@ -335,24 +324,4 @@ fn measure_thread_of(pid: &str, name: &str, over: Duration) {
             "MISSED"
         }
     );
-}
-
-fn machine() -> String {
-    let cores = thread::available_parallelism().map_or(0, |n| n.get());
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_owned())
-        })
-        .unwrap_or_else(|| "?".to_owned());
-    format!("{cores} cores, {cpu}")
-}
-
-fn loadavg() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".to_owned())
 }

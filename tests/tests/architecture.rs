@@ -16,7 +16,15 @@ const PURE: [(&str, &str); 6] = [
 
 /// Packages a pure crate must not depend on, directly or through another crate.
 const FORBIDDEN: [&str; 9] = [
-    "tokio", "quinn", "quinn-proto", "rustls", "axum", "hyper", "mio", "socket2", "getrandom",
+    "tokio",
+    "quinn",
+    "quinn-proto",
+    "rustls",
+    "axum",
+    "hyper",
+    "mio",
+    "socket2",
+    "getrandom",
 ];
 
 /// What a pure crate's own source must not call: the OS clock, sockets, threads, OS randomness.
@@ -124,5 +132,8 @@ fn no_crate_has_an_import_cycle_between_its_modules() {
         "module cycles (tools/module_cycles.py):\n{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("no module cycles"), "unexpected output: {text}");
+    assert!(
+        text.contains("no module cycles"),
+        "unexpected output: {text}"
+    );
 }

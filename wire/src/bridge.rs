@@ -26,7 +26,8 @@
 //! assert_eq!(decode(&bytes, Kind::Stylus, &Limits::WIRE), Ok(sent));
 //! ```
 
-use crate::validate::{Bounds, FORCE_N, POSITION_MM, VELOCITY_MM_S};
+use crate::error::ValidationError;
+use crate::validate::{self, Bounds, FORCE_N, POSITION_MM, VELOCITY_MM_S};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -421,26 +422,10 @@ pub enum BridgeError {
         /// Their value, little-endian.
         value: u16,
     },
-    /// A NaN or an infinity.
-    #[error("{field} is {value}, expected a finite number in {expected}")]
-    NotFinite {
-        /// `Kind.field`.
-        field: &'static str,
-        /// The value found.
-        value: f64,
-        /// The accepted range.
-        expected: Bounds,
-    },
-    /// A finite value outside its limits.
-    #[error("{field} = {value} is out of range, expected {expected}")]
-    OutOfRange {
-        /// `Kind.field`.
-        field: &'static str,
-        /// The value found.
-        value: f64,
-        /// The accepted range.
-        expected: Bounds,
-    },
+    /// A NaN, an infinity or a finite value outside its limits (`Kind.field`, the value and
+    /// the accepted range), as the envelope validation words it.
+    #[error(transparent)]
+    Value(#[from] ValidationError),
     /// A sequence number not after the newest accepted one.
     #[error("sequence number {seq} is not after the newest accepted, {newest} (old or duplicate)")]
     StaleSequence {
@@ -472,8 +457,8 @@ impl BridgeError {
             BridgeError::UnsupportedVersion { .. } => Reason::Version,
             BridgeError::UnknownKind { .. } | BridgeError::UnexpectedKind { .. } => Reason::Kind,
             BridgeError::Reserved { .. } => Reason::Reserved,
-            BridgeError::NotFinite { .. } => Reason::NonFinite,
-            BridgeError::OutOfRange { .. } => Reason::OutOfRange,
+            BridgeError::Value(ValidationError::NotFinite { .. }) => Reason::NonFinite,
+            BridgeError::Value(_) => Reason::OutOfRange,
             BridgeError::StaleSequence { .. } => Reason::Stale,
         }
     }
@@ -588,21 +573,7 @@ pub fn decode(bytes: &[u8], expected: Kind, limits: &Limits) -> Result<Packet, B
 pub fn check(payload: &Payload, limits: &Limits) -> Result<(), BridgeError> {
     let (fields, n) = payload.fields();
     for &(field, value) in &fields[..n] {
-        let expected = limits.for_field(field);
-        if !value.is_finite() {
-            return Err(BridgeError::NotFinite {
-                field,
-                value,
-                expected,
-            });
-        }
-        if !expected.contains(value) {
-            return Err(BridgeError::OutOfRange {
-                field,
-                value,
-                expected,
-            });
-        }
+        validate::check(field, value, limits.for_field(field))?;
     }
     Ok(())
 }

@@ -2,6 +2,8 @@
 //! exact wire bytes written out by hand, field by field, from the format in `codec.rs`.
 #![allow(dead_code)]
 
+pub mod floats;
+
 use teleop_wire::*;
 
 /// The 18-byte header every sample uses unless it says otherwise:
