@@ -174,6 +174,19 @@ mod tests {
         }
     }
 
+    /// Mean, variance and lag-1 autocovariance of a series.
+    fn moments(xs: &[f64]) -> (f64, f64, f64) {
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        let cov = xs
+            .windows(2)
+            .map(|w| (w[0] - mean) * (w[1] - mean))
+            .sum::<f64>()
+            / (n - 1.0);
+        (mean, var, cov)
+    }
+
     #[test]
     fn correlation_is_rho_and_spread_is_kept() {
         let rho = 0.8;
@@ -182,13 +195,7 @@ mod tests {
         let xs: Vec<f64> = (0..n)
             .map(|_| jp.sample_ms(2.0, JitterDistribution::Normal, rho))
             .collect();
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        let cov = xs
-            .windows(2)
-            .map(|w| (w[0] - mean) * (w[1] - mean))
-            .sum::<f64>()
-            / (n - 1) as f64;
+        let (mean, var, cov) = moments(&xs);
         assert!(mean.abs() < 0.1, "mean {mean}");
         assert!((var.sqrt() - 2.0).abs() < 0.1, "std {}", var.sqrt());
         assert!(
@@ -205,13 +212,7 @@ mod tests {
         let xs: Vec<f64> = (0..n)
             .map(|_| jp.sample_ms(1.0, JitterDistribution::Uniform, 0.0))
             .collect();
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        let cov = xs
-            .windows(2)
-            .map(|w| (w[0] - mean) * (w[1] - mean))
-            .sum::<f64>()
-            / (n - 1) as f64;
+        let (_, var, cov) = moments(&xs);
         assert!((cov / var).abs() < 0.02, "lag-1 correlation {}", cov / var);
     }
 }

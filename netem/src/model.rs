@@ -195,4 +195,6 @@ struct CopyDraws {
 #[cfg(test)]
 mod proptests;
 #[cfg(test)]
+mod test_packet;
+#[cfg(test)]
 mod tests;

@@ -3,22 +3,9 @@
 
 use proptest::prelude::*;
 
+use super::test_packet::Pkt;
 use super::Netem;
 use crate::config::{GilbertElliott, JitterDistribution, LinkConfig, Loss, MAX_DELAY_MS};
-use crate::payload::Payload;
-
-#[derive(Debug, Clone)]
-struct Pkt {
-    seq: u64,
-    sent_us: u64,
-    len: usize,
-}
-
-impl Payload for Pkt {
-    fn wire_len(&self) -> usize {
-        self.len
-    }
-}
 
 #[derive(Debug, Clone)]
 enum Event {

@@ -1,22 +1,8 @@
 //! Behaviour of the model, each test in virtual time with bounded loops.
 
+use super::test_packet::Pkt;
 use super::Netem;
 use crate::config::{GilbertElliott, JitterDistribution, LinkConfig, Loss};
-use crate::payload::Payload;
-
-/// A test packet: its sequence number, when it was handed in, its size.
-#[derive(Debug, Clone, PartialEq)]
-struct Pkt {
-    seq: u64,
-    sent_us: u64,
-    len: usize,
-}
-
-impl Payload for Pkt {
-    fn wire_len(&self) -> usize {
-        self.len
-    }
-}
 
 /// A delivery: release time (µs) and packet.
 type Delivery = (u64, Pkt);
