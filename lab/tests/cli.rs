@@ -4,14 +4,9 @@
 //! independent numpy implementation of `ESTIMATION.md` that shares no code with this crate.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn lab(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_teleop-lab"))
-        .args(args)
-        .output()
-        .expect("teleop-lab runs")
-}
+mod common;
+use common::lab;
 
 fn data(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))

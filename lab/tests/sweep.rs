@@ -4,29 +4,10 @@
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn lab(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_teleop-lab"))
-        .args(args)
-        .env("TELEOP_NO_PROGRESS", "1")
-        .output()
-        .expect("teleop-lab runs")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let out = lab(args);
-    assert!(
-        out.status.success(),
-        "teleop-lab {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+mod common;
+use common::{lab, ok, p};
 
 /// A small sweep: 2 modes × 2 delays × 2 seeds, 8 s trials, and the uplink comparison (4 more).
 const SMALL: &[&str] = &[

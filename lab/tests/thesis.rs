@@ -1,6 +1,8 @@
 //! `teleop-lab thesis`: the thesis's filter finding on a short sine trial, the thesis's numbers
 //! verbatim in the tables, deterministic output, and one end-to-end run of the binary.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 use teleop_control::model::Model;
@@ -202,16 +204,15 @@ fn lab() -> Command {
 }
 
 fn run_thesis(dir: &Path) {
-    let out = lab()
-        .args(["thesis", "--seeds", "1", "--duration-s", "18", "--out"])
-        .arg(dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = common::ok(&[
+        "thesis",
+        "--seeds",
+        "1",
+        "--duration-s",
+        "18",
+        "--out",
+        common::p(dir),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("thesis: 15/15 trials in"), "{err}");
 }

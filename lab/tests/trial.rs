@@ -1,7 +1,8 @@
 //! Virtual-time trials of the real station cores: determinism, the thesis's central result
 //! (model-mediated feedback beats direct feedback under delay), and mode switches without jumps.
 
-use std::process::Command;
+mod common;
+use common::{ok, p};
 use teleop_lab::trial::{run, summarize, EnvChoice, TrialConfig};
 use teleop_sim::operator::OperatorKind;
 use teleop_wire::Mode;
@@ -21,33 +22,24 @@ fn trial(mode: Mode, delay_ms: f64, seconds: f64) -> TrialConfig {
 #[test]
 fn the_same_seed_gives_byte_identical_summary_json() {
     let dir = tempfile::tempdir().unwrap();
-    let lab = env!("CARGO_BIN_EXE_teleop-lab");
     for name in ["a", "b"] {
-        let out = Command::new(lab)
-            .args([
-                "run",
-                "--mode",
-                "hc",
-                "--delay-ms",
-                "100",
-                "--jitter-ms",
-                "5",
-                "--loss",
-                "0.02",
-                "--duration-s",
-                "12",
-                "--seed",
-                "9",
-                "--out",
-            ])
-            .arg(dir.path().join(name))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        ok(&[
+            "run",
+            "--mode",
+            "hc",
+            "--delay-ms",
+            "100",
+            "--jitter-ms",
+            "5",
+            "--loss",
+            "0.02",
+            "--duration-s",
+            "12",
+            "--seed",
+            "9",
+            "--out",
+            p(&dir.path().join(name)),
+        ]);
     }
     let a = std::fs::read(dir.path().join("a/summary.json")).unwrap();
     assert_eq!(a, std::fs::read(dir.path().join("b/summary.json")).unwrap());
@@ -76,18 +68,13 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         "wall time is not part of the deterministic summary"
     );
     // The records are in the ESTIMATION.md format: `analyze` reads them as they are.
-    let an = Command::new(lab)
-        .args(["analyze", "--slave"])
-        .arg(dir.path().join("a/slave.csv"))
-        .arg("--master")
-        .arg(dir.path().join("a/master.csv"))
-        .output()
-        .unwrap();
-    assert!(
-        an.status.success(),
-        "{}",
-        String::from_utf8_lossy(&an.stderr)
-    );
+    ok(&[
+        "analyze",
+        "--slave",
+        p(&dir.path().join("a/slave.csv")),
+        "--master",
+        p(&dir.path().join("a/master.csv")),
+    ]);
 }
 
 #[test]

@@ -430,8 +430,9 @@ fn write_file(path: &Path, contents: &[u8], secret: bool) -> Result<(), TlsError
 
 /// PEM (RFC 7468): base64 of the DER in 64-column lines between BEGIN/END labels. Written
 /// here because rcgen's `pem` feature is off (see the workspace Cargo.toml); the loader
-/// (rustls-pki-types) reads it back, which the tests check.
-fn pem_encode(label: &str, der: &[u8]) -> String {
+/// (rustls-pki-types) reads it back, which the tests check. Public for tests that write
+/// certificates of their own.
+pub fn pem_encode(label: &str, der: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut b64 = String::with_capacity(der.len().div_ceil(3) * 4);
     for chunk in der.chunks(3) {

@@ -30,6 +30,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use teleop_link::control_stream::{encode_frame, FrameDecoder, PREFACE};
 use teleop_link::datagrams::{DatagramFilter, DatagramRejection};
+use teleop_link::tls::pem_encode;
 use teleop_link::{keygen, keygen_with, KeygenOptions, TlsIdentity, Validity};
 use teleop_tests::{
     assert_slave_refused, http_addr, log_field, start_master, start_slave, Process,
@@ -641,32 +642,6 @@ fn an_expired_master_certificate_is_refused_by_the_slave() {
     assert_slave_refused(&slave, "its certificate has expired", WAIT);
 }
 
-/// PEM armour for DER bytes (rcgen's PEM writer needs a feature the workspace leaves off).
-fn pem(label: &str, der: &[u8]) -> String {
-    const B64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut b64 = String::new();
-    for chunk in der.chunks(3) {
-        let n = chunk
-            .iter()
-            .enumerate()
-            .fold(0u32, |n, (i, &b)| n | u32::from(b) << (16 - 8 * i));
-        for i in 0..4 {
-            if i <= chunk.len() {
-                b64.push(B64[(n >> (18 - 6 * i) & 63) as usize] as char);
-            } else {
-                b64.push('=');
-            }
-        }
-    }
-    let mut out = format!("-----BEGIN {label}-----\n");
-    for line in b64.as_bytes().chunks(64) {
-        out.push_str(std::str::from_utf8(line).unwrap());
-        out.push('\n');
-    }
-    out.push_str(&format!("-----END {label}-----\n"));
-    out
-}
-
 #[test]
 fn a_self_signed_master_certificate_is_refused_by_the_slave() {
     // The master trusts our CA (so it would accept our slave) but presents a certificate it
@@ -679,10 +654,14 @@ fn a_self_signed_master_certificate_is_refused_by_the_slave() {
     let mut params = rcgen::CertificateParams::new(vec!["master".to_owned()]).unwrap();
     params.extended_key_usages = vec![rcgen::ExtendedKeyUsagePurpose::ClientAuth];
     let cert = params.self_signed(&key).unwrap();
-    std::fs::write(own.join("master.pem"), pem("CERTIFICATE", cert.der())).unwrap();
+    std::fs::write(
+        own.join("master.pem"),
+        pem_encode("CERTIFICATE", cert.der()),
+    )
+    .unwrap();
     std::fs::write(
         own.join("master.key"),
-        pem("PRIVATE KEY", &key.serialize_der()),
+        pem_encode("PRIVATE KEY", &key.serialize_der()),
     )
     .unwrap();
     // The files load as an identity: the refusal below is the handshake's, not a bad file.
