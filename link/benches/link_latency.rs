@@ -21,10 +21,10 @@
 //! cost of sending) and of the whole process during each transport's runs.
 //!
 //! ```text
-//! cargo bench -p teleop-protocol --bench link_latency              # 10 rounds × 1000 each
-//! cargo bench -p teleop-protocol --bench link_latency -- --quick   # 2 rounds × 500 each
-//! cargo bench -p teleop-protocol --bench link_latency -- --rounds 20 --per-round 1000
-//! cargo bench -p teleop-protocol --bench link_latency -- --workers 1   # 1-worker runtimes
+//! cargo bench -p teleop-link --bench link_latency              # 10 rounds × 1000 each
+//! cargo bench -p teleop-link --bench link_latency -- --quick   # 2 rounds × 500 each
+//! cargo bench -p teleop-link --bench link_latency -- --rounds 20 --per-round 1000
+//! cargo bench -p teleop-link --bench link_latency -- --workers 1   # 1-worker runtimes
 //! ```
 //!
 //! Loopback only; nothing is asserted (DESIGN.md §10): it prints figures.

@@ -817,7 +817,7 @@ async fn offer_through_lossy_path(congestion: CongestionControl, seed: u64) -> T
 
 /// The measurement behind `CongestionControl::Fixed` being the default: quinn's CUBIC
 /// against the fixed window, side by side, on the same impaired path. Prints both
-/// (`cargo test -p teleop-protocol --test link congestion -- --nocapture`).
+/// (`cargo test -p teleop-link --test link congestion -- --nocapture`).
 #[test]
 fn congestion_window_does_not_throttle_1khz_datagrams_under_loss() {
     run(Duration::from_secs(40), async {

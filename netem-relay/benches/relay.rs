@@ -10,7 +10,7 @@
 //!    that no kernel buffer overflows), direct and through the relay at 0 ms.
 //!
 //! ```text
-//! cargo bench -p teleop-netem-relay --bench relay              # full run, writes netem/BENCH_RESULTS.md
+//! cargo bench -p teleop-netem-relay --bench relay              # full run, writes netem-relay/BENCH_RESULTS.md
 //! cargo bench -p teleop-netem-relay --bench relay -- --quick   # 1 s per case, writes nothing
 //! ```
 //!

@@ -23,9 +23,9 @@
 //! (`--thread NAME`, default `haptic-loop`, the master's) over `--seconds S` (default 10).
 //!
 //! ```text
-//! cargo bench -p teleop-runtime --bench loop_period                 # 5 rounds × 2000 ticks
-//! cargo bench -p teleop-runtime --bench loop_period -- --quick      # 2 rounds × 500 ticks
-//! cargo bench -p teleop-runtime --bench loop_period -- --pid "$(pgrep -n master-station)"
+//! cargo bench -p teleop-station --bench loop_period                 # 5 rounds × 2000 ticks
+//! cargo bench -p teleop-station --bench loop_period -- --quick      # 2 rounds × 500 ticks
+//! cargo bench -p teleop-station --bench loop_period -- --pid "$(pgrep -n master-station)"
 //! ```
 //!
 //! Nothing is asserted (DESIGN.md §10): it prints figures.

@@ -10,8 +10,8 @@
 //!   `--device udp` and follows the `Command` targets it gets back.
 //!
 //! ```text
-//! cargo run -p teleop-protocol --example bridge_device -- --role slave
-//! cargo run -p teleop-protocol --example bridge_device -- --role master --duration-s 60
+//! cargo run -p teleop-station --example bridge_device -- --role slave
+//! cargo run -p teleop-station --example bridge_device -- --role master --duration-s 60
 //! ```
 //!
 //! Flags: `--role master|slave`, `--bind ADDR` (this process; default 127.0.0.1:7091 for

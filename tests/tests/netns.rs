@@ -219,7 +219,7 @@ fn master_relay_and_slave_on_three_hosts_talk_only_through_the_relay() {
     };
     let slave_exe: PathBuf = binary("slave-station", "slave-station");
     let master_exe: PathBuf = binary("master-station", "master-station");
-    let netem_exe: PathBuf = binary("teleop-netem", "netem");
+    let netem_exe: PathBuf = binary("teleop-netem-relay", "netem");
     let lab_exe: PathBuf = binary("teleop-lab", "teleop-lab");
 
     let dir = tempfile::tempdir().unwrap();

@@ -31,7 +31,7 @@ pub const MASTER: Program = Program {
 };
 /// The impairment relay.
 pub const NETEM: Program = Program {
-    package: "teleop-netem",
+    package: "teleop-netem-relay",
     bin: "netem",
 };
 
@@ -224,7 +224,7 @@ mod tests {
     fn the_message_names_the_missing_program_and_the_command() {
         let msg = missing_message(Path::new("/x/target/release"), &[SLAVE, NETEM]);
         assert!(msg.contains("slave-station, netem are missing from /x/target/release"));
-        assert!(msg.contains("`cargo build --release -p slave-station -p teleop-netem`"));
+        assert!(msg.contains("`cargo build --release -p slave-station -p teleop-netem-relay`"));
     }
 
     #[test]
@@ -241,7 +241,7 @@ mod tests {
         assert_eq!(plan.workspace, root.path());
         assert_eq!(
             plan.args().join(" "),
-            "build --release -p slave-station -p master-station -p teleop-netem"
+            "build --release -p slave-station -p master-station -p teleop-netem-relay"
         );
         let debug = root.path().join("target/debug");
         assert_eq!(
