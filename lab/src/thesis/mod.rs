@@ -17,8 +17,8 @@ pub mod modes_study;
 pub mod tables;
 
 use crate::report::plots::canvas::{
-    axis_range, caption_style, desc_style, draw_legend, draw_no_data, extent, label_style,
-    render as render_svg, segments, tick_formatter, LegendEntry, LEGEND_WIDTH,
+    axis_range, caption_style, draw_legend, draw_no_data, extent, panel_chart,
+    render as render_svg, segments, LegendEntry, LEGEND_WIDTH,
 };
 use crate::report::{Progress, ReportError};
 use crate::trial::TrialConfig;
@@ -387,7 +387,6 @@ pub fn plot_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<(), Rep
         return render_svg(path, size, |root| draw_no_data(root, title, "no data"));
     };
     let xr = axis_range(x0, x1, false);
-    let xf = tick_formatter(&xr);
     let entries: Vec<LegendEntry> = panels
         .first()
         .map(|p| {
@@ -411,28 +410,7 @@ pub fn plot_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<(), Rep
                 continue;
             };
             let yr = axis_range(y0, y1, true);
-            let yf = tick_formatter(&yr);
-            let mut chart = ChartBuilder::on(area)
-                .margin_left(12)
-                .margin_right(24)
-                .margin_top(8)
-                .margin_bottom(4)
-                .x_label_area_size(if i == last { 50 } else { 28 })
-                .y_label_area_size(90)
-                .build_cartesian_2d(xr.clone(), yr.clone())?;
-            let mut mesh = chart.configure_mesh();
-            mesh.y_desc(panel.desc.as_str())
-                .x_label_formatter(&xf)
-                .y_label_formatter(&yf)
-                .y_labels(5)
-                .label_style(label_style())
-                .axis_desc_style(desc_style())
-                .light_line_style(RGBColor(238, 238, 238))
-                .bold_line_style(RGBColor(210, 210, 210));
-            if i == last {
-                mesh.x_desc("time t (s)");
-            }
-            mesh.draw()?;
+            let mut chart = panel_chart(area, (&xr, &yr), panel.desc.as_str(), i == last)?;
             for (line, lsegs) in panel.lines.iter().zip(psegs) {
                 chart.draw_series(
                     lsegs

@@ -1,8 +1,8 @@
 //! A metric against delay, one line per mode: the mean over seeds with ± 1 std error bars.
 
 use super::canvas::{
-    axis_range, caption_style, desc_style, draw_legend, draw_no_data, extent, label_style,
-    mode_color, render, segments, tick_formatter, union, usable, LegendEntry, LEGEND_WIDTH, SIZE,
+    axis_range, draw_legend, draw_no_data, extent, framed_chart, label_style, mode_color, render,
+    segments, union, usable, LegendEntry, LEGEND_WIDTH, SIZE,
 };
 use crate::report::stats::{cells, Metric, Stats};
 use crate::report::ReportError;
@@ -104,25 +104,7 @@ pub fn plot_metric_vs_delay(
 
     render(path, SIZE, |root| {
         let (plot, side) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
-        let mut chart = ChartBuilder::on(&plot)
-            .caption(&title, caption_style())
-            .margin(12)
-            .x_label_area_size(50)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.clone(), yr.clone())?;
-        let xf = tick_formatter(&xr);
-        let yf = tick_formatter(&yr);
-        chart
-            .configure_mesh()
-            .x_desc("one-way delay (ms)")
-            .y_desc(&y_desc)
-            .x_label_formatter(&xf)
-            .y_label_formatter(&yf)
-            .label_style(label_style())
-            .axis_desc_style(desc_style())
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(210, 210, 210))
-            .draw()?;
+        let mut chart = framed_chart(&plot, &title, (&xr, &yr), "one-way delay (ms)", &y_desc)?;
         if yr.start < 0.0 && yr.end > 0.0 {
             chart.draw_series(std::iter::once(PathElement::new(
                 vec![(xr.start, 0.0), (xr.end, 0.0)],

@@ -1,8 +1,8 @@
 //! The two-axis line chart behind the force–indentation and force–time plots.
 
 use super::canvas::{
-    axis_range, caption_style, desc_style, draw_legend, draw_no_data, extent, label_style, render,
-    segments, tick_formatter, union, LegendEntry, LEGEND_WIDTH, SIZE,
+    axis_range, draw_legend, draw_no_data, extent, framed_chart, render, segments, union,
+    LegendEntry, LEGEND_WIDTH, SIZE,
 };
 use crate::report::ReportError;
 use plotters::prelude::*;
@@ -56,25 +56,7 @@ pub fn plot_lines(path: &Path, axes: &Axes<'_>, lines: &[Line<'_>]) -> Result<()
     let yr = axis_range(y0, y1, axes.y_zero);
     render(path, SIZE, |root| {
         let (plot, side) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
-        let mut chart = ChartBuilder::on(&plot)
-            .caption(axes.title, caption_style())
-            .margin(12)
-            .x_label_area_size(50)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.clone(), yr.clone())?;
-        let xf = tick_formatter(&xr);
-        let yf = tick_formatter(&yr);
-        chart
-            .configure_mesh()
-            .x_desc(axes.x_desc)
-            .y_desc(axes.y_desc)
-            .x_label_formatter(&xf)
-            .y_label_formatter(&yf)
-            .label_style(label_style())
-            .axis_desc_style(desc_style())
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(210, 210, 210))
-            .draw()?;
+        let mut chart = framed_chart(&plot, axes.title, (&xr, &yr), axes.x_desc, axes.y_desc)?;
         for (line, segs) in lines.iter().zip(&segs) {
             let style = line.entry.color.stroke_width(line.width);
             chart.draw_series(segs.iter().map(|s| PathElement::new(s.clone(), style)))?;

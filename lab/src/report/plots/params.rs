@@ -2,8 +2,8 @@
 //! Fig. 6.14, 6.15): K, B, n and λ against time.
 
 use super::canvas::{
-    axis_range, caption_style, desc_style, draw_no_data, extent, label_style, render, segments,
-    tick_formatter, usable,
+    axis_range, caption_style, desc_style, draw_no_data, extent, panel_chart, render, segments,
+    usable,
 };
 use crate::report::series::ParamsTrace;
 use crate::report::ReportError;
@@ -73,7 +73,6 @@ pub fn plot_params(path: &Path, p: &ParamsTrace, title: &str) -> Result<(), Repo
         });
     };
     let xr = axis_range(x0, x1, false);
-    let xf = tick_formatter(&xr);
 
     render(path, PARAMS_SIZE, |root| {
         let body = root.titled(title, caption_style())?;
@@ -91,28 +90,7 @@ pub fn plot_params(path: &Path, p: &ParamsTrace, title: &str) -> Result<(), Repo
                 continue;
             };
             let yr = axis_range(y0, y1, false);
-            let yf = tick_formatter(&yr);
-            let mut chart = ChartBuilder::on(area)
-                .margin_left(12)
-                .margin_right(24)
-                .margin_top(8)
-                .margin_bottom(4)
-                .x_label_area_size(if i == last { 50 } else { 28 })
-                .y_label_area_size(90)
-                .build_cartesian_2d(xr.clone(), yr.clone())?;
-            let mut mesh = chart.configure_mesh();
-            mesh.y_desc(panel.desc)
-                .x_label_formatter(&xf)
-                .y_label_formatter(&yf)
-                .y_labels(5)
-                .label_style(label_style())
-                .axis_desc_style(desc_style())
-                .light_line_style(RGBColor(238, 238, 238))
-                .bold_line_style(RGBColor(210, 210, 210));
-            if i == last {
-                mesh.x_desc("time t (s)");
-            }
-            mesh.draw()?;
+            let mut chart = panel_chart(area, (&xr, &yr), panel.desc, i == last)?;
             chart.draw_series(
                 segs.iter()
                     .map(|s| PathElement::new(s.clone(), panel.color.stroke_width(2))),
