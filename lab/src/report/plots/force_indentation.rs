@@ -1,7 +1,6 @@
 //! Force against indentation, master and slave (thesis Fig. 5.2, 5.5, 5.8, 5.11).
 
-use super::canvas::{LegendEntry, MASTER_COLOR, SLAVE_COLOR};
-use super::lines::{plot_lines, Axes, Line};
+use super::lines::{plot_lines, slave_and_master, Axes};
 use crate::report::series::ForceIndentation;
 use crate::report::ReportError;
 use std::path::Path;
@@ -23,26 +22,7 @@ pub fn plot_force_indentation(path: &Path, fi: &ForceIndentation) -> Result<(), 
             x_zero: true,
             y_zero: true,
         },
-        &[
-            Line {
-                entry: LegendEntry {
-                    label: "slave F_s (measured)".to_string(),
-                    color: SLAVE_COLOR,
-                    marker: false,
-                },
-                points: &fi.slave,
-                width: 1,
-            },
-            Line {
-                entry: LegendEntry {
-                    label: "master F_m (feedback)".to_string(),
-                    color: MASTER_COLOR,
-                    marker: false,
-                },
-                points: &fi.master,
-                width: 2,
-            },
-        ],
+        &slave_and_master(&fi.slave, &fi.master, "master F_m (feedback)"),
     )
 }
 

@@ -1,7 +1,6 @@
 //! Forces over time: the slave's measured force and the master's force (thesis Fig. 5.3, 5.9).
 
-use super::canvas::{LegendEntry, MASTER_COLOR, SLAVE_COLOR};
-use super::lines::{plot_lines, Axes, Line};
+use super::lines::{plot_lines, slave_and_master, Axes};
 use crate::report::series::ForceTime;
 use crate::report::ReportError;
 use std::path::Path;
@@ -18,26 +17,7 @@ pub fn plot_force_time(path: &Path, ft: &ForceTime, title: &str) -> Result<(), R
             x_zero: false,
             y_zero: true,
         },
-        &[
-            Line {
-                entry: LegendEntry {
-                    label: "slave F_s (measured)".to_string(),
-                    color: SLAVE_COLOR,
-                    marker: false,
-                },
-                points: &ft.slave,
-                width: 1,
-            },
-            Line {
-                entry: LegendEntry {
-                    label: "master F_m".to_string(),
-                    color: MASTER_COLOR,
-                    marker: false,
-                },
-                points: &ft.master,
-                width: 2,
-            },
-        ],
+        &slave_and_master(&ft.slave, &ft.master, "master F_m"),
     )
 }
 

@@ -2,7 +2,7 @@
 
 use super::canvas::{
     axis_range, draw_legend, draw_no_data, extent, framed_chart, render, segments, union,
-    LegendEntry, LEGEND_WIDTH, SIZE,
+    LegendEntry, LEGEND_WIDTH, MASTER_COLOR, SIZE, SLAVE_COLOR,
 };
 use crate::report::ReportError;
 use plotters::prelude::*;
@@ -16,6 +16,35 @@ pub struct Line<'a> {
     pub points: &'a [(f64, f64)],
     /// Stroke width, px.
     pub width: u32,
+}
+
+/// The two series of the force plots: the slave's measured force (thin) under the master's
+/// force, labelled `master_label` (thick).
+pub fn slave_and_master<'a>(
+    slave: &'a [(f64, f64)],
+    master: &'a [(f64, f64)],
+    master_label: &str,
+) -> [Line<'a>; 2] {
+    [
+        Line {
+            entry: LegendEntry {
+                label: "slave F_s (measured)".to_string(),
+                color: SLAVE_COLOR,
+                marker: false,
+            },
+            points: slave,
+            width: 1,
+        },
+        Line {
+            entry: LegendEntry {
+                label: master_label.to_string(),
+                color: MASTER_COLOR,
+                marker: false,
+            },
+            points: master,
+            width: 2,
+        },
+    ]
 }
 
 /// The axes of a line chart.
