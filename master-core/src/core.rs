@@ -3,8 +3,20 @@
 //! Call order: feed every received datagram with [`MasterCore::handle_datagram`] and
 //! control-stream message with [`MasterCore::handle_stream`] as they arrive; at every haptic
 //! loop tick (1 kHz) call [`MasterCore::handle_device`] with the stylus reading; then apply
-//! [`MasterCore::poll_force`] to the device and drain [`MasterCore::poll_transmit`]. Time is an
-//! argument (µs since session start). The live binary and the lab drive this same code.
+//! [`MasterCore::poll_force`] to the device and drain [`MasterCore::poll_transmit`] and
+//! [`MasterCore::poll_event`]. Time is an argument (µs on one monotonic clock). The live
+//! binary and the lab drive this same code.
+//!
+//! Time alone (heartbeats, the stale-link detection, the fade) moves in
+//! [`MasterCore::handle_timeout`], due at [`MasterCore::poll_timeout`]; `handle_device` runs it
+//! first, so a shell that ticks the device needs it only while the device is silent.
+//!
+//! Sessions: [`MasterCore::new`] makes a core whose one session is live at once (the lab's
+//! trials). A shell that reconnects keeps one core for the station's lifetime and calls
+//! [`MasterCore::handle_connected`] / [`MasterCore::handle_disconnected`]: only the session's
+//! wire state restarts (sequence numbers, newest-wins, clock estimate, pending mode points); the
+//! force path (filters, fade, slew limiter, passivity, the rendered surface and model) carries
+//! on, so the force never jumps; the requested mode and a latched e-stop are re-sent.
 //!
 //! Per tick: filter the stylus (Table 6.2), compute every mode's force (direct eq. 5.1, spring
 //! eq. 5.2–5.3, KV eq. 5.4, HC eq. 4.6/5.5 on the rendered surface, wave variables), blend
@@ -13,8 +25,10 @@
 //! slew-limit, and — in kv, hc, wave and auto — pass through the passivity controller.
 
 use crate::config::MasterConfig;
+use crate::event::{EStopOrigin, MasterEvent};
 use crate::surface::RenderedSurface;
 use serde::Serialize;
+use std::collections::VecDeque;
 use teleop_control::contact::{ContactConfig, ContactDetector};
 use teleop_control::filter::Butterworth1;
 use teleop_control::model::Params;
@@ -145,7 +159,18 @@ pub struct MasterCore {
     energy_debt_mj: f64,
     last_x_mm: Option<f64>,
     estop: Option<EStopReason>,
+    // Time and lifecycle.
+    fade_at_us: Option<u64>,
+    linked: bool,
+    ever_heard: bool,
+    stale: bool,
+    events: VecDeque<MasterEvent>,
+    events_dropped: u64,
 }
+
+/// Events kept for the shell before the oldest are dropped (a shell that never drains them,
+/// like the lab's trials, stays bounded).
+const EVENTS_MAX: usize = 1024;
 
 impl MasterCore {
     /// A core for one session, after validating `cfg`.
@@ -191,7 +216,137 @@ impl MasterCore {
             energy_debt_mj: 0.0,
             last_x_mm: None,
             estop: None,
+            fade_at_us: None,
+            linked: true,
+            ever_heard: false,
+            stale: false,
+            events: VecDeque::new(),
+            events_dropped: 0,
         })
+    }
+
+    /// A core with no session yet: nothing is sent until [`MasterCore::handle_connected`].
+    /// The rendering runs all the same (the force stays faded out until the slave is heard).
+    pub fn idle(cfg: MasterConfig) -> Result<Self, ConfigError> {
+        let mut core = Self::new(cfg, SessionId(0))?;
+        core.linked = false;
+        Ok(core)
+    }
+
+    // ---- lifecycle ----------------------------------------------------------------------
+
+    /// A new session with the slave is up: restarts the wire (sequence numbers, newest-wins,
+    /// counters), the clock estimate and the pending mode-switch points, sends the Hello, and
+    /// re-announces the requested mode and a latched e-stop. The force path is kept: the fade
+    /// and the slew limiter carry on from where they are, so the force never jumps.
+    pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
+        self.session = session;
+        self.wire = Wire::default();
+        self.linked = true;
+        self.connected = false;
+        self.clock = None;
+        self.last_heartbeat_us = None;
+        self.awaiting_ack = None;
+        self.pending_render = None;
+        self.event(MasterEvent::Connected { session });
+        self.send_hello(now_us);
+        self.request_mode(now_us, self.requested);
+        if let Some(reason) = self.estop {
+            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+        }
+    }
+
+    /// The session ended: queued messages are dropped and nothing is sent until the next
+    /// [`MasterCore::handle_connected`]. Everything else carries on in time: the link goes
+    /// stale and the force fades out.
+    pub fn handle_disconnected(&mut self, _now_us: u64) {
+        if !self.linked {
+            return;
+        }
+        self.linked = false;
+        self.connected = false;
+        while self.wire.poll_transmit().is_some() {}
+        self.event(MasterEvent::Disconnected);
+    }
+
+    /// Time passes: the Hello and the heartbeats when due, the fade, the stale-link
+    /// detection. Idempotent at one `now_us`; [`MasterCore::handle_device`] runs it first.
+    pub fn handle_timeout(&mut self, now_us: u64) {
+        if self.linked && !self.hello_sent {
+            self.send_hello(now_us);
+        }
+        if self.linked
+            && self
+                .last_heartbeat_us
+                .is_none_or(|t| now_us.saturating_sub(t) as f64 >= self.cfg.heartbeat_ms * 1000.0)
+        {
+            self.last_heartbeat_us = Some(now_us);
+            self.send(
+                now_us,
+                Channel::Stream,
+                Message::Heartbeat(Heartbeat {
+                    t_send_us: now_us,
+                    echo: None,
+                }),
+            );
+        }
+        self.step_fade(now_us);
+        let stale = self.ever_heard && self.silent(now_us);
+        if stale != self.stale {
+            self.stale = stale;
+            self.event(if stale {
+                MasterEvent::LinkStale {
+                    link_age_ms: self
+                        .last_upstream_us
+                        .map(|t| now_us.saturating_sub(t) as f64 / 1000.0),
+                }
+            } else {
+                MasterEvent::LinkFresh
+            });
+        }
+    }
+
+    fn send_hello(&mut self, now_us: u64) {
+        self.hello_sent = true;
+        self.send(
+            now_us,
+            Channel::Stream,
+            Message::Hello(Hello {
+                protocol_version: PROTOCOL_VERSION,
+                session_id: self.session,
+                role: Role::Master,
+            }),
+        );
+    }
+
+    /// The slave is silent: no real-time message for `stale_after_ms` (or none yet).
+    fn silent(&self, now_us: u64) -> bool {
+        self.last_upstream_us
+            .is_none_or(|t| now_us.saturating_sub(t) as f64 > self.cfg.stale_after_ms * 1000.0)
+    }
+
+    /// The fade over the time since it last moved (one tick at the first call): down while
+    /// the slave is silent or the e-stop is latched, up otherwise.
+    fn step_fade(&mut self, now_us: u64) {
+        let elapsed_ms = match self.fade_at_us {
+            Some(t) if now_us <= t => return,
+            Some(t) => (now_us - t) as f64 / 1000.0,
+            None => self.dt_s * 1000.0,
+        };
+        self.fade_at_us = Some(now_us);
+        if self.silent(now_us) || self.estop.is_some() {
+            self.fade = (self.fade - elapsed_ms / self.cfg.fade_ms).max(0.0);
+        } else {
+            self.fade = (self.fade + elapsed_ms / self.cfg.fade_in_ms).min(1.0);
+        }
+    }
+
+    fn event(&mut self, e: MasterEvent) {
+        if self.events.len() >= EVENTS_MAX {
+            self.events.pop_front();
+            self.events_dropped += 1;
+        }
+        self.events.push_back(e);
     }
 
     // ---- inputs -------------------------------------------------------------------------
@@ -207,7 +362,12 @@ impl MasterCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+        let invalid = self.wire.counters().invalid;
         let Some(env) = self.wire.receive(bytes, channel) else {
+            let now = self.wire.counters().invalid;
+            if now > invalid {
+                self.event(MasterEvent::Refused { invalid: now });
+            }
             return;
         };
         let realtime = matches!(
@@ -221,6 +381,10 @@ impl MasterCore {
                     self.pending_render = None;
                     if mode != self.active {
                         self.crossfade = Some((self.active, now_us));
+                        self.event(MasterEvent::ModeChanged {
+                            from: self.active,
+                            to: mode,
+                        });
                         self.active = mode;
                     }
                 }
@@ -235,19 +399,34 @@ impl MasterCore {
             Message::WaveVariable(w) if w.direction == WaveDirection::V => {
                 self.wave_v = Some(w.value)
             }
-            Message::Hello(h) if h.role == Role::Slave => self.connected = true,
+            Message::Hello(h) if h.role == Role::Slave => {
+                self.connected = true;
+                self.ever_heard = true;
+                self.event(MasterEvent::PeerHello);
+            }
             Message::ModeAck(a) => {
                 if self.awaiting_ack == Some(a.mode) {
                     self.awaiting_ack = None;
                 }
                 self.pending_render = Some((a.mode, a.at_seq));
+                self.event(MasterEvent::ModeAcknowledged {
+                    mode: a.mode,
+                    at_seq: a.at_seq,
+                });
             }
             Message::EStop(e) => {
-                self.estop.get_or_insert(e.reason);
+                if self.estop.is_none() {
+                    self.estop = Some(e.reason);
+                    self.event(MasterEvent::EStopLatched {
+                        reason: e.reason,
+                        origin: EStopOrigin::Peer,
+                    });
+                }
             }
             Message::Heartbeat(hb) => {
                 if let Some(c) = hb.clock_sample(now_us) {
                     self.clock = Some(c);
+                    self.event(MasterEvent::Clock(c));
                 }
             }
             _ => self.counters.unexpected += 1,
@@ -260,6 +439,7 @@ impl MasterCore {
     pub fn request_mode(&mut self, now_us: u64, mode: Mode) {
         self.requested = mode;
         self.awaiting_ack = Some(mode);
+        self.event(MasterEvent::ModeRequested { mode });
         let at_seq = self.wire.next_seq() + 1;
         self.send(
             now_us,
@@ -272,44 +452,26 @@ impl MasterCore {
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
         if self.estop.is_none() {
             self.estop = Some(reason);
+            self.event(MasterEvent::EStopLatched {
+                reason,
+                origin: EStopOrigin::Local,
+            });
             self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
     }
 
     /// Clears the e-stop on both sides.
     pub fn reset(&mut self, now_us: u64) {
-        self.estop = None;
+        if self.estop.take().is_some() {
+            self.event(MasterEvent::EStopReset);
+        }
         self.send(now_us, Channel::Stream, Message::Reset);
     }
 
-    /// One haptic tick: render the force and send the command.
+    /// One haptic tick: [`MasterCore::handle_timeout`], then render the force and send the
+    /// command.
     pub fn handle_device(&mut self, now_us: u64, d: DeviceSample) {
-        if !self.hello_sent {
-            self.hello_sent = true;
-            self.send(
-                now_us,
-                Channel::Stream,
-                Message::Hello(Hello {
-                    protocol_version: PROTOCOL_VERSION,
-                    session_id: self.session,
-                    role: Role::Master,
-                }),
-            );
-        }
-        if self
-            .last_heartbeat_us
-            .is_none_or(|t| now_us.saturating_sub(t) as f64 >= self.cfg.heartbeat_ms * 1000.0)
-        {
-            self.last_heartbeat_us = Some(now_us);
-            self.send(
-                now_us,
-                Channel::Stream,
-                Message::Heartbeat(Heartbeat {
-                    t_send_us: now_us,
-                    echo: None,
-                }),
-            );
-        }
+        self.handle_timeout(now_us);
         if !(d.x_mm.is_finite() && d.xdot_mm_s.is_finite()) {
             self.counters.invalid_samples += 1;
             let rendered_n = self.slew.step(0.0, self.dt_s);
@@ -363,15 +525,8 @@ impl MasterCore {
         }
         self.update_spring_reference();
 
-        // Fade when the slave is silent or the e-stop is latched.
-        let silent = self
-            .last_upstream_us
-            .is_none_or(|t| now_us.saturating_sub(t) as f64 > self.cfg.stale_after_ms * 1000.0);
-        if silent || self.estop.is_some() {
-            self.fade = (self.fade - dt * 1000.0 / self.cfg.fade_ms).max(0.0);
-        } else {
-            self.fade = (self.fade + dt * 1000.0 / self.cfg.fade_in_ms).min(1.0);
-        }
+        // The fade (down when the slave is silent or the e-stop is latched) moved in
+        // `handle_timeout`.
         let passive_mode = matches!(self.active, Mode::Kv | Mode::Hc | Mode::Wave | Mode::Auto);
         let mut rendered =
             (predicted * self.fade).clamp(-self.cfg.force_max_n, self.cfg.force_max_n);
@@ -571,8 +726,11 @@ impl MasterCore {
         }
     }
 
+    /// Queues `body`; without a session it has nowhere to go and is dropped.
     fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        self.wire.send(now_us, channel, body);
+        if self.linked {
+            self.wire.send(now_us, channel, body);
+        }
     }
 
     // ---- outputs ------------------------------------------------------------------------
@@ -587,9 +745,44 @@ impl MasterCore {
         self.force.take()
     }
 
-    /// When the next tick is due after `now_us`.
-    pub fn poll_timeout(&self, now_us: u64) -> u64 {
-        now_us + (self.dt_s * 1e6).round() as u64
+    /// The next event, oldest first.
+    pub fn poll_event(&mut self) -> Option<MasterEvent> {
+        self.events.pop_front()
+    }
+
+    /// Events dropped because the shell did not drain them (more than 1024 pending).
+    pub fn events_dropped(&self) -> u64 {
+        self.events_dropped
+    }
+
+    /// When [`MasterCore::handle_timeout`] next has something to do (µs; a time already past
+    /// means now): the Hello, the next heartbeat, the next step of a fade in motion, the
+    /// moment the link goes stale. `None`: nothing until an input arrives. The device ticks
+    /// are not timeouts: the shell runs them on its own clock.
+    pub fn poll_timeout(&self) -> Option<u64> {
+        let dt_us = (self.dt_s * 1e6).round() as u64;
+        let hello = (self.linked && !self.hello_sent).then_some(0);
+        let heartbeat = self.linked.then(|| {
+            self.last_heartbeat_us
+                .map_or(0, |t| t + (self.cfg.heartbeat_ms * 1000.0).ceil() as u64)
+        });
+        let fade_target = match self.fade_at_us {
+            Some(t) if self.silent(t) || self.estop.is_some() => 0.0,
+            Some(_) => 1.0,
+            None => f64::NAN,
+        };
+        let fade = match self.fade_at_us {
+            None => Some(0),
+            Some(t) => (self.fade != fade_target).then_some(t + dt_us),
+        };
+        let stale = match (self.stale, self.last_upstream_us) {
+            (false, Some(t)) if self.ever_heard => {
+                Some(t + (self.cfg.stale_after_ms * 1000.0).floor() as u64 + 1)
+            }
+            (false, None) if self.ever_heard => Some(0),
+            _ => None,
+        };
+        [hello, heartbeat, fade, stale].into_iter().flatten().min()
     }
 
     // ---- getters ------------------------------------------------------------------------
@@ -647,6 +840,22 @@ impl MasterCore {
     /// The mode being rendered.
     pub fn active_mode(&self) -> Mode {
         self.active
+    }
+
+    /// The mode last requested (re-announced on every new session).
+    pub fn requested_mode(&self) -> Mode {
+        self.requested
+    }
+
+    /// The current session.
+    pub fn session(&self) -> SessionId {
+        self.session
+    }
+
+    /// Whether a session is up (always, for a core from [`MasterCore::new`] until
+    /// [`MasterCore::handle_disconnected`]).
+    pub fn linked(&self) -> bool {
+        self.linked
     }
 
     /// The last decode error, for logs.

@@ -15,9 +15,11 @@
 
 pub mod config;
 pub mod core;
+pub mod event;
 pub mod surface;
 
 pub use crate::config::MasterConfig;
 pub use crate::core::{
     DeviceSample, MasterCore, MasterCounters, MasterForce, MasterStatus, Transmit,
 };
+pub use crate::event::{EStopOrigin, MasterEvent};

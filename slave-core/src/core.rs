@@ -4,14 +4,26 @@
 //! [`SlaveCore::handle_datagram`] and control-stream message with
 //! [`SlaveCore::handle_stream`] as they arrive; at every sensor sample (200 Hz) call
 //! [`SlaveCore::handle_sample`]; then drain [`SlaveCore::poll_transmit`] and apply
-//! [`SlaveCore::poll_actuation`]. Time is always an argument (µs since session start); the core
-//! reads no clock and opens no socket, so the live binary and the virtual-time lab drive the same
-//! code.
+//! [`SlaveCore::poll_actuation`] and [`SlaveCore::poll_event`]. Time is always an argument (µs
+//! on one monotonic clock); the core reads no clock and opens no socket, so the live binary and
+//! the virtual-time lab drive the same code.
+//!
+//! Time alone moves the command watchdog: [`SlaveCore::handle_timeout`], due at
+//! [`SlaveCore::poll_timeout`] (`handle_sample` steps it too).
+//!
+//! Sessions: [`SlaveCore::new`] makes a core whose one session is live at once (the lab's
+//! trials). A shell that accepts reconnections keeps one core for the station's lifetime and
+//! calls [`SlaveCore::handle_connected`] / [`SlaveCore::handle_disconnected`]: only the
+//! session's wire state restarts (sequence numbers, newest-wins, the commands and a pending mode
+//! switch of the old session, the publisher); the robot side (filters, contact, estimator,
+//! target, the watchdog's clock, the e-stop latch) carries on, and a latched e-stop is re-sent.
 
 use crate::config::SlaveConfig;
+use crate::event::{EStopOrigin, LimitKind, SlaveEvent};
 use crate::publish::Publisher;
 use crate::safety::{limit_target, EStopLatch, LimitHits, Watchdog};
 use serde::Serialize;
+use std::collections::VecDeque;
 use teleop_control::contact::ContactDetector;
 use teleop_control::estimator::{Estimate, Estimator, EstimatorConfig, Sample};
 use teleop_control::filter::FilterBank;
@@ -130,7 +142,17 @@ pub struct SlaveCore {
     estop: EStopLatch,
     limits: LimitHits,
     retract_goal_mm: Option<f64>,
+    // Lifecycle.
+    commanded: bool,
+    linked: bool,
+    limiting: [bool; 3],
+    events: VecDeque<SlaveEvent>,
+    events_dropped: u64,
 }
+
+/// Events kept for the shell before the oldest are dropped (a shell that never drains them,
+/// like the lab's trials, stays bounded).
+const EVENTS_MAX: usize = 1024;
 
 impl SlaveCore {
     /// A core for one session, after validating `cfg`.
@@ -164,7 +186,92 @@ impl SlaveCore {
             estop: EStopLatch::default(),
             limits: LimitHits::default(),
             retract_goal_mm: None,
+            commanded: false,
+            linked: true,
+            limiting: [false; 3],
+            events: VecDeque::new(),
+            events_dropped: 0,
         })
+    }
+
+    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
+    /// watchdog waits (holds) until the first command.
+    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
+        let mut core = Self::new(cfg, SessionId(0))?;
+        core.linked = false;
+        Ok(core)
+    }
+
+    // ---- lifecycle ----------------------------------------------------------------------
+
+    /// A new session with the master is up: restarts the wire (sequence numbers, newest-wins,
+    /// counters), forgets the old session's commands, wave variable and pending mode switch
+    /// (their sequence numbers mean nothing now) and restarts the publisher (the first
+    /// parameters go out at once); re-sends a latched e-stop. The watchdog keeps its clock: it
+    /// holds or retracts until the new session's first command.
+    pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
+        self.session = session;
+        self.wire = Wire::default();
+        self.linked = true;
+        self.connected = false;
+        self.command_x_mm = None;
+        self.wave_u = None;
+        self.latest_down_seq = 0;
+        self.commanded = false;
+        self.pending = None;
+        self.publisher = Publisher::new(self.cfg.uplink);
+        self.event(SlaveEvent::Connected { session });
+        if let Some(reason) = self.estop.reason() {
+            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+        }
+    }
+
+    /// The session ended: queued messages are dropped and nothing is sent until the next
+    /// [`SlaveCore::handle_connected`]. The watchdog holds, then retracts.
+    pub fn handle_disconnected(&mut self, _now_us: u64) {
+        if !self.linked {
+            return;
+        }
+        self.linked = false;
+        self.connected = false;
+        while self.wire.poll_transmit().is_some() {}
+        self.event(SlaveEvent::Disconnected);
+    }
+
+    /// Time passes: the command watchdog. Idempotent at one `now_us`;
+    /// [`SlaveCore::handle_sample`] runs it too.
+    pub fn handle_timeout(&mut self, now_us: u64) {
+        self.step_watchdog(now_us);
+    }
+
+    /// The watchdog state at `now_us`, counting trips and announcing changes.
+    fn step_watchdog(&mut self, now_us: u64) -> Watchdog {
+        let age_ms = self
+            .last_command_us
+            .map(|t| now_us.saturating_sub(t) as f64 / 1000.0);
+        let watchdog = Watchdog::from_age(&self.cfg.safety, age_ms);
+        if self.watchdog == Watchdog::Tracking && watchdog != Watchdog::Tracking {
+            self.limits.watchdog_trips += 1;
+        }
+        if watchdog != Watchdog::Retracting {
+            self.retract_goal_mm = None;
+        }
+        if watchdog != self.watchdog {
+            self.event(SlaveEvent::Watchdog {
+                from: self.watchdog,
+                to: watchdog,
+            });
+        }
+        self.watchdog = watchdog;
+        watchdog
+    }
+
+    fn event(&mut self, e: SlaveEvent) {
+        if self.events.len() >= EVENTS_MAX {
+            self.events.pop_front();
+            self.events_dropped += 1;
+        }
+        self.events.push_back(e);
     }
 
     fn estimator(cfg: &SlaveConfig, model: Model) -> Result<Estimator, ConfigError> {
@@ -196,7 +303,12 @@ impl SlaveCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+        let invalid = self.wire.counters().invalid;
         let Some(env) = self.wire.receive(bytes, channel) else {
+            let now = self.wire.counters().invalid;
+            if now > invalid {
+                self.event(SlaveEvent::Refused { invalid: now });
+            }
             return;
         };
         match env.body {
@@ -210,6 +322,7 @@ impl SlaveCore {
             }
             Message::Hello(h) if h.role == Role::Master => {
                 self.connected = true;
+                self.event(SlaveEvent::PeerHello);
                 self.send(
                     now_us,
                     Channel::Stream,
@@ -220,8 +333,14 @@ impl SlaveCore {
                     }),
                 );
             }
-            Message::ModeSwitch(ms) => self.pending = Some(ms),
-            Message::EStop(e) => self.estop.latch(e.reason),
+            Message::ModeSwitch(ms) => {
+                self.pending = Some(ms);
+                self.event(SlaveEvent::ModeRequested {
+                    mode: ms.mode,
+                    at_seq: ms.at_seq,
+                });
+            }
+            Message::EStop(e) => self.latch(e.reason, EStopOrigin::Peer),
             Message::Reset => self.reset(),
             Message::Heartbeat(hb) => self.send(
                 now_us,
@@ -240,6 +359,7 @@ impl SlaveCore {
 
     fn command_arrived(&mut self, now_us: u64, seq: u64) {
         self.last_command_us = Some(now_us);
+        self.commanded = true;
         self.latest_down_seq = self.latest_down_seq.max(seq);
     }
 
@@ -248,11 +368,21 @@ impl SlaveCore {
         if self.estop.reason().is_none() {
             self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
+        self.latch(reason, EStopOrigin::Local);
+    }
+
+    fn latch(&mut self, reason: EStopReason, origin: EStopOrigin) {
+        if self.estop.reason().is_none() {
+            self.event(SlaveEvent::EStopLatched { reason, origin });
+        }
         self.estop.latch(reason);
     }
 
     /// Clears a latched e-stop. The target then moves from where it is, speed-limited.
     pub fn reset(&mut self) {
+        if self.estop.reason().is_some() {
+            self.event(SlaveEvent::EStopReset);
+        }
         self.estop.reset();
     }
 
@@ -273,7 +403,7 @@ impl SlaveCore {
 
     fn apply_pending_mode(&mut self, now_us: u64) {
         let Some(ms) = self.pending else { return };
-        if self.latest_down_seq < ms.at_seq && self.last_command_us.is_some() {
+        if self.latest_down_seq < ms.at_seq && self.commanded {
             return;
         }
         self.pending = None;
@@ -283,6 +413,12 @@ impl SlaveCore {
                 Self::estimator(&self.cfg, SlaveConfig::model_for(ms.mode)).expect("validated");
             self.last_estimate = None;
             self.e_abs_avg_n = 0.0;
+        }
+        if ms.mode != self.mode {
+            self.event(SlaveEvent::ModeChanged {
+                from: self.mode,
+                to: ms.mode,
+            });
         }
         self.mode = ms.mode;
         // Upstream messages from the next sequence number on reflect the new mode.
@@ -303,8 +439,18 @@ impl SlaveCore {
             xdot_mm_s: s.xdot_mm_s,
             force_n: s.force_n,
         });
+        let was_in_contact = self.contact.in_contact();
         let in_contact = self.contact.step(f.x_mm, f.force_n);
         let surface = self.contact.surface_mm();
+        if in_contact != was_in_contact {
+            self.event(if in_contact {
+                SlaveEvent::Contact {
+                    surface_mm: surface,
+                }
+            } else {
+                SlaveEvent::ContactReleased
+            });
+        }
         if let (true, Some(surface)) = (in_contact, surface) {
             let e = self.estimator.step(&Sample {
                 x_mm: f.x_mm - surface,
@@ -395,17 +541,7 @@ impl SlaveCore {
 
     fn actuate(&mut self, now_us: u64, s: &SlaveSample, surface: Option<f64>) {
         let target = *self.target_mm.get_or_insert(s.x_mm);
-        let age_ms = self
-            .last_command_us
-            .map(|t| now_us.saturating_sub(t) as f64 / 1000.0);
-        let watchdog = Watchdog::from_age(&self.cfg.safety, age_ms);
-        if self.watchdog == Watchdog::Tracking && watchdog != Watchdog::Tracking {
-            self.limits.watchdog_trips += 1;
-        }
-        if watchdog != Watchdog::Retracting {
-            self.retract_goal_mm = None;
-        }
-        self.watchdog = watchdog;
+        let watchdog = self.step_watchdog(now_us);
         if s.force_n > self.cfg.safety.force_estop_n {
             self.estop(now_us, EStopReason::ForceLimit);
         }
@@ -428,6 +564,7 @@ impl SlaveCore {
         if self.mode != Mode::Wave || watchdog != Watchdog::Tracking {
             self.wave_x_mm = target;
         }
+        let before = self.limits;
         let new_target = limit_target(
             &self.cfg.safety,
             target,
@@ -436,6 +573,7 @@ impl SlaveCore {
             self.dt_s,
             &mut self.limits,
         );
+        self.announce_limits(before);
         self.target_mm = Some(new_target);
         self.actuation = Some(SlaveActuation {
             x_target_mm: new_target,
@@ -458,8 +596,34 @@ impl SlaveCore {
         self.wave_x_mm
     }
 
+    /// A limit event when a limit starts holding the target back, and when it stops.
+    fn announce_limits(&mut self, before: LimitHits) {
+        let now = self.limits;
+        for (i, (kind, was, is)) in [
+            (LimitKind::Force, before.force, now.force),
+            (LimitKind::Workspace, before.workspace, now.workspace),
+            (LimitKind::Speed, before.speed, now.speed),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let active = is > was;
+            if active != self.limiting[i] {
+                self.limiting[i] = active;
+                self.event(SlaveEvent::Limit {
+                    kind,
+                    active,
+                    count: is,
+                });
+            }
+        }
+    }
+
+    /// Queues `body`; without a session it has nowhere to go and is dropped.
     fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        self.wire.send(now_us, channel, body);
+        if self.linked {
+            self.wire.send(now_us, channel, body);
+        }
     }
 
     // ---- outputs ------------------------------------------------------------------------
@@ -474,10 +638,27 @@ impl SlaveCore {
         self.actuation.take()
     }
 
-    /// When the core next needs [`SlaveCore::handle_sample`]: it runs on the sensor's clock, so
-    /// this is just the next sample time after `now_us`.
-    pub fn poll_timeout(&self, now_us: u64) -> u64 {
-        now_us + (self.dt_s * 1e6).round() as u64
+    /// The next event, oldest first.
+    pub fn poll_event(&mut self) -> Option<SlaveEvent> {
+        self.events.pop_front()
+    }
+
+    /// Events dropped because the shell did not drain them (more than 1024 pending).
+    pub fn events_dropped(&self) -> u64 {
+        self.events_dropped
+    }
+
+    /// When [`SlaveCore::handle_timeout`] next has something to do (µs): the watchdog's next
+    /// transition (hold, then retract) if no command arrives. `None`: nothing until an input
+    /// arrives. The sensor samples are not timeouts: the shell runs them on its own clock.
+    pub fn poll_timeout(&self) -> Option<u64> {
+        let t = self.last_command_us?;
+        let after = |ms: f64| t + (ms * 1000.0).floor() as u64 + 1;
+        match self.watchdog {
+            Watchdog::Tracking => Some(after(self.cfg.safety.hold_after_ms)),
+            Watchdog::Holding => Some(after(self.cfg.safety.retract_after_ms)),
+            Watchdog::Waiting | Watchdog::Retracting => None,
+        }
     }
 
     // ---- getters ------------------------------------------------------------------------
@@ -515,6 +696,27 @@ impl SlaveCore {
             limits: self.limits,
             counters: self.counters_now(),
         }
+    }
+
+    /// The current session.
+    pub fn session(&self) -> SessionId {
+        self.session
+    }
+
+    /// Whether a session is up (always, for a core from [`SlaveCore::new`] until
+    /// [`SlaveCore::handle_disconnected`]).
+    pub fn linked(&self) -> bool {
+        self.linked
+    }
+
+    /// The watchdog's state.
+    pub fn watchdog(&self) -> Watchdog {
+        self.watchdog
+    }
+
+    /// The e-stop reason while latched.
+    pub fn estop_reason(&self) -> Option<EStopReason> {
+        self.estop.reason()
     }
 
     /// Whether the tool is in contact; a cheap getter for per-sample records.

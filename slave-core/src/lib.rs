@@ -15,6 +15,7 @@
 
 pub mod config;
 pub mod core;
+pub mod event;
 pub mod publish;
 pub mod safety;
 
@@ -22,4 +23,5 @@ pub use crate::config::{SafetyConfig, SlaveConfig, Uplink};
 pub use crate::core::{
     SlaveActuation, SlaveCore, SlaveCounters, SlaveSample, SlaveStatus, Transmit,
 };
+pub use crate::event::{EStopOrigin, LimitKind, SlaveEvent};
 pub use crate::safety::Watchdog;

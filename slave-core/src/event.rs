@@ -1,0 +1,106 @@
+//! What the slave core tells its shell: the changes a shell logs, records or shows, so that
+//! it never has to diff status snapshots to find them. Drained with
+//! [`SlaveCore::poll_event`](crate::SlaveCore::poll_event), oldest first.
+
+use crate::safety::Watchdog;
+use teleop_wire::{EStopReason, Mode, SessionId};
+
+/// Who latched an e-stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EStopOrigin {
+    /// This station: [`SlaveCore::estop`](crate::SlaveCore::estop) (HTTP, a button) or the
+    /// force limit.
+    Local,
+    /// The master said so.
+    Peer,
+}
+
+/// A target limit of the slave (see [`limit_target`](crate::safety::limit_target)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LimitKind {
+    /// The measured force held the target back.
+    Force,
+    /// The target was clamped to the workspace.
+    Workspace,
+    /// The target was slowed to the speed limit.
+    Speed,
+}
+
+impl LimitKind {
+    /// Its name in logs and records.
+    pub fn name(self) -> &'static str {
+        match self {
+            LimitKind::Force => "force",
+            LimitKind::Workspace => "workspace",
+            LimitKind::Speed => "speed",
+        }
+    }
+}
+
+/// One thing that happened in the slave core.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SlaveEvent {
+    /// A session began ([`SlaveCore::handle_connected`](crate::SlaveCore::handle_connected));
+    /// a latched e-stop was re-sent to the master.
+    Connected {
+        /// The new session.
+        session: SessionId,
+    },
+    /// The session ended ([`SlaveCore::handle_disconnected`](crate::SlaveCore::handle_disconnected));
+    /// the watchdog holds, then retracts.
+    Disconnected,
+    /// The master's Hello arrived: the session is established (first contact).
+    PeerHello,
+    /// The master asked for a mode switch, applied at its sequence point.
+    ModeRequested {
+        /// The mode asked for.
+        mode: Mode,
+        /// The first command sequence number it applies to.
+        at_seq: u64,
+    },
+    /// The mode changed (and the acknowledgement was sent).
+    ModeChanged {
+        /// The mode before.
+        from: Mode,
+        /// The mode now.
+        to: Mode,
+    },
+    /// Contact detected: the estimator runs.
+    Contact {
+        /// The detected surface, mm.
+        surface_mm: Option<f64>,
+    },
+    /// Contact released.
+    ContactReleased,
+    /// The command watchdog changed state.
+    Watchdog {
+        /// The state before.
+        from: Watchdog,
+        /// The state now.
+        to: Watchdog,
+    },
+    /// The e-stop latched: the target holds.
+    EStopLatched {
+        /// Why.
+        reason: EStopReason,
+        /// Who latched it.
+        origin: EStopOrigin,
+    },
+    /// The e-stop was cleared.
+    EStopReset,
+    /// A target limit started (`active`) or stopped holding the target back.
+    Limit {
+        /// Which limit.
+        kind: LimitKind,
+        /// Whether it acts now.
+        active: bool,
+        /// Samples it has limited so far.
+        count: u64,
+    },
+    /// A received envelope failed to decode or validate (see
+    /// [`SlaveCore::last_decode_error`](crate::SlaveCore::last_decode_error)).
+    Refused {
+        /// Invalid envelopes this session so far.
+        invalid: u64,
+    },
+}
