@@ -325,16 +325,46 @@ impl MasterCore {
             .is_none_or(|t| now_us.saturating_sub(t) as f64 > self.cfg.stale_after_ms * 1000.0)
     }
 
-    /// The fade over the time since it last moved (one tick at the first call): down while
-    /// the slave is silent or the e-stop is latched, up otherwise.
+    /// The fade over the time since it last moved (one tick at the first call), in tick-long
+    /// steps, each down if the slave is silent (or the e-stop latched) at its end, up
+    /// otherwise — so one late call gives what the ticks would have. Silence lasts until an
+    /// input arrives, so once silent the rest is one step down.
     fn step_fade(&mut self, now_us: u64) {
-        let elapsed_ms = match self.fade_at_us {
-            Some(t) if now_us <= t => return,
-            Some(t) => (now_us - t) as f64 / 1000.0,
-            None => self.dt_s * 1000.0,
+        let dt_us = (self.dt_s * 1e6).round().max(1.0) as u64;
+        let Some(mut t) = self.fade_at_us else {
+            self.fade_at_us = Some(now_us);
+            self.fade_by(self.dt_s * 1000.0, self.fading_out(now_us));
+            return;
         };
+        if now_us <= t {
+            return;
+        }
         self.fade_at_us = Some(now_us);
-        if self.silent(now_us) || self.estop.is_some() {
+        while t < now_us {
+            let down = self.fading_out((t + dt_us).min(now_us));
+            let next = if down {
+                now_us
+            } else {
+                (t + dt_us).min(now_us)
+            };
+            // A tick-long step is exactly the per-tick one.
+            let elapsed_ms = if next - t == dt_us {
+                self.dt_s * 1000.0
+            } else {
+                (next - t) as f64 / 1000.0
+            };
+            self.fade_by(elapsed_ms, down);
+            t = next;
+        }
+    }
+
+    /// Whether the force fades out at `now_us`: the slave is silent or the e-stop latched.
+    fn fading_out(&self, now_us: u64) -> bool {
+        self.silent(now_us) || self.estop.is_some()
+    }
+
+    fn fade_by(&mut self, elapsed_ms: f64, down: bool) {
+        if down {
             self.fade = (self.fade - elapsed_ms / self.cfg.fade_ms).max(0.0);
         } else {
             self.fade = (self.fade + elapsed_ms / self.cfg.fade_in_ms).min(1.0);
@@ -767,7 +797,7 @@ impl MasterCore {
                 .map_or(0, |t| t + (self.cfg.heartbeat_ms * 1000.0).ceil() as u64)
         });
         let fade_target = match self.fade_at_us {
-            Some(t) if self.silent(t) || self.estop.is_some() => 0.0,
+            Some(t) if self.fading_out(t) => 0.0,
             Some(_) => 1.0,
             None => f64::NAN,
         };

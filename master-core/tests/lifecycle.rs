@@ -1,0 +1,273 @@
+//! MasterCore's time and session lifecycle: heartbeats and the fade move on time alone
+//! (`handle_timeout` at `poll_timeout`), events say what changed, and a reconnect restarts the
+//! wire only — the force never jumps, the requested mode and a latched e-stop are re-sent.
+
+use teleop_master_core::{DeviceSample, EStopOrigin, MasterConfig, MasterCore, MasterEvent};
+use teleop_wire::{
+    decode, encode, ContactParams, EStopReason, Hello, Message, Mode, ParameterUpdate, Role,
+    SeqCounter, SessionId, PROTOCOL_VERSION,
+};
+
+fn update(k: f64) -> Message {
+    Message::ParameterUpdate(ParameterUpdate {
+        params: ContactParams::Hc {
+            k,
+            b: 1.5e-4,
+            n: 1.6,
+        },
+        surface_mm: 0.0,
+        lambda: 0.99,
+        e_est_n: 0.01,
+        confidence: 0.95,
+        valid: true,
+        sample_us: 0,
+    })
+}
+
+fn slave_hello() -> Message {
+    Message::Hello(Hello {
+        protocol_version: PROTOCOL_VERSION,
+        session_id: SessionId(0),
+        role: Role::Slave,
+    })
+}
+
+fn core() -> MasterCore {
+    MasterCore::new(
+        MasterConfig {
+            mode: Mode::Hc,
+            ..MasterConfig::default()
+        },
+        SessionId(1),
+    )
+    .unwrap()
+}
+
+/// The messages queued for the slave, decoded.
+fn sent(core: &mut MasterCore) -> Vec<Message> {
+    std::iter::from_fn(|| core.poll_transmit())
+        .map(|t| decode(&t.bytes).unwrap().body)
+        .collect()
+}
+
+fn events(core: &mut MasterCore) -> Vec<MasterEvent> {
+    std::iter::from_fn(|| core.poll_event()).collect()
+}
+
+/// One 1 ms tick at `ms` with the stylus at `x`, an update every 5 ms while `fresh`; the force.
+fn tick(core: &mut MasterCore, seq: &mut SeqCounter, ms: u64, x: f64, fresh: bool) -> f64 {
+    let t = ms * 1000;
+    if fresh && ms % 5 == 0 {
+        core.handle_datagram(t, &encode(&seq.wrap(t, update(0.08))));
+    }
+    core.handle_device(
+        t,
+        DeviceSample {
+            x_mm: x,
+            xdot_mm_s: 0.0,
+        },
+    );
+    core.poll_force().expect("one force per tick").rendered_n
+}
+
+/// Hello, model with the stylus outside, then 6 mm in until the force is steady (~1.41 N).
+fn pressed(core: &mut MasterCore, seq: &mut SeqCounter) -> Vec<f64> {
+    core.handle_stream(0, &encode(&seq.wrap(0, slave_hello())));
+    let mut f: Vec<f64> = (0..100).map(|ms| tick(core, seq, ms, -1.0, true)).collect();
+    f.extend((100..1000).map(|ms| tick(core, seq, ms, 6.0, true)));
+    assert!((f[999] - 0.08 * 6f64.powf(1.6)).abs() < 0.01, "{}", f[999]);
+    f
+}
+
+fn no_jump(f: &[f64], slew_n_per_tick: f64) {
+    for (i, w) in f.windows(2).enumerate() {
+        assert!(
+            (w[1] - w[0]).abs() <= slew_n_per_tick + 1e-12,
+            "jump at {i}: {} → {}",
+            w[0],
+            w[1]
+        );
+    }
+}
+
+#[test]
+fn time_alone_sends_the_hello_and_heartbeats_and_fades_a_silent_link() {
+    let mut c = core();
+    let mut seq = SeqCounter::default();
+    assert_eq!(c.poll_timeout(), Some(0), "the Hello is due at once");
+    c.handle_timeout(0);
+    let first = sent(&mut c);
+    assert!(matches!(first[0], Message::Hello(h) if h.role == Role::Master));
+    assert!(matches!(first[1], Message::Heartbeat(_)));
+    // Heartbeats every 100 ms on time alone, at the deadline poll_timeout gives.
+    let mut heartbeats = Vec::new();
+    let mut now = 0;
+    while now < 1_000_000 {
+        now = c.poll_timeout().expect("a heartbeat is always due");
+        c.handle_timeout(now);
+        if sent(&mut c)
+            .iter()
+            .any(|m| matches!(m, Message::Heartbeat(_)))
+        {
+            heartbeats.push(now);
+        }
+    }
+    assert_eq!(heartbeats.first(), Some(&100_000));
+    assert!(heartbeats.windows(2).all(|w| w[1] - w[0] == 100_000));
+
+    // A pressed stylus, then the device stalls and the slave falls silent: handle_timeout
+    // alone declares the link stale and fades to zero.
+    let mut c = core();
+    pressed(&mut c, &mut seq);
+    events(&mut c);
+    assert_eq!(c.status(999_000).fade, 1.0);
+    let last_update_us = 995_000;
+    let mut now = 999_000;
+    let mut stale_at = None;
+    while now < 2_000_000 {
+        now = c.poll_timeout().unwrap();
+        c.handle_timeout(now);
+        for e in events(&mut c) {
+            if let MasterEvent::LinkStale { link_age_ms } = e {
+                assert!(link_age_ms.unwrap() > 250.0);
+                stale_at.get_or_insert(now);
+            }
+        }
+    }
+    let stale_at = stale_at.expect("never stale");
+    assert_eq!(
+        stale_at,
+        last_update_us + 250_001,
+        "stale at the first µs past 250 ms"
+    );
+    assert_eq!(c.status(now).fade, 0.0);
+    // The fade took fade_ms (50 ms) from the stale point on: 0 at 50 ms, not before.
+    let mut d = core();
+    let mut seq = SeqCounter::default();
+    pressed(&mut d, &mut seq);
+    d.handle_timeout(stale_at + 49_000);
+    assert!(d.status(stale_at + 49_000).fade > 0.0);
+    d.handle_timeout(stale_at + 50_000);
+    assert_eq!(d.status(stale_at + 50_000).fade, 0.0);
+    // The slave is heard again: fresh.
+    d.handle_datagram(3_000_000, &encode(&seq.wrap(3_000_000, update(0.08))));
+    d.handle_timeout(3_000_000);
+    assert!(events(&mut d).contains(&MasterEvent::LinkFresh));
+}
+
+#[test]
+fn a_quick_reconnect_keeps_the_force_without_a_jump_and_re_announces_mode_and_estop() {
+    let mut c = core();
+    let mut seq = SeqCounter::default();
+    let mut f = pressed(&mut c, &mut seq);
+    c.request_mode(1_000_000, Mode::Kv);
+    assert!(events(&mut c).contains(&MasterEvent::ModeRequested { mode: Mode::Kv }));
+    // The link drops (no ack yet) and comes back 30 ms later as a new session.
+    c.handle_disconnected(1_000_000);
+    assert_eq!(events(&mut c), vec![MasterEvent::Disconnected]);
+    sent(&mut c);
+    for ms in 1000..1030 {
+        f.push(tick(&mut c, &mut seq, ms, 6.0, false));
+    }
+    assert!(sent(&mut c).is_empty(), "nothing is sent without a session");
+    let id = SessionId(42);
+    c.handle_connected(1_030_000, id);
+    let hello = sent(&mut c);
+    assert!(
+        matches!(hello[0], Message::Hello(h) if h.session_id == id && h.role == Role::Master),
+        "{hello:?}"
+    );
+    assert!(
+        matches!(hello[1], Message::ModeSwitch(m) if m.mode == Mode::Kv),
+        "the requested mode is re-announced: {hello:?}"
+    );
+    assert_eq!(hello.len(), 2, "no e-stop to re-send");
+    assert_eq!(
+        events(&mut c),
+        vec![
+            MasterEvent::Connected { session: id },
+            MasterEvent::ModeRequested { mode: Mode::Kv }
+        ]
+    );
+    // The new session's slave numbers from 0 again: accepted (the old newest-wins would have
+    // dropped them as stale), and the force carries on.
+    let mut seq2 = SeqCounter::default();
+    c.handle_stream(1_030_000, &encode(&seq2.wrap(1_030_000, slave_hello())));
+    let received = c.status(1_030_000).counters.wire.received;
+    for ms in 1030..2000 {
+        f.push(tick(&mut c, &mut seq2, ms, 6.0, true));
+    }
+    assert!(c.status(2_000_000).counters.wire.received > received + 150);
+    assert!((f.last().unwrap() - 0.08 * 6f64.powf(1.6)).abs() < 0.01);
+    let min_after = f[1000..].iter().copied().fold(f64::MAX, f64::min);
+    assert!(
+        min_after > 1.3,
+        "the force dipped to {min_after} over the reconnect"
+    );
+    no_jump(&f, 0.5);
+
+    // An e-stop latched before a reconnect is latched after it, and re-sent.
+    events(&mut c);
+    c.estop(2_000_000, EStopReason::Operator);
+    assert_eq!(
+        events(&mut c),
+        vec![MasterEvent::EStopLatched {
+            reason: EStopReason::Operator,
+            origin: EStopOrigin::Local
+        }]
+    );
+    c.handle_disconnected(2_000_000);
+    c.handle_connected(2_010_000, SessionId(43));
+    let again = sent(&mut c);
+    assert!(
+        again
+            .iter()
+            .any(|m| matches!(m, Message::EStop(e) if e.reason == EStopReason::Operator)),
+        "{again:?}"
+    );
+    assert_eq!(
+        c.status(2_010_000).estop,
+        Some(EStopReason::Operator.code())
+    );
+    let mut g = vec![*f.last().unwrap()];
+    let mut seq3 = SeqCounter::default();
+    for ms in 2010..2200 {
+        g.push(tick(&mut c, &mut seq3, ms, 6.0, true));
+    }
+    assert_eq!(*g.last().unwrap(), 0.0, "latched: the force fades out");
+    no_jump(&g, 0.5);
+    c.reset(2_200_000);
+    assert!(events(&mut c).contains(&MasterEvent::EStopReset));
+    assert!(sent(&mut c).contains(&Message::Reset));
+    for ms in 2200..2600 {
+        g.push(tick(&mut c, &mut seq3, ms, 6.0, true));
+    }
+    assert!((g.last().unwrap() - 0.08 * 6f64.powf(1.6)).abs() < 0.01);
+    no_jump(&g, 0.5);
+}
+
+#[test]
+fn an_idle_core_sends_nothing_until_connected_and_reports_first_contact() {
+    let mut c = MasterCore::idle(MasterConfig::default()).unwrap();
+    assert!(!c.linked());
+    for ms in 0..200 {
+        c.handle_device(
+            ms * 1000,
+            DeviceSample {
+                x_mm: 0.0,
+                xdot_mm_s: 0.0,
+            },
+        );
+        assert_eq!(c.poll_force().unwrap().rendered_n, 0.0);
+    }
+    assert!(sent(&mut c).is_empty());
+    c.handle_connected(200_000, SessionId(9));
+    assert!(matches!(sent(&mut c)[0], Message::Hello(h) if h.session_id == SessionId(9)));
+    let mut seq = SeqCounter::default();
+    c.handle_stream(201_000, &encode(&seq.wrap(201_000, slave_hello())));
+    c.handle_datagram(201_000, b"junk");
+    let e = events(&mut c);
+    assert!(e.contains(&MasterEvent::PeerHello), "{e:?}");
+    assert!(e.contains(&MasterEvent::Refused { invalid: 1 }), "{e:?}");
+    assert!(c.status(201_000).connected);
+}
