@@ -5,10 +5,12 @@
 
 mod config;
 mod harness;
+mod lifecycle;
 mod metrics;
 mod records;
 
 pub use config::{EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
+pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
 pub use metrics::{prediction_over, slave_records, summarize};
 pub use records::{MasterRow, ParamsRow, Records, SlaveRow};
