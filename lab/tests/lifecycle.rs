@@ -124,7 +124,7 @@ fn a_cut_longer_than_the_watchdog_holds_retracts_fades_and_a_new_session_resumes
         .windows(2)
         .filter(|w| w[1].t_us < us(up) && w[1].received > w[0].received)
         .map(|w| w[1].t_us as f64 * 1e-6)
-        .last()
+        .next_back()
         .unwrap();
     assert!(last_rx_s >= cut && last_rx_s < cut + 0.05, "{last_rx_s}");
     let hold_s = slave_event(&out, cut, |e| {
