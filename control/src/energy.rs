@@ -1,15 +1,26 @@
-//! The energy observer at the master port: E(t) = ∫ F ẋ dt (DESIGN.md §5).
+//! The energy observer at the master port: E(t) = ∫ F ẋ dt (docs/ARCHITECTURE.md; the
+//! thesis's passivity condition).
 //!
 //! F is the force rendered on the hand (N, resisting penetration), ẋ the stylus velocity
 //! (mm/s, positive into the environment), so E is in N·mm = mJ. A passive rendering keeps
 //! E(t) ≥ 0 at all times: the environment can give back only what it was given.
+//!
+//! Two ways to feed it, one per observer:
+//! - [`EnergyObserver::step`]: samples of force and velocity, port power integrated with
+//!   the trapezoidal rule;
+//! - [`EnergyObserver::step_position`]: samples of position and the force rendered from
+//!   then on; each interval adds the work F·Δx of the force held over it (zero-order hold,
+//!   as a device renders it), exact for the force actually rendered. The lab's harness and
+//!   its reading of station recordings observe the master port this way.
 
-/// Integrates port power with the trapezoidal rule and tracks the running minimum.
+/// Integrates port power (or held-force work) and tracks the running minimum.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EnergyObserver {
     energy_mj: f64,
     min_mj: f64,
     last_power_mw: Option<f64>,
+    /// The last [`EnergyObserver::step_position`] sample: position (mm), force held since (N).
+    last_held: Option<(f64, f64)>,
 }
 
 impl EnergyObserver {
@@ -25,6 +36,23 @@ impl EnergyObserver {
             self.min_mj = self.min_mj.min(self.energy_mj);
         }
         self.last_power_mw = Some(p);
+        self.energy_mj
+    }
+
+    /// Adds one port sample: the stylus at `x_mm`, the force `force_n` (N) rendered from
+    /// now until the next sample. The interval since the last sample adds the work of the
+    /// force held over it, F·(x − x_prev); an interval with a non-finite displacement or
+    /// force adds nothing.
+    #[inline]
+    pub fn step_position(&mut self, x_mm: f64, force_n: f64) -> f64 {
+        if let Some((prev_x_mm, held_n)) = self.last_held {
+            let dx_mm = x_mm - prev_x_mm;
+            if dx_mm.is_finite() && held_n.is_finite() {
+                self.energy_mj += held_n * dx_mm;
+                self.min_mj = self.min_mj.min(self.energy_mj);
+            }
+        }
+        self.last_held = Some((x_mm, force_n));
         self.energy_mj
     }
 
@@ -67,5 +95,40 @@ mod tests {
             (bad.min_mj() - (-0.99)).abs() < 1e-9,
             "99 intervals of −10 mW × 1 ms"
         );
+    }
+
+    #[test]
+    fn held_forces_add_their_work_over_each_displacement() {
+        let mut e = EnergyObserver::default();
+        assert_eq!(
+            e.step_position(1.0, 2.0),
+            0.0,
+            "the first sample starts the count"
+        );
+        assert_eq!(
+            e.step_position(1.5, -4.0),
+            2.0 * 0.5,
+            "2 N held over 0.5 mm"
+        );
+        assert_eq!(e.step_position(2.0, 1.0), 1.0 - 4.0 * 0.5);
+        assert_eq!(e.min_mj(), -1.0);
+        // A gap in the record (NaN position or force) adds nothing, and the count goes on.
+        assert_eq!(e.step_position(f64::NAN, f64::NAN), -1.0);
+        assert_eq!(
+            e.step_position(3.0, 0.0),
+            -1.0,
+            "NaN force held since the gap"
+        );
+        assert_eq!(e.step_position(5.0, 0.0), -1.0);
+        assert_eq!((e.energy_mj(), e.min_mj()), (-1.0, -1.0));
+        // Held-force work of a spring F = k x, sampled finely: ≈ k x²/2, the small deficit
+        // the zero-order hold loses (k/2 · Σ Δx²).
+        let (k, dx) = (0.3, 1e-4);
+        let mut s = EnergyObserver::default();
+        for i in 0..=10_000 {
+            let x = i as f64 * dx;
+            s.step_position(x, k * x);
+        }
+        assert!((s.energy_mj() - (k / 2.0 - k / 2.0 * 1e4 * dx * dx)).abs() < 1e-9);
     }
 }

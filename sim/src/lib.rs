@@ -9,6 +9,7 @@
 //! | [`sensor`] | the Nano25 force sensor: 10 kHz averaged to 200 Hz, noise, quantisation | §3.1.3, Table 3.3 |
 //! | [`operator`] | the human: closed-loop palpation protocol, or the open-loop eq. 4.11 sine | §5.1.1, eq. 4.11 |
 //! | [`device`] | the Phantom Omni: force saturation, position quantisation, velocity estimate | §3.2, Table 3.4 |
+//! | [`world`] | the worlds the cores see: robot + tissue + sensor at 10 kHz ([`SlaveWorld`]), hand + device ([`MasterWorld`]) | §3.1.3, §5.1.1 |
 //!
 //! **Pure**: no clock, no I/O (TOML arrives as a string), time is an argument, and every random
 //! source is a ChaCha8 generator seeded from an argument. The same inputs give the same outputs.
@@ -40,6 +41,7 @@ pub mod error;
 pub mod operator;
 pub mod robot;
 pub mod sensor;
+pub mod world;
 
 pub use device::{DeviceConfig, DeviceReading, HapticDevice, VelocityEstimate};
 pub use environment::Environment;
@@ -47,3 +49,4 @@ pub use error::ConfigError;
 pub use operator::{HandOutput, Operator, OperatorKind, OperatorParams, Phase};
 pub use robot::{RobotConfig, RobotState, SlaveRobot};
 pub use sensor::{ForceSensor, SensorConfig};
+pub use world::{MasterTick, MasterWorld, SlaveReading, SlaveWorld};

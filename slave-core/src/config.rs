@@ -2,8 +2,10 @@
 
 use serde::{Deserialize, Serialize};
 use teleop_control::contact::ContactConfig;
+use teleop_control::estimator::EstimatorConfig;
 use teleop_control::forgetting::{AdaptiveLambda, Forgetting};
 use teleop_control::model::Model;
+use teleop_control::robust::{PassivityProjection, RobustOptions};
 use teleop_control::ConfigError;
 use teleop_wire::Mode;
 
@@ -191,6 +193,25 @@ impl SlaveConfig {
                 self.sf,
             )?)),
         }
+    }
+
+    /// The slave's estimator for `model` under the `forgetting` policy: the reference EWRLS
+    /// with this configuration's covariance bound and passivity projection (n within
+    /// `n_range`) and the Hunt-Crossley validity gate (thesis eq. 2.22a). The core runs it
+    /// with [`SlaveConfig::forgetting`]; the lab's studies re-run it offline with other λ.
+    pub fn estimator_config(&self, model: Model, forgetting: Forgetting) -> EstimatorConfig {
+        let mut e = EstimatorConfig::reference(model, forgetting);
+        e.robust = RobustOptions {
+            covariance_trace_max: Some(self.covariance_trace_max),
+            passivity: Some(PassivityProjection {
+                n_min: self.n_range[0],
+                n_max: self.n_range[1],
+                ..PassivityProjection::default()
+            }),
+            hc_validity_gate: true,
+            hc_validity_bk_max_s_mm: 0.005,
+        };
+        e
     }
 
     /// The model estimated in a mode: Kelvin-Voigt in `kv`, Hunt-Crossley otherwise.

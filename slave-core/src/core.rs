@@ -13,10 +13,9 @@ use crate::publish::Publisher;
 use crate::safety::{limit_target, EStopLatch, LimitHits, Watchdog};
 use serde::Serialize;
 use teleop_control::contact::ContactDetector;
-use teleop_control::estimator::{Estimate, Estimator, EstimatorConfig, Sample};
+use teleop_control::estimator::{Estimate, Estimator, Sample};
 use teleop_control::filter::FilterBank;
 use teleop_control::model::{Model, Params};
-use teleop_control::robust::{PassivityProjection, RobustOptions};
 use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
@@ -168,18 +167,7 @@ impl SlaveCore {
     }
 
     fn estimator(cfg: &SlaveConfig, model: Model) -> Result<Estimator, ConfigError> {
-        let mut e = EstimatorConfig::reference(model, cfg.forgetting()?);
-        e.robust = RobustOptions {
-            covariance_trace_max: Some(cfg.covariance_trace_max),
-            passivity: Some(PassivityProjection {
-                n_min: cfg.n_range[0],
-                n_max: cfg.n_range[1],
-                ..PassivityProjection::default()
-            }),
-            hc_validity_gate: true,
-            hc_validity_bk_max_s_mm: 0.005,
-        };
-        Estimator::new(e)
+        Estimator::new(cfg.estimator_config(model, cfg.forgetting()?))
     }
 
     // ---- inputs -------------------------------------------------------------------------

@@ -33,6 +33,7 @@ use crate::mcap_read::{read_station_log, StationLog};
 use crate::trial::{MasterRow, ParamsRow, Records, SlaveRow, TrialOutput};
 use anyhow::{bail, Context};
 use std::path::Path;
+use teleop_control::energy::EnergyObserver;
 use teleop_sim::device::HapticDevice;
 use teleop_sim::operator::{Operator, Phase};
 use teleop_station::master::config_file::MasterFile;
@@ -172,21 +173,14 @@ pub fn from_logs(
         surfaces.get(j).map_or(0.0, |s| s.1)
     };
     let mut master_rows = Vec::new();
-    let (mut energy_mj, mut energy_min_mj) = (0.0f64, 0.0f64);
-    let mut prev: Option<&MasterSample> = None;
+    // The work of each rendered force over the stylus's next move, as the harness counts it.
+    let mut energy = EnergyObserver::default();
     for r in &samples[start.index - 1..] {
         let t = op_s(r.t_us);
         if t > end_s {
             break;
         }
-        if let Some(p) = prev {
-            let dx = r.x_mm - p.x_mm;
-            if dx.is_finite() && p.rendered_n.is_finite() {
-                energy_mj += p.rendered_n * dx;
-                energy_min_mj = energy_min_mj.min(energy_mj);
-            }
-        }
-        prev = Some(r);
+        let energy_mj = energy.step_position(r.x_mm, r.rendered_n);
         if !(r.x_mm.is_finite() && r.xdot_mm_s.is_finite() && r.predicted_n.is_finite()) {
             continue;
         }
@@ -226,8 +220,8 @@ pub fn from_logs(
             },
             palpation_s,
             uplink_datagrams,
-            energy_mj,
-            energy_min_mj,
+            energy_mj: energy.energy_mj(),
+            energy_min_mj: energy.min_mj(),
             invalid: 0,
         },
         start,

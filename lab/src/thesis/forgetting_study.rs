@@ -14,14 +14,13 @@ use super::{thin, Finding};
 use crate::report::{plot_params, ParamsTrace, ReportError};
 use crate::trial::{EnvChoice, ParamsRow, SlaveRow, TrialConfig, TrialOutput};
 use std::path::Path;
-use teleop_control::estimator::{Estimator, EstimatorConfig, Sample};
+use teleop_control::estimator::{Estimator, Sample};
 use teleop_control::filter::FilterBank;
 use teleop_control::forgetting::Forgetting;
 use teleop_control::metrics::prediction::{prediction_error, DEFAULT_WINDOW_S};
 use teleop_control::metrics::rmse;
 use teleop_control::model::Model;
 use teleop_control::record::Record;
-use teleop_control::robust::{PassivityProjection, RobustOptions};
 use teleop_sim::environment::presets::FOAM_TO_TISSUE_AT_S;
 use teleop_sim::operator::OperatorKind;
 use teleop_wire::Mode;
@@ -216,18 +215,8 @@ pub fn offline_estimates(
 ) -> Result<Vec<ParamsRow>, String> {
     let s = &cfg.slave;
     let mut bank = FilterBank::coherent(s.filter_hz, s.rate_hz).map_err(|e| e.to_string())?;
-    let mut e = EstimatorConfig::reference(Model::Hc, forgetting);
-    e.robust = RobustOptions {
-        covariance_trace_max: Some(s.covariance_trace_max),
-        passivity: Some(PassivityProjection {
-            n_min: s.n_range[0],
-            n_max: s.n_range[1],
-            ..PassivityProjection::default()
-        }),
-        hc_validity_gate: true,
-        hc_validity_bk_max_s_mm: 0.005,
-    };
-    let mut est = Estimator::new(e).map_err(|e| e.to_string())?;
+    let mut est =
+        Estimator::new(s.estimator_config(Model::Hc, forgetting)).map_err(|e| e.to_string())?;
     let mut rows = Vec::new();
     for r in slave {
         let f = bank.filter(&Sample {

@@ -2,12 +2,14 @@
 
 use super::config::TrialConfig;
 use super::records::{MasterRow, ParamsRow, Records, SlaveRow};
+use teleop_control::energy::EnergyObserver;
 use teleop_master_core::{DeviceSample, MasterCore};
 use teleop_netem::{derive_seed, Netem};
 use teleop_sim::device::{DeviceConfig, HapticDevice};
 use teleop_sim::operator::{Operator, OperatorKind, OperatorParams, Phase};
 use teleop_sim::robot::{RobotConfig, SlaveRobot};
 use teleop_sim::sensor::{ForceSensor, SensorConfig};
+use teleop_sim::world::{MasterWorld, SlaveWorld};
 use teleop_slave_core::{SlaveCore, SlaveSample};
 use teleop_wire::{Channel, SessionId};
 
@@ -36,15 +38,9 @@ struct World {
     up: Netem<Vec<u8>>,
     down_ctl: Netem<Vec<u8>>,
     up_ctl: Netem<Vec<u8>>,
-    operator: Operator,
-    device: HapticDevice,
-    robot: SlaveRobot,
-    sensor: ForceSensor,
-    felt_n: f64,
-    target_mm: f64,
-    hand_x_mm: f64,
-    energy_mj: f64,
-    energy_min_mj: f64,
+    hand: MasterWorld,
+    tool: SlaveWorld,
+    energy: EnergyObserver,
     uplink: u64,
 }
 
@@ -81,7 +77,6 @@ pub fn run_observed(
         OperatorKind::Palpation => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
-    let mut env = cfg.env.env.clone();
     let mut w = World {
         master: MasterCore::new(
             MasterConfig {
@@ -106,25 +101,27 @@ pub fn run_observed(
             .map_err(|e| e.to_string())?,
         up_ctl: Netem::new(cfg.stream_link(), derive_seed(cfg.seed, 4))
             .map_err(|e| e.to_string())?,
-        operator,
-        device: HapticDevice::new(DeviceConfig::default()).map_err(|e| e.to_string())?,
-        robot: SlaveRobot::new(RobotConfig {
-            x0_mm: x0,
-            ..RobotConfig::default()
-        })
-        .map_err(|e| e.to_string())?,
-        sensor: ForceSensor::new(SensorConfig::default(), derive_seed(cfg.seed, 5))
+        hand: MasterWorld::new(
+            operator,
+            HapticDevice::new(DeviceConfig::default()).map_err(|e| e.to_string())?,
+        ),
+        // 10 kHz physics and force sensor, averaged to the sensor's 200 Hz.
+        tool: SlaveWorld::new(
+            cfg.env.env.clone(),
+            SlaveRobot::new(RobotConfig {
+                x0_mm: x0,
+                ..RobotConfig::default()
+            })
             .map_err(|e| e.to_string())?,
-        felt_n: 0.0,
-        target_mm: x0,
-        hand_x_mm: x0,
-        energy_mj: 0.0,
-        energy_min_mj: 0.0,
+            ForceSensor::new(SensorConfig::default(), derive_seed(cfg.seed, 5))
+                .map_err(|e| e.to_string())?,
+            0,
+        ),
+        energy: EnergyObserver::default(),
         uplink: 0,
     };
     let master_dt_us = (1e6 / cfg.master.rate_hz).round() as u64;
     let slave_dt_us = (1e6 / cfg.slave.rate_hz).round() as u64;
-    let sub_us = 100u64; // 10 kHz physics and force sensor
     let end_us = (cfg.duration_s * 1e6).round() as u64;
     let mut switches: Vec<(u64, teleop_wire::Mode)> = cfg
         .switches
@@ -139,7 +136,6 @@ pub fn run_observed(
     };
     let mut palpation: (Option<f64>, Option<f64>) = (None, None);
     let (mut next_master, mut next_slave) = (0u64, slave_dt_us);
-    let mut physics_us = 0u64;
     let (mut held_down, mut held_up): (Vec<Vec<u8>>, Vec<Vec<u8>>) = (Vec::new(), Vec::new());
     loop {
         let t = [
@@ -181,37 +177,27 @@ pub fn run_observed(
             w.master.handle_datagram(t, &b);
         }
         if t == next_slave {
-            // Physics from the last sample to now at 10 kHz; the sensor averages it to 200 Hz.
-            let mut reading = None;
-            while physics_us < t {
-                let ts = physics_us as f64 * 1e-6;
-                let st = w.robot.state();
-                let f = env.force_n(ts, st.x_mm, st.xdot_mm_s);
-                reading = w.sensor.push(f).or(reading);
-                w.robot.step(sub_us as f64 * 1e-6, w.target_mm, f);
-                physics_us += sub_us;
-            }
-            let st = w.robot.state();
-            let force_n = reading.unwrap_or(0.0);
+            // Physics from the last sample to now; the sensor's newest reading.
+            let st = w.tool.sample(t);
             w.slave.handle_sample(
                 t,
                 SlaveSample {
                     x_mm: st.x_mm,
                     xdot_mm_s: st.xdot_mm_s,
-                    force_n,
+                    force_n: st.force_n,
                 },
             );
             if let Some(a) = w.slave.poll_actuation() {
-                w.target_mm = a.x_target_mm;
+                w.tool.actuate(a.x_target_mm);
             }
             let ts = t as f64 * 1e-6;
-            let surface = env.surface_mm(ts);
+            let surface = w.tool.surface_mm(t);
             rec.slave.push(SlaveRow {
                 time_s: ts,
                 x_mm: st.x_mm - surface,
                 xdot_mm_s: st.xdot_mm_s,
-                force_n,
-                target_mm: w.target_mm - surface,
+                force_n: st.force_n,
+                target_mm: w.tool.target_mm() - surface,
                 in_contact: w.slave.in_contact(),
             });
             if let Some(e) = w.slave.last_estimate().filter(|_| w.slave.in_contact()) {
@@ -248,15 +234,13 @@ pub fn run_observed(
             }
             // The hand moves over the last tick under the force the device rendered.
             let dt = master_dt_us as f64 * 1e-6;
-            let hand = if t == 0 {
-                w.operator.step(0.0, 0.0, 0.0)
+            let tick = if t == 0 {
+                w.hand.rest()
             } else {
-                w.operator.step(ts - dt, dt, w.felt_n)
+                w.hand.step(ts, dt)
             };
-            w.energy_mj += w.felt_n * (hand.x_mm - w.hand_x_mm);
-            w.energy_min_mj = w.energy_min_mj.min(w.energy_mj);
-            w.hand_x_mm = hand.x_mm;
-            match w.operator.phase() {
+            let (hand, reading) = (tick.hand, tick.reading);
+            match w.hand.phase() {
                 Phase::Palpation if palpation.0.is_none() => palpation.0 = Some(ts),
                 Phase::Retraction | Phase::Done
                     if palpation.0.is_some() && palpation.1.is_none() =>
@@ -265,7 +249,6 @@ pub fn run_observed(
                 }
                 _ => {}
             }
-            let reading = w.device.read(ts, hand.x_mm, hand.xdot_mm_s);
             w.master.handle_device(
                 t,
                 DeviceSample {
@@ -274,15 +257,17 @@ pub fn run_observed(
                 },
             );
             let force = w.master.poll_force().expect("one force per tick");
-            w.felt_n = w.device.render_force(force.rendered_n);
-            let surface = env.surface_mm(ts);
+            let felt_n = w.hand.render(force.rendered_n);
+            // The work of the force felt over the hand's last move, at the true hand.
+            let energy_mj = w.energy.step_position(hand.x_mm, felt_n);
+            let surface = w.tool.surface_mm(t);
             rec.master.push(MasterRow {
                 time_s: ts,
                 x_mm: hand.x_mm - surface,
                 xdot_mm_s: hand.xdot_mm_s,
                 force_n: force.predicted_n,
-                rendered_n: w.felt_n,
-                energy_mj: w.energy_mj,
+                rendered_n: felt_n,
+                energy_mj,
                 blend_hc: w.master.blend_hc(),
             });
             while let Some(tx) = w.master.poll_transmit() {
@@ -305,8 +290,8 @@ pub fn run_observed(
         records: rec,
         palpation_s,
         uplink_datagrams: w.uplink,
-        energy_mj: w.energy_mj,
-        energy_min_mj: w.energy_min_mj,
+        energy_mj: w.energy.energy_mj(),
+        energy_min_mj: w.energy.min_mj(),
         invalid,
     })
 }

@@ -1,6 +1,6 @@
 //! The master's devices, `[devices] kind`: the simulated surgeon ([`Operator`]) holding a
-//! simulated Phantom Omni ([`HapticDevice`]), wired as the lab's virtual-time harness wires
-//! them (`sim`), or an external haptic-device process over the UDP bridge (`udp`,
+//! simulated Phantom Omni ([`HapticDevice`]), the lab's virtual-time harness's own
+//! [`MasterWorld`] (`sim`), or an external haptic-device process over the UDP bridge (`udp`,
 //! [`UdpStylus`]). The loop sees one [`Devices`] either way.
 
 use super::bridge::UdpStylus;
@@ -8,6 +8,7 @@ use super::config_file::{DevicesSection, OperatorSection};
 use teleop_master_core::core::DeviceSample;
 use teleop_sim::device::HapticDevice;
 use teleop_sim::operator::{Operator, Phase};
+use teleop_sim::world::MasterWorld;
 use teleop_wire::bridge::DeviceKind;
 
 /// The haptic device of `[devices] kind`. Each tick: [`Devices::read`], give the sample to
@@ -70,16 +71,15 @@ impl Devices {
     }
 }
 
-/// The hand on the stylus. Each tick: [`SimHand::read`], give the sample to the core, then
-/// [`SimHand::render`] the core's force; the hand moves over the next tick under it.
+/// The hand on the stylus: the lab harness's [`MasterWorld`] on the station's clock. Each
+/// tick: [`SimHand::read`], give the sample to the core, then [`SimHand::render`] the core's
+/// force; the hand moves over the next tick under it.
 #[derive(Debug)]
 pub struct SimHand {
-    operator: Operator,
-    device: HapticDevice,
+    world: MasterWorld,
     /// Operator time, s: runs only once the operator has started.
     t_s: f64,
     started: bool,
-    felt_n: f64,
     x_mm: f64,
 }
 
@@ -91,11 +91,9 @@ impl SimHand {
         let device =
             HapticDevice::new(devices.omni).map_err(|e| anyhow::anyhow!("[devices.omni] {e}"))?;
         Ok(SimHand {
-            operator: op,
-            device,
+            world: MasterWorld::new(op, device),
             t_s: 0.0,
             started: false,
-            felt_n: 0.0,
             x_mm: f64::NAN,
         })
     }
@@ -104,24 +102,22 @@ impl SimHand {
     /// operator rests at the start (a surgeon waits for the link before palpating).
     pub fn read(&mut self, dt_s: f64, go: bool) -> DeviceSample {
         self.started |= go;
-        let hand = if self.started {
+        let tick = if self.started {
             self.t_s += dt_s;
-            self.operator.step(self.t_s - dt_s, dt_s, self.felt_n)
+            self.world.step(self.t_s, dt_s)
         } else {
-            self.operator.step(0.0, 0.0, 0.0)
+            self.world.rest()
         };
-        self.x_mm = hand.x_mm;
-        let r = self.device.read(self.t_s, hand.x_mm, hand.xdot_mm_s);
+        self.x_mm = tick.hand.x_mm;
         DeviceSample {
-            x_mm: r.x_mm,
-            xdot_mm_s: r.xdot_mm_s,
+            x_mm: tick.reading.x_mm,
+            xdot_mm_s: tick.reading.xdot_mm_s,
         }
     }
 
     /// Applies the core's force; returns what the motors exert (saturated), N.
     pub fn render(&mut self, force_n: f64) -> f64 {
-        self.felt_n = self.device.render_force(force_n);
-        self.felt_n
+        self.world.render(force_n)
     }
 
     /// The stylus position, mm.
@@ -131,6 +127,6 @@ impl SimHand {
 
     /// The protocol phase the operator is in.
     pub fn phase(&self) -> Phase {
-        self.operator.phase()
+        self.world.phase()
     }
 }
