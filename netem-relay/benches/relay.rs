@@ -24,8 +24,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use teleop_api::{ApiToken, ThreadServer, TokenSource};
+use teleop_deadline::{sleep_until, Clock};
 use teleop_netem::{LinkConfig, PathConfig};
-use teleop_netem_relay::clock::{sleep_until, Clock};
 use teleop_netem_relay::http::{self, NetemApi};
 use teleop_netem_relay::{Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
 

@@ -11,7 +11,7 @@
 //! One receiver per socket (blocking `recv` with a [`RECV_TIMEOUT`]) hands packets to the
 //! model under a mutex, stamped with the kernel's arrival time (Linux `SO_TIMESTAMPNS`); one
 //! timer thread releases them at the model's release times, sleeping and then spinning
-//! against an absolute deadline ([`clock`]). The model's time base is µs since
+//! against an absolute deadline (`teleop-deadline`). The model's time base is µs since
 //! [`Relay::start`], from the monotonic clock. [`RelayHandle::set_realtime_priority`] puts
 //! the threads under `SCHED_FIFO` for machines busy with other work. The [`cli`] module is
 //! the `netem` binary's command line.
@@ -55,7 +55,6 @@
 //! ```
 
 pub mod cli;
-pub mod clock;
 pub mod http;
 pub mod impairment;
 mod live;

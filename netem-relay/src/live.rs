@@ -16,9 +16,9 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
+use teleop_deadline::Clock;
 use teleop_netem::{ConfigError, LinkConfig, Netem, PathConfig, Payload};
 
-use crate::clock::Clock;
 use crate::relay::Direction;
 
 /// The config of both directions as last set, with a version per direction.

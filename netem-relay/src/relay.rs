@@ -14,7 +14,7 @@
 //! - The **timer thread** takes every due packet out of the model under the lock, sends them
 //!   with the lock released, asks the model when the next one is due ([`Netem::poll_timeout`])
 //!   and waits for that absolute deadline: on a condition variable until
-//!   [`SPIN_MARGIN`](crate::clock::SPIN_MARGIN) before it (so that a receiver can wake it
+//!   [`SPIN_MARGIN`](teleop_deadline::SPIN_MARGIN) before it (so that a receiver can wake it
 //!   early), then spinning on [`Instant`]. No tokio timer is involved: they round to 1 ms.
 //! - The model bounds what is held (its `queue_limit_packets`, per direction); the sockets'
 //!   kernel buffers bound what waits for a receiver thread.
@@ -30,9 +30,9 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
+use teleop_deadline::{spin_until, Clock, SPIN_MARGIN};
 use teleop_netem::{ConfigError, Netem, Path, PathConfig, Payload};
 
-use crate::clock::{spin_until, Clock, SPIN_MARGIN};
 use crate::live::{Follower, LiveConfig};
 use crate::rx::{self, Received};
 use crate::stats::{IoCounters, IoEvent, RelayStats};
@@ -295,7 +295,7 @@ impl RelayHandle {
 
         for (_, thread) in &self.threads {
             // SAFETY: the thread is neither joined nor detached while we hold its JoinHandle.
-            unsafe { crate::clock::set_thread_realtime(thread.as_pthread_t(), priority) }
+            unsafe { teleop_deadline::set_thread_realtime(thread.as_pthread_t(), priority) }
                 .map_err(|source| RelayError::Realtime { priority, source })?;
         }
         tracing::info!(priority, "netem relay threads run under SCHED_FIFO");

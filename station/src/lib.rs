@@ -3,9 +3,9 @@
 //! One job: the plumbing between a station's real-time control loop and its network, written
 //! once for `master-station` and `slave-station` (DESIGN.md §6):
 //!
-//! - [`clock`]: the station clock, monotonic µs since start — the time base the cores take;
-//! - [`deadline`]: a loop thread's absolute-deadline [`Ticker`] (sleep, then spin the last
-//!   [`SPIN_MARGIN`]) and the [`PeriodStats`] it measures;
+//! - [`StationClock`]: the station clock, monotonic µs since start — the time base the cores
+//!   take — and a loop thread's absolute-deadline [`Ticker`] (sleep, then spin the last
+//!   [`SPIN_MARGIN`]) with the [`PeriodStats`] it measures, from `teleop-deadline`;
 //! - [`exchange`]: the bounded [`Exchange`] through which the loop and the network tasks
 //!   swap encoded envelopes — drop-oldest for datagrams, bounded and ordered for the control
 //!   stream, every item tagged with its session so nothing crosses from one connection into
@@ -24,8 +24,6 @@
 #![warn(missing_docs)]
 
 pub mod bridge;
-pub mod clock;
-pub mod deadline;
 pub mod exchange;
 pub mod logging;
 pub mod master;
@@ -34,9 +32,9 @@ pub mod session;
 pub mod shutdown;
 pub mod slave;
 
-pub use clock::StationClock;
-pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
 pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring};
 pub use recorder::{Entry, Manifest, RecordSink, Recorder, SafetyKind, TopicSpec};
 pub use session::{serve_link, SessionEnd};
 pub use shutdown::Shutdown;
+pub use teleop_deadline::Clock as StationClock;
+pub use teleop_deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};

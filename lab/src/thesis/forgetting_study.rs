@@ -225,16 +225,7 @@ pub fn offline_estimates(
             force_n: r.force_n,
         });
         if r.in_contact {
-            let e = est.step(&f);
-            rows.push(ParamsRow {
-                time_s: r.time_s,
-                k: e.params.k,
-                b: e.params.b,
-                n: e.params.n,
-                lambda: e.lambda,
-                e_est_n: e.e_est_n,
-                updated: e.updated,
-            });
+            rows.push(ParamsRow::from_estimate(r.time_s, &est.step(&f)));
         }
     }
     Ok(rows)

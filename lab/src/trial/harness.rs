@@ -201,15 +201,7 @@ pub fn run_observed(
                 in_contact: w.slave.in_contact(),
             });
             if let Some(e) = w.slave.last_estimate().filter(|_| w.slave.in_contact()) {
-                rec.params.push(ParamsRow {
-                    time_s: ts,
-                    k: e.params.k,
-                    b: e.params.b,
-                    n: e.params.n,
-                    lambda: e.lambda,
-                    e_est_n: e.e_est_n,
-                    updated: e.updated,
-                });
+                rec.params.push(ParamsRow::from_estimate(ts, &e));
             }
             while let Some(tx) = w.slave.poll_transmit() {
                 match tx.channel {

@@ -2,6 +2,7 @@
 
 use crate::io::fmt_f64;
 use std::io::Write;
+use teleop_control::estimator::Estimate;
 
 /// One master loop tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,6 +57,21 @@ pub struct ParamsRow {
     pub e_est_n: f64,
     /// Whether this sample updated the estimate.
     pub updated: bool,
+}
+
+impl ParamsRow {
+    /// The row of the estimator's output `e` at `time_s`.
+    pub fn from_estimate(time_s: f64, e: &Estimate) -> Self {
+        ParamsRow {
+            time_s,
+            k: e.params.k,
+            b: e.params.b,
+            n: e.params.n,
+            lambda: e.lambda,
+            e_est_n: e.e_est_n,
+            updated: e.updated,
+        }
+    }
 }
 
 /// Everything recorded in a trial.
