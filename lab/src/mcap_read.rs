@@ -1,5 +1,5 @@
 //! Reading a station's MCAP recording (`master-station --record`, `slave-station --record`;
-//! the format is documented in `teleop_station::recorder`).
+//! the format is documented in `teleop_record`).
 //!
 //! One pass with the mcap crate's sans-IO linear reader over the file, which needs neither
 //! the summary section nor the end magic: a file whose station was killed (SIGKILL, power
@@ -14,9 +14,9 @@ use std::collections::{BTreeMap, HashMap};
 use std::io::Read;
 use std::path::Path;
 use teleop_control::record::Record;
-use teleop_station::master::record::{MasterSample, SAMPLE_TOPIC as MASTER_TOPIC};
-use teleop_station::recorder::{MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK};
-use teleop_station::slave::record::{SlaveSample, SAMPLE_TOPIC as SLAVE_TOPIC};
+use teleop_record::{
+    MasterSample, Sample, SlaveSample, MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK,
+};
 
 /// One station's recording as the record format needs it.
 #[derive(Debug, Clone, PartialEq)]
@@ -142,8 +142,8 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
         match record {
             McapRecord::Channel(c) => {
                 let kind = match c.topic.as_str() {
-                    t if t == MASTER_TOPIC.topic => Kind::Master,
-                    t if t == SLAVE_TOPIC.topic => Kind::Slave,
+                    t if t == MasterSample::TOPIC.topic => Kind::Master,
+                    t if t == SlaveSample::TOPIC.topic => Kind::Slave,
                     TOPIC_CLOCK => Kind::Clock,
                     _ => Kind::Other,
                 };
@@ -214,7 +214,7 @@ pub fn read_station_record(path: &Path) -> anyhow::Result<StationRecord> {
 mod tests {
     use super::*;
     use std::time::Instant;
-    use teleop_station::recorder::{Entry, Manifest, Recorder};
+    use teleop_record::{Entry, Manifest, Recorder};
 
     fn master_sample(k: u64) -> MasterSample {
         MasterSample {
@@ -234,7 +234,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("m.mcap");
         let manifest = Manifest::new("master", "[station]\nrate_hz = 1000.0\n".into());
-        let (rec, sink) = Recorder::start(&path, MASTER_TOPIC, manifest, Instant::now()).unwrap();
+        let (rec, sink) = Recorder::start(&path, manifest, Instant::now()).unwrap();
         for k in 0..2_000 {
             sink.record(Entry::Sample(master_sample(k)));
             if k % 100 == 0 {

@@ -13,9 +13,11 @@
 //! - [`session`]: the network side of one established [`Link`](teleop_link::Link):
 //!   the tokio tasks that move bytes between it and the exchange until it ends;
 //! - [`shutdown`]: Ctrl-C / SIGTERM / a run duration as one stop flag both sides can see;
-//! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`);
-//! - [`recorder`]: the MCAP recording — a bounded, never-blocking queue from the loop to a
-//!   recorder thread that writes JSON messages and flushes at least every 500 ms.
+//! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`).
+//!
+//! Each role's `record` module opens its MCAP recording from the settings; the recorder
+//! itself (a bounded, never-blocking queue from the loop to a recorder thread) and the
+//! sample types are `teleop_record`'s.
 //!
 //! The stations' cores stay sans-IO; this crate holds no control logic. Tokio is for the
 //! network only: the loops run on their own threads and never await.
@@ -29,7 +31,6 @@ pub mod deadline;
 pub mod exchange;
 pub mod logging;
 pub mod master;
-pub mod recorder;
 pub mod session;
 pub mod shutdown;
 pub mod slave;
@@ -37,6 +38,5 @@ pub mod slave;
 pub use clock::StationClock;
 pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
 pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring};
-pub use recorder::{Entry, Manifest, RecordSink, Recorder, SafetyKind, TopicSpec};
 pub use session::{serve_link, SessionEnd};
 pub use shutdown::Shutdown;

@@ -33,10 +33,10 @@ use crate::mcap_read::{read_station_log, StationLog};
 use crate::trial::{MasterRow, ParamsRow, Records, SlaveRow, TrialOutput};
 use anyhow::{bail, Context};
 use std::path::Path;
+use teleop_record::{MasterSample, TOPIC_SENT};
 use teleop_sim::device::HapticDevice;
 use teleop_sim::operator::{Operator, Phase};
 use teleop_station::master::config_file::MasterFile;
-use teleop_station::master::record::MasterSample;
 
 /// Ticks before the first recorded movement among which the start is searched.
 const START_SEARCH_TICKS: usize = 400;
@@ -201,11 +201,7 @@ pub fn from_logs(
         });
     }
     let window_s = end_s.min(covered_s);
-    let slave_sent = s
-        .counts
-        .get(teleop_station::recorder::TOPIC_SENT)
-        .copied()
-        .unwrap_or(0);
+    let slave_sent = s.counts.get(TOPIC_SENT).copied().unwrap_or(0);
     let uplink_datagrams = if covered_s > 0.0 {
         (slave_sent as f64 * window_s / covered_s).round() as u64
     } else {

@@ -12,15 +12,12 @@
 use super::config_file::MasterFile;
 use super::console::Command;
 use super::devices::Devices;
-use super::record::MasterSample;
-use crate::{
-    Entry, Exchange, Inbound, PeriodSummary, RecordSink, Ring, SafetyKind, SessionEnd, Shutdown,
-    StationClock, Ticker,
-};
+use crate::{Exchange, Inbound, PeriodSummary, Ring, SessionEnd, Shutdown, StationClock, Ticker};
 use std::collections::hash_map::RandomState;
 use std::hash::{BuildHasher, Hasher};
 use std::sync::Arc;
 use teleop_master_core::core::{MasterCore, MasterStatus};
+use teleop_record::{Entry, MasterSample, RecordSink, SafetyKind};
 use teleop_wire::{Channel, EStopReason, Mode, SessionId};
 use tracing::{info, warn};
 

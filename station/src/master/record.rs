@@ -1,70 +1,12 @@
-//! What the master records (`--record FILE.mcap`, `[record] path`): one [`MasterSample`] per
-//! haptic loop tick on [`SAMPLE_TOPIC`], plus the shared topics of
-//! [`crate::recorder`] (messages sent and received, mode changes, safety events,
-//! clock samples). `teleop-lab export` turns it into the record CSV.
+//! Opens the master's recording (`--record FILE.mcap`, `[record] path`) from its settings: one
+//! [`MasterSample`] per haptic loop tick plus the shared topics of [`teleop_record`]
+//! (messages sent and received, mode changes, safety events, clock samples).
+//! `teleop-lab export` turns it into the record CSV.
 
 use super::config_file::MasterFile;
-use crate::recorder::{f64_or_nan, Manifest, RecordSink, Recorder, Sample, TopicSpec};
 use crate::StationClock;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// The master's sample topic.
-pub const SAMPLE_TOPIC: TopicSpec = TopicSpec {
-    topic: "/master/sample",
-    schema_name: "teleop.MasterSample",
-    schema: r#"{
-  "$schema": "https://json-schema.org/draft/2020-12/schema",
-  "title": "teleop.MasterSample",
-  "description": "One 1 kHz haptic loop tick of the master station.",
-  "type": "object",
-  "properties": {
-    "t_us": {"type": "integer", "description": "The tick's deadline, µs on the master's clock"},
-    "x_mm": {"type": ["number", "null"], "description": "Stylus position along the tool axis, mm (raw: the master does not know the true surface)"},
-    "xdot_mm_s": {"type": ["number", "null"], "description": "Stylus velocity, mm/s"},
-    "predicted_n": {"type": ["number", "null"], "description": "Predicted master force before fade and saturation, N"},
-    "rendered_n": {"type": ["number", "null"], "description": "Force the device exerts on the hand (saturated), N"},
-    "mode": {"type": "string", "description": "The mode being rendered"},
-    "blend_hc": {"type": ["number", "null"], "description": "auto: the blend weight of HC (1 = pure HC)"},
-    "fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}
-  },
-  "$comment": "null stands for NaN",
-  "required": ["t_us", "x_mm", "xdot_mm_s", "predicted_n", "rendered_n", "mode", "blend_hc", "fade"]
-}"#,
-};
-
-/// One haptic loop tick.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MasterSample {
-    /// The tick's deadline, µs on the master's clock.
-    pub t_us: u64,
-    /// Stylus position, mm (raw; not relative to any surface).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub x_mm: f64,
-    /// Stylus velocity, mm/s.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub xdot_mm_s: f64,
-    /// Predicted force before fade and saturation, N (the record's `force_n`).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub predicted_n: f64,
-    /// Force rendered on the hand, N.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub rendered_n: f64,
-    /// The mode being rendered.
-    pub mode: String,
-    /// The auto blend weight of HC.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub blend_hc: f64,
-    /// Fade factor.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub fade: f64,
-}
-
-impl Sample for MasterSample {
-    fn t_us(&self) -> u64 {
-        self.t_us
-    }
-}
+use teleop_record::{Manifest, MasterSample, RecordSink, Recorder, Sample};
 
 /// Starts the recorder for `path`: the manifest holds the configuration, the operator seed
 /// and the versions.
@@ -73,13 +15,8 @@ pub fn start(
     settings: &MasterFile,
     clock: &StationClock,
 ) -> anyhow::Result<(Recorder, RecordSink<MasterSample>)> {
-    let config_toml = toml::to_string(settings)?;
-    let mut manifest = Manifest::new("master", config_toml);
-    manifest
-        .seeds
-        .insert("operator".into(), settings.operator.seed);
-    manifest
-        .versions
-        .insert("master-station".into(), env!("CARGO_PKG_VERSION").into());
-    Recorder::start(path, SAMPLE_TOPIC, manifest, clock.epoch())
+    let manifest = Manifest::new(MasterSample::ROLE, toml::to_string(settings)?)
+        .with_seed("operator", settings.operator.seed)
+        .with_version("master-station", env!("CARGO_PKG_VERSION"));
+    Ok(Recorder::start(path, manifest, clock.epoch())?)
 }

@@ -12,12 +12,9 @@
 
 use super::config_file::SlaveFile;
 use super::devices::Devices;
-use super::record::SlaveSample as SampleRecord;
-use crate::{
-    Entry, Exchange, Inbound, PeriodSummary, RecordSink, SafetyKind, SessionEnd, Shutdown,
-    StationClock, Ticker,
-};
+use crate::{Exchange, Inbound, PeriodSummary, SessionEnd, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
+use teleop_record::{Entry, RecordSink, SafetyKind, SlaveSample as SampleRecord};
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::Watchdog;
 use teleop_wire::{Channel, EStopReason, Mode, SessionId};

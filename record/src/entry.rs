@@ -1,0 +1,86 @@
+//! What a station's loop hands to the recorder: an [`Entry`] — a loop [`Sample`], a message,
+//! a mode change, a safety event or a clock sample.
+
+use crate::TopicSpec;
+use serde::Serialize;
+use teleop_wire::Channel;
+
+/// A safety event's kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SafetyKind {
+    /// The slave's command watchdog changed state.
+    Watchdog,
+    /// The e-stop latched or cleared.
+    Estop,
+    /// A limit held the target back (force, workspace, speed).
+    Limit,
+    /// The master's link went silent or was heard again (force fade).
+    Link,
+}
+
+/// What the loop hands to the recorder. `S` is the station's loop sample.
+#[derive(Debug, Clone)]
+pub enum Entry<S> {
+    /// One loop sample, on the station's sample topic.
+    Sample(S),
+    /// An envelope the station sent (`sent = true`) or received, as encoded bytes.
+    Message {
+        /// µs on the station clock.
+        t_us: u64,
+        /// Sent or received.
+        sent: bool,
+        /// Datagram or control stream.
+        channel: Channel,
+        /// The encoded envelope (decoded on the recorder thread).
+        bytes: Vec<u8>,
+    },
+    /// The mode in force changed.
+    Mode {
+        /// µs on the station clock.
+        t_us: u64,
+        /// The mode now in force.
+        mode: String,
+        /// The mode requested, when it differs.
+        requested: Option<String>,
+    },
+    /// A safety event.
+    Safety {
+        /// µs on the station clock.
+        t_us: u64,
+        /// What kind.
+        kind: SafetyKind,
+        /// The new state.
+        state: String,
+        /// Details for a reader.
+        detail: String,
+    },
+    /// A clock sample from the heartbeats.
+    Clock {
+        /// µs on the station clock.
+        t_us: u64,
+        /// Peer clock − this station's clock, µs.
+        clock_offset_us: i64,
+        /// Round trip, µs.
+        rtt_us: u64,
+    },
+}
+
+/// Deserialises an `f64` that JSON may hold as `null` (serde_json writes NaN and the
+/// infinities as `null`): `null` reads back as NaN. For `#[serde(deserialize_with = …)]` on
+/// the sample types' float fields.
+pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    use serde::Deserialize;
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// A loop sample: it knows its time, and which station records it on which topic.
+pub trait Sample: Serialize + Send + 'static {
+    /// The role that records it: `master` or `slave` (the manifest's `role`).
+    const ROLE: &'static str;
+    /// Its topic and JSON Schema.
+    const TOPIC: TopicSpec;
+
+    /// µs on the station clock.
+    fn t_us(&self) -> u64;
+}

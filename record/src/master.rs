@@ -1,0 +1,66 @@
+//! What the master records: one [`MasterSample`] per haptic loop tick on its sample topic
+//! ([`MasterSample::TOPIC`], `/master/sample`).
+
+use crate::entry::{f64_or_nan, Sample};
+use crate::topics::TopicSpec;
+use serde::{Deserialize, Serialize};
+
+/// The master's sample topic.
+pub const SAMPLE_TOPIC: TopicSpec = TopicSpec {
+    topic: "/master/sample",
+    schema_name: "teleop.MasterSample",
+    schema: r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "teleop.MasterSample",
+  "description": "One 1 kHz haptic loop tick of the master station.",
+  "type": "object",
+  "properties": {
+    "t_us": {"type": "integer", "description": "The tick's deadline, µs on the master's clock"},
+    "x_mm": {"type": ["number", "null"], "description": "Stylus position along the tool axis, mm (raw: the master does not know the true surface)"},
+    "xdot_mm_s": {"type": ["number", "null"], "description": "Stylus velocity, mm/s"},
+    "predicted_n": {"type": ["number", "null"], "description": "Predicted master force before fade and saturation, N"},
+    "rendered_n": {"type": ["number", "null"], "description": "Force the device exerts on the hand (saturated), N"},
+    "mode": {"type": "string", "description": "The mode being rendered"},
+    "blend_hc": {"type": ["number", "null"], "description": "auto: the blend weight of HC (1 = pure HC)"},
+    "fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}
+  },
+  "$comment": "null stands for NaN",
+  "required": ["t_us", "x_mm", "xdot_mm_s", "predicted_n", "rendered_n", "mode", "blend_hc", "fade"]
+}"#,
+};
+
+/// One haptic loop tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MasterSample {
+    /// The tick's deadline, µs on the master's clock.
+    pub t_us: u64,
+    /// Stylus position, mm (raw; not relative to any surface).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub x_mm: f64,
+    /// Stylus velocity, mm/s.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub xdot_mm_s: f64,
+    /// Predicted force before fade and saturation, N (the record's `force_n`).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub predicted_n: f64,
+    /// Force rendered on the hand, N.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub rendered_n: f64,
+    /// The mode being rendered.
+    pub mode: String,
+    /// The auto blend weight of HC.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub blend_hc: f64,
+    /// Fade factor.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub fade: f64,
+}
+
+impl Sample for MasterSample {
+    const ROLE: &'static str = "master";
+    const TOPIC: TopicSpec = SAMPLE_TOPIC;
+
+    fn t_us(&self) -> u64 {
+        self.t_us
+    }
+}

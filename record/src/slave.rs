@@ -1,0 +1,87 @@
+//! What the slave records: one [`SlaveSample`] per control tick on its sample topic
+//! ([`SlaveSample::TOPIC`], `/slave/sample`), positions relative to the true surface of the
+//! simulated environment.
+
+use crate::entry::{f64_or_nan, Sample};
+use crate::topics::TopicSpec;
+use serde::{Deserialize, Serialize};
+
+/// The slave's sample topic.
+pub const SAMPLE_TOPIC: TopicSpec = TopicSpec {
+    topic: "/slave/sample",
+    schema_name: "teleop.SlaveSample",
+    schema: r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "teleop.SlaveSample",
+  "description": "One 200 Hz control tick of the slave station.",
+  "$comment": "null stands for NaN",
+  "type": "object",
+  "properties": {
+    "t_us": {"type": "integer", "description": "The tick's deadline, µs on the slave's clock"},
+    "x_mm": {"type": ["number", "null"], "description": "Tool penetration: position minus the simulated environment's true surface, mm"},
+    "xdot_mm_s": {"type": ["number", "null"], "description": "Tool velocity, mm/s"},
+    "force_n": {"type": ["number", "null"], "description": "Measured force, N"},
+    "target_mm": {"type": ["number", "null"], "description": "The robot's position target relative to the true surface, mm"},
+    "surface_mm": {"type": ["number", "null"], "description": "The true surface, mm (tool-axis coordinate)"},
+    "in_contact": {"type": "boolean", "description": "In contact per the slave's detector"},
+    "k": {"type": ["number", "null"], "description": "Estimated K (N/mm^n; N/mm for kv)"},
+    "b": {"type": ["number", "null"], "description": "Estimated B (N s/mm^(n+1); N s/mm for kv)"},
+    "n": {"type": ["number", "null"], "description": "Estimated n (null for kv)"},
+    "lambda": {"type": ["number", "null"], "description": "Forgetting factor of the last estimator sample"},
+    "e_est_n": {"type": ["number", "null"], "description": "Estimation error of the last estimator sample, N"},
+    "confidence": {"type": ["number", "null"], "description": "Model confidence in [0, 1]"}
+  },
+  "required": ["t_us", "x_mm", "xdot_mm_s", "force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence"]
+}"#,
+};
+
+/// One control tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SlaveSample {
+    /// The tick's deadline, µs on the slave's clock.
+    pub t_us: u64,
+    /// Tool penetration (position − true surface), mm.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub x_mm: f64,
+    /// Tool velocity, mm/s.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub xdot_mm_s: f64,
+    /// Measured force, N.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub force_n: f64,
+    /// The position target − true surface, mm.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub target_mm: f64,
+    /// The true surface, mm.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub surface_mm: f64,
+    /// In contact per the detector.
+    pub in_contact: bool,
+    /// Estimated K.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub k: f64,
+    /// Estimated B.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub b: f64,
+    /// Estimated n (NaN for KV).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub n: f64,
+    /// λ.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub lambda: f64,
+    /// e_est, N.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub e_est_n: f64,
+    /// Confidence.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub confidence: f64,
+}
+
+impl Sample for SlaveSample {
+    const ROLE: &'static str = "slave";
+    const TOPIC: TopicSpec = SAMPLE_TOPIC;
+
+    fn t_us(&self) -> u64 {
+        self.t_us
+    }
+}
