@@ -7,22 +7,21 @@
 //! - [`binary`] builds a workspace binary (once per test process, a no-op when it is up to
 //!   date) with the profile of the running test and returns its path — `CARGO_BIN_EXE_*`
 //!   exists only for a package's own binaries, and cargo does not build a dependency's;
-//! - [`Process`] runs one, collects its stdout and stderr line by line, waits for a line or
-//!   an exit with a deadline, and kills the child when dropped, so a failing test leaves no
-//!   process behind;
+//! - [`Process`] runs one on `teleop_supervisor` (the lab's live runs use the same), collects
+//!   its stdout and stderr line by line, waits for a line or an exit with a deadline, and
+//!   kills the child when dropped, so a failing test leaves no process behind;
 //! - [`start_slave`] and [`start_master`] start the stations the way most tests do (certificates
 //!   in `certs`, no HTTP API unless asked), [`listening_addr`] and [`http_addr`] read the
 //!   addresses they bound from their start-up lines;
 //! - [`assert_slave_refused`] checks a slave's verdict on a master's certificate;
 //! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line.
 
-use std::io::Write;
-use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Condvar, Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::process::{Command, ExitStatus};
+use std::sync::{Mutex, OnceLock};
+use std::time::Duration;
+use teleop_supervisor::{Spec, Stream};
 
 /// `target/<profile>/`, from the running test executable (`target/<profile>/deps/NAME-HASH`).
 pub fn profile_dir() -> PathBuf {
@@ -72,171 +71,102 @@ pub fn binary(package: &str, name: &str) -> PathBuf {
     path
 }
 
-/// Lines a child printed on one stream, shared with the reader thread.
-#[derive(Debug, Default)]
-struct Lines {
-    lines: Mutex<(Vec<String>, bool)>,
-    grew: Condvar,
-}
-
-impl Lines {
-    fn collect(stream: impl Read + Send + 'static) -> Arc<Lines> {
-        let lines = Arc::new(Lines::default());
-        let sink = Arc::clone(&lines);
-        std::thread::spawn(move || {
-            for line in BufReader::new(stream).lines() {
-                let Ok(line) = line else { break };
-                let mut l = sink.lines.lock().unwrap_or_else(|p| p.into_inner());
-                l.0.push(line);
-                sink.grew.notify_all();
-            }
-            sink.lines.lock().unwrap_or_else(|p| p.into_inner()).1 = true;
-            sink.grew.notify_all();
-        });
-        lines
-    }
-
-    fn snapshot(&self) -> Vec<String> {
-        self.lines
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .0
-            .clone()
-    }
-
-    fn wait_for(&self, within: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
-        let deadline = Instant::now() + within;
-        let mut guard = self.lines.lock().unwrap_or_else(|p| p.into_inner());
-        loop {
-            if let Some(l) = guard.0.iter().find(|l| pred(l)) {
-                return Some(l.clone());
-            }
-            let now = Instant::now();
-            if guard.1 || now >= deadline {
-                return None;
-            }
-            guard = self
-                .grew
-                .wait_timeout(guard, deadline - now)
-                .unwrap_or_else(|p| p.into_inner())
-                .0;
-        }
-    }
-}
-
-/// A running program whose output is being collected. Killed when dropped.
+/// A running program whose output is being collected (every line, by
+/// [`teleop_supervisor::Process`]). Killed when dropped. Its methods panic, with the child's
+/// stderr, where a test cannot go on.
 #[derive(Debug)]
 pub struct Process {
-    name: String,
-    child: Child,
-    stdin: Option<ChildStdin>,
-    stdout: Arc<Lines>,
-    stderr: Arc<Lines>,
+    inner: teleop_supervisor::Process,
 }
 
 impl Process {
     /// Starts `exe` with `args` in `cwd`, stdin from /dev/null, stdout and stderr collected.
     pub fn start(exe: &Path, args: &[&str], cwd: &Path) -> Process {
-        Process::spawn(exe, args, cwd, Stdio::null())
+        Process::spawn(exe, args, cwd, false)
     }
 
     /// Like [`Process::start`], with stdin a pipe that [`Process::send_line`] writes to.
     pub fn start_with_stdin(exe: &Path, args: &[&str], cwd: &Path) -> Process {
-        Process::spawn(exe, args, cwd, Stdio::piped())
+        Process::spawn(exe, args, cwd, true)
     }
 
-    fn spawn(exe: &Path, args: &[&str], cwd: &Path, stdin: Stdio) -> Process {
-        let mut child = Command::new(exe)
-            .args(args)
-            .current_dir(cwd)
-            .stdin(stdin)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .env("RUST_LOG", "info")
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {}: {e}", exe.display()));
-        let stdout = Lines::collect(child.stdout.take().expect("piped"));
-        let stderr = Lines::collect(child.stderr.take().expect("piped"));
-        Process {
-            stdin: child.stdin.take(),
-            name: exe
-                .file_name()
-                .map_or("?".into(), |n| n.to_string_lossy().into_owned()),
-            child,
-            stdout,
-            stderr,
-        }
+    fn spawn(exe: &Path, args: &[&str], cwd: &Path, stdin: bool) -> Process {
+        let name = exe
+            .file_name()
+            .map_or("?".into(), |n| n.to_string_lossy().into_owned());
+        let spec = Spec::new(name, exe)
+            .args(args.iter().copied())
+            .cwd(cwd)
+            .stdin_pipe(stdin)
+            .env("RUST_LOG", "info");
+        let inner = teleop_supervisor::Process::spawn(spec)
+            .unwrap_or_else(|e| panic!("cannot start {}: {}", exe.display(), error_chain(&e)));
+        Process { inner }
     }
 
     /// Writes `line` and a newline to the child's stdin (started with
     /// [`Process::start_with_stdin`]).
     pub fn send_line(&mut self, line: &str) {
-        let stdin = self.stdin.as_mut().expect("started with a stdin pipe");
-        writeln!(stdin, "{line}").expect("the child reads stdin");
-        stdin.flush().expect("the child reads stdin");
+        self.inner.send_line(line).expect("the child reads stdin");
     }
 
     /// The first stdout line matching `pred`, waiting up to `within`.
     pub fn stdout_line(&self, within: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
-        self.stdout.wait_for(within, pred)
+        self.inner.wait_for(Stream::Stdout, within, pred)
     }
 
     /// The first stderr line matching `pred`, waiting up to `within`.
     pub fn stderr_line(&self, within: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
-        self.stderr.wait_for(within, pred)
+        self.inner.wait_for(Stream::Stderr, within, pred)
     }
 
     /// Everything on stderr so far.
     pub fn stderr(&self) -> Vec<String> {
-        self.stderr.snapshot()
+        self.inner.lines(Stream::Stderr)
     }
 
     /// Everything on stdout so far.
     pub fn stdout(&self) -> Vec<String> {
-        self.stdout.snapshot()
+        self.inner.lines(Stream::Stdout)
     }
 
     /// Waits up to `within` for the exit; kills the child and panics (with its stderr) if it
     /// does not exit in time.
     pub fn wait(&mut self, within: Duration) -> ExitStatus {
-        let deadline = Instant::now() + within;
-        loop {
-            if let Some(status) = self.child.try_wait().expect("waitable") {
-                // Let the reader threads see the end of the pipes.
-                self.stderr.wait_for(Duration::from_secs(2), |_| false);
-                return status;
-            }
-            if Instant::now() >= deadline {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
+        match self.inner.wait(within).expect("waitable") {
+            Some(ended) => ended.status,
+            None => {
+                let _ = self.inner.kill();
                 panic!(
                     "{} did not exit within {within:?}; stderr:\n{}",
-                    self.name,
+                    self.inner.name(),
                     self.stderr().join("\n")
                 );
             }
-            std::thread::sleep(Duration::from_millis(20));
         }
     }
 
     /// The child's process id.
     pub fn id(&self) -> u32 {
-        self.child.id()
+        self.inner.pid()
     }
 
     /// Kills the child now (SIGKILL: no orderly shutdown) and reaps it.
     pub fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let _ = self.inner.kill();
     }
 }
 
-impl Drop for Process {
-    fn drop(&mut self) {
-        if matches!(self.child.try_wait(), Ok(None)) {
-            self.kill();
-        }
+/// `error: cause: cause…`.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
     }
+    text
 }
 
 /// The `slave-station` binary, built first (see [`binary`]).
