@@ -4,7 +4,7 @@
 use clap::Parser;
 use std::process::ExitCode;
 use teleop_lab::cli::{Cli, Command};
-use teleop_lab::{cmd, InputError};
+use teleop_lab::{cmd, live, InputError};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -19,8 +19,8 @@ fn main() -> ExitCode {
         Command::Sweep(a) => cmd::sweep::main(a),
         Command::Merge(a) => cmd::merge::main(a),
         Command::Thesis(a) => cmd::thesis::main(a),
-        Command::Demo(a) => cmd::demo::main(a),
-        Command::Soak(a) => cmd::soak::main(a),
+        Command::Demo(a) => live::demo::main(a),
+        Command::Soak(a) => live::soak::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -210,6 +210,30 @@ pub fn read_station_record(path: &Path) -> anyhow::Result<StationRecord> {
     })
 }
 
+/// The median of the master's recorded clock offsets (slave − master, µs).
+pub fn median_offset_us(offsets: &[i64]) -> Option<i64> {
+    let mut v = offsets.to_vec();
+    v.sort_unstable();
+    match v.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(v[n / 2]),
+        n => Some(((i128::from(v[n / 2 - 1]) + i128::from(v[n / 2])) / 2) as i64),
+    }
+}
+
+/// The slave's records on the master's clock: a slave time t corresponds to master time
+/// t − offset (offset = slave − master).
+pub fn to_master_clock(slave: &[Record], offset_us: i64) -> Vec<Record> {
+    let shift_s = offset_us as f64 * 1e-6;
+    slave
+        .iter()
+        .map(|r| Record {
+            time_s: r.time_s - shift_s,
+            ..*r
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,5 +292,22 @@ mod tests {
         assert!(log.master.len() < 2_000);
         assert!(!log.master.is_empty(), "the first chunk survives");
         assert_eq!(log.master[0], master_sample(0));
+    }
+
+    #[test]
+    fn median_and_clock_shift() {
+        assert_eq!(median_offset_us(&[]), None);
+        assert_eq!(median_offset_us(&[5, -3, 100]), Some(5));
+        assert_eq!(median_offset_us(&[1, 2, 3, 10]), Some(2));
+        let r = Record {
+            time_s: 2.0,
+            x_mm: 1.0,
+            xdot_mm_s: 0.0,
+            force_n: 0.5,
+        };
+        // Slave clock 1.5 s ahead of the master's: slave 2.0 s is master 0.5 s.
+        let shifted = to_master_clock(&[r], 1_500_000);
+        assert!((shifted[0].time_s - 0.5).abs() < 1e-12);
+        assert_eq!(shifted[0].force_n, 0.5);
     }
 }

@@ -2,14 +2,13 @@
 //! from the record CSVs or from the two stations' MCAP recordings.
 
 use crate::cli::AnalyzeArgs;
-use crate::cmd::check_arg;
+use crate::io::check_arg;
 use crate::io::{fmt_f64, output, read_records};
-use crate::mcap_read::read_station_record;
+use crate::mcap_read::{median_offset_us, read_station_record, to_master_clock};
 use anyhow::{bail, Context};
 use std::io::Write;
 use std::path::Path;
 use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
-use teleop_control::record::Record;
 
 /// Writes `time_s,k_m,e_pred_n` (k_m = −1 when unmatched).
 pub fn write_points(w: &mut dyn Write, p: &PredictionError) -> std::io::Result<()> {
@@ -76,30 +75,6 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The median of the master's recorded clock offsets (slave − master, µs).
-pub fn median_offset_us(offsets: &[i64]) -> Option<i64> {
-    let mut v = offsets.to_vec();
-    v.sort_unstable();
-    match v.len() {
-        0 => None,
-        n if n % 2 == 1 => Some(v[n / 2]),
-        n => Some(((i128::from(v[n / 2 - 1]) + i128::from(v[n / 2])) / 2) as i64),
-    }
-}
-
-/// The slave's records on the master's clock: a slave time t corresponds to master time
-/// t − offset (offset = slave − master).
-pub fn to_master_clock(slave: &[Record], offset_us: i64) -> Vec<Record> {
-    let shift_s = offset_us as f64 * 1e-6;
-    slave
-        .iter()
-        .map(|r| Record {
-            time_s: r.time_s - shift_s,
-            ..*r
-        })
-        .collect()
-}
-
 /// The prediction error from the two stations' MCAP recordings, with the default search
 /// window: the slave's times are put on the master's clock with the median clock offset the
 /// master recorded, then as for the CSVs. `from_s` is master time.
@@ -155,23 +130,6 @@ pub fn analyze_mcaps_within(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn median_and_clock_shift() {
-        assert_eq!(median_offset_us(&[]), None);
-        assert_eq!(median_offset_us(&[5, -3, 100]), Some(5));
-        assert_eq!(median_offset_us(&[1, 2, 3, 10]), Some(2));
-        let r = Record {
-            time_s: 2.0,
-            x_mm: 1.0,
-            xdot_mm_s: 0.0,
-            force_n: 0.5,
-        };
-        // Slave clock 1.5 s ahead of the master's: slave 2.0 s is master 0.5 s.
-        let shifted = to_master_clock(&[r], 1_500_000);
-        assert!((shifted[0].time_s - 0.5).abs() < 1e-12);
-        assert_eq!(shifted[0].force_n, 0.5);
-    }
 
     #[test]
     fn both_kinds_of_record_or_neither_is_refused() {

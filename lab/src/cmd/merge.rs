@@ -1,7 +1,7 @@
 //! `teleop-lab merge`: the shards of one sweep into one report.
 
 use crate::cli::MergeArgs;
-use crate::cmd::sweep::write_prelude;
+use crate::sweep::setup::write_prelude;
 use crate::report::{merge_with, read_shards};
 use crate::summary::TrialSummary;
 use crate::sweep::figures::is_detail_figure;

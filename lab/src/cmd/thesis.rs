@@ -1,7 +1,7 @@
 //! `teleop-lab thesis`: the thesis's comparisons in simulation, each table beside the thesis's
 //! numbers (see [`crate::thesis`]).
 
-use crate::cmd::check_arg;
+use crate::io::check_arg;
 use crate::report::Progress;
 use crate::thesis::cli::ThesisArgs;
 use crate::thesis::{self, Settings};

@@ -49,3 +49,12 @@ impl fmt::Display for InputError {
 }
 
 impl std::error::Error for InputError {}
+
+/// Checks a numeric argument; `what` says what is expected.
+pub(crate) fn check_arg(name: &str, v: f64, ok: bool, what: &str) -> Result<f64, InputError> {
+    if ok && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(InputError::whole(name, format!("{v}"), what))
+    }
+}

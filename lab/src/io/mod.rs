@@ -5,6 +5,7 @@ mod number;
 mod record_csv;
 pub mod table;
 
+pub(crate) use error::check_arg;
 pub use error::InputError;
 pub use number::fmt_f64;
 pub use record_csv::{read_records, read_records_from_str, write_records, RECORD_HEADER};

@@ -28,7 +28,7 @@
 //! Rows after `duration_s` of operator time are left out, so a live trial covers the same
 //! operator time as the lab trial of the same duration.
 
-use crate::cmd::analyze::median_offset_us;
+use crate::mcap_read::median_offset_us;
 use crate::mcap_read::{read_station_log, StationLog};
 use crate::trial::{MasterRow, ParamsRow, Records, SlaveRow, TrialOutput};
 use anyhow::{bail, Context};

@@ -3,9 +3,9 @@
 //! lab's own metric code. Its folder keeps the logs, the recordings and `summary.json`.
 
 use super::recordings::{live_records, LiveRecords};
-use crate::demo::binaries::Binaries;
-use crate::demo::stack::{Stack, StackOptions, READY_WITHIN};
-use crate::demo::summary::ChildEnd;
+use crate::live::demo::binaries::Binaries;
+use crate::live::demo::stack::{Stack, StackOptions, READY_WITHIN};
+use crate::live::demo::summary::ChildEnd;
 use crate::summary::TrialSummary;
 use crate::trial::{prediction_over, summarize, TrialConfig, TrialOutput};
 use anyhow::{bail, Context};
@@ -50,7 +50,7 @@ pub const CONTACT_N: f64 = 0.1;
 
 /// Runs `cfg` in virtual time and compares it with the live `records` over the same window.
 pub fn same_window(cfg: &TrialConfig, live: &TrialOutput) -> anyhow::Result<SameWindow> {
-    let (twin, lab) = crate::cmd::run::run_trial(cfg)?;
+    let (twin, lab) = crate::run::run_trial(cfg)?;
     let from_s = twin
         .records
         .slave
@@ -168,7 +168,7 @@ pub fn run_live_trial(
     }
     let summary = summarize(cfg, &records.output, wall_ms);
     let window = same_window(cfg, &records.output)?;
-    let mut json = crate::cmd::run::summary_json(&summary);
+    let mut json = crate::run::summary_json(&summary);
     if let Some(o) = json.as_object_mut() {
         o.insert(
             "live".into(),
@@ -181,12 +181,12 @@ pub fn run_live_trial(
                 "covered_s": records.covered_s,
                 "palpation_s": records.output.palpation_s.map(|(a, b)| [a, b]),
                 "slave_sent": records.slave_sent,
-                "seeds_differ_from_lab": crate::demo::stack::ChildSeeds::of(cfg.seed).difference(),
+                "seeds_differ_from_lab": crate::live::demo::stack::ChildSeeds::of(cfg.seed).difference(),
                 "wall_ms": wall_ms,
             }),
         );
     }
-    crate::demo::endpoints::write_json(&dir.join("summary.json"), &json)?;
+    crate::live::demo::endpoints::write_json(&dir.join("summary.json"), &json)?;
     Ok(Some(LiveTrial {
         summary,
         records,

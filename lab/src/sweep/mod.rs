@@ -9,17 +9,19 @@
 //! - [`targets`]: the acceptance targets, judged from the rows.
 //! - [`settings`]: `sweep.json`, which lets `merge` check and report shards exactly as the
 //!   unsharded sweep would.
-//! - [`live`]: `sweep --live`, the same grid over the real processes in real time.
+//! - [`setup`]: a validated invocation ([`setup::Sweep`]) and the preparation of its
+//!   directory, shared with `sweep --live` (`crate::live::sweep`, the same grid over the real
+//!   processes in real time).
 //!
 //! A sweep directory holds `results.csv`, `report.md`, the SVG figures, `sweep.json`,
 //! `timing.txt` (wall-clock figures, kept out of the byte-identical report) and, with
 //! `--compare-uplink`, `uplink/` with the comparison trials' own `results.csv` and report.
 
 pub mod figures;
-pub mod live;
 pub mod plan;
 pub mod pool;
 pub mod settings;
+pub mod setup;
 pub mod targets;
 
 use crate::report::markdown::fmt_sig;

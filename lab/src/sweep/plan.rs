@@ -13,10 +13,6 @@ use crate::InputError;
 use std::fmt;
 use teleop_wire::Mode;
 
-/// The default `--modes`: all six.
-pub const DEFAULT_MODES: &str = "direct,spring,kv,hc,wave,auto";
-/// The default `--delays-ms` (one-way, ms): the list plus 300 ms, where the targets are set.
-pub const DEFAULT_DELAYS_MS: &str = "0,50,100,200,300,400,800,1200,2000";
 /// The delay the detail figures aim for: the sweep's delay closest to it is shown (ms).
 pub const REPRESENTATIVE_DELAY_MS: f64 = 300.0;
 /// The largest one-way delay a sweep accepts (as `teleop-lab run`), ms.

@@ -1,5 +1,5 @@
 //! `teleop-lab soak`: a long live session (issue 6, point 7) — the real stack
-//! ([`crate::demo::stack`]) at a bad network (default 300 ms and 5 % loss) for --minutes —
+//! ([`crate::live::demo::stack`]) at a bad network (default 300 ms and 5 % loss) for --minutes —
 //! watching the children's resident memory, then reporting it with the loop overruns and the
 //! datagrams lost, in SOAK_DIR/soak.json. Exits non-zero if any child's resident memory grew
 //! by more than --max-growth-mib from the end of the warm-up to the end (a leak), or if a
@@ -10,51 +10,17 @@
 //! datagrams lost are the relay's final counters (dropped by the loss model, dropped from a
 //! full queue) and the stations' link counters at the session's end (invalid, stale).
 
-use crate::demo::binaries::Binaries;
-use crate::demo::stack::{certificates, stop_flag, Stack, StackOptions};
+use crate::live::demo::binaries::Binaries;
+use crate::live::demo::stack::{certificates, stop_flag, Stack, StackOptions};
+use crate::cli::soak::SoakArgs;
+use crate::io::check_arg;
 use crate::InputError;
 use anyhow::{bail, Context};
-use clap::Args;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
-
-/// The soak's options.
-#[derive(Debug, Clone, Args)]
-pub struct SoakArgs {
-    /// How long the session runs, minutes.
-    #[arg(long, default_value_t = 10.0)]
-    pub minutes: f64,
-    /// One-way delay of the relay in each direction, ms.
-    #[arg(long, default_value_t = 300.0)]
-    pub delay_ms: f64,
-    /// Loss probability of the relay in each direction, 0–1.
-    #[arg(long, default_value_t = 0.05)]
-    pub loss: f64,
-    /// Feedback mode of both stations.
-    #[arg(long, default_value = "hc")]
-    pub mode: String,
-    /// The trial seed.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Seconds between two memory samples.
-    #[arg(long, default_value_t = 5.0)]
-    pub sample_every_s: f64,
-    /// Seconds of warm-up: memory growth is judged from the first sample after it.
-    #[arg(long, default_value_t = 30.0)]
-    pub warmup_s: f64,
-    /// The largest acceptable growth of any child's resident memory, MiB.
-    #[arg(long, default_value_t = 8.0)]
-    pub max_growth_mib: f64,
-    /// Where the logs and soak.json go (default runs/soak-UNIXTIME).
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// A certificate folder to use (default: fresh ones in DIR/certs).
-    #[arg(long, value_name = "DIR")]
-    pub certs: Option<PathBuf>,
-}
 
 /// One child's resident memory over the soak, KiB.
 #[derive(Debug, Clone, Default, Serialize, PartialEq)]
@@ -277,13 +243,13 @@ pub fn main(args: &SoakArgs) -> anyhow::Result<()> {
 
 fn check(a: &SoakArgs) -> Result<(), InputError> {
     let positive =
-        |name: &str, v: f64| super::check_arg(name, v, v > 0.0, "a positive number").map(|_| ());
+        |name: &str, v: f64| check_arg(name, v, v > 0.0, "a positive number").map(|_| ());
     positive("--minutes", a.minutes)?;
     positive("--sample-every-s", a.sample_every_s)?;
     positive("--max-growth-mib", a.max_growth_mib)?;
-    super::check_arg("--warmup-s", a.warmup_s, a.warmup_s >= 0.0, "seconds >= 0")?;
-    super::check_arg("--delay-ms", a.delay_ms, a.delay_ms >= 0.0, "ms >= 0")?;
-    super::check_arg(
+    check_arg("--warmup-s", a.warmup_s, a.warmup_s >= 0.0, "seconds >= 0")?;
+    check_arg("--delay-ms", a.delay_ms, a.delay_ms >= 0.0, "ms >= 0")?;
+    check_arg(
         "--loss",
         a.loss,
         (0.0..=1.0).contains(&a.loss),

@@ -2,22 +2,22 @@
 //! master-station over loopback QUIC — until --duration-s or Ctrl-C, then a summary.
 //!
 //! The steps: check the arguments (bad ones exit 2, naming the value); find (or build) the
-//! three programs; make certificates; start the stack ([`crate::demo::stack`]: the slave, the
+//! three programs; make certificates; start the stack ([`crate::live::demo::stack`]: the slave, the
 //! relay in front of it and the master at the relay, each on free ports, each serving its
 //! HTTP API on a free port with a fresh token in DIR/api-token); write endpoints.json (with
 //! the HTTP URLs, the dashboard URL and the token) and print the dashboard URL; print
 //! progress every few seconds; stop every child in order; write summary.json. Any failure
 //! after the first child started still stops them all and still writes the summary. The
-//! parts live in [`crate::demo`].
+//! parts live in [`crate::live::demo`].
 
-use crate::demo::binaries::Binaries;
-use crate::demo::endpoints::write_json;
-use crate::demo::stack::{
+use crate::live::demo::binaries::Binaries;
+use crate::live::demo::endpoints::write_json;
+use crate::live::demo::stack::{
     certificates, stop_flag, Stack, StackOptions, CERT_FILES, READY_WITHIN, STOP_WITHIN, TOKEN_FILE,
 };
-use crate::demo::status::field;
-use crate::demo::summary::{self, DemoSummary, Figures, Recordings, Settings};
-use crate::demo::DemoArgs;
+use crate::live::demo::status::field;
+use crate::live::demo::summary::{self, DemoSummary, Figures, Recordings, Settings};
+use crate::cli::demo::DemoArgs;
 use crate::InputError;
 use anyhow::{bail, Context};
 use std::io::{BufRead, Write};
@@ -74,7 +74,7 @@ pub fn main(args: &DemoArgs) -> anyhow::Result<()> {
 
 /// Range checks that clap's types cannot express; each names the value.
 fn check_args(args: &DemoArgs) -> Result<(), InputError> {
-    use crate::cmd::check_arg;
+    use crate::io::check_arg;
     let max = teleop_netem::MAX_DELAY_MS;
     check_arg(
         "--delay-ms",

@@ -1,6 +1,6 @@
 //! The arguments of `teleop-lab demo`.
 
-use crate::cli::{ModeArg, OperatorArg};
+use super::{ModeArg, OperatorArg};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 

@@ -17,13 +17,13 @@
 //! `lab_vs_live.csv` and `lab_vs_live.md` put every live row beside the lab row of the same
 //! trial with the live/lab ratio ([`crate::live::compare`]).
 
-use super::plan::Arm;
-use super::settings::{Manifest, FORMAT};
-use super::{check_out_dir, report_err, report_extras, timing_text, TIMING_FILE};
+use crate::sweep::plan::Arm;
+use crate::sweep::settings::{Manifest, FORMAT};
+use crate::sweep::{check_out_dir, report_err, report_extras, timing_text, TIMING_FILE};
 use crate::cli::SweepArgs;
-use crate::cmd::sweep::{write_prelude, Sweep};
-use crate::demo::binaries::Binaries;
-use crate::demo::stack::{certificates, stop_flag};
+use crate::sweep::setup::{write_prelude, Sweep};
+use crate::live::demo::binaries::Binaries;
+use crate::live::demo::stack::{certificates, stop_flag};
 use crate::io::fmt_f64;
 use crate::live::compare::{write_comparison, COMPARE_CSV, COMPARE_MD};
 use crate::live::run_live_trial;

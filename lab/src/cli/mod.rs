@@ -1,8 +1,18 @@
-//! The command line of `teleop-lab`.
+//! The command line of `teleop-lab`: every subcommand's arguments ([`demo`] and [`soak`] for
+//! the live ones), parsed by clap.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use teleop_control::model::Model;
+
+pub mod demo;
+pub mod soak;
+
+/// The default `sweep --modes`: all six.
+pub const DEFAULT_MODES: &str = "direct,spring,kv,hc,wave,auto";
+/// The default `sweep --delays-ms` (one-way, ms): the issue's list plus 300 ms, where the
+/// targets are set.
+pub const DEFAULT_DELAYS_MS: &str = "0,50,100,200,300,400,800,1200,2000";
 
 /// teleop-lab: the laboratory of the teleop haptic-teleoperation service.
 ///
@@ -167,13 +177,13 @@ pub enum Command {
     /// by --delay-ms: the quick start. Writes each child's log, endpoints.json (addresses,
     /// PIDs) once all are up and summary.json (prediction RMSE, max force, uplink rate) at
     /// the end; runs --duration-s or until Ctrl-C, which stops every child cleanly.
-    #[command(allow_negative_numbers = true, after_help = crate::demo::cli::DEMO_AFTER_HELP)]
-    Demo(crate::demo::DemoArgs),
+    #[command(allow_negative_numbers = true, after_help = demo::DEMO_AFTER_HELP)]
+    Demo(demo::DemoArgs),
     /// A long live session at a bad network (default 10 min, 300 ms, 5 % loss), watching for
     /// leaks: the children's resident memory (start, after warm-up, end, peak), loop overruns
     /// and datagrams lost, in DIR/soak.json; exits 1 if any child's memory grew by more than
     /// --max-growth-mib after the warm-up, or a child died.
-    Soak(crate::cmd::soak::SoakArgs),
+    Soak(soak::SoakArgs),
 }
 
 const SWEEP_EXAMPLES: &str = "\
@@ -439,10 +449,10 @@ pub struct RunArgs {
 #[derive(Debug, Args)]
 pub struct SweepArgs {
     /// Feedback modes, comma-separated: direct, spring, kv, hc, wave, auto.
-    #[arg(long, value_name = "LIST", default_value = crate::sweep::plan::DEFAULT_MODES)]
+    #[arg(long, value_name = "LIST", default_value = DEFAULT_MODES)]
     pub modes: String,
     /// One-way delays in each direction, ms, comma-separated (the round trip is twice each).
-    #[arg(long, value_name = "LIST", default_value = crate::sweep::plan::DEFAULT_DELAYS_MS)]
+    #[arg(long, value_name = "LIST", default_value = DEFAULT_DELAYS_MS)]
     pub delays_ms: String,
     /// Seeds per (env, mode, delay): seed-base, seed-base + 1, …, seed-base + N − 1.
     #[arg(long, value_name = "N", default_value_t = 1)]

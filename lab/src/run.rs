@@ -1,0 +1,130 @@
+//! One virtual-time trial from the command line's arguments: the validated
+//! [`TrialConfig`] ([`trial_config`]), the run and its summary ([`run_trial`]), and its files
+//! ([`write_trial`]: `summary.json`, `master.csv`, `slave.csv`, `params.csv`). Used by
+//! `teleop-lab run`, the sweeps and the live trials' lab twins.
+
+use crate::cli::{ModeArg, OperatorArg, TrialArgs};
+use crate::io::check_arg;
+use crate::io::output;
+use crate::summary::TrialSummary;
+use crate::trial::{self, EnvChoice, TrialConfig};
+use crate::InputError;
+use anyhow::Context;
+use std::path::Path;
+use teleop_sim::operator::OperatorKind;
+use teleop_slave_core::Uplink;
+use teleop_wire::Mode;
+
+impl From<ModeArg> for Mode {
+    fn from(m: ModeArg) -> Mode {
+        match m {
+            ModeArg::Direct => Mode::Direct,
+            ModeArg::Spring => Mode::Spring,
+            ModeArg::Kv => Mode::Kv,
+            ModeArg::Hc => Mode::Hc,
+            ModeArg::Wave => Mode::Wave,
+            ModeArg::Auto => Mode::Auto,
+        }
+    }
+}
+
+impl From<OperatorArg> for OperatorKind {
+    fn from(o: OperatorArg) -> OperatorKind {
+        match o {
+            OperatorArg::Palpation => OperatorKind::Palpation,
+            OperatorArg::Sine => OperatorKind::Sine,
+        }
+    }
+}
+
+/// A validated trial configuration from the shared arguments.
+pub fn trial_config(
+    t: &TrialArgs,
+    mode: Mode,
+    delay_ms: f64,
+    seed: u64,
+) -> Result<TrialConfig, InputError> {
+    check_arg(
+        "--delay-ms",
+        delay_ms,
+        (0.0..=60_000.0).contains(&delay_ms),
+        "a one-way delay in [0, 60000] ms",
+    )?;
+    check_arg(
+        "--jitter-ms",
+        t.jitter_ms,
+        t.jitter_ms >= 0.0,
+        "a jitter >= 0 ms",
+    )?;
+    check_arg(
+        "--loss",
+        t.loss,
+        (0.0..1.0).contains(&t.loss),
+        "a probability in [0, 1)",
+    )?;
+    check_arg(
+        "--duration-s",
+        t.duration_s,
+        t.duration_s > 0.0 && t.duration_s <= 3600.0,
+        "a duration in (0, 3600] s",
+    )?;
+    let env = EnvChoice::load(&t.env)
+        .map_err(|e| InputError::whole("--env", format!("`{}`", t.env), e))?;
+    let uplink: Uplink = t
+        .uplink
+        .parse()
+        .map_err(|e: String| InputError::whole("--uplink", format!("`{}`", t.uplink), e))?;
+    let mut cfg =
+        TrialConfig::new(mode, delay_ms, env, t.operator.into(), seed).with_uplink(uplink);
+    cfg.jitter_ms = t.jitter_ms;
+    cfg.loss = t.loss;
+    cfg.duration_s = t.duration_s;
+    cfg.slave
+        .validate()
+        .map_err(|e| InputError::whole("--uplink", e.value.to_string(), e.expected))?;
+    Ok(cfg)
+}
+
+/// Runs a trial and measures its wall time.
+pub fn run_trial(cfg: &TrialConfig) -> anyhow::Result<(trial::TrialOutput, TrialSummary)> {
+    let start = std::time::Instant::now();
+    let out = trial::run(cfg).map_err(anyhow::Error::msg)?;
+    let wall_ms = start.elapsed().as_secs_f64() * 1000.0;
+    let summary = trial::summarize(cfg, &out, wall_ms);
+    Ok((out, summary))
+}
+
+/// `summary.json`: every figure of the trial except its wall time, so that it is identical for
+/// identical arguments.
+pub fn summary_json(s: &TrialSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).expect("plain data");
+    if let Some(o) = v.as_object_mut() {
+        o.remove("wall_ms");
+        for (_, x) in o.iter_mut() {
+            if x.is_null() {
+                *x = serde_json::Value::Null;
+            }
+        }
+    }
+    v
+}
+
+/// Writes a trial's files into `dir`.
+pub fn write_trial(
+    dir: &Path,
+    out: &trial::TrialOutput,
+    summary: &TrialSummary,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let json = serde_json::to_string_pretty(&summary_json(summary))?;
+    std::fs::write(dir.join("summary.json"), json + "\n")
+        .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
+    out.records
+        .write_master(&mut *output(Some(&dir.join("master.csv")))?)?;
+    out.records
+        .write_slave(&mut *output(Some(&dir.join("slave.csv")))?)?;
+    out.records
+        .write_params(&mut *output(Some(&dir.join("params.csv")))?)?;
+    Ok(())
+}
+
