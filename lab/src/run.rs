@@ -127,4 +127,3 @@ pub fn write_trial(
         .write_params(&mut *output(Some(&dir.join("params.csv")))?)?;
     Ok(())
 }
-

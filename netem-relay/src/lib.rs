@@ -56,6 +56,7 @@
 
 pub mod cli;
 pub mod clock;
+mod direction;
 pub mod http;
 pub mod impairment;
 mod live;

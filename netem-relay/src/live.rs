@@ -19,7 +19,7 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 use teleop_netem::{ConfigError, LinkConfig, Netem, PathConfig, Payload};
 
 use crate::clock::Clock;
-use crate::relay::Direction;
+use crate::direction::Direction;
 
 /// The config of both directions as last set, with a version per direction.
 #[derive(Debug)]

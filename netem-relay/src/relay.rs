@@ -33,6 +33,7 @@ use std::time::{Duration, Instant};
 use teleop_netem::{ConfigError, Netem, Path, PathConfig, Payload};
 
 use crate::clock::{spin_until, Clock, SPIN_MARGIN};
+use crate::direction::Direction;
 use crate::live::{Follower, LiveConfig};
 use crate::rx::{self, Received};
 use crate::stats::{IoCounters, IoEvent, RelayStats};
@@ -445,31 +446,6 @@ fn header_len(addr: &SocketAddr) -> u8 {
     match addr {
         SocketAddr::V4(_) => 28,
         SocketAddr::V6(_) => 48,
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Direction {
-    /// Client → server: in at the listen socket, out at the forward socket.
-    Down,
-    /// Server → client: in at the forward socket, out at the listen socket.
-    Up,
-}
-
-impl Direction {
-    /// 0 for down, 1 for up.
-    pub(super) fn index(self) -> usize {
-        match self {
-            Direction::Down => 0,
-            Direction::Up => 1,
-        }
-    }
-
-    fn receiver_name(self) -> &'static str {
-        match self {
-            Direction::Down => "netem-rx-listen",
-            Direction::Up => "netem-rx-forward",
-        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! The crate's errors: why bytes did not decode, why a value was refused, why a mode name
 //! did not parse. Each variant names what it found and what it expected.
 
-use crate::validate::Bounds;
+use crate::bounds::Bounds;
 
 /// Why [`decode`](crate::decode) refused its input. Every variant means: count it, log it,
 /// drop it (DESIGN.md §8).

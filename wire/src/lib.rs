@@ -9,6 +9,7 @@
 //! - [`mode`]: the feedback [`Mode`];
 //! - [`envelope`]: the [`Envelope`] and [`PROTOCOL_VERSION`];
 //! - [`codec`]: [`encode`] and [`decode`], the only code that knows the byte format;
+//! - [`bounds`]: an interval of accepted values with its unit ([`Bounds`]);
 //! - [`validate`]: the accepted ranges, as constants, and the [`Validate`] checks;
 //! - [`error`]: [`DecodeError`], [`ValidationError`], [`ParseModeError`].
 //!
@@ -30,6 +31,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bounds;
 pub mod bridge;
 pub mod codec;
 pub mod envelope;
@@ -40,6 +42,7 @@ pub mod sequence;
 pub mod validate;
 pub mod wire;
 
+pub use bounds::Bounds;
 pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
 pub use envelope::{Envelope, PROTOCOL_VERSION};
 pub use error::{DecodeError, ParseModeError, ValidationError};
@@ -50,5 +53,5 @@ pub use message::{
 };
 pub use mode::Mode;
 pub use sequence::{NewestWins, SeqCounter};
-pub use validate::{Bounds, Validate};
+pub use validate::Validate;
 pub use wire::{Transmit, Wire, WireCounters};

@@ -1,11 +1,11 @@
 //! `teleop-lab merge`: the shards of one sweep into one report.
 
 use crate::cli::MergeArgs;
-use crate::sweep::setup::write_prelude;
 use crate::report::{merge_with, read_shards};
 use crate::summary::TrialSummary;
 use crate::sweep::figures::is_detail_figure;
 use crate::sweep::settings::{Manifest, FORMAT};
+use crate::sweep::setup::write_prelude;
 use crate::sweep::{
     check_out_dir, normalized, report_err, report_extras, timing_text, uplink_extras, TIMING_FILE,
     UPLINK_DIR,

@@ -1,8 +1,8 @@
 //! `teleop-lab synth`: a synthetic record of the eq. 4.11 trajectory in a given environment.
 
 use crate::cli::SynthArgs;
-use crate::io::check_arg;
 use crate::envspec::parse_env_spec;
+use crate::io::check_arg;
 use crate::io::{output, write_records};
 use crate::trajectory::eq_4_11;
 use crate::InputError;

@@ -10,10 +10,10 @@
 //! datagrams lost are the relay's final counters (dropped by the loss model, dropped from a
 //! full queue) and the stations' link counters at the session's end (invalid, stale).
 
-use crate::live::demo::binaries::Binaries;
-use crate::live::demo::stack::{certificates, stop_flag, Stack, StackOptions};
 use crate::cli::soak::SoakArgs;
 use crate::io::check_arg;
+use crate::live::demo::binaries::Binaries;
+use crate::live::demo::stack::{certificates, stop_flag, Stack, StackOptions};
 use crate::InputError;
 use anyhow::{bail, Context};
 use serde::Serialize;

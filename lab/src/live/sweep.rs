@@ -17,19 +17,19 @@
 //! `lab_vs_live.csv` and `lab_vs_live.md` put every live row beside the lab row of the same
 //! trial with the live/lab ratio ([`crate::live::compare`]).
 
-use crate::sweep::plan::Arm;
-use crate::sweep::settings::{Manifest, FORMAT};
-use crate::sweep::{check_out_dir, report_err, report_extras, timing_text, TIMING_FILE};
 use crate::cli::SweepArgs;
-use crate::sweep::setup::{write_prelude, Sweep};
-use crate::live::demo::binaries::Binaries;
-use crate::live::demo::stack::{certificates, stop_flag};
 use crate::io::fmt_f64;
 use crate::live::compare::{write_comparison, COMPARE_CSV, COMPARE_MD};
+use crate::live::demo::binaries::Binaries;
+use crate::live::demo::stack::{certificates, stop_flag};
 use crate::live::run_live_trial;
 use crate::report::{sort_trials, write_results, write_sweep_outputs, RESULTS_FILE};
 use crate::summary::TrialSummary;
 use crate::sweep::figures::detail_series;
+use crate::sweep::plan::Arm;
+use crate::sweep::settings::{Manifest, FORMAT};
+use crate::sweep::setup::{write_prelude, Sweep};
+use crate::sweep::{check_out_dir, report_err, report_extras, timing_text, TIMING_FILE};
 use crate::InputError;
 use anyhow::Context;
 use std::sync::atomic::Ordering;

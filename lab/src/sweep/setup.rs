@@ -214,4 +214,3 @@ pub fn write_prelude(
     }
     Ok(())
 }
-

@@ -10,6 +10,7 @@
 //! after the first child started still stops them all and still writes the summary. The
 //! parts live in [`crate::live::demo`].
 
+use crate::cli::demo::DemoArgs;
 use crate::live::demo::binaries::Binaries;
 use crate::live::demo::endpoints::write_json;
 use crate::live::demo::stack::{
@@ -17,7 +18,6 @@ use crate::live::demo::stack::{
 };
 use crate::live::demo::status::field;
 use crate::live::demo::summary::{self, DemoSummary, Figures, Recordings, Settings};
-use crate::cli::demo::DemoArgs;
 use crate::InputError;
 use anyhow::{bail, Context};
 use std::io::{BufRead, Write};

@@ -5,11 +5,11 @@
 //!
 //! ```no_run
 //! # fn main() -> anyhow::Result<()> {
-//! use teleop_lab::demo::binaries::Binaries;
-//! use teleop_lab::demo::stack::{stop_flag, Stack, StackOptions};
+//! use teleop_lab::live::demo::binaries::Binaries;
+//! use teleop_lab::live::demo::stack::{stop_flag, Stack, StackOptions};
 //! let stop = stop_flag()?; // SIGINT and SIGTERM set it
 //! let out = std::path::PathBuf::from("runs/x");
-//! let certs = teleop_lab::demo::stack::certificates(None, &out)?;
+//! let certs = teleop_lab::live::demo::stack::certificates(None, &out)?;
 //! let mut stack = Stack::new(Binaries::find_or_build()?, StackOptions::new(out, certs));
 //! stack.start(&stop)?; // all three up, the master connected through the relay
 //! // … watch `stack.poll_exit()`, read `stack.endpoints()` …
