@@ -52,7 +52,7 @@ Examples:
 pub enum Command {
     /// Estimate the contact parameters of a record with EWRLS (reference mode by default).
     ///
-    /// Runs the estimator of ESTIMATION.md sample by sample and writes
+    /// Runs the estimator of docs/ESTIMATION.md sample by sample and writes
     /// `time_s,k,b,n,lambda,e_est_n` (one row per input sample, values after that sample's
     /// update; n is `nan` for kv) to --output or stdout. A summary (final parameters, estimation
     /// RMSE over the gated samples) goes to stderr.
@@ -273,7 +273,7 @@ pub struct EstimateArgs {
     #[arg(long, value_name = "HZ")]
     pub filter_hz: Option<f64>,
     /// Turn on the live stations' guards (covariance bound, passivity projection, eq. 2.22a
-    /// validity gate). Off by default: the output then no longer follows ESTIMATION.md.
+    /// validity gate). Off by default: the output then no longer follows docs/ESTIMATION.md.
     #[arg(long)]
     pub robust: bool,
     /// Where to write the estimate CSV (default: stdout).

@@ -1,7 +1,7 @@
 //! `summary.json`: the figures of a demo run, as far as what was recorded allows.
 //!
 //! The figures are the lab's (`teleop-lab run`'s summary): the prediction RMSE
-//! (ESTIMATION.md, thesis eq. 4.9–4.10) over the palpation phase, the largest slave force and
+//! (docs/ESTIMATION.md, thesis eq. 4.9–4.10) over the palpation phase, the largest slave force and
 //! the uplink packet rate, beside the settings. `source` says where they come from:
 //!
 //! - `"mcap recordings"`: both stations recorded (`--record`). The prediction error is
