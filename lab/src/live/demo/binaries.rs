@@ -31,7 +31,7 @@ pub const MASTER: Program = Program {
 };
 /// The impairment relay.
 pub const NETEM: Program = Program {
-    package: "teleop-netem",
+    package: "teleop-netem-relay",
     bin: "netem",
 };
 
@@ -241,7 +241,7 @@ mod tests {
         assert_eq!(plan.workspace, root.path());
         assert_eq!(
             plan.args().join(" "),
-            "build --release -p slave-station -p master-station -p teleop-netem"
+            "build --release -p slave-station -p master-station -p teleop-netem-relay"
         );
         let debug = root.path().join("target/debug");
         assert_eq!(
