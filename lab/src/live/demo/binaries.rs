@@ -224,7 +224,7 @@ mod tests {
     fn the_message_names_the_missing_program_and_the_command() {
         let msg = missing_message(Path::new("/x/target/release"), &[SLAVE, NETEM]);
         assert!(msg.contains("slave-station, netem are missing from /x/target/release"));
-        assert!(msg.contains("`cargo build --release -p slave-station -p teleop-netem`"));
+        assert!(msg.contains("`cargo build --release -p slave-station -p teleop-netem-relay`"));
     }
 
     #[test]
