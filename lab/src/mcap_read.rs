@@ -1,5 +1,5 @@
 //! Reading a station's MCAP recording (`master-station --record`, `slave-station --record`;
-//! the format is documented in `teleop_station::recorder`).
+//! the format is documented in `teleop_record`).
 //!
 //! One pass with the mcap crate's sans-IO linear reader over the file, which needs neither
 //! the summary section nor the end magic: a file whose station was killed (SIGKILL, power
@@ -14,9 +14,9 @@ use std::collections::{BTreeMap, HashMap};
 use std::io::Read;
 use std::path::Path;
 use teleop_control::record::Record;
-use teleop_station::master::record::{MasterSample, SAMPLE_TOPIC as MASTER_TOPIC};
-use teleop_station::recorder::{MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK};
-use teleop_station::slave::record::{SlaveSample, SAMPLE_TOPIC as SLAVE_TOPIC};
+use teleop_record::{
+    MasterSample, Sample, SlaveSample, MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK,
+};
 
 /// One station's recording as the record format needs it.
 #[derive(Debug, Clone, PartialEq)]
@@ -142,8 +142,8 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
         match record {
             McapRecord::Channel(c) => {
                 let kind = match c.topic.as_str() {
-                    t if t == MASTER_TOPIC.topic => Kind::Master,
-                    t if t == SLAVE_TOPIC.topic => Kind::Slave,
+                    t if t == MasterSample::TOPIC.topic => Kind::Master,
+                    t if t == SlaveSample::TOPIC.topic => Kind::Slave,
                     TOPIC_CLOCK => Kind::Clock,
                     _ => Kind::Other,
                 };
@@ -210,11 +210,35 @@ pub fn read_station_record(path: &Path) -> anyhow::Result<StationRecord> {
     })
 }
 
+/// The median of the master's recorded clock offsets (slave − master, µs).
+pub fn median_offset_us(offsets: &[i64]) -> Option<i64> {
+    let mut v = offsets.to_vec();
+    v.sort_unstable();
+    match v.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(v[n / 2]),
+        n => Some(((i128::from(v[n / 2 - 1]) + i128::from(v[n / 2])) / 2) as i64),
+    }
+}
+
+/// The slave's records on the master's clock: a slave time t corresponds to master time
+/// t − offset (offset = slave − master).
+pub fn to_master_clock(slave: &[Record], offset_us: i64) -> Vec<Record> {
+    let shift_s = offset_us as f64 * 1e-6;
+    slave
+        .iter()
+        .map(|r| Record {
+            time_s: r.time_s - shift_s,
+            ..*r
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::time::Instant;
-    use teleop_station::recorder::{Entry, Manifest, Recorder};
+    use teleop_record::{Entry, Manifest, Recorder};
 
     fn master_sample(k: u64) -> MasterSample {
         MasterSample {
@@ -234,7 +258,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("m.mcap");
         let manifest = Manifest::new("master", "[station]\nrate_hz = 1000.0\n".into());
-        let (rec, sink) = Recorder::start(&path, MASTER_TOPIC, manifest, Instant::now()).unwrap();
+        let (rec, sink) = Recorder::start(&path, manifest, Instant::now()).unwrap();
         for k in 0..2_000 {
             sink.record(Entry::Sample(master_sample(k)));
             if k % 100 == 0 {
@@ -268,5 +292,22 @@ mod tests {
         assert!(log.master.len() < 2_000);
         assert!(!log.master.is_empty(), "the first chunk survives");
         assert_eq!(log.master[0], master_sample(0));
+    }
+
+    #[test]
+    fn median_and_clock_shift() {
+        assert_eq!(median_offset_us(&[]), None);
+        assert_eq!(median_offset_us(&[5, -3, 100]), Some(5));
+        assert_eq!(median_offset_us(&[1, 2, 3, 10]), Some(2));
+        let r = Record {
+            time_s: 2.0,
+            x_mm: 1.0,
+            xdot_mm_s: 0.0,
+            force_n: 0.5,
+        };
+        // Slave clock 1.5 s ahead of the master's: slave 2.0 s is master 0.5 s.
+        let shifted = to_master_clock(&[r], 1_500_000);
+        assert!((shifted[0].time_s - 0.5).abs() < 1e-12);
+        assert_eq!(shifted[0].force_n, 0.5);
     }
 }

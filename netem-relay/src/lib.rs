@@ -55,6 +55,7 @@
 //! ```
 
 pub mod cli;
+mod direction;
 pub mod http;
 pub mod impairment;
 mod live;
