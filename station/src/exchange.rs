@@ -19,7 +19,6 @@
 //! pushes take one short uncontended lock. The network side is woken by a
 //! [`tokio::sync::Notify`].
 
-use crate::session::SessionEnd;
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -126,6 +125,31 @@ pub enum Inbound {
     },
 }
 
+/// Why a session ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SessionEnd {
+    /// The station is stopping; the link was closed in order.
+    Stopped,
+    /// The peer ended the session in order (finished the control stream, or closed the
+    /// connection with the normal code).
+    PeerClosed,
+    /// The connection ended otherwise (timed out, reset, a protocol violation).
+    Lost(String),
+    /// A control-stream ring was full: the loop or the peer stalled; the link was closed.
+    Overflow,
+}
+
+impl std::fmt::Display for SessionEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SessionEnd::Stopped => f.write_str("station stopping"),
+            SessionEnd::PeerClosed => f.write_str("the peer closed the session"),
+            SessionEnd::Lost(reason) => write!(f, "link lost: {reason}"),
+            SessionEnd::Overflow => f.write_str("control messages backed up (a stalled loop)"),
+        }
+    }
+}
+
 /// Drops and refusals at the exchange, since start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ExchangeCounters {
@@ -136,8 +160,7 @@ pub struct ExchangeCounters {
     /// Sessions ended because a control-stream ring was full.
     pub stream_overflows: u64,
     /// Datagrams the link refused as invalid before any core saw them, over all sessions
-    /// (brought up to date by [`serve_link`](crate::serve_link) every
-    /// [`LINK_COUNTS_EVERY`](crate::session::LINK_COUNTS_EVERY)).
+    /// (brought up to date by the network side's `serve_link` every 100 ms).
     pub link_invalid: u64,
     /// Datagrams the link dropped as stale (an older sequence number: a replay or a
     /// reordering), over all sessions, likewise.

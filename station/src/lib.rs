@@ -23,20 +23,29 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod api;
 pub mod bridge;
+pub mod cli;
 pub mod clock;
+pub mod config_file;
+pub mod control_loop;
 pub mod deadline;
 pub mod exchange;
 pub mod logging;
 pub mod master;
 pub mod recorder;
+pub mod role;
+pub mod run;
 pub mod session;
 pub mod shutdown;
 pub mod slave;
 
 pub use clock::StationClock;
+pub use master::Master;
+pub use role::Role;
+pub use slave::Slave;
 pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
-pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring};
+pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring, SessionEnd};
 pub use recorder::{Entry, Manifest, RecordSink, Recorder, SafetyKind, TopicSpec};
-pub use session::{serve_link, SessionEnd};
+pub use session::serve_link;
 pub use shutdown::Shutdown;

@@ -12,7 +12,7 @@
 //! loop is told with [`Inbound::Down`]. On a stop the link is shut down in order (the control
 //! stream finished and acknowledged, bounded in time) so the peer reads a normal close.
 
-use crate::exchange::{Exchange, Inbound, Packet};
+use crate::exchange::{Exchange, Inbound, Packet, SessionEnd};
 use crate::shutdown::Shutdown;
 use std::sync::Arc;
 use std::time::Duration;
@@ -26,31 +26,6 @@ pub const LINK_COUNTS_EVERY: Duration = Duration::from_millis(100);
 
 /// How long an orderly close may wait for the peer to acknowledge the control stream.
 const CLOSE_WITHIN: Duration = Duration::from_millis(300);
-
-/// Why a session ended.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum SessionEnd {
-    /// The station is stopping; the link was closed in order.
-    Stopped,
-    /// The peer ended the session in order (finished the control stream, or closed the
-    /// connection with the normal code).
-    PeerClosed,
-    /// The connection ended otherwise (timed out, reset, a protocol violation).
-    Lost(String),
-    /// A control-stream ring was full: the loop or the peer stalled; the link was closed.
-    Overflow,
-}
-
-impl std::fmt::Display for SessionEnd {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SessionEnd::Stopped => f.write_str("station stopping"),
-            SessionEnd::PeerClosed => f.write_str("the peer closed the session"),
-            SessionEnd::Lost(reason) => write!(f, "link lost: {reason}"),
-            SessionEnd::Overflow => f.write_str("control messages backed up (a stalled loop)"),
-        }
-    }
-}
 
 /// Serves `link` as session number `session` (≥ 1) until it ends; see the module doc.
 pub async fn serve_link(

@@ -9,8 +9,8 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use crate::{Exchange, Ring, Tick};
-use std::sync::Arc;
+use crate::role::RoleApi;
+use crate::{Exchange, Tick};
 use teleop_api::publish::{add_wire, Feed, Publisher};
 use teleop_api::station::StationControl;
 use teleop_api::status::{
@@ -22,18 +22,7 @@ use teleop_master_core::core::{MasterCore, MasterStatus};
 use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
 
 /// Commands from HTTP, queued like console lines.
-pub struct ApiControl {
-    /// The console's ring.
-    pub commands: Arc<Ring<Command>>,
-}
-
-impl ApiControl {
-    fn push(&self, c: Command) -> Result<(), ApiError> {
-        self.commands
-            .try_push(c)
-            .map_err(|_| ApiError::queue_full())
-    }
-}
+pub type ApiControl = crate::api::ApiControl<Command>;
 
 impl StationControl for ApiControl {
     fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
@@ -51,6 +40,32 @@ impl StationControl for ApiControl {
     fn reset(&self) -> Result<String, ApiError> {
         self.push(Command::Reset)?;
         Ok("e-stop cleared on the master and on the slave".into())
+    }
+}
+
+impl RoleApi for LoopApi {
+    type File = MasterFile;
+
+    fn new(settings: &MasterFile) -> (LoopApi, Feed) {
+        let cfg = &settings.station;
+        let initial = Status::initial(Role::Master, cfg.mode, cfg.rate_hz);
+        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
+        let api = LoopApi {
+            publisher,
+            session: 0,
+            session_id: None,
+            base: WireCounters::default(),
+            last: WireCounters::default(),
+            stale: false,
+            watchdog_trips: 0,
+            limits_hit: 0,
+            updates: 0,
+            slave_force_n: None,
+            rtt_us: None,
+            offset_us: None,
+            stale_after_ms: cfg.stale_after_ms,
+        };
+        (api, feed)
     }
 }
 
@@ -73,29 +88,6 @@ pub struct LoopApi {
 }
 
 impl LoopApi {
-    /// The publisher for this configuration, and the feed for the server.
-    pub fn new(settings: &MasterFile) -> (LoopApi, Feed) {
-        let cfg = &settings.station;
-        let initial = Status::initial(Role::Master, cfg.mode, cfg.rate_hz);
-        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
-        let api = LoopApi {
-            publisher,
-            session: 0,
-            session_id: None,
-            base: WireCounters::default(),
-            last: WireCounters::default(),
-            stale: false,
-            watchdog_trips: 0,
-            limits_hit: 0,
-            updates: 0,
-            slave_force_n: None,
-            rtt_us: None,
-            offset_us: None,
-            stale_after_ms: cfg.stale_after_ms,
-        };
-        (api, feed)
-    }
-
     /// A new session with a fresh core.
     pub fn new_session(&mut self, session: u64, id: SessionId) {
         self.base = add_wire(self.base, self.last);

@@ -137,26 +137,6 @@ mod tests {
     use teleop_wire::bridge::{decode, encode, Packet, Stylus};
 
     #[test]
-    fn the_device_flag_and_the_file_choose_the_bridge() {
-        use crate::master::cli::Cli;
-        use clap::Parser;
-        use teleop_wire::bridge::DeviceKind;
-        let cli = Cli::parse_from(["master-station", "--device", "udp"]);
-        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Udp);
-        let cli = Cli::parse_from(["master-station"]);
-        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Sim);
-        assert!(Cli::try_parse_from(["master-station", "--device", "usb"]).is_err());
-        let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
-        let file = super::super::config_file::MasterFile::parse(text, "x.toml").unwrap();
-        assert_eq!(file.devices.kind, DeviceKind::Udp);
-        let e = file.validate().unwrap_err().to_string();
-        assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
-        let typo = "[devices.udp]\ntimeout = 5.0\n";
-        let e = super::super::config_file::MasterFile::parse(typo, "x.toml").unwrap_err();
-        assert!(format!("{e:#}").contains("timeout"), "{e:#}");
-    }
-
-    #[test]
     fn bad_sections_are_refused_by_key() {
         UdpDeviceSection::default().validate().unwrap();
         let e = |s: UdpDeviceSection| s.validate().unwrap_err().to_string();

@@ -1,15 +1,16 @@
-//! The master station's TOML file: sections, defaults, loading and validation.
+//! The master's sections of the TOML file (`[network]`, `[devices]`, `[operator]`; the
+//! shared ones are in [`crate::config_file`]), its whole file [`MasterFile`] and defaults.
 //!
 //! `master-station --print-default-config` prints [`DEFAULT_TOML`], which documents every
 //! key (unit, default, meaning) and parses back to [`MasterFile::default`] (a test checks
-//! both). Unknown keys are refused by name (every section is `deny_unknown_fields`), and
-//! [`MasterFile::validate`] checks every value, naming the section and key.
+//! both).
 
-use anyhow::{bail, Context};
+use crate::config_file::{station_file, RoleSections};
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::net::{SocketAddr, ToSocketAddrs};
-use std::path::{Path, PathBuf};
-use teleop_api::http_section::{HttpSection, Master};
+use std::path::PathBuf;
+use teleop_api::http_section::Master;
 use teleop_master_core::config::MasterConfig;
 use teleop_sim::device::DeviceConfig;
 use teleop_sim::operator::{HandParams, OperatorKind, OperatorParams, PalpationParams, SineParams};
@@ -17,33 +18,16 @@ use teleop_sim::operator::{HandParams, OperatorKind, OperatorParams, PalpationPa
 /// The documented default configuration.
 pub const DEFAULT_TOML: &str = include_str!("default.toml");
 
-/// The whole file.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MasterFile {
-    /// `[network]`: where the slave is, and the certificates.
-    pub network: NetworkSection,
-    /// `[log]`: the status line.
-    pub log: LogSection,
-    /// `[station]`: the core's configuration ([`MasterConfig`]).
-    pub station: MasterConfig,
-    /// `[devices]`: the haptic device.
-    pub devices: DevicesSection,
-    /// `[operator]`: the simulated surgeon.
-    pub operator: OperatorSection,
-    /// `[record]`: the MCAP recording.
-    pub record: RecordSection,
-    /// `[http]`: the HTTP API.
-    pub http: HttpSection<Master>,
-}
-
-/// `[record]`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RecordSection {
-    /// Record to this MCAP file (absent: no recording).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub path: Option<PathBuf>,
+station_file! {
+    /// The whole file.
+    pub struct MasterFile for "master" {
+        network: NetworkSection,
+        station: MasterConfig,
+        devices: DevicesSection,
+        /// `[operator]`: the simulated surgeon.
+        operator: OperatorSection,
+        http: Master,
+    }
 }
 
 /// `[network]`.
@@ -64,22 +48,6 @@ impl Default for NetworkSection {
             connect: "127.0.0.1:4433".into(),
             server_name: "slave".into(),
             cert_dir: "certs".into(),
-        }
-    }
-}
-
-/// `[log]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogSection {
-    /// Seconds between status lines; 0 = none.
-    pub status_every_s: f64,
-}
-
-impl Default for LogSection {
-    fn default() -> Self {
-        LogSection {
-            status_every_s: 1.0,
         }
     }
 }
@@ -138,24 +106,8 @@ impl OperatorSection {
     }
 }
 
-impl MasterFile {
-    /// Parses `text` (from `origin`, for messages) without validating values.
-    pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
-        toml::from_str(text).with_context(|| format!("{origin}: not a valid master configuration"))
-    }
-
-    /// Reads and parses a file.
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read the configuration {}", path.display()))?;
-        MasterFile::parse(&text, &path.display().to_string())
-    }
-
-    /// Checks every value; the error names the section and key.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        self.station
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[station] {e}"))?;
+impl RoleSections for MasterFile {
+    fn validate_sections(&self) -> anyhow::Result<()> {
         self.devices
             .omni
             .validate()
@@ -163,17 +115,12 @@ impl MasterFile {
         self.devices.udp.validate()?;
         teleop_sim::operator::Operator::new(self.operator.kind, 0, self.operator.params())
             .map_err(|e| anyhow::anyhow!("[operator] {e}"))?;
-        if !(self.log.status_every_s >= 0.0 && self.log.status_every_s.is_finite()) {
-            bail!(
-                "[log] status_every_s = {}: expected seconds >= 0",
-                self.log.status_every_s
-            );
-        }
         self.connect_addr()?;
-        self.http.listen()?;
         Ok(())
     }
+}
 
+impl MasterFile {
     /// `[network] connect`, resolved.
     pub fn connect_addr(&self) -> anyhow::Result<SocketAddr> {
         let c = &self.network.connect;

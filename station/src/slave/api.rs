@@ -13,8 +13,8 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::{Exchange, Ring, Tick};
-use std::sync::Arc;
+use crate::role::RoleApi;
+use crate::{Exchange, Tick};
 use teleop_api::publish::{add_wire, Feed, Publisher};
 use teleop_api::station::StationControl;
 use teleop_api::status::{
@@ -36,22 +36,8 @@ pub enum Command {
     Reset,
 }
 
-/// The ring's capacity: commands are rare; a full ring means the loop is stuck.
-pub const COMMAND_SLOTS: usize = 16;
-
 /// Commands from HTTP, queued for the loop.
-pub struct ApiControl {
-    /// The loop's command ring.
-    pub commands: Arc<Ring<Command>>,
-}
-
-impl ApiControl {
-    fn push(&self, c: Command) -> Result<(), ApiError> {
-        self.commands
-            .try_push(c)
-            .map_err(|_| ApiError::queue_full())
-    }
-}
+pub type ApiControl = crate::api::ApiControl<Command>;
 
 impl StationControl for ApiControl {
     fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
@@ -80,20 +66,10 @@ fn add_limits(a: LimitHits, b: LimitHits) -> LimitHits {
     }
 }
 
-/// The loop's side: the publisher and what the status needs beyond the core's.
-pub struct LoopApi {
-    publisher: Publisher,
-    session: u64,
-    session_id: Option<u64>,
-    /// Counters of the sessions before this one (each session has a fresh core).
-    base: (WireCounters, LimitHits),
-    last: (WireCounters, LimitHits),
-    last_rx_us: Option<u64>,
-}
+impl RoleApi for LoopApi {
+    type File = SlaveFile;
 
-impl LoopApi {
-    /// The publisher for this configuration, and the feed for the server.
-    pub fn new(settings: &SlaveFile) -> (LoopApi, Feed) {
+    fn new(settings: &SlaveFile) -> (LoopApi, Feed) {
         let cfg = &settings.station;
         let initial = Status::initial(Role::Slave, cfg.mode, cfg.rate_hz);
         let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
@@ -107,7 +83,20 @@ impl LoopApi {
         };
         (api, feed)
     }
+}
 
+/// The loop's side: the publisher and what the status needs beyond the core's.
+pub struct LoopApi {
+    publisher: Publisher,
+    session: u64,
+    session_id: Option<u64>,
+    /// Counters of the sessions before this one (each session has a fresh core).
+    base: (WireCounters, LimitHits),
+    last: (WireCounters, LimitHits),
+    last_rx_us: Option<u64>,
+}
+
+impl LoopApi {
     /// A new session with a fresh core.
     pub fn new_session(&mut self, session: u64) {
         self.base = (

@@ -1,15 +1,16 @@
-//! The slave station's TOML file: sections, defaults, loading and validation.
+//! The slave's sections of the TOML file (`[network]`, `[devices]`, `[environment]`; the
+//! shared ones are in [`crate::config_file`]), its whole file [`SlaveFile`] and defaults.
 //!
 //! `slave-station --print-default-config` prints [`DEFAULT_TOML`], which documents every
 //! key (unit, default, meaning) and parses back to [`SlaveFile::default`] (a test checks
-//! both). Unknown keys are refused by name (every section is `deny_unknown_fields`), and
-//! [`SlaveFile::validate`] checks every value, naming the section and key.
+//! both).
 
+use crate::config_file::{station_file, RoleSections};
 use anyhow::{bail, Context};
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
-use teleop_api::http_section::{HttpSection, Slave};
+use std::path::PathBuf;
+use teleop_api::http_section::Slave;
 use teleop_sim::environment::{presets::PRESETS, Environment};
 use teleop_sim::robot::RobotConfig;
 use teleop_sim::sensor::SensorConfig;
@@ -18,33 +19,16 @@ use teleop_slave_core::config::SlaveConfig;
 /// The documented default configuration.
 pub const DEFAULT_TOML: &str = include_str!("default.toml");
 
-/// The whole file.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SlaveFile {
-    /// `[network]`: where to listen, and the certificates.
-    pub network: NetworkSection,
-    /// `[log]`: the status line.
-    pub log: LogSection,
-    /// `[station]`: the core's configuration ([`SlaveConfig`]).
-    pub station: SlaveConfig,
-    /// `[devices]`: robot and force sensor.
-    pub devices: DevicesSection,
-    /// `[environment]`: the simulated tissue.
-    pub environment: EnvironmentSection,
-    /// `[record]`: the MCAP recording.
-    pub record: RecordSection,
-    /// `[http]`: the HTTP API.
-    pub http: HttpSection<Slave>,
-}
-
-/// `[record]`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RecordSection {
-    /// Record to this MCAP file (absent: no recording).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub path: Option<PathBuf>,
+station_file! {
+    /// The whole file.
+    pub struct SlaveFile for "slave" {
+        network: NetworkSection,
+        station: SlaveConfig,
+        devices: DevicesSection,
+        /// `[environment]`: the simulated tissue.
+        environment: EnvironmentSection,
+        http: Slave,
+    }
 }
 
 /// `[network]`.
@@ -62,22 +46,6 @@ impl Default for NetworkSection {
         NetworkSection {
             listen: SocketAddr::from(([127, 0, 0, 1], 4433)),
             cert_dir: "certs".into(),
-        }
-    }
-}
-
-/// `[log]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogSection {
-    /// Seconds between status lines; 0 = none.
-    pub status_every_s: f64,
-}
-
-impl Default for LogSection {
-    fn default() -> Self {
-        LogSection {
-            status_every_s: 1.0,
         }
     }
 }
@@ -181,25 +149,9 @@ impl EnvironmentSection {
     }
 }
 
-impl SlaveFile {
-    /// Parses `text` (from `origin`, for messages) without validating values.
-    pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
-        toml::from_str(text).with_context(|| format!("{origin}: not a valid slave configuration"))
-    }
-
-    /// Reads and parses a file.
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read the configuration {}", path.display()))?;
-        SlaveFile::parse(&text, &path.display().to_string())
-    }
-
-    /// Checks every value (and loads the environment once); the error names the section and
-    /// key.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        self.station
-            .validate()
-            .map_err(|e| anyhow::anyhow!("[station] {e}"))?;
+impl RoleSections for SlaveFile {
+    /// Also loads the environment once.
+    fn validate_sections(&self) -> anyhow::Result<()> {
         self.devices
             .robot
             .validate()
@@ -218,14 +170,7 @@ impl SlaveFile {
                 self.station.rate_hz
             );
         }
-        if !(self.log.status_every_s >= 0.0 && self.log.status_every_s.is_finite()) {
-            bail!(
-                "[log] status_every_s = {}: expected seconds >= 0",
-                self.log.status_every_s
-            );
-        }
         self.environment.load()?;
-        self.http.listen()?;
         Ok(())
     }
 }

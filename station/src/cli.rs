@@ -1,0 +1,227 @@
+//! The command line of either station: the flags both have, the role's own flags
+//! ([`RoleFlags`], flattened in), and the role's `--help` texts ([`Help`]).
+//!
+//! Flags override the file: [`Cli::settings`] loads `--config` (or the defaults), applies
+//! the flags and validates the result.
+
+use crate::config_file::StationFile;
+use crate::role::{Help, Role};
+use clap::{Args, CommandFactory, FromArgMatches, Parser};
+use std::ffi::OsString;
+use std::path::PathBuf;
+use teleop_api::http_section::StationDefaults;
+use teleop_wire::Mode;
+
+/// A role's own flags.
+pub trait RoleFlags: Args + std::fmt::Debug {
+    /// The file they override.
+    type File: StationFile;
+    /// Applies them, and `--seed` (whose key is the role's), to `file`.
+    fn apply(&self, seed: Option<u64>, file: &mut Self::File);
+}
+
+/// The command line; `F` the role's own flags. Build it with [`Cli::parse_for`] (or
+/// [`Cli::try_parse_for`]), which puts in the role's name and help texts.
+#[derive(Debug, Parser)]
+#[command(version, verbatim_doc_comment)]
+pub struct Cli<F: RoleFlags> {
+    /// The configuration file (TOML). Without it, the defaults.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print the default configuration, every key documented, and exit.
+    #[arg(long)]
+    pub print_default_config: bool,
+    /// The role's own flags.
+    #[command(flatten)]
+    pub role: F,
+    /// Certificate directory. Overrides [network] cert_dir (default ./certs).
+    #[arg(long, value_name = "DIR")]
+    pub certs: Option<PathBuf>,
+    /// Mode at start-up. Overrides [station] mode (default hc).
+    #[arg(long, value_name = "MODE")]
+    pub mode: Option<Mode>,
+    /// Seed of the simulation.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// The devices: sim or udp. Overrides [devices] kind.
+    #[arg(long, value_name = "KIND")]
+    pub device: Option<teleop_wire::bridge::DeviceKind>,
+    /// Run this many seconds, then stop and exit 0. Default: until Ctrl-C or SIGTERM.
+    #[arg(long, value_name = "T")]
+    pub duration_s: Option<f64>,
+    /// Record every loop sample and message to this MCAP file. Overrides [record] path.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Serve the HTTP API on this ip:port, or `off`. Overrides [http] listen.
+    #[arg(long, value_name = "ADDR|off")]
+    pub http: Option<String>,
+    /// The file holding the API's bearer token. Overrides $TELEOP_API_TOKEN and [http]
+    /// token_file; without any of them a token is generated and printed once on stdout.
+    #[arg(long, value_name = "PATH")]
+    pub api_token_file: Option<PathBuf>,
+}
+
+impl<F: RoleFlags> Cli<F> {
+    /// The clap command of role `R`: its name and help texts.
+    pub fn command_for<R: Role<Flags = F>>() -> clap::Command {
+        let Help {
+            about,
+            long_about,
+            examples,
+            flags,
+        } = R::HELP;
+        let mut cmd = Self::command()
+            .name(R::PROGRAM)
+            .bin_name(R::PROGRAM)
+            .about(about)
+            .long_about(format!("{about}\n\n{long_about}"))
+            .after_help(examples);
+        for &(id, help) in flags {
+            cmd = cmd.mut_arg(id, |a| a.help(help));
+        }
+        let name = R::NAME;
+        let certs = format!(
+            "Certificate directory: ca.pem, {name}.pem, {name}.key, as `teleop-lab keygen --out \
+             DIR` writes them. Overrides [network] cert_dir (default ./certs)"
+        );
+        let http = format!(
+            "Serve the HTTP API (docs/API.md) on this ip:port (port 0: any free port; the log \
+             says `http api listening on ADDR`), or `off`. Overrides [http] listen (default \
+             {})",
+            <<F::File as StationFile>::Http as StationDefaults>::LISTEN
+        );
+        cmd.mut_arg("certs", |a| a.help(certs))
+            .mut_arg("http", |a| a.help(http))
+    }
+
+    /// Parses the process's arguments for role `R` (exits on `--help` or an error).
+    pub fn parse_for<R: Role<Flags = F>>() -> Self {
+        Self::parse_from_for::<R, _, _>(std::env::args_os())
+    }
+
+    /// Parses `args` (the program name first) for role `R` (exits on `--help` or an
+    /// error).
+    pub fn parse_from_for<R, I, T>(args: I) -> Self
+    where
+        R: Role<Flags = F>,
+        I: IntoIterator<Item = T>,
+        T: Into<OsString> + Clone,
+    {
+        Self::try_parse_from_for::<R, _, _>(args).unwrap_or_else(|e| e.exit())
+    }
+
+    /// Parses `args` (the program name first) for role `R`.
+    pub fn try_parse_from_for<R, I, T>(args: I) -> Result<Self, clap::Error>
+    where
+        R: Role<Flags = F>,
+        I: IntoIterator<Item = T>,
+        T: Into<OsString> + Clone,
+    {
+        let mut matches = Self::command_for::<R>().try_get_matches_from(args)?;
+        Self::from_arg_matches_mut(&mut matches)
+    }
+
+    /// The configuration: the file (or the defaults) with the flags applied, validated.
+    pub fn settings(&self) -> anyhow::Result<F::File> {
+        let mut file = match &self.config {
+            Some(path) => F::File::load(path)?,
+            None => F::File::default(),
+        };
+        self.role.apply(self.seed, &mut file);
+        let keys = file.shared_keys();
+        if let Some(dir) = &self.certs {
+            *keys.cert_dir = dir.clone();
+        }
+        if let Some(mode) = self.mode {
+            *keys.mode = mode;
+        }
+        if let Some(kind) = self.device {
+            *keys.device = kind;
+        }
+        if let Some(path) = &self.record {
+            *keys.record = Some(path.clone());
+        }
+        if let Some(listen) = &self.http {
+            listen
+                .parse::<teleop_api::HttpListen>()
+                .map_err(|e| anyhow::anyhow!("--http: {e}"))?;
+            *keys.http_listen = listen.clone();
+        }
+        if let Some(d) = self.duration_s {
+            anyhow::ensure!(
+                d.is_finite() && d > 0.0,
+                "--duration-s {d}: expected seconds > 0"
+            );
+        }
+        file.validate()?;
+        Ok(file)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Master, Slave};
+    use teleop_wire::bridge::DeviceKind;
+
+    fn the_device_flag_and_the_file_choose_the_bridge<R: Role>() {
+        let cli = Cli::try_parse_from_for::<R, _, _>([R::PROGRAM, "--device", "udp"]).unwrap();
+        assert_eq!(*cli.settings().unwrap().shared_keys().device, DeviceKind::Udp);
+        let cli = Cli::try_parse_from_for::<R, _, _>([R::PROGRAM]).unwrap();
+        assert_eq!(*cli.settings().unwrap().shared_keys().device, DeviceKind::Sim);
+        assert!(Cli::try_parse_from_for::<R, _, _>([R::PROGRAM, "--device", "usb"]).is_err());
+        let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
+        let mut file = R::File::parse(text, "x.toml").unwrap();
+        assert_eq!(*file.shared_keys().device, DeviceKind::Udp);
+        let e = file.validate().unwrap_err().to_string();
+        assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
+        let typo = "[devices.udp]\ntimeout = 5.0\n";
+        let e = R::File::parse(typo, "x.toml").unwrap_err();
+        assert!(format!("{e:#}").contains("timeout"), "{e:#}");
+    }
+
+    #[test]
+    fn the_device_flag_and_the_file_choose_the_master_bridge() {
+        the_device_flag_and_the_file_choose_the_bridge::<Master>();
+    }
+
+    #[test]
+    fn the_device_flag_and_the_file_choose_the_slave_bridge() {
+        the_device_flag_and_the_file_choose_the_bridge::<Slave>();
+    }
+
+    fn help_of<R: Role>() -> String {
+        Cli::<R::Flags>::command_for::<R>()
+            .render_long_help()
+            .to_string()
+    }
+
+    #[test]
+    fn each_role_has_its_name_flags_and_defaults_in_the_help() {
+        let master = help_of::<Master>();
+        for want in [
+            "master-station: the surgeon's side",
+            "--connect <ADDR>",
+            "--operator <KIND>",
+            "master.pem",
+            "127.0.0.1:7080",
+            "--print-default-config",
+            "--duration-s",
+            "Examples:",
+        ] {
+            assert!(master.contains(want), "{want:?} not in:\n{master}");
+        }
+        let slave = help_of::<Slave>();
+        for want in [
+            "slave-station: the robot's side",
+            "--listen <ADDR>",
+            "--env <NAME>",
+            "slave.pem",
+            "127.0.0.1:7081",
+            "Seed of the simulated force sensor's noise",
+        ] {
+            assert!(slave.contains(want), "{want:?} not in:\n{slave}");
+        }
+        assert!(!slave.contains("--connect") && !master.contains("--listen"));
+    }
+}

@@ -1,0 +1,240 @@
+//! The TOML file of either station: the sections both roles have, the whole-file type each
+//! role declares with [`station_file!`], and the loading and validation they share.
+//!
+//! A role's file is `[network] [log] [station] [devices] [record] [http]` plus one section
+//! of its own (`[operator]` on the master, `[environment]` on the slave). `[log]` and
+//! `[record]` are the same on both; `[http]` differs only in its default address; the
+//! others hold the role's own keys (in the role's `config_file`). Every section is
+//! `deny_unknown_fields`, so a misspelt key is refused by name, with the file and line.
+//!
+//! `--print-default-config` prints the role's `DEFAULT_TOML`, which documents every key
+//! (unit, default, meaning) and parses back to the role's defaults (each role tests that).
+
+use anyhow::{bail, Context};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use teleop_api::http_section::{HttpSection, StationDefaults};
+use teleop_wire::bridge::DeviceKind;
+use teleop_wire::Mode;
+
+/// `[record]`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    /// Record to this MCAP file (absent: no recording).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathBuf>,
+}
+
+/// `[log]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogSection {
+    /// Seconds between status lines; 0 = none.
+    pub status_every_s: f64,
+}
+
+impl Default for LogSection {
+    fn default() -> Self {
+        LogSection {
+            status_every_s: 1.0,
+        }
+    }
+}
+
+impl LogSection {
+    /// Checks `status_every_s`.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !(self.status_every_s >= 0.0 && self.status_every_s.is_finite()) {
+            bail!(
+                "[log] status_every_s = {}: expected seconds >= 0",
+                self.status_every_s
+            );
+        }
+        Ok(())
+    }
+
+    /// The period of the status line, µs; 0 = none.
+    pub fn status_every_us(&self) -> u64 {
+        (self.status_every_s * 1e6) as u64
+    }
+}
+
+/// The keys both roles' files have, for the command line to override.
+pub struct SharedKeys<'a> {
+    /// `[network] cert_dir`.
+    pub cert_dir: &'a mut PathBuf,
+    /// `[station] mode`.
+    pub mode: &'a mut Mode,
+    /// `[devices] kind`.
+    pub device: &'a mut DeviceKind,
+    /// `[record] path`.
+    pub record: &'a mut Option<PathBuf>,
+    /// `[http] listen`.
+    pub http_listen: &'a mut String,
+}
+
+/// A role's whole file, as the runtime sees it (implemented by [`station_file!`]).
+pub trait StationFile:
+    Serialize + DeserializeOwned + Default + Clone + std::fmt::Debug + Send + 'static
+{
+    /// `master` or `slave`, for messages.
+    const ROLE: &'static str;
+    /// Which station's `[http]` defaults apply.
+    type Http: StationDefaults;
+    /// `[network] cert_dir`.
+    fn cert_dir(&self) -> &Path;
+    /// `[log]`.
+    fn log(&self) -> &LogSection;
+    /// `[record]`.
+    fn record(&self) -> &RecordSection;
+    /// `[http]`.
+    fn http(&self) -> &HttpSection<Self::Http>;
+    /// The keys the shared flags override.
+    fn shared_keys(&mut self) -> SharedKeys<'_>;
+    /// Checks the role's own sections (`[station]`, then [`RoleSections`]); the error
+    /// names the section and key.
+    fn validate_role(&self) -> anyhow::Result<()>;
+
+    /// Parses `text` (from `origin`, for messages) without validating values.
+    fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
+        toml::from_str(text)
+            .with_context(|| format!("{origin}: not a valid {} configuration", Self::ROLE))
+    }
+
+    /// Reads and parses a file.
+    fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the configuration {}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Checks every value; the error names the section and key.
+    fn validate(&self) -> anyhow::Result<()> {
+        self.validate_role()?;
+        self.log().validate()?;
+        self.http().listen()?;
+        Ok(())
+    }
+}
+
+/// Declares a role's whole file: the struct (`[network] [log] [station] [devices]`, the
+/// role's own section, `[record] [http]`, in that order) and its [`StationFile`] impl. The
+/// role implements `validate_role` in a `RoleSections` impl of its own.
+macro_rules! station_file {
+    (
+        $(#[$doc:meta])*
+        pub struct $name:ident for $role:literal {
+            network: $network:ty,
+            station: $station:ty,
+            devices: $devices:ty,
+            $(#[$own_doc:meta])*
+            $own:ident: $own_ty:ty,
+            http: $http:ty $(,)?
+        }
+    ) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            /// `[network]`: the link's address and the certificates.
+            pub network: $network,
+            /// `[log]`: the status line.
+            pub log: $crate::config_file::LogSection,
+            /// `[station]`: the core's configuration.
+            pub station: $station,
+            /// `[devices]`: simulated or external, and their parameters.
+            pub devices: $devices,
+            $(#[$own_doc])*
+            pub $own: $own_ty,
+            /// `[record]`: the MCAP recording.
+            pub record: $crate::config_file::RecordSection,
+            /// `[http]`: the HTTP API.
+            pub http: teleop_api::http_section::HttpSection<$http>,
+        }
+
+        impl $crate::config_file::StationFile for $name {
+            const ROLE: &'static str = $role;
+            type Http = $http;
+
+            fn cert_dir(&self) -> &std::path::Path {
+                &self.network.cert_dir
+            }
+
+            fn log(&self) -> &$crate::config_file::LogSection {
+                &self.log
+            }
+
+            fn record(&self) -> &$crate::config_file::RecordSection {
+                &self.record
+            }
+
+            fn http(&self) -> &teleop_api::http_section::HttpSection<$http> {
+                &self.http
+            }
+
+            fn shared_keys(&mut self) -> $crate::config_file::SharedKeys<'_> {
+                $crate::config_file::SharedKeys {
+                    cert_dir: &mut self.network.cert_dir,
+                    mode: &mut self.station.mode,
+                    device: &mut self.devices.kind,
+                    record: &mut self.record.path,
+                    http_listen: &mut self.http.listen,
+                }
+            }
+
+            fn validate_role(&self) -> anyhow::Result<()> {
+                self.station
+                    .validate()
+                    .map_err(|e| anyhow::anyhow!("[station] {e}"))?;
+                $crate::config_file::RoleSections::validate_sections(self)
+            }
+        }
+
+        impl $name {
+            /// Parses `text` (from `origin`, for messages) without validating values.
+            pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
+                <Self as $crate::config_file::StationFile>::parse(text, origin)
+            }
+
+            /// Reads and parses a file.
+            pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
+                <Self as $crate::config_file::StationFile>::load(path)
+            }
+
+            /// Checks every value; the error names the section and key.
+            pub fn validate(&self) -> anyhow::Result<()> {
+                <Self as $crate::config_file::StationFile>::validate(self)
+            }
+        }
+    };
+}
+pub(crate) use station_file;
+
+/// The checks of a role's own sections, which [`station_file!`] calls.
+pub trait RoleSections {
+    /// Checks `[network]`, `[devices]` and the role's own section (`[station]` is checked
+    /// before).
+    fn validate_sections(&self) -> anyhow::Result<()>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_status_period_must_be_finite_and_not_negative() {
+        LogSection::default().validate().unwrap();
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            let e = LogSection {
+                status_every_s: bad,
+            }
+            .validate()
+            .unwrap_err()
+            .to_string();
+            assert!(e.starts_with("[log] status_every_s"), "{e}");
+        }
+        assert_eq!(LogSection::default().status_every_us(), 1_000_000);
+    }
+}

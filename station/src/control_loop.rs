@@ -1,0 +1,204 @@
+//! The control loop's skeleton, for either role: a dedicated thread on absolute deadlines
+//! that owns the role's [`RoleLoop`] (its core and devices).
+//!
+//! Per tick, in the cores' documented call order: take the link events and control-stream
+//! messages (a new session is announced to the role, which starts it afresh), then the
+//! datagrams, then the commands of the console and the HTTP API; step the devices and the
+//! core; queue every transmit for the network while the link is up (without a link the
+//! core's messages have nowhere to go: a new session starts afresh); then record, publish
+//! and log. Time for the core is the tick's deadline in µs since the station started.
+//! Nothing here blocks but the ticker: with `--record` every sample, message, mode change
+//! and safety event goes to the recorder's bounded queue ([`Tap`]), dropped (and counted)
+//! when full.
+
+use crate::config_file::StationFile;
+use crate::role::{Publish, Role, RoleLoop};
+use crate::{Entry, Exchange, Inbound, RecordSink, Ring, SafetyKind, Shutdown, StationClock, Ticker};
+use std::sync::Arc;
+use teleop_wire::{Channel, EStopReason, Mode};
+
+/// What the loop needs.
+pub struct LoopContext<R: Role> {
+    /// The station's configuration.
+    pub settings: R::File,
+    /// The station clock.
+    pub clock: StationClock,
+    /// Bytes to and from the network.
+    pub exchange: Arc<Exchange>,
+    /// Commands from the console and the HTTP API.
+    pub commands: Arc<Ring<R::Command>>,
+    /// The stop flag.
+    pub shutdown: Shutdown,
+    /// Where to record, with `--record`.
+    pub record: Option<RecordSink<R::Sample>>,
+    /// The HTTP API's publisher (absent with `--http off`).
+    pub api: Option<R::Api>,
+}
+
+/// Starts the loop thread. It runs until the stop flag is set; an error (a core or a device
+/// that cannot be built) sets the flag too.
+pub fn spawn<R: Role>(
+    ctx: LoopContext<R>,
+) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>>
+where
+    R::File: Send,
+    R::Command: Send,
+{
+    ctx.shutdown
+        .clone()
+        .spawn_loop(R::LOOP_THREAD, move || run::<R>(ctx))
+}
+
+fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
+    let LoopContext {
+        settings,
+        clock,
+        exchange,
+        commands,
+        shutdown,
+        record,
+        api,
+    } = ctx;
+    let mut tap = Tap::new(record);
+    let mut ticker = Ticker::at_rate(clock, R::Loop::rate_hz(&settings));
+    let start_us = clock.now_us();
+    let mut role = R::Loop::new(&settings, start_us, ticker.period_us(), api)?;
+    let status_every_us = settings.log().status_every_us();
+    let mut next_status_us = start_us + status_every_us;
+    let mut session = 0u64;
+    let mut link_up = false;
+    let (mut ordered, mut datagrams, mut cmds) = (Vec::new(), Vec::new(), Vec::new());
+    while !shutdown.is_triggered() {
+        let tick = ticker.wait();
+        let now = tick.due_us;
+        let mut heard_stream = false;
+        exchange.take_ordered(&mut ordered);
+        for item in ordered.drain(..) {
+            match item {
+                Inbound::Up { session: s, peer } => {
+                    session = s;
+                    link_up = true;
+                    role.session_up(now, s, peer)?;
+                }
+                Inbound::Stream(p) if p.session == session => {
+                    role.handle_stream(now, &p.bytes);
+                    tap.message(now, false, Channel::Stream, &p.bytes);
+                    heard_stream = true;
+                }
+                Inbound::Stream(_) => {}
+                Inbound::Down { session: s, end } if s == session => {
+                    link_up = false;
+                    role.session_down(s, &end);
+                }
+                Inbound::Down { .. } => {}
+            }
+        }
+        exchange.take_datagrams(&mut datagrams);
+        for p in datagrams.drain(..).filter(|p| p.session == session) {
+            role.handle_datagram(now, &p.bytes);
+            tap.message(now, false, Channel::Datagram, &p.bytes);
+        }
+        commands.drain_into(&mut cmds);
+        for c in cmds.drain(..) {
+            role.handle_command(now, c);
+        }
+
+        role.step(now, &tick);
+        while let Some(t) = role.poll_transmit() {
+            if link_up {
+                tap.message(now, true, t.channel, &t.bytes);
+                exchange.send(session, t);
+            }
+        }
+        role.after_transmit();
+
+        let publish = Publish {
+            tick: &tick,
+            link_up,
+            heard_stream,
+            exchange: &exchange,
+            tap: &mut tap,
+        };
+        role.publish(now, publish);
+        if status_every_us > 0 && now >= next_status_us {
+            next_status_us = now + status_every_us;
+            role.log_status(now, session, link_up, &ticker.take_stats());
+        }
+    }
+    role.stopped(ticker.take_stats().overruns);
+    Ok(())
+}
+
+/// The loop's side of the recording: the sink, and the e-stop last recorded, to record
+/// its changes once. Does nothing without `--record`.
+pub struct Tap<S> {
+    sink: Option<RecordSink<S>>,
+    estop: Option<u16>,
+}
+
+impl<S> Tap<S> {
+    /// The tap of `sink` (none without `--record`).
+    pub fn new(sink: Option<RecordSink<S>>) -> Self {
+        Tap { sink, estop: None }
+    }
+
+    /// Whether the station records.
+    pub fn on(&self) -> bool {
+        self.sink.is_some()
+    }
+
+    /// Queues `entry` (dropped and counted when the queue is full).
+    pub fn put(&self, entry: Entry<S>) {
+        if let Some(sink) = &self.sink {
+            sink.record(entry);
+        }
+    }
+
+    /// An envelope sent or received (the recorder decodes the bytes).
+    pub fn message(&self, now: u64, sent: bool, channel: Channel, bytes: &[u8]) {
+        if self.on() {
+            self.put(Entry::Message {
+                t_us: now,
+                sent,
+                channel,
+                bytes: bytes.to_vec(),
+            });
+        }
+    }
+
+    /// A safety event.
+    pub fn safety(&self, now: u64, kind: SafetyKind, state: &str, detail: String) {
+        self.put(Entry::Safety {
+            t_us: now,
+            kind,
+            state: state.into(),
+            detail,
+        });
+    }
+
+    /// A mode change: the mode in force, and the one asked for while it differs.
+    pub fn mode(&self, now: u64, mode: Mode, requested: Option<Mode>) {
+        self.put(Entry::Mode {
+            t_us: now,
+            mode: mode.to_string(),
+            requested: requested.map(|m| m.to_string()),
+        });
+    }
+
+    /// The e-stop latch (its reason code), recorded when it changes.
+    pub fn estop(&mut self, now: u64, estop: Option<u16>) {
+        if estop == self.estop {
+            return;
+        }
+        self.estop = estop;
+        match estop {
+            Some(code) => self.safety(
+                now,
+                SafetyKind::Estop,
+                "latched",
+                EStopReason::from(code).to_string(),
+            ),
+            None => self.safety(now, SafetyKind::Estop, "cleared", String::new()),
+        }
+    }
+}

@@ -1,0 +1,359 @@
+//! The master's half of the 1 kHz haptic loop ([`RoleLoop`]): the [`MasterCore`] and the
+//! devices, what a new session does, and what the loop records, publishes and logs.
+//!
+//! Per tick, after the skeleton ([`crate::control_loop`]) handed over the link events,
+//! messages and console commands: read the stylus, [`MasterCore::handle_device`], render
+//! [`MasterCore::poll_force`]; the skeleton then queues every [`MasterCore::poll_transmit`].
+
+use super::api::LoopApi;
+use super::config_file::MasterFile;
+use super::console::Command;
+use super::devices::Devices;
+use super::record::MasterSample;
+use crate::control_loop::Tap;
+use crate::role::{Publish, RoleLoop};
+use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
+use std::collections::hash_map::RandomState;
+use std::hash::{BuildHasher, Hasher};
+use std::net::SocketAddr;
+use teleop_master_core::core::{DeviceSample, MasterCore, MasterForce, MasterStatus};
+use teleop_master_core::MasterConfig;
+use teleop_wire::{EStopReason, Mode, SessionId, Transmit};
+use tracing::{info, warn};
+
+/// A fresh session id (random: the master chooses it, docs/ARCHITECTURE.md).
+fn session_id() -> SessionId {
+    SessionId(RandomState::new().build_hasher().finish())
+}
+
+/// The master's core, devices and bookkeeping.
+pub struct MasterLoop {
+    cfg: MasterConfig,
+    core: MasterCore,
+    hand: Devices,
+    api: Option<LoopApi>,
+    period_s: f64,
+    /// The mode asked for last (console, API or start-up): a new session asks for it again.
+    mode: Mode,
+    /// Ask the slave for our mode after the new session's first tick (after its Hello).
+    announce_mode: bool,
+    /// The e-stop outlives a session: latched until reset, whatever the link does.
+    latched: Option<EStopReason>,
+    ever_connected: bool,
+    last: Rendered,
+    watch: Watch,
+    recorded: Recorded,
+}
+
+impl RoleLoop for MasterLoop {
+    type File = MasterFile;
+    type Command = Command;
+    type Sample = MasterSample;
+    type Api = LoopApi;
+
+    fn new(
+        settings: &MasterFile,
+        start_us: u64,
+        period_us: u64,
+        api: Option<LoopApi>,
+    ) -> anyhow::Result<Self> {
+        let cfg = settings.station;
+        let hand = Devices::new(&settings.operator, &settings.devices, start_us)?;
+        let core = MasterCore::new(cfg, session_id())?;
+        info!(
+            rate_hz = cfg.rate_hz,
+            mode = %cfg.mode,
+            operator = %settings.operator.kind,
+            "haptic loop running"
+        );
+        Ok(MasterLoop {
+            cfg,
+            core,
+            hand,
+            api,
+            period_s: period_us as f64 * 1e-6,
+            mode: cfg.mode,
+            announce_mode: false,
+            latched: None,
+            ever_connected: false,
+            last: Rendered {
+                sample: DeviceSample {
+                    x_mm: f64::NAN,
+                    xdot_mm_s: f64::NAN,
+                },
+                force: None,
+                felt_n: 0.0,
+            },
+            watch: Watch::default(),
+            recorded: Recorded::default(),
+        })
+    }
+
+    fn rate_hz(settings: &MasterFile) -> f64 {
+        settings.station.rate_hz
+    }
+
+    // SESSION LIFECYCLE (master): a new connection gets a new core with a new session id,
+    // asking for the mode last asked for; the latched e-stop is re-sent with it on the next
+    // tick (`step`). This moves into the core (`handle_connected`) once it has one.
+    fn session_up(&mut self, _now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()> {
+        self.ever_connected = true;
+        let id = session_id();
+        let mode = self.mode;
+        self.core = MasterCore::new(MasterConfig { mode, ..self.cfg }, id)?;
+        if let Some(a) = &mut self.api {
+            a.new_session(session, id);
+        }
+        self.announce_mode = true;
+        self.watch = Watch::default();
+        info!(%peer, session, "connected to the slave: new session, {mode} mode");
+        Ok(())
+    }
+
+    fn session_down(&mut self, session: u64, end: &SessionEnd) {
+        if *end != SessionEnd::Stopped {
+            warn!(
+                session,
+                "link to the slave ended ({end}): the force fades out"
+            );
+        }
+    }
+
+    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
+        self.core.handle_stream(now_us, bytes);
+        if let Some(a) = &mut self.api {
+            a.received(now_us, bytes);
+        }
+    }
+
+    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
+        self.core.handle_datagram(now_us, bytes);
+        if let Some(a) = &mut self.api {
+            a.received(now_us, bytes);
+        }
+    }
+
+    fn handle_command(&mut self, now_us: u64, command: Command) {
+        match command {
+            Command::Mode(m) => {
+                self.mode = m;
+                info!(mode = %m, "mode requested (console or HTTP API)");
+                self.core.request_mode(now_us, m);
+            }
+            Command::EStop => {
+                warn!("e-stop requested (console or HTTP API)");
+                self.core.estop(now_us, EStopReason::Operator);
+            }
+            Command::Reset => {
+                info!("e-stop reset requested (console or HTTP API)");
+                self.core.reset(now_us);
+            }
+        }
+    }
+
+    fn step(&mut self, now_us: u64, tick: &Tick) {
+        let dt_s = self.period_s * (1 + tick.skipped) as f64;
+        let sample = self.hand.read(now_us, dt_s, self.ever_connected);
+        self.last.sample = sample;
+        self.core.handle_device(now_us, sample);
+        // SESSION LIFECYCLE (master), continued: the new session's first tick.
+        if self.announce_mode {
+            self.announce_mode = false;
+            self.core.request_mode(now_us, self.mode);
+            if let Some(reason) = self.latched {
+                warn!(%reason, "the e-stop is still latched: telling the slave");
+                self.core.estop(now_us, reason);
+            }
+        }
+        self.last.force = self.core.poll_force();
+        if let Some(f) = self.last.force {
+            self.last.felt_n = self.hand.render(f.rendered_n);
+        }
+    }
+
+    fn poll_transmit(&mut self) -> Option<Transmit> {
+        self.core.poll_transmit()
+    }
+
+    fn publish(&mut self, now_us: u64, p: Publish<'_, MasterSample>) {
+        let status = self.core.status(now_us);
+        if p.tap.on() {
+            let stale_after_ms = self.cfg.stale_after_ms;
+            let heard = p.heard_stream;
+            self.recorded
+                .tick(now_us, p.tap, &self.last, stale_after_ms, &status, heard);
+        }
+        self.latched = status.estop.map(EStopReason::from);
+        if let Some(a) = &mut self.api {
+            let requested_n = self.last.force.map(|f| f.rendered_n);
+            a.tick(
+                p.tick,
+                &status,
+                &self.core,
+                p.link_up,
+                self.last.sample.x_mm,
+                requested_n,
+                self.last.felt_n,
+                p.exchange,
+            );
+        }
+        self.watch.log_changes(&status, &self.core);
+    }
+
+    fn log_status(&self, now_us: u64, session: u64, link_up: bool, p: &PeriodSummary) {
+        let s = self.core.status(now_us);
+        info!(
+            session,
+            link_up,
+            mode = %s.active_mode,
+            force_n = format_args!("{:.3}", self.last.felt_n),
+            x_mm = format_args!("{:.2}", self.hand.x_mm()),
+            fade = format_args!("{:.2}", s.fade),
+            k = format_args!("{:.4}", s.k),
+            b = format_args!("{:.2e}", s.b),
+            n = format_args!("{:.2}", s.n),
+            confidence = format_args!("{:.2}", s.confidence),
+            link_age_ms = format_args!("{:.1}", s.link_age_ms.unwrap_or(f64::NAN)),
+            rtt_us = s.rtt_us.unwrap_or(0),
+            received = s.counters.wire.received,
+            invalid = s.counters.wire.invalid,
+            period_mean_us = format_args!("{:.1}", p.mean_us),
+            period_max_us = p.max_us,
+            period_p99_err_us = p.p99_error_us,
+            late_max_us = p.late_max_us,
+            busy_max_us = p.busy_max_us,
+            overruns = p.overruns,
+            "status"
+        );
+    }
+
+    fn stopped(&self, overruns: u64) {
+        info!(overruns, "haptic loop stopped");
+    }
+}
+
+/// The tick's stylus reading and force.
+#[derive(Debug, Clone, Copy)]
+struct Rendered {
+    sample: DeviceSample,
+    /// The core's force this tick, if any.
+    force: Option<MasterForce>,
+    /// What the device exerts (the last force rendered), N.
+    felt_n: f64,
+}
+
+/// What the master last recorded beyond the e-stop ([`Tap`] keeps that), to record changes
+/// once.
+#[derive(Debug, Default)]
+struct Recorded {
+    mode: Option<(Mode, Mode)>,
+    stale: bool,
+    clock: Option<(i64, u64)>,
+}
+
+impl Recorded {
+    /// The tick's sample and whatever changed: the mode, the e-stop, the link's freshness,
+    /// and the clock sample when the control stream (heartbeats) spoke this tick.
+    fn tick(
+        &mut self,
+        now: u64,
+        tap: &mut Tap<MasterSample>,
+        l: &Rendered,
+        stale_after_ms: f64,
+        s: &MasterStatus,
+        heard_stream: bool,
+    ) {
+        tap.put(Entry::Sample(MasterSample {
+            t_us: now,
+            x_mm: l.sample.x_mm,
+            xdot_mm_s: l.sample.xdot_mm_s,
+            predicted_n: l.force.map_or(f64::NAN, |f| f.predicted_n),
+            rendered_n: l.felt_n,
+            mode: s.active_mode.to_string(),
+            blend_hc: s.blend_hc,
+            fade: s.fade,
+        }));
+        if self.mode != Some((s.active_mode, s.requested_mode)) {
+            self.mode = Some((s.active_mode, s.requested_mode));
+            let requested = (s.requested_mode != s.active_mode).then_some(s.requested_mode);
+            tap.mode(now, s.active_mode, requested);
+        }
+        tap.estop(now, s.estop);
+        let stale = s.connected && s.link_age_ms.is_none_or(|a| a > stale_after_ms);
+        if stale != self.stale {
+            self.stale = stale;
+            let detail = format!(
+                "link age {:.1} ms, fade {:.3}",
+                s.link_age_ms.unwrap_or(f64::NAN),
+                s.fade
+            );
+            let state = if stale { "fading" } else { "fresh" };
+            tap.safety(now, SafetyKind::Link, state, detail);
+        }
+        if let (Some(offset), Some(rtt)) = (s.clock_offset_us, s.rtt_us) {
+            if heard_stream || self.clock != Some((offset, rtt)) {
+                self.clock = Some((offset, rtt));
+                tap.put(Entry::Clock {
+                    t_us: now,
+                    clock_offset_us: offset,
+                    rtt_us: rtt,
+                });
+            }
+        }
+    }
+}
+
+/// Remembers what was last logged, to log changes once.
+#[derive(Debug, Default)]
+struct Watch {
+    hello: bool,
+    active: Option<Mode>,
+    stale: bool,
+    estop: Option<u16>,
+    invalid: u64,
+}
+
+impl Watch {
+    fn log_changes(&mut self, s: &MasterStatus, core: &MasterCore) {
+        if s.connected && !self.hello {
+            info!("the slave said hello: session established");
+        }
+        self.hello = s.connected;
+        if self.active != Some(s.active_mode) {
+            if self.active.is_some() {
+                info!(mode = %s.active_mode, "rendering mode changed");
+            }
+            self.active = Some(s.active_mode);
+        }
+        let stale = s.connected
+            && s.link_age_ms
+                .is_none_or(|a| a > core.config().stale_after_ms);
+        if stale != self.stale {
+            if stale {
+                warn!(
+                    link_age_ms = s.link_age_ms.unwrap_or(f64::NAN),
+                    "no word from the slave: fading the force out"
+                );
+            } else {
+                info!("the slave is heard again: force fades back in");
+            }
+            self.stale = stale;
+        }
+        if s.estop != self.estop {
+            match s.estop {
+                Some(code) => warn!(reason = %EStopReason::from(code), "E-STOP latched"),
+                None => info!("e-stop cleared"),
+            }
+            self.estop = s.estop;
+        }
+        if s.counters.wire.invalid > self.invalid {
+            if let Some(e) = core.last_decode_error() {
+                warn!(
+                    invalid = s.counters.wire.invalid,
+                    "dropped invalid messages from the slave; the last: {e}"
+                );
+            }
+            self.invalid = s.counters.wire.invalid;
+        }
+    }
+}

@@ -1,0 +1,174 @@
+//! What differs between the two stations, as the one runtime sees it: a [`Role`] (the
+//! master or the slave) names its file, flags, commands, recording, API and network, and
+//! its [`RoleLoop`] is its half of the control loop — the core and the devices.
+//!
+//! Everything else is written once: the command line ([`crate::cli`]), the file's shared
+//! sections ([`crate::config_file`]), the loop's skeleton ([`crate::control_loop`]), the
+//! start-up and shut-down ([`crate::run`]). The implementations are [`crate::master::Master`]
+//! and [`crate::slave::Slave`].
+
+use crate::cli::RoleFlags;
+use crate::config_file::StationFile;
+use crate::recorder::{RecordSink, Recorder, Sample};
+use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, StationClock, Tick};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::Arc;
+use teleop_api::publish::Feed;
+use teleop_link::TlsIdentity;
+use teleop_wire::Transmit;
+
+/// The `--help` texts of a role's program.
+#[derive(Debug, Clone, Copy)]
+pub struct Help {
+    /// The first line.
+    pub about: &'static str,
+    /// The rest of the description, after the first line.
+    pub long_about: &'static str,
+    /// The examples after the flags.
+    pub examples: &'static str,
+    /// The help of the shared flags whose text names the role's keys, by id: `mode`,
+    /// `seed`, `device`.
+    pub flags: &'static [(&'static str, &'static str)],
+}
+
+/// One station role: the master or the slave.
+pub trait Role: Sized + 'static {
+    /// `master` or `slave`: log lines, thread names.
+    const NAME: &'static str;
+    /// The program, `master-station` or `slave-station`.
+    const PROGRAM: &'static str;
+    /// Which certificate the station presents.
+    const WIRE: teleop_wire::Role;
+    /// The loop, for log lines (`haptic loop`, `control loop`).
+    const LOOP_NAME: &'static str;
+    /// The loop thread's name.
+    const LOOP_THREAD: &'static str;
+    /// The documented default file (`--print-default-config`).
+    const DEFAULT_TOML: &'static str;
+    /// `--help`.
+    const HELP: Help;
+
+    /// The whole TOML file.
+    type File: StationFile;
+    /// The role's own flags.
+    type Flags: RoleFlags<File = Self::File>;
+    /// A command for the loop (from the console or the HTTP API).
+    type Command: Send + 'static;
+    /// One loop tick, as recorded.
+    type Sample: Sample;
+    /// The loop's side of the HTTP API.
+    type Api: RoleApi<File = Self::File> + Send + 'static;
+    /// The role's half of the loop.
+    type Loop: RoleLoop<File = Self::File, Command = Self::Command, Sample = Self::Sample, Api = Self::Api>;
+    /// What the network side is given to run (a target to connect to, a bound listener).
+    type Network: Send + 'static;
+
+    /// Starts the recorder for `path` with the role's sample topic and manifest.
+    fn start_recording(
+        path: &Path,
+        settings: &Self::File,
+        clock: &StationClock,
+    ) -> anyhow::Result<(Recorder, RecordSink<Self::Sample>)>;
+
+    /// Starts what else queues commands (the master's stdin console).
+    fn start_console(commands: &Arc<Ring<Self::Command>>);
+
+    /// Prepares the network side in the station's runtime (the slave binds and says where).
+    fn open_network(
+        settings: &Self::File,
+        identity: TlsIdentity,
+        runtime: &tokio::runtime::Runtime,
+    ) -> anyhow::Result<Self::Network>;
+
+    /// Runs the network side until the stop flag; an error ends the station.
+    fn serve(
+        network: Self::Network,
+        exchange: Arc<Exchange>,
+        shutdown: Shutdown,
+    ) -> impl Future<Output = anyhow::Result<()>> + Send + 'static;
+}
+
+/// What one tick's publishing needs from the loop's skeleton.
+pub struct Publish<'a, S> {
+    /// The tick.
+    pub tick: &'a Tick,
+    /// Whether the session's link is up.
+    pub link_up: bool,
+    /// Whether the control stream spoke this tick.
+    pub heard_stream: bool,
+    /// The exchange (its counters).
+    pub exchange: &'a Exchange,
+    /// The recording.
+    pub tap: &'a mut crate::control_loop::Tap<S>,
+}
+
+/// A role's half of the loop: the core, the devices and what the role logs and publishes.
+/// The skeleton ([`crate::control_loop`]) calls, per tick: the session events, the
+/// received messages and the commands in order, then [`RoleLoop::step`], the transmits,
+/// [`RoleLoop::after_transmit`], [`RoleLoop::publish`], and now and then
+/// [`RoleLoop::log_status`].
+pub trait RoleLoop: Sized {
+    /// The whole file.
+    type File;
+    /// A command for the loop.
+    type Command;
+    /// One tick, as recorded.
+    type Sample;
+    /// The loop's side of the HTTP API.
+    type Api;
+
+    /// Builds the core and the devices at station time `start_us` for a loop of period
+    /// `period_us`; logs that the loop runs.
+    fn new(
+        settings: &Self::File,
+        start_us: u64,
+        period_us: u64,
+        api: Option<Self::Api>,
+    ) -> anyhow::Result<Self>;
+
+    /// The loop rate, Hz.
+    fn rate_hz(settings: &Self::File) -> f64;
+
+    /// Session `session` is up with `peer`: the session lifecycle.
+    fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()>;
+
+    /// The current session's link ended.
+    fn session_down(&mut self, session: u64, end: &SessionEnd);
+
+    /// A control-stream message of the current session.
+    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
+
+    /// A datagram of the current session.
+    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
+
+    /// A command from the console or the HTTP API.
+    fn handle_command(&mut self, now_us: u64, command: Self::Command);
+
+    /// The devices and the core for this tick.
+    fn step(&mut self, now_us: u64, tick: &Tick);
+
+    /// The core's next message for the network.
+    fn poll_transmit(&mut self) -> Option<Transmit>;
+
+    /// What follows the transmits (the slave's actuation).
+    fn after_transmit(&mut self) {}
+
+    /// Records, publishes to the API and logs changes.
+    fn publish(&mut self, now_us: u64, p: Publish<'_, Self::Sample>);
+
+    /// The status line.
+    fn log_status(&self, now_us: u64, session: u64, link_up: bool, period: &PeriodSummary);
+
+    /// The loop's last line.
+    fn stopped(&self, overruns: u64);
+}
+
+/// The loop's side of a role's HTTP API.
+pub trait RoleApi: Sized {
+    /// The whole file.
+    type File;
+    /// The publisher for this configuration, and the feed for the server.
+    fn new(settings: &Self::File) -> (Self, Feed);
+}

@@ -1,0 +1,345 @@
+//! The slave's half of the 200 Hz control and estimation loop ([`RoleLoop`]): the
+//! [`SlaveCore`] and the simulated world, what a new session does, and what the loop
+//! records, publishes and logs.
+//!
+//! Per tick, after the skeleton ([`crate::control_loop`]) handed over the link events,
+//! messages and commands: step the physics to the tick and [`SlaveCore::handle_sample`];
+//! the skeleton queues every [`SlaveCore::poll_transmit`]; then apply
+//! [`SlaveCore::poll_actuation`]. A lost session keeps the old core, whose watchdog holds
+//! and then retracts.
+
+use super::api::{Command, LoopApi};
+use super::config_file::SlaveFile;
+use super::devices::Devices;
+use super::record::SlaveSample as SampleRecord;
+use crate::control_loop::Tap;
+use crate::role::{Publish, RoleLoop};
+use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
+use std::net::SocketAddr;
+use teleop_slave_core::config::SlaveConfig;
+use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
+use teleop_slave_core::safety::{LimitHits, Watchdog};
+use teleop_wire::{EStopReason, Mode, SessionId, Transmit};
+use tracing::{info, warn};
+
+/// The slave's core, world and bookkeeping.
+pub struct SlaveLoop {
+    cfg: SlaveConfig,
+    core: SlaveCore,
+    world: Devices,
+    api: Option<LoopApi>,
+    /// The e-stop outlives a session: latched until a master resets it.
+    latched: Option<EStopReason>,
+    /// The last sample the core was given.
+    last: SlaveSample,
+    watch: Watch,
+    recorded: Recorded,
+}
+
+impl RoleLoop for SlaveLoop {
+    type File = SlaveFile;
+    type Command = Command;
+    type Sample = SampleRecord;
+    type Api = LoopApi;
+
+    fn new(
+        settings: &SlaveFile,
+        start_us: u64,
+        _period_us: u64,
+        api: Option<LoopApi>,
+    ) -> anyhow::Result<Self> {
+        let cfg = settings.station;
+        let (env_name, env) = settings.environment.load()?;
+        let world = Devices::new(&settings.devices, env, start_us)?;
+        let core = SlaveCore::new(cfg, SessionId(0))?;
+        info!(rate_hz = cfg.rate_hz, mode = %cfg.mode, env = %env_name, "control loop running");
+        Ok(SlaveLoop {
+            cfg,
+            core,
+            world,
+            api,
+            latched: None,
+            last: SlaveSample::default(),
+            watch: Watch::default(),
+            recorded: Recorded::default(),
+        })
+    }
+
+    fn rate_hz(settings: &SlaveFile) -> f64 {
+        settings.station.rate_hz
+    }
+
+    // SESSION LIFECYCLE (slave): a new connection gets a new core for its session; a
+    // latched e-stop is re-latched on it at once (and so told to the master). This moves
+    // into the core (`handle_connected`) once it has one.
+    fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()> {
+        self.core = SlaveCore::new(self.cfg, SessionId(session))?;
+        if let Some(a) = &mut self.api {
+            a.new_session(session);
+        }
+        self.watch = Watch::default();
+        info!(%peer, session, "master connected: new session");
+        if let Some(reason) = self.latched {
+            warn!(%reason, "the e-stop is still latched: holding, telling the master");
+            self.core.estop(now_us, reason);
+        }
+        Ok(())
+    }
+
+    fn session_down(&mut self, session: u64, end: &SessionEnd) {
+        match end {
+            SessionEnd::PeerClosed | SessionEnd::Stopped => info!(
+                session,
+                "session over ({end}): the watchdog holds, then retracts"
+            ),
+            _ => warn!(
+                session,
+                "master link lost ({end}): the watchdog holds, then retracts"
+            ),
+        }
+    }
+
+    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
+        self.core.handle_stream(now_us, bytes);
+        if let Some(a) = &mut self.api {
+            a.received(now_us, bytes, true);
+        }
+    }
+
+    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
+        self.core.handle_datagram(now_us, bytes);
+        if let Some(a) = &mut self.api {
+            a.received(now_us, bytes, false);
+        }
+    }
+
+    fn handle_command(&mut self, now_us: u64, command: Command) {
+        match command {
+            Command::EStop => {
+                warn!("e-stop requested over HTTP");
+                self.core.estop(now_us, EStopReason::Operator);
+            }
+            Command::Reset => {
+                info!("e-stop reset requested over HTTP (the slave's latch)");
+                self.core.reset();
+            }
+        }
+    }
+
+    fn step(&mut self, now_us: u64, _tick: &Tick) {
+        if let Some(sample) = self.world.sample(now_us) {
+            self.last = sample;
+            self.core.handle_sample(now_us, sample);
+        }
+    }
+
+    fn poll_transmit(&mut self) -> Option<Transmit> {
+        self.core.poll_transmit()
+    }
+
+    fn after_transmit(&mut self) {
+        if let Some(a) = self.core.poll_actuation() {
+            self.world.actuate(a.x_target_mm);
+        }
+    }
+
+    fn publish(&mut self, now_us: u64, p: Publish<'_, SampleRecord>) {
+        let status = self.core.status();
+        if p.tap.on() {
+            let surface_mm = self.world.surface_mm(now_us);
+            self.recorded
+                .tick(now_us, p.tap, &self.last, surface_mm, &status);
+        }
+        self.latched = status.estop.map(EStopReason::from);
+        if let Some(a) = &mut self.api {
+            a.tick(p.tick, &status, &self.core, p.link_up, &self.last, p.exchange);
+        }
+        self.watch.log_changes(&status, &self.core);
+    }
+
+    fn log_status(&self, now_us: u64, session: u64, link_up: bool, p: &PeriodSummary) {
+        let s = self.core.status();
+        let sample = &self.last;
+        let surface_mm = self.world.surface_mm(now_us);
+        info!(
+            session,
+            link_up,
+            mode = %s.mode,
+            in_contact = s.in_contact,
+            watchdog = ?s.watchdog,
+            force_n = format_args!("{:.3}", sample.force_n),
+            depth_mm = format_args!("{:.2}", sample.x_mm - surface_mm),
+            target_mm = format_args!("{:.2}", s.x_target_mm),
+            k = format_args!("{:.4}", s.k),
+            b = format_args!("{:.2e}", s.b),
+            n = format_args!("{:.2}", s.n),
+            lambda = format_args!("{:.4}", s.lambda),
+            e_est_n = format_args!("{:.3}", s.e_est_n),
+            confidence = format_args!("{:.2}", s.confidence),
+            received = s.counters.wire.received,
+            invalid = s.counters.wire.invalid,
+            period_mean_us = format_args!("{:.1}", p.mean_us),
+            period_max_us = p.max_us,
+            period_p99_err_us = p.p99_error_us,
+            late_max_us = p.late_max_us,
+            busy_max_us = p.busy_max_us,
+            overruns = p.overruns,
+            "status"
+        );
+    }
+
+    fn stopped(&self, overruns: u64) {
+        info!(
+            overruns,
+            x_mm = format_args!("{:.2}", self.last.x_mm),
+            "control loop stopped"
+        );
+    }
+}
+
+/// What the slave last recorded beyond the e-stop ([`Tap`] keeps that), to record changes
+/// once.
+#[derive(Debug, Default)]
+struct Recorded {
+    mode: Option<Mode>,
+    watchdog: Option<Watchdog>,
+    limits: LimitHits,
+    /// Whether the force, workspace and speed limits acted on the last tick.
+    limiting: [bool; 3],
+}
+
+impl Recorded {
+    /// The tick's sample (positions relative to the true surface) and whatever changed: the
+    /// mode, the watchdog, the e-stop, the limit counters.
+    fn tick(
+        &mut self,
+        now: u64,
+        tap: &mut Tap<SampleRecord>,
+        sample: &SlaveSample,
+        surface_mm: f64,
+        s: &SlaveStatus,
+    ) {
+        tap.put(Entry::Sample(SampleRecord {
+            t_us: now,
+            x_mm: sample.x_mm - surface_mm,
+            xdot_mm_s: sample.xdot_mm_s,
+            force_n: sample.force_n,
+            target_mm: s.x_target_mm - surface_mm,
+            surface_mm,
+            in_contact: s.in_contact,
+            k: s.k,
+            b: s.b,
+            n: s.n,
+            lambda: s.lambda,
+            e_est_n: s.e_est_n,
+            confidence: s.confidence,
+        }));
+        if self.mode != Some(s.mode) {
+            self.mode = Some(s.mode);
+            tap.mode(now, s.mode, s.pending_mode);
+        }
+        if self.watchdog != Some(s.watchdog) {
+            self.watchdog = Some(s.watchdog);
+            let state = match s.watchdog {
+                Watchdog::Waiting => "waiting",
+                Watchdog::Tracking => "tracking",
+                Watchdog::Holding => "holding",
+                Watchdog::Retracting => "retracting",
+            };
+            let detail = format!("trips so far {}", s.limits.watchdog_trips);
+            tap.safety(now, SafetyKind::Watchdog, state, detail);
+        }
+        tap.estop(now, s.estop);
+        // A limit event when a limit starts holding the target back, and when it stops.
+        let (old, new) = (self.limits, s.limits);
+        for (i, (name, was, is)) in [
+            ("force", old.force, new.force),
+            ("workspace", old.workspace, new.workspace),
+            ("speed", old.speed, new.speed),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let active = is > was;
+            if active != self.limiting[i] {
+                self.limiting[i] = active;
+                let state = if active { "on" } else { "off" };
+                let detail = format!("{name} limit {state}: {is} samples limited so far");
+                tap.safety(now, SafetyKind::Limit, &format!("{name} {state}"), detail);
+            }
+        }
+        self.limits = new;
+    }
+}
+
+/// Remembers what was last logged, to log changes once.
+#[derive(Debug, Default)]
+struct Watch {
+    hello: bool,
+    mode: Option<Mode>,
+    contact: bool,
+    watchdog: Option<Watchdog>,
+    estop: Option<u16>,
+    invalid: u64,
+    force_limit: u64,
+}
+
+impl Watch {
+    fn log_changes(&mut self, s: &SlaveStatus, core: &SlaveCore) {
+        if s.connected && !self.hello {
+            info!("the master said hello: session established");
+        }
+        self.hello = s.connected;
+        if self.mode != Some(s.mode) {
+            if self.mode.is_some() {
+                info!(mode = %s.mode, "mode changed");
+            }
+            self.mode = Some(s.mode);
+        }
+        if s.in_contact != self.contact {
+            match (s.in_contact, s.surface_mm) {
+                (true, Some(surface)) => info!(
+                    surface_mm = format_args!("{surface:.2}"),
+                    "contact: estimating the tissue"
+                ),
+                _ => info!("contact released"),
+            }
+            self.contact = s.in_contact;
+        }
+        if self.watchdog != Some(s.watchdog) {
+            match s.watchdog {
+                Watchdog::Holding => warn!("watchdog: no valid command, holding position"),
+                Watchdog::Retracting => {
+                    warn!("watchdog: no valid command for long, retracting above the surface")
+                }
+                Watchdog::Tracking if self.watchdog.is_some() => {
+                    info!("watchdog: commands arriving, tracking the master")
+                }
+                _ => {}
+            }
+            self.watchdog = Some(s.watchdog);
+        }
+        if s.estop != self.estop {
+            match s.estop {
+                Some(code) => warn!(reason = %EStopReason::from(code), "E-STOP latched: holding"),
+                None => info!("e-stop cleared"),
+            }
+            self.estop = s.estop;
+        }
+        if s.limits.force > self.force_limit {
+            if self.force_limit == 0 {
+                warn!("force limit reached: the target may not go deeper");
+            }
+            self.force_limit = s.limits.force;
+        }
+        if s.counters.wire.invalid > self.invalid {
+            if let Some(e) = core.last_decode_error() {
+                warn!(
+                    invalid = s.counters.wire.invalid,
+                    "dropped invalid messages from the master; the last: {e}"
+                );
+            }
+            self.invalid = s.counters.wire.invalid;
+        }
+    }
+}
