@@ -12,7 +12,7 @@
 //! when full.
 
 use crate::config_file::StationFile;
-use crate::role::{Publish, Role, RoleLoop};
+use crate::role::{LoopStart, Publish, Role, RoleApi, RoleLoop, SansIoCore};
 use crate::{Entry, Exchange, Inbound, RecordSink, Ring, SafetyKind, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
 use teleop_wire::{Channel, EStopReason, Mode};
@@ -62,7 +62,12 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
     let mut tap = Tap::new(record);
     let mut ticker = Ticker::at_rate(clock, R::Loop::rate_hz(&settings));
     let start_us = clock.now_us();
-    let mut role = R::Loop::new(&settings, start_us, ticker.period_us(), api)?;
+    let mut role = R::Loop::new(LoopStart {
+        settings: &settings,
+        start_us,
+        period_us: ticker.period_us(),
+        api,
+    })?;
     let status_every_us = settings.log().status_every_us();
     let mut next_status_us = start_us + status_every_us;
     let mut session = 0u64;
@@ -81,7 +86,10 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                     role.session_up(now, s, peer)?;
                 }
                 Inbound::Stream(p) if p.session == session => {
-                    role.handle_stream(now, &p.bytes);
+                    role.core().handle_stream(now, &p.bytes);
+                    if let Some(a) = role.api() {
+                        a.received(now, &p.bytes, true);
+                    }
                     tap.message(now, false, Channel::Stream, &p.bytes);
                     heard_stream = true;
                 }
@@ -95,7 +103,10 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
         }
         exchange.take_datagrams(&mut datagrams);
         for p in datagrams.drain(..).filter(|p| p.session == session) {
-            role.handle_datagram(now, &p.bytes);
+            role.core().handle_datagram(now, &p.bytes);
+            if let Some(a) = role.api() {
+                a.received(now, &p.bytes, false);
+            }
             tap.message(now, false, Channel::Datagram, &p.bytes);
         }
         commands.drain_into(&mut cmds);
@@ -104,7 +115,7 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
         }
 
         role.step(now, &tick);
-        while let Some(t) = role.poll_transmit() {
+        while let Some(t) = role.core().poll_transmit() {
             if link_up {
                 tap.message(now, true, t.channel, &t.bytes);
                 exchange.send(session, t);

@@ -61,7 +61,7 @@ pub trait Role: Sized + 'static {
     /// The loop's side of the HTTP API.
     type Api: RoleApi<File = Self::File> + Send + 'static;
     /// The role's half of the loop.
-    type Loop: RoleLoop<File = Self::File, Command = Self::Command, Sample = Self::Sample, Api = Self::Api>;
+    type Loop: RoleLoop<Self>;
     /// What the network side is given to run (a target to connect to, a bound listener).
     type Network: Send + 'static;
 
@@ -104,32 +104,38 @@ pub struct Publish<'a, S> {
     pub tap: &'a mut crate::control_loop::Tap<S>,
 }
 
-/// A role's half of the loop: the core, the devices and what the role logs and publishes.
-/// The skeleton ([`crate::control_loop`]) calls, per tick: the session events, the
-/// received messages and the commands in order, then [`RoleLoop::step`], the transmits,
-/// [`RoleLoop::after_transmit`], [`RoleLoop::publish`], and now and then
-/// [`RoleLoop::log_status`].
-pub trait RoleLoop: Sized {
-    /// The whole file.
-    type File;
-    /// A command for the loop.
-    type Command;
-    /// One tick, as recorded.
-    type Sample;
-    /// The loop's side of the HTTP API.
-    type Api;
+/// What a role's loop half is built from.
+pub struct LoopStart<'a, R: Role> {
+    /// The station's configuration.
+    pub settings: &'a R::File,
+    /// Station time when the loop starts, µs.
+    pub start_us: u64,
+    /// The loop period, µs.
+    pub period_us: u64,
+    /// The HTTP API's publisher (absent with `--http off`).
+    pub api: Option<R::Api>,
+}
 
-    /// Builds the core and the devices at station time `start_us` for a loop of period
-    /// `period_us`; logs that the loop runs.
-    fn new(
-        settings: &Self::File,
-        start_us: u64,
-        period_us: u64,
-        api: Option<Self::Api>,
-    ) -> anyhow::Result<Self>;
+/// A role's half of the loop: the core, the devices and what the role logs and publishes.
+/// The skeleton ([`crate::control_loop`]) hands the received messages to the core and the
+/// API itself; it calls, per tick: the session events and the commands in order, then
+/// [`RoleLoop::step`], the core's transmits, [`RoleLoop::after_transmit`],
+/// [`RoleLoop::publish`], and now and then [`RoleLoop::log_status`].
+pub trait RoleLoop<R: Role>: Sized {
+    /// The sans-IO core.
+    type Core: SansIoCore;
+
+    /// Builds the core and the devices; logs that the loop runs.
+    fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;
 
     /// The loop rate, Hz.
-    fn rate_hz(settings: &Self::File) -> f64;
+    fn rate_hz(settings: &R::File) -> f64;
+
+    /// The core of the current session.
+    fn core(&mut self) -> &mut Self::Core;
+
+    /// The loop's side of the HTTP API, if it serves.
+    fn api(&mut self) -> Option<&mut R::Api>;
 
     /// Session `session` is up with `peer`: the session lifecycle.
     fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()>;
@@ -137,26 +143,17 @@ pub trait RoleLoop: Sized {
     /// The current session's link ended.
     fn session_down(&mut self, session: u64, end: &SessionEnd);
 
-    /// A control-stream message of the current session.
-    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
-
-    /// A datagram of the current session.
-    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
-
     /// A command from the console or the HTTP API.
-    fn handle_command(&mut self, now_us: u64, command: Self::Command);
+    fn handle_command(&mut self, now_us: u64, command: R::Command);
 
     /// The devices and the core for this tick.
     fn step(&mut self, now_us: u64, tick: &Tick);
-
-    /// The core's next message for the network.
-    fn poll_transmit(&mut self) -> Option<Transmit>;
 
     /// What follows the transmits (the slave's actuation).
     fn after_transmit(&mut self) {}
 
     /// Records, publishes to the API and logs changes.
-    fn publish(&mut self, now_us: u64, p: Publish<'_, Self::Sample>);
+    fn publish(&mut self, now_us: u64, p: Publish<'_, R::Sample>);
 
     /// The status line.
     fn log_status(&self, now_us: u64, session: u64, link_up: bool, period: &PeriodSummary);
@@ -165,10 +162,43 @@ pub trait RoleLoop: Sized {
     fn stopped(&self, overruns: u64);
 }
 
+/// The calls both sans-IO cores take alike: encoded envelopes in, transmits out.
+pub trait SansIoCore {
+    /// A control-stream message.
+    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
+    /// A datagram.
+    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
+    /// The next message for the network.
+    fn poll_transmit(&mut self) -> Option<Transmit>;
+}
+
+macro_rules! sans_io_core {
+    ($($core:ty),*) => {$(
+        impl SansIoCore for $core {
+            fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
+                <$core>::handle_stream(self, now_us, bytes)
+            }
+            fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
+                <$core>::handle_datagram(self, now_us, bytes)
+            }
+            fn poll_transmit(&mut self) -> Option<Transmit> {
+                <$core>::poll_transmit(self)
+            }
+        }
+    )*};
+}
+sans_io_core!(
+    teleop_master_core::core::MasterCore,
+    teleop_slave_core::core::SlaveCore
+);
+
 /// The loop's side of a role's HTTP API.
 pub trait RoleApi: Sized {
     /// The whole file.
     type File;
     /// The publisher for this configuration, and the feed for the server.
     fn new(settings: &Self::File) -> (Self, Feed);
+    /// An envelope received on the current session; `stream` when it came on the control
+    /// stream.
+    fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool);
 }

@@ -67,6 +67,18 @@ impl RoleApi for LoopApi {
         };
         (api, feed)
     }
+
+    /// An envelope received from the slave on the current session.
+    fn received(&mut self, now_us: u64, bytes: &[u8], _stream: bool) {
+        self.publisher.received(now_us, bytes, self.offset_us);
+        if let Ok(env) = teleop_wire::decode(bytes) {
+            match env.body {
+                Message::ParameterUpdate(_) => self.updates += 1,
+                Message::ForceSample(f) => self.slave_force_n = Some(f.force_n),
+                _ => {}
+            }
+        }
+    }
 }
 
 /// The loop's side: the publisher and what the status needs beyond the core's.
@@ -97,18 +109,6 @@ impl LoopApi {
         self.slave_force_n = None;
         self.offset_us = None;
         self.publisher.new_session();
-    }
-
-    /// An envelope received from the slave on the current session.
-    pub fn received(&mut self, now_us: u64, bytes: &[u8]) {
-        self.publisher.received(now_us, bytes, self.offset_us);
-        if let Ok(env) = teleop_wire::decode(bytes) {
-            match env.body {
-                Message::ParameterUpdate(_) => self.updates += 1,
-                Message::ForceSample(f) => self.slave_force_n = Some(f.force_n),
-                _ => {}
-            }
-        }
     }
 
     /// Every tick, after the force was rendered: `requested_n` is what the core asked for

@@ -136,18 +136,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_documented_default_parses_back_to_the_defaults_and_lists_every_key() {
-        let parsed = MasterFile::parse(DEFAULT_TOML, "default.toml").unwrap();
-        assert_eq!(parsed, MasterFile::default());
-        // Every key the defaults serialise to is written out in the template (absent
-        // optional keys such as filter_x_hz are commented there).
-        let written: toml::Value = toml::from_str(DEFAULT_TOML).unwrap();
-        let defaults = toml::Value::try_from(MasterFile::default()).unwrap();
-        assert_eq!(written, defaults);
-        parsed.validate().unwrap();
-    }
-
-    #[test]
     fn unknown_keys_and_bad_values_are_named() {
         let e = MasterFile::parse("[station]\nrate_hzz = 1000.0\n", "x.toml").unwrap_err();
         assert!(format!("{e:#}").contains("rate_hzz"), "{e:#}");

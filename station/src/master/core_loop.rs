@@ -11,14 +11,15 @@ use super::console::Command;
 use super::devices::Devices;
 use super::record::MasterSample;
 use crate::control_loop::Tap;
-use crate::role::{Publish, RoleLoop};
+use super::Master;
+use crate::role::{LoopStart, Publish, RoleLoop};
 use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
 use std::collections::hash_map::RandomState;
 use std::hash::{BuildHasher, Hasher};
 use std::net::SocketAddr;
 use teleop_master_core::core::{DeviceSample, MasterCore, MasterForce, MasterStatus};
 use teleop_master_core::MasterConfig;
-use teleop_wire::{EStopReason, Mode, SessionId, Transmit};
+use teleop_wire::{EStopReason, Mode, SessionId};
 use tracing::{info, warn};
 
 /// A fresh session id (random: the master chooses it, docs/ARCHITECTURE.md).
@@ -45,18 +46,16 @@ pub struct MasterLoop {
     recorded: Recorded,
 }
 
-impl RoleLoop for MasterLoop {
-    type File = MasterFile;
-    type Command = Command;
-    type Sample = MasterSample;
-    type Api = LoopApi;
+impl RoleLoop<Master> for MasterLoop {
+    type Core = MasterCore;
 
-    fn new(
-        settings: &MasterFile,
-        start_us: u64,
-        period_us: u64,
-        api: Option<LoopApi>,
-    ) -> anyhow::Result<Self> {
+    fn new(start: LoopStart<'_, Master>) -> anyhow::Result<Self> {
+        let LoopStart {
+            settings,
+            start_us,
+            period_us,
+            api,
+        } = start;
         let cfg = settings.station;
         let hand = Devices::new(&settings.operator, &settings.devices, start_us)?;
         let core = MasterCore::new(cfg, session_id())?;
@@ -93,6 +92,14 @@ impl RoleLoop for MasterLoop {
         settings.station.rate_hz
     }
 
+    fn core(&mut self) -> &mut MasterCore {
+        &mut self.core
+    }
+
+    fn api(&mut self) -> Option<&mut LoopApi> {
+        self.api.as_mut()
+    }
+
     // SESSION LIFECYCLE (master): a new connection gets a new core with a new session id,
     // asking for the mode last asked for; the latched e-stop is re-sent with it on the next
     // tick (`step`). This moves into the core (`handle_connected`) once it has one.
@@ -116,20 +123,6 @@ impl RoleLoop for MasterLoop {
                 session,
                 "link to the slave ended ({end}): the force fades out"
             );
-        }
-    }
-
-    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.core.handle_stream(now_us, bytes);
-        if let Some(a) = &mut self.api {
-            a.received(now_us, bytes);
-        }
-    }
-
-    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.core.handle_datagram(now_us, bytes);
-        if let Some(a) = &mut self.api {
-            a.received(now_us, bytes);
         }
     }
 
@@ -169,10 +162,6 @@ impl RoleLoop for MasterLoop {
         if let Some(f) = self.last.force {
             self.last.felt_n = self.hand.render(f.rendered_n);
         }
-    }
-
-    fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.core.poll_transmit()
     }
 
     fn publish(&mut self, now_us: u64, p: Publish<'_, MasterSample>) {

@@ -83,6 +83,20 @@ impl RoleApi for LoopApi {
         };
         (api, feed)
     }
+
+    /// An envelope received from the master on the current session; `stream` when it came
+    /// on the control stream (where the Hello with the session id travels).
+    fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool) {
+        self.publisher.received(now_us, bytes, None);
+        self.last_rx_us = Some(now_us);
+        if stream {
+            if let Ok(env) = teleop_wire::decode(bytes) {
+                if let Message::Hello(h) = env.body {
+                    self.session_id = Some(h.session_id.0);
+                }
+            }
+        }
+    }
 }
 
 /// The loop's side: the publisher and what the status needs beyond the core's.
@@ -108,20 +122,6 @@ impl LoopApi {
         self.session_id = None;
         self.last_rx_us = None;
         self.publisher.new_session();
-    }
-
-    /// An envelope received from the master on the current session; `stream` when it came
-    /// on the control stream (where the Hello with the session id travels).
-    pub fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool) {
-        self.publisher.received(now_us, bytes, None);
-        self.last_rx_us = Some(now_us);
-        if stream {
-            if let Ok(env) = teleop_wire::decode(bytes) {
-                if let Message::Hello(h) = env.body {
-                    self.session_id = Some(h.session_id.0);
-                }
-            }
-        }
     }
 
     /// Every tick, after the sample and the actuation.

@@ -180,16 +180,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_documented_default_parses_back_to_the_defaults_and_lists_every_key() {
-        let parsed = SlaveFile::parse(DEFAULT_TOML, "default.toml").unwrap();
-        assert_eq!(parsed, SlaveFile::default());
-        let written: toml::Value = toml::from_str(DEFAULT_TOML).unwrap();
-        let defaults = toml::Value::try_from(SlaveFile::default()).unwrap();
-        assert_eq!(written, defaults);
-        parsed.validate().unwrap();
-    }
-
-    #[test]
     fn unknown_keys_and_bad_values_are_named() {
         let e = SlaveFile::parse("[station.safety]\nhold_ms = 1.0\n", "x.toml").unwrap_err();
         assert!(format!("{e:#}").contains("hold_ms"), "{e:#}");

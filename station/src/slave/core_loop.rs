@@ -13,13 +13,14 @@ use super::config_file::SlaveFile;
 use super::devices::Devices;
 use super::record::SlaveSample as SampleRecord;
 use crate::control_loop::Tap;
-use crate::role::{Publish, RoleLoop};
+use super::Slave;
+use crate::role::{LoopStart, Publish, RoleLoop};
 use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
 use std::net::SocketAddr;
 use teleop_slave_core::config::SlaveConfig;
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
-use teleop_wire::{EStopReason, Mode, SessionId, Transmit};
+use teleop_wire::{EStopReason, Mode, SessionId};
 use tracing::{info, warn};
 
 /// The slave's core, world and bookkeeping.
@@ -36,18 +37,16 @@ pub struct SlaveLoop {
     recorded: Recorded,
 }
 
-impl RoleLoop for SlaveLoop {
-    type File = SlaveFile;
-    type Command = Command;
-    type Sample = SampleRecord;
-    type Api = LoopApi;
+impl RoleLoop<Slave> for SlaveLoop {
+    type Core = SlaveCore;
 
-    fn new(
-        settings: &SlaveFile,
-        start_us: u64,
-        _period_us: u64,
-        api: Option<LoopApi>,
-    ) -> anyhow::Result<Self> {
+    fn new(start: LoopStart<'_, Slave>) -> anyhow::Result<Self> {
+        let LoopStart {
+            settings,
+            start_us,
+            api,
+            ..
+        } = start;
         let cfg = settings.station;
         let (env_name, env) = settings.environment.load()?;
         let world = Devices::new(&settings.devices, env, start_us)?;
@@ -67,6 +66,14 @@ impl RoleLoop for SlaveLoop {
 
     fn rate_hz(settings: &SlaveFile) -> f64 {
         settings.station.rate_hz
+    }
+
+    fn core(&mut self) -> &mut SlaveCore {
+        &mut self.core
+    }
+
+    fn api(&mut self) -> Option<&mut LoopApi> {
+        self.api.as_mut()
     }
 
     // SESSION LIFECYCLE (slave): a new connection gets a new core for its session; a
@@ -99,20 +106,6 @@ impl RoleLoop for SlaveLoop {
         }
     }
 
-    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.core.handle_stream(now_us, bytes);
-        if let Some(a) = &mut self.api {
-            a.received(now_us, bytes, true);
-        }
-    }
-
-    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.core.handle_datagram(now_us, bytes);
-        if let Some(a) = &mut self.api {
-            a.received(now_us, bytes, false);
-        }
-    }
-
     fn handle_command(&mut self, now_us: u64, command: Command) {
         match command {
             Command::EStop => {
@@ -131,10 +124,6 @@ impl RoleLoop for SlaveLoop {
             self.last = sample;
             self.core.handle_sample(now_us, sample);
         }
-    }
-
-    fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.core.poll_transmit()
     }
 
     fn after_transmit(&mut self) {
