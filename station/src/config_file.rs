@@ -85,6 +85,8 @@ pub trait StationFile:
     type Http: StationDefaults;
     /// `[network] cert_dir`.
     fn cert_dir(&self) -> &Path;
+    /// `[station] rate_hz`: the loop rate, Hz.
+    fn rate_hz(&self) -> f64;
     /// `[log]`.
     fn log(&self) -> &LogSection;
     /// `[record]`.
@@ -160,6 +162,10 @@ macro_rules! station_file {
 
             fn cert_dir(&self) -> &std::path::Path {
                 &self.network.cert_dir
+            }
+
+            fn rate_hz(&self) -> f64 {
+                self.station.rate_hz
             }
 
             fn log(&self) -> &$crate::config_file::LogSection {

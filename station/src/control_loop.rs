@@ -13,7 +13,9 @@
 
 use crate::config_file::StationFile;
 use crate::role::{LoopStart, Publish, Role, RoleApi, RoleLoop, SansIoCore};
-use crate::{Entry, Exchange, Inbound, RecordSink, Ring, SafetyKind, Shutdown, StationClock, Ticker};
+use crate::{
+    Entry, Exchange, Inbound, RecordSink, Ring, SafetyKind, Shutdown, StationClock, Ticker,
+};
 use std::sync::Arc;
 use teleop_wire::{Channel, EStopReason, Mode};
 
@@ -57,16 +59,15 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
         commands,
         shutdown,
         record,
-        api,
+        mut api,
     } = ctx;
     let mut tap = Tap::new(record);
-    let mut ticker = Ticker::at_rate(clock, R::Loop::rate_hz(&settings));
+    let mut ticker = Ticker::at_rate(clock, settings.rate_hz());
     let start_us = clock.now_us();
     let mut role = R::Loop::new(LoopStart {
         settings: &settings,
         start_us,
         period_us: ticker.period_us(),
-        api,
     })?;
     let status_every_us = settings.log().status_every_us();
     let mut next_status_us = start_us + status_every_us;
@@ -83,11 +84,11 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                 Inbound::Up { session: s, peer } => {
                     session = s;
                     link_up = true;
-                    role.session_up(now, s, peer)?;
+                    role.session_up(now, s, peer, api.as_mut())?;
                 }
                 Inbound::Stream(p) if p.session == session => {
                     role.core().handle_stream(now, &p.bytes);
-                    if let Some(a) = role.api() {
+                    if let Some(a) = &mut api {
                         a.received(now, &p.bytes, true);
                     }
                     tap.message(now, false, Channel::Stream, &p.bytes);
@@ -104,7 +105,7 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
         exchange.take_datagrams(&mut datagrams);
         for p in datagrams.drain(..).filter(|p| p.session == session) {
             role.core().handle_datagram(now, &p.bytes);
-            if let Some(a) = role.api() {
+            if let Some(a) = &mut api {
                 a.received(now, &p.bytes, false);
             }
             tap.message(now, false, Channel::Datagram, &p.bytes);
@@ -129,6 +130,7 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
             heard_stream,
             exchange: &exchange,
             tap: &mut tap,
+            api: api.as_mut(),
         };
         role.publish(now, publish);
         if status_every_us > 0 && now >= next_status_us {

@@ -41,11 +41,11 @@ pub mod shutdown;
 pub mod slave;
 
 pub use clock::StationClock;
-pub use master::Master;
-pub use role::Role;
-pub use slave::Slave;
 pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
 pub use exchange::{Exchange, ExchangeCounters, Inbound, Packet, Ring, SessionEnd};
+pub use master::Master;
 pub use recorder::{Entry, Manifest, RecordSink, Recorder, SafetyKind, TopicSpec};
+pub use role::Role;
 pub use session::serve_link;
 pub use shutdown::Shutdown;
+pub use slave::Slave;

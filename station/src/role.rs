@@ -91,7 +91,7 @@ pub trait Role: Sized + 'static {
 }
 
 /// What one tick's publishing needs from the loop's skeleton.
-pub struct Publish<'a, S> {
+pub struct Publish<'a, R: Role> {
     /// The tick.
     pub tick: &'a Tick,
     /// Whether the session's link is up.
@@ -101,7 +101,9 @@ pub struct Publish<'a, S> {
     /// The exchange (its counters).
     pub exchange: &'a Exchange,
     /// The recording.
-    pub tap: &'a mut crate::control_loop::Tap<S>,
+    pub tap: &'a mut crate::control_loop::Tap<R::Sample>,
+    /// The HTTP API's side (absent with `--http off`).
+    pub api: Option<&'a mut R::Api>,
 }
 
 /// What a role's loop half is built from.
@@ -112,8 +114,6 @@ pub struct LoopStart<'a, R: Role> {
     pub start_us: u64,
     /// The loop period, µs.
     pub period_us: u64,
-    /// The HTTP API's publisher (absent with `--http off`).
-    pub api: Option<R::Api>,
 }
 
 /// A role's half of the loop: the core, the devices and what the role logs and publishes.
@@ -128,17 +128,18 @@ pub trait RoleLoop<R: Role>: Sized {
     /// Builds the core and the devices; logs that the loop runs.
     fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;
 
-    /// The loop rate, Hz.
-    fn rate_hz(settings: &R::File) -> f64;
-
     /// The core of the current session.
     fn core(&mut self) -> &mut Self::Core;
 
-    /// The loop's side of the HTTP API, if it serves.
-    fn api(&mut self) -> Option<&mut R::Api>;
-
-    /// Session `session` is up with `peer`: the session lifecycle.
-    fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()>;
+    /// Session `session` is up with `peer`: the session lifecycle (`api`: the HTTP API's
+    /// side, to start its session too).
+    fn session_up(
+        &mut self,
+        now_us: u64,
+        session: u64,
+        peer: SocketAddr,
+        api: Option<&mut R::Api>,
+    ) -> anyhow::Result<()>;
 
     /// The current session's link ended.
     fn session_down(&mut self, session: u64, end: &SessionEnd);
@@ -153,7 +154,7 @@ pub trait RoleLoop<R: Role>: Sized {
     fn after_transmit(&mut self) {}
 
     /// Records, publishes to the API and logs changes.
-    fn publish(&mut self, now_us: u64, p: Publish<'_, R::Sample>);
+    fn publish(&mut self, now_us: u64, p: Publish<'_, R>);
 
     /// The status line.
     fn log_status(&self, now_us: u64, session: u64, link_up: bool, period: &PeriodSummary);

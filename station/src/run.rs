@@ -67,9 +67,8 @@ where
     let api_control = Arc::new(ApiControl {
         commands: Arc::clone(&commands),
     });
-    let (loop_api, http_server) = teleop_api::launch::plan(settings.http(), api_control, || {
-        R::Api::new(&settings)
-    })?;
+    let (loop_api, http_server) =
+        teleop_api::launch::plan(settings.http(), api_control, || R::Api::new(&settings))?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name(format!("{}-net", R::NAME))

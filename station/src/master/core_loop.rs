@@ -6,12 +6,11 @@
 //! [`MasterCore::poll_force`]; the skeleton then queues every [`MasterCore::poll_transmit`].
 
 use super::api::LoopApi;
-use super::config_file::MasterFile;
 use super::console::Command;
 use super::devices::Devices;
 use super::record::MasterSample;
-use crate::control_loop::Tap;
 use super::Master;
+use crate::control_loop::Tap;
 use crate::role::{LoopStart, Publish, RoleLoop};
 use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
 use std::collections::hash_map::RandomState;
@@ -32,7 +31,6 @@ pub struct MasterLoop {
     cfg: MasterConfig,
     core: MasterCore,
     hand: Devices,
-    api: Option<LoopApi>,
     period_s: f64,
     /// The mode asked for last (console, API or start-up): a new session asks for it again.
     mode: Mode,
@@ -54,7 +52,6 @@ impl RoleLoop<Master> for MasterLoop {
             settings,
             start_us,
             period_us,
-            api,
         } = start;
         let cfg = settings.station;
         let hand = Devices::new(&settings.operator, &settings.devices, start_us)?;
@@ -69,7 +66,6 @@ impl RoleLoop<Master> for MasterLoop {
             cfg,
             core,
             hand,
-            api,
             period_s: period_us as f64 * 1e-6,
             mode: cfg.mode,
             announce_mode: false,
@@ -88,27 +84,25 @@ impl RoleLoop<Master> for MasterLoop {
         })
     }
 
-    fn rate_hz(settings: &MasterFile) -> f64 {
-        settings.station.rate_hz
-    }
-
     fn core(&mut self) -> &mut MasterCore {
         &mut self.core
-    }
-
-    fn api(&mut self) -> Option<&mut LoopApi> {
-        self.api.as_mut()
     }
 
     // SESSION LIFECYCLE (master): a new connection gets a new core with a new session id,
     // asking for the mode last asked for; the latched e-stop is re-sent with it on the next
     // tick (`step`). This moves into the core (`handle_connected`) once it has one.
-    fn session_up(&mut self, _now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()> {
+    fn session_up(
+        &mut self,
+        _now_us: u64,
+        session: u64,
+        peer: SocketAddr,
+        api: Option<&mut LoopApi>,
+    ) -> anyhow::Result<()> {
         self.ever_connected = true;
         let id = session_id();
         let mode = self.mode;
         self.core = MasterCore::new(MasterConfig { mode, ..self.cfg }, id)?;
-        if let Some(a) = &mut self.api {
+        if let Some(a) = api {
             a.new_session(session, id);
         }
         self.announce_mode = true;
@@ -164,7 +158,7 @@ impl RoleLoop<Master> for MasterLoop {
         }
     }
 
-    fn publish(&mut self, now_us: u64, p: Publish<'_, MasterSample>) {
+    fn publish(&mut self, now_us: u64, p: Publish<'_, Master>) {
         let status = self.core.status(now_us);
         if p.tap.on() {
             let stale_after_ms = self.cfg.stale_after_ms;
@@ -173,7 +167,7 @@ impl RoleLoop<Master> for MasterLoop {
                 .tick(now_us, p.tap, &self.last, stale_after_ms, &status, heard);
         }
         self.latched = status.estop.map(EStopReason::from);
-        if let Some(a) = &mut self.api {
+        if let Some(a) = p.api {
             let requested_n = self.last.force.map(|f| f.rendered_n);
             a.tick(
                 p.tick,

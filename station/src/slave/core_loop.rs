@@ -9,11 +9,10 @@
 //! and then retracts.
 
 use super::api::{Command, LoopApi};
-use super::config_file::SlaveFile;
 use super::devices::Devices;
 use super::record::SlaveSample as SampleRecord;
-use crate::control_loop::Tap;
 use super::Slave;
+use crate::control_loop::Tap;
 use crate::role::{LoopStart, Publish, RoleLoop};
 use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
 use std::net::SocketAddr;
@@ -28,7 +27,6 @@ pub struct SlaveLoop {
     cfg: SlaveConfig,
     core: SlaveCore,
     world: Devices,
-    api: Option<LoopApi>,
     /// The e-stop outlives a session: latched until a master resets it.
     latched: Option<EStopReason>,
     /// The last sample the core was given.
@@ -42,10 +40,7 @@ impl RoleLoop<Slave> for SlaveLoop {
 
     fn new(start: LoopStart<'_, Slave>) -> anyhow::Result<Self> {
         let LoopStart {
-            settings,
-            start_us,
-            api,
-            ..
+            settings, start_us, ..
         } = start;
         let cfg = settings.station;
         let (env_name, env) = settings.environment.load()?;
@@ -56,7 +51,6 @@ impl RoleLoop<Slave> for SlaveLoop {
             cfg,
             core,
             world,
-            api,
             latched: None,
             last: SlaveSample::default(),
             watch: Watch::default(),
@@ -64,24 +58,22 @@ impl RoleLoop<Slave> for SlaveLoop {
         })
     }
 
-    fn rate_hz(settings: &SlaveFile) -> f64 {
-        settings.station.rate_hz
-    }
-
     fn core(&mut self) -> &mut SlaveCore {
         &mut self.core
-    }
-
-    fn api(&mut self) -> Option<&mut LoopApi> {
-        self.api.as_mut()
     }
 
     // SESSION LIFECYCLE (slave): a new connection gets a new core for its session; a
     // latched e-stop is re-latched on it at once (and so told to the master). This moves
     // into the core (`handle_connected`) once it has one.
-    fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr) -> anyhow::Result<()> {
+    fn session_up(
+        &mut self,
+        now_us: u64,
+        session: u64,
+        peer: SocketAddr,
+        api: Option<&mut LoopApi>,
+    ) -> anyhow::Result<()> {
         self.core = SlaveCore::new(self.cfg, SessionId(session))?;
-        if let Some(a) = &mut self.api {
+        if let Some(a) = api {
             a.new_session(session);
         }
         self.watch = Watch::default();
@@ -132,7 +124,7 @@ impl RoleLoop<Slave> for SlaveLoop {
         }
     }
 
-    fn publish(&mut self, now_us: u64, p: Publish<'_, SampleRecord>) {
+    fn publish(&mut self, now_us: u64, p: Publish<'_, Slave>) {
         let status = self.core.status();
         if p.tap.on() {
             let surface_mm = self.world.surface_mm(now_us);
@@ -140,8 +132,10 @@ impl RoleLoop<Slave> for SlaveLoop {
                 .tick(now_us, p.tap, &self.last, surface_mm, &status);
         }
         self.latched = status.estop.map(EStopReason::from);
-        if let Some(a) = &mut self.api {
-            a.tick(p.tick, &status, &self.core, p.link_up, &self.last, p.exchange);
+        if let Some(a) = p.api {
+            a.tick(
+                p.tick, &status, &self.core, p.link_up, &self.last, p.exchange,
+            );
         }
         self.watch.log_changes(&status, &self.core);
     }
