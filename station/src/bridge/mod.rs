@@ -1,6 +1,7 @@
 //! The external-device UDP bridge on the station side: the socket [`endpoint`] that refuses
-//! what a station must not act on, and the [`station`] glue both roles put on top of it. The
+//! what a station must not act on, and the [`station`] glue both roles put on top of it, and their `[devices.udp]` [`section`]. The
 //! packet format itself is pure and lives in `teleop_wire::bridge`.
 
 pub mod endpoint;
+pub mod section;
 pub mod station;

@@ -8,68 +8,21 @@
 //! retracts, as for a lost link. The core's force goes back to the device as a `Force` packet
 //! every tick.
 
-use crate::bridge::endpoint::{BridgeCounters, EndpointConfig};
-use crate::bridge::station::{Device, SectionKeys, StationLink};
-use serde::{Deserialize, Serialize};
-use std::net::SocketAddr;
+use super::Master;
+use crate::bridge::endpoint::BridgeCounters;
+use crate::bridge::section::{NoForceKey, UdpDefaults};
+use crate::bridge::station::{Device, StationLink};
 use teleop_master_core::core::DeviceSample;
-use teleop_wire::bridge::{Force, Kind, Limits, Payload};
-use teleop_wire::validate::FORCE_N;
+use teleop_wire::bridge::{Force, Kind, Payload};
 
 /// `[devices.udp]`: the bridge to an external haptic device.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct UdpDeviceSection {
-    /// Where the station listens for `Stylus` packets (port 0: any free port, logged).
-    pub bind: SocketAddr,
-    /// The device process's address: the only source accepted, where `Force` packets go.
-    pub peer: SocketAddr,
-    /// Allow non-loopback addresses (the bridge is not authenticated).
-    pub allow_remote: bool,
-    /// No valid packet for longer than this: the device counts as silent, ms.
-    pub timeout_ms: f64,
-    /// Accepted stylus positions, `[min, max]` mm.
-    pub x_range_mm: [f64; 2],
-    /// Accepted stylus speed, mm/s (symmetric).
-    pub v_max_mm_s: f64,
-}
+pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Master>;
 
-impl Default for UdpDeviceSection {
-    fn default() -> Self {
-        UdpDeviceSection {
-            bind: SocketAddr::from(([127, 0, 0, 1], 7090)),
-            peer: SocketAddr::from(([127, 0, 0, 1], 7091)),
-            allow_remote: false,
-            timeout_ms: 100.0,
-            x_range_mm: [-60.0, 60.0],
-            v_max_mm_s: 1000.0,
-        }
-    }
-}
-
-impl UdpDeviceSection {
-    fn keys(&self) -> SectionKeys {
-        SectionKeys {
-            endpoint: EndpointConfig {
-                bind: self.bind,
-                peer: self.peer,
-                allow_remote: self.allow_remote,
-                timeout_ms: self.timeout_ms,
-            },
-            x_range_mm: self.x_range_mm,
-            v_max_mm_s: self.v_max_mm_s,
-        }
-    }
-
-    /// The accepted ranges of `Stylus` fields.
-    pub fn limits(&self) -> Limits {
-        self.keys().limits(FORCE_N)
-    }
-
-    /// Checks every value; the error names the key.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        Ok(self.keys().validate()?)
-    }
+impl UdpDefaults for Master {
+    const BIND_PORT: u16 = 7090;
+    const PEER_PORT: u16 = 7091;
+    const X_RANGE_MM: [f64; 2] = [-60.0, 60.0];
+    type Force = NoForceKey;
 }
 
 /// The haptic device, for the bridge's log lines.
@@ -134,7 +87,7 @@ mod tests {
     use super::*;
     use std::net::UdpSocket;
     use std::time::{Duration, Instant};
-    use teleop_wire::bridge::{decode, encode, Packet, Stylus};
+    use teleop_wire::bridge::{decode, encode, Limits, Packet, Stylus};
 
     #[test]
     fn bad_sections_are_refused_by_key() {

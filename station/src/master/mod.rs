@@ -34,7 +34,7 @@ use std::sync::Arc;
 use teleop_link::TlsIdentity;
 
 /// The master station: the surgeon's side.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Master;
 
 impl Role for Master {

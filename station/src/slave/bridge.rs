@@ -9,73 +9,21 @@
 //! stale-link fade takes the force away. The newest target goes back to the controller as a
 //! `Command` packet every tick, from the first valid sample on.
 
-use crate::bridge::endpoint::{BridgeCounters, EndpointConfig};
-use crate::bridge::station::{positive, Device, SectionKeys, StationLink};
-use serde::{Deserialize, Serialize};
-use std::net::SocketAddr;
+use super::Slave;
+use crate::bridge::endpoint::BridgeCounters;
+use crate::bridge::section::{ForceMax, UdpDefaults};
+use crate::bridge::station::{Device, StationLink};
 use teleop_slave_core::core::SlaveSample;
-use teleop_wire::bridge::{Command, Kind, Limits, Payload};
-use teleop_wire::Bounds;
+use teleop_wire::bridge::{Command, Kind, Payload};
 
 /// `[devices.udp]`: the bridge to an external robot controller.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct UdpDeviceSection {
-    /// Where the station listens for `RobotState` packets (port 0: any free port, logged).
-    pub bind: SocketAddr,
-    /// The controller's address: the only source accepted, where `Command` packets go.
-    pub peer: SocketAddr,
-    /// Allow non-loopback addresses (the bridge is not authenticated).
-    pub allow_remote: bool,
-    /// No valid packet for longer than this: the controller counts as silent, ms.
-    pub timeout_ms: f64,
-    /// Accepted tool positions, `[min, max]` mm.
-    pub x_range_mm: [f64; 2],
-    /// Accepted tool speed, mm/s (symmetric).
-    pub v_max_mm_s: f64,
-    /// Accepted measured force, N (symmetric).
-    pub f_max_n: f64,
-}
+pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
 
-impl Default for UdpDeviceSection {
-    fn default() -> Self {
-        UdpDeviceSection {
-            bind: SocketAddr::from(([127, 0, 0, 1], 7092)),
-            peer: SocketAddr::from(([127, 0, 0, 1], 7093)),
-            allow_remote: false,
-            timeout_ms: 100.0,
-            x_range_mm: [-100.0, 100.0],
-            v_max_mm_s: 1000.0,
-            f_max_n: 100.0,
-        }
-    }
-}
-
-impl UdpDeviceSection {
-    fn keys(&self) -> SectionKeys {
-        SectionKeys {
-            endpoint: EndpointConfig {
-                bind: self.bind,
-                peer: self.peer,
-                allow_remote: self.allow_remote,
-                timeout_ms: self.timeout_ms,
-            },
-            x_range_mm: self.x_range_mm,
-            v_max_mm_s: self.v_max_mm_s,
-        }
-    }
-
-    /// The accepted ranges of `RobotState` fields.
-    pub fn limits(&self) -> Limits {
-        self.keys().limits(Bounds::symmetric(self.f_max_n, "N"))
-    }
-
-    /// Checks every value; the error names the key.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        self.keys().validate()?;
-        positive("f_max_n", self.f_max_n, "N")?;
-        Ok(())
-    }
+impl UdpDefaults for Slave {
+    const BIND_PORT: u16 = 7092;
+    const PEER_PORT: u16 = 7093;
+    const X_RANGE_MM: [f64; 2] = [-100.0, 100.0];
+    type Force = ForceMax;
 }
 
 /// The robot controller, for the bridge's log lines.
@@ -153,7 +101,7 @@ mod tests {
     use super::*;
     use std::net::UdpSocket;
     use std::time::{Duration, Instant};
-    use teleop_wire::bridge::{decode, encode, Packet, RobotState};
+    use teleop_wire::bridge::{decode, encode, Limits, Packet, RobotState};
 
     #[test]
     fn bad_sections_are_refused_by_key() {
@@ -168,7 +116,7 @@ mod tests {
             "{s}"
         );
         assert!(e(UdpDeviceSection {
-            f_max_n: -1.0,
+            f_max_n: ForceMax(-1.0),
             ..Default::default()
         })
         .contains("f_max_n = -1"));

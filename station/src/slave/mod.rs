@@ -33,7 +33,7 @@ use std::sync::Arc;
 use teleop_link::{Link, Listener, TlsIdentity};
 
 /// The slave station: the robot's side.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Slave;
 
 impl Role for Slave {
