@@ -39,6 +39,7 @@ pub mod run;
 pub mod session;
 pub mod shutdown;
 pub mod slave;
+pub mod watch;
 
 pub use clock::StationClock;
 pub use deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};

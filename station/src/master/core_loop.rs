@@ -289,25 +289,14 @@ impl Recorded {
 /// Remembers what was last logged, to log changes once.
 #[derive(Debug, Default)]
 struct Watch {
-    hello: bool,
-    active: Option<Mode>,
+    seen: crate::watch::Watch,
     stale: bool,
-    estop: Option<u16>,
-    invalid: u64,
 }
 
 impl Watch {
     fn log_changes(&mut self, s: &MasterStatus, core: &MasterCore) {
-        if s.connected && !self.hello {
-            info!("the slave said hello: session established");
-        }
-        self.hello = s.connected;
-        if self.active != Some(s.active_mode) {
-            if self.active.is_some() {
-                info!(mode = %s.active_mode, "rendering mode changed");
-            }
-            self.active = Some(s.active_mode);
-        }
+        self.seen.hello(s.connected, "the slave");
+        self.seen.mode(s.active_mode, "rendering mode changed");
         let stale = s.connected
             && s.link_age_ms
                 .is_none_or(|a| a > core.config().stale_after_ms);
@@ -322,21 +311,9 @@ impl Watch {
             }
             self.stale = stale;
         }
-        if s.estop != self.estop {
-            match s.estop {
-                Some(code) => warn!(reason = %EStopReason::from(code), "E-STOP latched"),
-                None => info!("e-stop cleared"),
-            }
-            self.estop = s.estop;
-        }
-        if s.counters.wire.invalid > self.invalid {
-            if let Some(e) = core.last_decode_error() {
-                warn!(
-                    invalid = s.counters.wire.invalid,
-                    "dropped invalid messages from the slave; the last: {e}"
-                );
-            }
-            self.invalid = s.counters.wire.invalid;
-        }
+        self.seen.estop(s.estop, "E-STOP latched");
+        let invalid = s.counters.wire.invalid;
+        self.seen
+            .invalid(invalid, core.last_decode_error(), "the slave");
     }
 }

@@ -258,27 +258,16 @@ impl Recorded {
 /// Remembers what was last logged, to log changes once.
 #[derive(Debug, Default)]
 struct Watch {
-    hello: bool,
-    mode: Option<Mode>,
+    seen: crate::watch::Watch,
     contact: bool,
     watchdog: Option<Watchdog>,
-    estop: Option<u16>,
-    invalid: u64,
     force_limit: u64,
 }
 
 impl Watch {
     fn log_changes(&mut self, s: &SlaveStatus, core: &SlaveCore) {
-        if s.connected && !self.hello {
-            info!("the master said hello: session established");
-        }
-        self.hello = s.connected;
-        if self.mode != Some(s.mode) {
-            if self.mode.is_some() {
-                info!(mode = %s.mode, "mode changed");
-            }
-            self.mode = Some(s.mode);
-        }
+        self.seen.hello(s.connected, "the master");
+        self.seen.mode(s.mode, "mode changed");
         if s.in_contact != self.contact {
             match (s.in_contact, s.surface_mm) {
                 (true, Some(surface)) => info!(
@@ -302,27 +291,15 @@ impl Watch {
             }
             self.watchdog = Some(s.watchdog);
         }
-        if s.estop != self.estop {
-            match s.estop {
-                Some(code) => warn!(reason = %EStopReason::from(code), "E-STOP latched: holding"),
-                None => info!("e-stop cleared"),
-            }
-            self.estop = s.estop;
-        }
+        self.seen.estop(s.estop, "E-STOP latched: holding");
         if s.limits.force > self.force_limit {
             if self.force_limit == 0 {
                 warn!("force limit reached: the target may not go deeper");
             }
             self.force_limit = s.limits.force;
         }
-        if s.counters.wire.invalid > self.invalid {
-            if let Some(e) = core.last_decode_error() {
-                warn!(
-                    invalid = s.counters.wire.invalid,
-                    "dropped invalid messages from the master; the last: {e}"
-                );
-            }
-            self.invalid = s.counters.wire.invalid;
-        }
+        let invalid = s.counters.wire.invalid;
+        self.seen
+            .invalid(invalid, core.last_decode_error(), "the master");
     }
 }
