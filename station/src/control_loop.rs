@@ -215,3 +215,24 @@ impl<S> Tap<S> {
         }
     }
 }
+
+/// The `status` line every `[log] status_every_s`: the role's fields (`session`, `link_up`,
+/// …, each followed by a comma), then the wire counters `wire` (received, invalid) and the
+/// loop timing `period` (a [`PeriodSummary`](crate::PeriodSummary)) both roles end it with.
+macro_rules! status_line {
+    (wire: $wire:expr, period: $p:expr; $($fields:tt)*) => {
+        tracing::info!(
+            $($fields)*
+            received = $wire.received,
+            invalid = $wire.invalid,
+            period_mean_us = format_args!("{:.1}", $p.mean_us),
+            period_max_us = $p.max_us,
+            period_p99_err_us = $p.p99_error_us,
+            late_max_us = $p.late_max_us,
+            busy_max_us = $p.busy_max_us,
+            overruns = $p.overruns,
+            "status"
+        )
+    };
+}
+pub(crate) use status_line;

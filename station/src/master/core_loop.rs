@@ -10,7 +10,7 @@ use super::console::Command;
 use super::devices::Devices;
 use super::record::MasterSample;
 use super::Master;
-use crate::control_loop::Tap;
+use crate::control_loop::{status_line, Tap};
 use crate::role::{LoopStart, Publish, RoleLoop};
 use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
 use std::collections::hash_map::RandomState;
@@ -185,7 +185,9 @@ impl RoleLoop<Master> for MasterLoop {
 
     fn log_status(&self, now_us: u64, session: u64, link_up: bool, p: &PeriodSummary) {
         let s = self.core.status(now_us);
-        info!(
+        status_line!(
+            wire: s.counters.wire,
+            period: p;
             session,
             link_up,
             mode = %s.active_mode,
@@ -198,15 +200,6 @@ impl RoleLoop<Master> for MasterLoop {
             confidence = format_args!("{:.2}", s.confidence),
             link_age_ms = format_args!("{:.1}", s.link_age_ms.unwrap_or(f64::NAN)),
             rtt_us = s.rtt_us.unwrap_or(0),
-            received = s.counters.wire.received,
-            invalid = s.counters.wire.invalid,
-            period_mean_us = format_args!("{:.1}", p.mean_us),
-            period_max_us = p.max_us,
-            period_p99_err_us = p.p99_error_us,
-            late_max_us = p.late_max_us,
-            busy_max_us = p.busy_max_us,
-            overruns = p.overruns,
-            "status"
         );
     }
 

@@ -12,7 +12,7 @@ use super::api::{Command, LoopApi};
 use super::devices::Devices;
 use super::record::SlaveSample as SampleRecord;
 use super::Slave;
-use crate::control_loop::Tap;
+use crate::control_loop::{status_line, Tap};
 use crate::role::{LoopStart, Publish, RoleLoop};
 use crate::{Entry, PeriodSummary, SafetyKind, SessionEnd, Tick};
 use std::net::SocketAddr;
@@ -144,7 +144,9 @@ impl RoleLoop<Slave> for SlaveLoop {
         let s = self.core.status();
         let sample = &self.last;
         let surface_mm = self.world.surface_mm(now_us);
-        info!(
+        status_line!(
+            wire: s.counters.wire,
+            period: p;
             session,
             link_up,
             mode = %s.mode,
@@ -159,15 +161,6 @@ impl RoleLoop<Slave> for SlaveLoop {
             lambda = format_args!("{:.4}", s.lambda),
             e_est_n = format_args!("{:.3}", s.e_est_n),
             confidence = format_args!("{:.2}", s.confidence),
-            received = s.counters.wire.received,
-            invalid = s.counters.wire.invalid,
-            period_mean_us = format_args!("{:.1}", p.mean_us),
-            period_max_us = p.max_us,
-            period_p99_err_us = p.p99_error_us,
-            late_max_us = p.late_max_us,
-            busy_max_us = p.busy_max_us,
-            overruns = p.overruns,
-            "status"
         );
     }
 
