@@ -7,6 +7,7 @@
 //! start-up and shut-down ([`crate::run`]). The implementations are [`crate::master::Master`]
 //! and [`crate::slave::Slave`].
 
+use crate::api::ApiCommands;
 use crate::cli::RoleFlags;
 use crate::config_file::StationFile;
 use crate::recorder::{RecordSink, Recorder, Sample};
@@ -55,7 +56,7 @@ pub trait Role: Sized + 'static {
     /// The role's own flags.
     type Flags: RoleFlags<File = Self::File>;
     /// A command for the loop (from the console or the HTTP API).
-    type Command: Send + 'static;
+    type Command: ApiCommands;
     /// One loop tick, as recorded.
     type Sample: Sample;
     /// The loop's side of the HTTP API.

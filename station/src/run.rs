@@ -18,7 +18,6 @@ use crate::{Exchange, Ring, Shutdown, StationClock};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
-use teleop_api::station::StationControl;
 use teleop_link::TlsIdentity;
 use tracing::info;
 
@@ -27,10 +26,7 @@ const CLOSE_GRACE: Duration = Duration::from_secs(2);
 
 /// The program of role `R`: parses the command line, prints the default file or runs the
 /// station, and says why it failed.
-pub fn main<R: Role>() -> ExitCode
-where
-    ApiControl<R::Command>: StationControl,
-{
+pub fn main<R: Role>() -> ExitCode {
     let cli = Cli::<R::Flags>::parse_for::<R>();
     if cli.print_default_config {
         print!("{}", R::DEFAULT_TOML);
@@ -48,10 +44,7 @@ where
 
 /// Runs the station until Ctrl-C, SIGTERM, `--duration-s` or a network error that
 /// retrying cannot fix.
-pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()>
-where
-    ApiControl<R::Command>: StationControl,
-{
+pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let settings = cli.settings()?;
     let identity = TlsIdentity::load_dir(&settings.cert_dir(), R::WIRE)?;
     let clock = StationClock::start();

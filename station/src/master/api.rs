@@ -9,10 +9,10 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
+use crate::api::ApiCommands;
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::publish::{add_wire, Feed, Publisher};
-use teleop_api::station::StationControl;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
     Status, WatchdogState,
@@ -21,25 +21,21 @@ use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
 use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
 
-/// Commands from HTTP, queued like console lines.
-pub type ApiControl = crate::api::ApiControl<Command>;
+impl ApiCommands for Command {
+    const ESTOP: (Self, &'static str) = (
+        Command::EStop,
+        "e-stop latched on the master and sent to the slave",
+    );
+    const RESET: (Self, &'static str) = (
+        Command::Reset,
+        "e-stop cleared on the master and on the slave",
+    );
 
-impl StationControl for ApiControl {
-    fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
-        self.push(Command::Mode(mode))?;
-        Ok(format!(
+    fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
+        let detail = format!(
             "the master asks the slave for {mode}; both switch at an agreed sequence point"
-        ))
-    }
-
-    fn estop(&self) -> Result<String, ApiError> {
-        self.push(Command::EStop)?;
-        Ok("e-stop latched on the master and sent to the slave".into())
-    }
-
-    fn reset(&self) -> Result<String, ApiError> {
-        self.push(Command::Reset)?;
-        Ok("e-stop cleared on the master and on the slave".into())
+        );
+        Ok((Command::Mode(mode), detail))
     }
 }
 

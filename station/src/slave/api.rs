@@ -13,10 +13,10 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
+use crate::api::ApiCommands;
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::publish::{add_wire, Feed, Publisher};
-use teleop_api::station::StationControl;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
     Status, WatchdogState,
@@ -36,24 +36,21 @@ pub enum Command {
     Reset,
 }
 
-/// Commands from HTTP, queued for the loop.
-pub type ApiControl = crate::api::ApiControl<Command>;
+impl ApiCommands for Command {
+    const ESTOP: (Self, &'static str) = (
+        Command::EStop,
+        "e-stop latched on the slave (it holds) and sent to the master",
+    );
+    const RESET: (Self, &'static str) = (
+        Command::Reset,
+        "the slave's e-stop latch cleared; reset on the master to clear both",
+    );
 
-impl StationControl for ApiControl {
-    fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
+    /// The mode is the master's to choose: 409, saying to ask the master.
+    fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
         Err(ApiError::Conflict(format!(
             "the slave follows the mode the master chooses: POST /api/mode {{\"mode\":\"{mode}\"}} to the master-station instead"
         )))
-    }
-
-    fn estop(&self) -> Result<String, ApiError> {
-        self.push(Command::EStop)?;
-        Ok("e-stop latched on the slave (it holds) and sent to the master".into())
-    }
-
-    fn reset(&self) -> Result<String, ApiError> {
-        self.push(Command::Reset)?;
-        Ok("the slave's e-stop latch cleared; reset on the master to clear both".into())
     }
 }
 
