@@ -3,9 +3,12 @@
 //! exactly as typed ones do. What each command answers, and the status each role
 //! publishes, are the role's (`master::api`, `slave::api`).
 
+use crate::config_file::StationFile;
 use crate::Ring;
 use std::sync::Arc;
+use teleop_api::publish::{Feed, Publisher};
 use teleop_api::station::StationControl;
+use teleop_api::status::{Role, Status};
 use teleop_api::ApiError;
 use teleop_wire::Mode;
 
@@ -54,5 +57,36 @@ impl<C: ApiCommands> StationControl for ApiControl<C> {
         let (c, detail) = C::RESET;
         self.push(c)?;
         Ok(detail.into())
+    }
+}
+
+/// The loop's side of the API both roles have: the publisher, and the number of the
+/// session it publishes.
+pub struct ApiFeed {
+    /// Publishes the status at 100 Hz at most, never waiting ([`teleop_api::publish`]).
+    pub publisher: Publisher,
+    /// The session (connection) number, from 1; 0 before the first.
+    pub session: u64,
+}
+
+impl ApiFeed {
+    /// The publisher of `role` for `settings`, and the feed for the server.
+    pub fn new<F: StationFile>(role: Role, settings: &F) -> (ApiFeed, Feed) {
+        let rate_hz = settings.rate_hz();
+        let initial = Status::initial(role, settings.mode(), rate_hz);
+        let (publisher, feed) = Publisher::new(rate_hz, initial);
+        (
+            ApiFeed {
+                publisher,
+                session: 0,
+            },
+            feed,
+        )
+    }
+
+    /// Session `session` begins.
+    pub fn new_session(&mut self, session: u64) {
+        self.session = session;
+        self.publisher.new_session();
     }
 }

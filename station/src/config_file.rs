@@ -87,6 +87,8 @@ pub trait StationFile:
     fn cert_dir(&self) -> &Path;
     /// `[station] rate_hz`: the loop rate, Hz.
     fn rate_hz(&self) -> f64;
+    /// `[station] mode`: the mode at start-up.
+    fn mode(&self) -> Mode;
     /// `[log]`.
     fn log(&self) -> &LogSection;
     /// `[record]`.
@@ -166,6 +168,10 @@ macro_rules! station_file {
 
             fn rate_hz(&self) -> f64 {
                 self.station.rate_hz
+            }
+
+            fn mode(&self) -> teleop_wire::Mode {
+                self.station.mode
             }
 
             fn log(&self) -> &$crate::config_file::LogSection {

@@ -7,7 +7,7 @@
 //! start-up and shut-down ([`crate::run`]). The implementations are [`crate::master::Master`]
 //! and [`crate::slave::Slave`].
 
-use crate::api::ApiCommands;
+use crate::api::{ApiCommands, ApiFeed};
 use crate::cli::RoleFlags;
 use crate::config_file::StationFile;
 use crate::recorder::{RecordSink, Recorder, Sample};
@@ -16,7 +16,6 @@ use std::future::Future;
 use std::net::SocketAddr;
 use std::path::Path;
 use std::sync::Arc;
-use teleop_api::publish::Feed;
 use teleop_link::TlsIdentity;
 use teleop_wire::Transmit;
 
@@ -198,8 +197,10 @@ sans_io_core!(
 pub trait RoleApi: Sized {
     /// The whole file.
     type File;
-    /// The publisher for this configuration, and the feed for the server.
-    fn new(settings: &Self::File) -> (Self, Feed);
+    /// Which station the status is of.
+    const ROLE: teleop_api::status::Role;
+    /// The loop's API side of this configuration around its `feed`.
+    fn new(feed: ApiFeed, settings: &Self::File) -> Self;
     /// An envelope received on the current session; `stream` when it came on the control
     /// stream.
     fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool);

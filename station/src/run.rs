@@ -9,7 +9,7 @@
 //! loop publishes at 100 Hz (a watch channel and a history ring) and queues its commands
 //! into the loop's command ring.
 
-use crate::api::{ApiControl, COMMAND_SLOTS};
+use crate::api::{ApiControl, ApiFeed, COMMAND_SLOTS};
 use crate::cli::Cli;
 use crate::config_file::StationFile;
 use crate::control_loop::{self, LoopContext};
@@ -60,8 +60,10 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let api_control = Arc::new(ApiControl {
         commands: Arc::clone(&commands),
     });
-    let (loop_api, http_server) =
-        teleop_api::launch::plan(settings.http(), api_control, || R::Api::new(&settings))?;
+    let (loop_api, http_server) = teleop_api::launch::plan(settings.http(), api_control, || {
+        let (feed, server_feed) = ApiFeed::new(R::Api::ROLE, &settings);
+        (R::Api::new(feed, &settings), server_feed)
+    })?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name(format!("{}-net", R::NAME))

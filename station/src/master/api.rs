@@ -9,10 +9,10 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use crate::api::ApiCommands;
+use crate::api::{ApiCommands, ApiFeed};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::publish::{add_wire, Feed, Publisher};
+use teleop_api::publish::add_wire;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
     Status, WatchdogState,
@@ -42,13 +42,11 @@ impl ApiCommands for Command {
 impl RoleApi for LoopApi {
     type File = MasterFile;
 
-    fn new(settings: &MasterFile) -> (LoopApi, Feed) {
-        let cfg = &settings.station;
-        let initial = Status::initial(Role::Master, cfg.mode, cfg.rate_hz);
-        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
-        let api = LoopApi {
-            publisher,
-            session: 0,
+    const ROLE: Role = Role::Master;
+
+    fn new(feed: ApiFeed, settings: &MasterFile) -> LoopApi {
+        LoopApi {
+            feed,
             session_id: None,
             base: WireCounters::default(),
             last: WireCounters::default(),
@@ -59,14 +57,13 @@ impl RoleApi for LoopApi {
             slave_force_n: None,
             rtt_us: None,
             offset_us: None,
-            stale_after_ms: cfg.stale_after_ms,
-        };
-        (api, feed)
+            stale_after_ms: settings.station.stale_after_ms,
+        }
     }
 
     /// An envelope received from the slave on the current session.
     fn received(&mut self, now_us: u64, bytes: &[u8], _stream: bool) {
-        self.publisher.received(now_us, bytes, self.offset_us);
+        self.feed.publisher.received(now_us, bytes, self.offset_us);
         if let Ok(env) = teleop_wire::decode(bytes) {
             match env.body {
                 Message::ParameterUpdate(_) => self.updates += 1,
@@ -79,8 +76,7 @@ impl RoleApi for LoopApi {
 
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
-    publisher: Publisher,
-    session: u64,
+    feed: ApiFeed,
     session_id: Option<SessionId>,
     /// Counters of the sessions before this one (each session has a fresh core).
     base: WireCounters,
@@ -100,11 +96,10 @@ impl LoopApi {
     pub fn new_session(&mut self, session: u64, id: SessionId) {
         self.base = add_wire(self.base, self.last);
         self.last = WireCounters::default();
-        self.session = session;
         self.session_id = Some(id);
         self.slave_force_n = None;
         self.offset_us = None;
-        self.publisher.new_session();
+        self.feed.new_session(session);
     }
 
     /// Every tick, after the force was rendered: `requested_n` is what the core asked for
@@ -122,7 +117,7 @@ impl LoopApi {
         exchange: &Exchange,
     ) {
         let now = tick.due_us;
-        self.publisher.tick(now + tick.late_us, tick.skipped);
+        self.feed.publisher.tick(now + tick.late_us, tick.skipped);
         self.last = s.counters.wire;
         self.offset_us = s.clock_offset_us;
         if requested_n.is_some_and(|r| (r - felt_n).abs() > 1e-9) {
@@ -135,15 +130,15 @@ impl LoopApi {
         self.stale = stale;
         if s.rtt_us.is_some() && s.rtt_us != self.rtt_us {
             if let Some(rtt) = s.rtt_us {
-                self.publisher.observe_rtt(rtt as f64 / 1000.0);
+                self.feed.publisher.observe_rtt(rtt as f64 / 1000.0);
             }
         }
         self.rtt_us = s.rtt_us;
-        if !self.publisher.due(now) {
+        if !self.feed.publisher.due(now) {
             return;
         }
         let status = self.status(now, s, core, link_up, stylus_mm, felt_n, exchange);
-        self.publisher.publish(now, status);
+        self.feed.publisher.publish(now, status);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -182,7 +177,7 @@ impl LoopApi {
             version: teleop_api::VERSION.into(),
             uptime_s: now as f64 * 1e-6,
             session: SessionInfo {
-                number: self.session,
+                number: self.feed.session,
                 id: self.session_id.map(|id| format!("{:016x}", id.0)),
             },
             mode: ModeState {
@@ -194,7 +189,7 @@ impl LoopApi {
                 rtt_ms,
                 clock_offset_ms: s.clock_offset_us.map(|o| o as f64 / 1000.0),
                 loss_down: None,
-                loss_up: self.publisher.loss(),
+                loss_up: self.feed.publisher.loss(),
                 newest_age_ms: s.link_age_ms,
                 datagrams_sent: wire.sent,
                 datagrams_received: wire.received,
@@ -226,7 +221,7 @@ impl LoopApi {
                 limits_hit: self.limits_hit,
                 watchdog_trips: self.watchdog_trips,
             },
-            loop_timing: self.publisher.loop_status(),
+            loop_timing: self.feed.publisher.loop_status(),
             sample,
         }
     }

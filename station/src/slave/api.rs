@@ -13,10 +13,10 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::api::ApiCommands;
+use crate::api::{ApiCommands, ApiFeed};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::publish::{add_wire, Feed, Publisher};
+use teleop_api::publish::add_wire;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
     Status, WatchdogState,
@@ -66,25 +66,22 @@ fn add_limits(a: LimitHits, b: LimitHits) -> LimitHits {
 impl RoleApi for LoopApi {
     type File = SlaveFile;
 
-    fn new(settings: &SlaveFile) -> (LoopApi, Feed) {
-        let cfg = &settings.station;
-        let initial = Status::initial(Role::Slave, cfg.mode, cfg.rate_hz);
-        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
-        let api = LoopApi {
-            publisher,
-            session: 0,
+    const ROLE: Role = Role::Slave;
+
+    fn new(feed: ApiFeed, _settings: &SlaveFile) -> LoopApi {
+        LoopApi {
+            feed,
             session_id: None,
             base: Default::default(),
             last: Default::default(),
             last_rx_us: None,
-        };
-        (api, feed)
+        }
     }
 
     /// An envelope received from the master on the current session; `stream` when it came
     /// on the control stream (where the Hello with the session id travels).
     fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool) {
-        self.publisher.received(now_us, bytes, None);
+        self.feed.publisher.received(now_us, bytes, None);
         self.last_rx_us = Some(now_us);
         if stream {
             if let Ok(env) = teleop_wire::decode(bytes) {
@@ -98,8 +95,7 @@ impl RoleApi for LoopApi {
 
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
-    publisher: Publisher,
-    session: u64,
+    feed: ApiFeed,
     session_id: Option<u64>,
     /// Counters of the sessions before this one (each session has a fresh core).
     base: (WireCounters, LimitHits),
@@ -115,10 +111,9 @@ impl LoopApi {
             add_limits(self.base.1, self.last.1),
         );
         self.last = Default::default();
-        self.session = session;
         self.session_id = None;
         self.last_rx_us = None;
-        self.publisher.new_session();
+        self.feed.new_session(session);
     }
 
     /// Every tick, after the sample and the actuation.
@@ -132,13 +127,13 @@ impl LoopApi {
         exchange: &Exchange,
     ) {
         let now = tick.due_us;
-        self.publisher.tick(now + tick.late_us, tick.skipped);
+        self.feed.publisher.tick(now + tick.late_us, tick.skipped);
         self.last = (s.counters.wire, s.limits);
-        if !self.publisher.due(now) {
+        if !self.feed.publisher.due(now) {
             return;
         }
         let status = self.status(now, s, core, link_up, sample, exchange);
-        self.publisher.publish(now, status);
+        self.feed.publisher.publish(now, status);
     }
 
     fn status(
@@ -173,7 +168,7 @@ impl LoopApi {
             version: teleop_api::VERSION.into(),
             uptime_s: t_s,
             session: SessionInfo {
-                number: self.session,
+                number: self.feed.session,
                 id: self.session_id.map(|id| format!("{id:016x}")),
             },
             mode: ModeState {
@@ -184,7 +179,7 @@ impl LoopApi {
                 connected: link_up && s.connected,
                 rtt_ms: None,
                 clock_offset_ms: None,
-                loss_down: self.publisher.loss(),
+                loss_down: self.feed.publisher.loss(),
                 loss_up: None,
                 newest_age_ms: self
                     .last_rx_us
@@ -219,7 +214,7 @@ impl LoopApi {
                 limits_hit: limits.force + limits.workspace + limits.speed,
                 watchdog_trips: limits.watchdog_trips,
             },
-            loop_timing: self.publisher.loop_status(),
+            loop_timing: self.feed.publisher.loop_status(),
             sample,
         }
     }
