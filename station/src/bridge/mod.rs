@@ -3,5 +3,7 @@
 //! packet format itself is pure and lives in `teleop_wire::bridge`.
 
 pub mod endpoint;
+#[cfg(test)]
+pub mod fake_device;
 pub mod section;
 pub mod station;

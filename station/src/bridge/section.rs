@@ -170,6 +170,66 @@ mod tests {
     use super::*;
     use crate::{Master, Slave};
 
+    fn bad_sections_are_refused_by_key<D: UdpDefaults + Clone>() {
+        UdpDeviceSection::<D>::default().validate().unwrap();
+        let e = |s: UdpDeviceSection<D>| s.validate().unwrap_err().to_string();
+        let remote = UdpDeviceSection::<D> {
+            peer: "192.168.1.5:7091".parse().unwrap(),
+            ..Default::default()
+        };
+        assert!(e(remote.clone())
+            .starts_with("[devices.udp] peer = 192.168.1.5:7091: expected a loopback"));
+        UdpDeviceSection {
+            allow_remote: true,
+            ..remote
+        }
+        .validate()
+        .unwrap();
+        let s = e(UdpDeviceSection {
+            bind: "0.0.0.0:7092".parse().unwrap(),
+            ..Default::default()
+        });
+        assert!(
+            s.starts_with("[devices.udp] bind = 0.0.0.0:7092: expected a loopback"),
+            "{s}"
+        );
+        for x_range_mm in [[5.0, -5.0], [f64::NAN, 1.0]] {
+            let e2 = e(UdpDeviceSection {
+                x_range_mm,
+                ..Default::default()
+            });
+            assert!(e2.contains("x_range_mm"), "{e2}");
+        }
+        let e3 = e(UdpDeviceSection {
+            v_max_mm_s: f64::INFINITY,
+            ..Default::default()
+        });
+        assert!(e3.contains("v_max_mm_s"), "{e3}");
+        assert!(e(UdpDeviceSection {
+            timeout_ms: 0.0,
+            ..Default::default()
+        })
+        .contains("timeout_ms"));
+    }
+
+    #[test]
+    fn bad_master_sections_are_refused_by_key() {
+        bad_sections_are_refused_by_key::<Master>();
+    }
+
+    #[test]
+    fn bad_slave_sections_are_refused_by_key() {
+        bad_sections_are_refused_by_key::<Slave>();
+        let e = UdpDeviceSection::<Slave> {
+            f_max_n: ForceMax(-1.0),
+            ..Default::default()
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("f_max_n = -1"), "{e}");
+    }
+
     #[test]
     fn only_the_slaves_section_has_f_max_n() {
         let text = "bind = \"127.0.0.1:1\"\nf_max_n = 5.0\n";

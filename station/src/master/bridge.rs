@@ -85,70 +85,19 @@ impl UdpStylus {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::net::UdpSocket;
-    use std::time::{Duration, Instant};
-    use teleop_wire::bridge::{decode, encode, Limits, Packet, Stylus};
-
-    #[test]
-    fn bad_sections_are_refused_by_key() {
-        UdpDeviceSection::default().validate().unwrap();
-        let e = |s: UdpDeviceSection| s.validate().unwrap_err().to_string();
-        let remote = UdpDeviceSection {
-            peer: "192.168.1.5:7091".parse().unwrap(),
-            ..Default::default()
-        };
-        assert!(e(remote.clone())
-            .starts_with("[devices.udp] peer = 192.168.1.5:7091: expected a loopback"));
-        UdpDeviceSection {
-            allow_remote: true,
-            ..remote
-        }
-        .validate()
-        .unwrap();
-        let e2 = e(UdpDeviceSection {
-            x_range_mm: [5.0, -5.0],
-            ..Default::default()
-        });
-        assert!(e2.contains("x_range_mm"), "{e2}");
-        let e3 = e(UdpDeviceSection {
-            v_max_mm_s: f64::INFINITY,
-            ..Default::default()
-        });
-        assert!(e3.contains("v_max_mm_s"), "{e3}");
-        assert!(e(UdpDeviceSection {
-            timeout_ms: 0.0,
-            ..Default::default()
-        })
-        .contains("timeout_ms"));
-    }
+    use crate::bridge::fake_device::{poll_until, FakeDevice};
+    use teleop_wire::bridge::Stylus;
 
     #[test]
     fn holds_the_last_stylus_then_reports_no_device_and_sends_the_force() {
-        let dev = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let section = UdpDeviceSection {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            peer: dev.local_addr().unwrap(),
-            ..Default::default()
-        };
+        let (dev, section) = FakeDevice::bind::<Master>();
         let mut stylus = UdpStylus::open(&section, 0).unwrap();
         assert!(stylus.read(0).x_mm.is_nan(), "no device yet");
-        dev.connect(stylus.link.local_addr().unwrap()).unwrap();
-        let send = |seq, x_mm| {
-            let p = Packet {
-                seq,
-                t_us: 0,
-                payload: Payload::Stylus(Stylus { x_mm, v_mm_s: 1.0 }),
-            };
-            dev.send(&encode(&p)).unwrap();
-        };
+        dev.connect(stylus.link.local_addr().unwrap());
+        let send = |seq, x_mm| dev.send(seq, Payload::Stylus(Stylus { x_mm, v_mm_s: 1.0 }));
         send(1, 99.0); // outside x_range_mm: refused
         send(2, -4.0);
-        let deadline = Instant::now() + Duration::from_secs(5);
-        let mut s = stylus.read(1_000);
-        while s.x_mm.is_nan() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(1));
-            s = stylus.read(1_000);
-        }
+        let s = poll_until(|| stylus.read(1_000), |s| !s.x_mm.is_nan());
         assert_eq!(
             s,
             DeviceSample {
@@ -162,10 +111,7 @@ mod tests {
         assert!(stylus.read(101_001).x_mm.is_nan());
         assert!(stylus.read(101_001).xdot_mm_s.is_nan());
         stylus.render(1.25);
-        dev.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-        let mut buf = [0; 64];
-        let n = dev.recv(&mut buf).unwrap();
-        let p = decode(&buf[..n], Kind::Force, &Limits::WIRE).unwrap();
+        let p = dev.recv(Kind::Force);
         assert_eq!(p.payload, Payload::Force(Force { f_n: 1.25 }));
         assert_eq!(p.t_us, 101_001);
     }

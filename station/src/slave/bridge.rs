@@ -99,65 +99,26 @@ impl UdpRobot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::net::UdpSocket;
-    use std::time::{Duration, Instant};
-    use teleop_wire::bridge::{decode, encode, Limits, Packet, RobotState};
-
-    #[test]
-    fn bad_sections_are_refused_by_key() {
-        UdpDeviceSection::default().validate().unwrap();
-        let e = |s: UdpDeviceSection| s.validate().unwrap_err().to_string();
-        let s = e(UdpDeviceSection {
-            bind: "0.0.0.0:7092".parse().unwrap(),
-            ..Default::default()
-        });
-        assert!(
-            s.starts_with("[devices.udp] bind = 0.0.0.0:7092: expected a loopback"),
-            "{s}"
-        );
-        assert!(e(UdpDeviceSection {
-            f_max_n: ForceMax(-1.0),
-            ..Default::default()
-        })
-        .contains("f_max_n = -1"));
-        assert!(e(UdpDeviceSection {
-            x_range_mm: [f64::NAN, 1.0],
-            ..Default::default()
-        })
-        .contains("x_range_mm"));
-    }
+    use crate::bridge::fake_device::{poll_until, FakeDevice};
+    use teleop_wire::bridge::RobotState;
 
     #[test]
     fn samples_skip_quiet_ticks_fail_when_silent_and_commands_repeat() {
-        let robot = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let section = UdpDeviceSection {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            peer: robot.local_addr().unwrap(),
-            ..Default::default()
-        };
+        let (robot, section) = FakeDevice::bind::<Slave>();
         let mut udp = UdpRobot::open(&section, 0).unwrap();
-        robot.connect(udp.link.local_addr().unwrap()).unwrap();
+        robot.connect(udp.link.local_addr().unwrap());
         assert_eq!(udp.sample(0), None, "nothing yet, within the timeout");
         let send = |seq, f_n| {
-            let p = Packet {
-                seq,
-                t_us: 0,
-                payload: Payload::RobotState(RobotState {
-                    x_mm: 2.0,
-                    v_mm_s: 0.5,
-                    f_n,
-                }),
+            let state = RobotState {
+                x_mm: 2.0,
+                v_mm_s: 0.5,
+                f_n,
             };
-            robot.send(&encode(&p)).unwrap();
+            robot.send(seq, Payload::RobotState(state));
         };
         send(1, 1e6); // beyond f_max_n: refused
         send(2, 1.5);
-        let deadline = Instant::now() + Duration::from_secs(5);
-        let mut s = udp.sample(5_000);
-        while s.is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(1));
-            s = udp.sample(5_000);
-        }
+        let s = poll_until(|| udp.sample(5_000), Option::is_some);
         assert_eq!(
             s,
             Some(SlaveSample {
@@ -172,13 +133,8 @@ mod tests {
         assert_eq!(udp.sample(105_000), None, "still within the timeout");
         let s = udp.sample(105_001).expect("silent: a failed sample");
         assert!(s.x_mm.is_nan() && s.force_n.is_nan());
-        robot
-            .set_read_timeout(Some(Duration::from_secs(5)))
-            .unwrap();
-        let mut buf = [0; 64];
         for t_us in [5_000, 10_000, 105_000] {
-            let n = robot.recv(&mut buf).unwrap();
-            let p = decode(&buf[..n], Kind::Command, &Limits::WIRE).unwrap();
+            let p = robot.recv(Kind::Command);
             assert_eq!(p.payload, Payload::Command(Command { x_cmd_mm: 2.25 }));
             assert_eq!(p.t_us, t_us);
         }
