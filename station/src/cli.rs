@@ -3,6 +3,10 @@
 //!
 //! Flags override the file: [`Cli::settings`] loads `--config` (or the defaults), applies
 //! the flags and validates the result.
+//!
+//! The doc comments of [`Cli`]'s fields are the `--help` text, so `[station] mode` names a
+//! file section, not a Rust item.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 use crate::config_file::StationFile;
 use crate::role::{Help, Role};
@@ -21,7 +25,7 @@ pub trait RoleFlags: Args + std::fmt::Debug {
 }
 
 /// The command line; `F` the role's own flags. Build it with [`Cli::parse_for`] (or
-/// [`Cli::try_parse_for`]), which puts in the role's name and help texts.
+/// [`Cli::try_parse_from_for`]), which puts in the role's name and help texts.
 #[derive(Debug, Parser)]
 #[command(version, verbatim_doc_comment)]
 pub struct Cli<F: RoleFlags> {

@@ -1,5 +1,5 @@
 //! The TOML file of either station: the sections both roles have, the whole-file type each
-//! role declares with [`station_file!`], and the loading and validation they share.
+//! role declares with `station_file!`, and the loading and validation they share.
 //!
 //! A role's file is `[network] [log] [station] [devices] [record] [http]` plus one section
 //! of its own (`[operator]` on the master, `[environment]` on the slave). `[log]` and
@@ -75,7 +75,7 @@ pub struct SharedKeys<'a> {
     pub http_listen: &'a mut String,
 }
 
-/// A role's whole file, as the runtime sees it (implemented by [`station_file!`]).
+/// A role's whole file, as the runtime sees it (implemented by `station_file!`).
 pub trait StationFile:
     Serialize + DeserializeOwned + Default + Clone + PartialEq + std::fmt::Debug + Send + 'static
 {
@@ -224,7 +224,7 @@ macro_rules! station_file {
 }
 pub(crate) use station_file;
 
-/// The checks of a role's own sections, which [`station_file!`] calls.
+/// The checks of a role's own sections, which `station_file!` calls.
 pub trait RoleSections {
     /// Checks `[network]`, `[devices]` and the role's own section (`[station]` is checked
     /// before).

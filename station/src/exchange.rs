@@ -1,5 +1,5 @@
 //! The bounded exchange between a station's control loop (a plain thread) and its network
-//! tasks (tokio): encoded envelopes each way, never an unbounded queue (DESIGN.md §6).
+//! tasks (tokio): encoded envelopes each way, never an unbounded queue (docs/ARCHITECTURE.md).
 //!
 //! | direction | what | ring | when full |
 //! |---|---|---|---|

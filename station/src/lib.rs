@@ -1,8 +1,18 @@
-//! # teleop-runtime — what the two station binaries share at run time
+//! # teleop-station — one station runtime for either role
 //!
-//! One job: the plumbing between a station's real-time control loop and its network, written
-//! once for `master-station` and `slave-station` (DESIGN.md §6):
+//! The master station (surgeon, haptic device) and the slave station (robot, tissue) are one
+//! program parameterised by a [`Role`] ([`Master`], [`Slave`]; docs/ARCHITECTURE.md): the
+//! binaries call [`run::main`]`::<Master>()` or `::<Slave>()`.
 //!
+//! Written once, for both roles:
+//! - [`cli`]: the command line (shared flags, the role's flattened in);
+//! - [`config_file`]: the TOML file's shared sections and loading ([`config_file::StationFile`]);
+//! - [`control_loop`]: the loop thread's skeleton — ticker, exchange draining, session
+//!   bookkeeping, commands, transmits, recording ([`control_loop::Tap`]), status cadence;
+//! - [`watch`]: the change log lines both roles write;
+//! - [`api`]: the HTTP API's commands into the loop's ring, and its publisher;
+//! - [`run`]: start-up and shut-down;
+//! - [`role`]: what a role supplies ([`Role`], [`role::RoleLoop`]);
 //! - [`clock`]: the station clock, monotonic µs since start — the time base the cores take;
 //! - [`deadline`]: a loop thread's absolute-deadline [`Ticker`] (sleep, then spin the last
 //!   [`SPIN_MARGIN`]) and the [`PeriodStats`] it measures;
@@ -15,10 +25,15 @@
 //! - [`shutdown`]: Ctrl-C / SIGTERM / a run duration as one stop flag both sides can see;
 //! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`);
 //! - [`recorder`]: the MCAP recording — a bounded, never-blocking queue from the loop to a
-//!   recorder thread that writes JSON messages and flushes at least every 500 ms.
+//!   recorder thread that writes JSON messages and flushes at least every 500 ms;
+//! - [`bridge`]: the UDP bridge to an external device.
 //!
-//! The stations' cores stay sans-IO; this crate holds no control logic. Tokio is for the
-//! network only: the loops run on their own threads and never await.
+//! What differs lives in [`master`] and [`slave`]: the core and devices, the role's own
+//! sections and flags, its network side (connect with retry, or listen), its recording
+//! topic and its API status.
+//!
+//! The cores stay sans-IO; this crate holds no control logic. Tokio is for the network
+//! only: the loops run on their own threads and never await.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
