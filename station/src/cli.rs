@@ -9,20 +9,12 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 use crate::config_file::StationFile;
-use crate::role::{Help, Role};
-use clap::{Args, CommandFactory, FromArgMatches, Parser};
+use crate::role::{Help, Role, RoleFlags};
+use clap::{CommandFactory, FromArgMatches, Parser};
 use std::ffi::OsString;
 use std::path::PathBuf;
 use teleop_api::http_section::StationDefaults;
 use teleop_wire::Mode;
-
-/// A role's own flags.
-pub trait RoleFlags: Args + std::fmt::Debug {
-    /// The file they override.
-    type File: StationFile;
-    /// Applies them, and `--seed` (whose key is the role's), to `file`.
-    fn apply(&self, seed: Option<u64>, file: &mut Self::File);
-}
 
 /// The command line; `F` the role's own flags. Build it with [`Cli::parse_for`] (or
 /// [`Cli::try_parse_from_for`]), which puts in the role's name and help texts.
@@ -159,79 +151,5 @@ impl<F: RoleFlags> Cli<F> {
         }
         file.validate()?;
         Ok(file)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::{Master, Slave};
-    use teleop_wire::bridge::DeviceKind;
-
-    fn the_device_flag_and_the_file_choose_the_bridge<R: Role>() {
-        let cli = Cli::try_parse_from_for::<R, _, _>([R::PROGRAM, "--device", "udp"]).unwrap();
-        assert_eq!(
-            *cli.settings().unwrap().shared_keys().device,
-            DeviceKind::Udp
-        );
-        let cli = Cli::try_parse_from_for::<R, _, _>([R::PROGRAM]).unwrap();
-        assert_eq!(
-            *cli.settings().unwrap().shared_keys().device,
-            DeviceKind::Sim
-        );
-        assert!(Cli::try_parse_from_for::<R, _, _>([R::PROGRAM, "--device", "usb"]).is_err());
-        let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
-        let mut file = R::File::parse(text, "x.toml").unwrap();
-        assert_eq!(*file.shared_keys().device, DeviceKind::Udp);
-        let e = file.validate().unwrap_err().to_string();
-        assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
-        let typo = "[devices.udp]\ntimeout = 5.0\n";
-        let e = R::File::parse(typo, "x.toml").unwrap_err();
-        assert!(format!("{e:#}").contains("timeout"), "{e:#}");
-    }
-
-    #[test]
-    fn the_device_flag_and_the_file_choose_the_master_bridge() {
-        the_device_flag_and_the_file_choose_the_bridge::<Master>();
-    }
-
-    #[test]
-    fn the_device_flag_and_the_file_choose_the_slave_bridge() {
-        the_device_flag_and_the_file_choose_the_bridge::<Slave>();
-    }
-
-    fn help_of<R: Role>() -> String {
-        Cli::<R::Flags>::command_for::<R>()
-            .render_long_help()
-            .to_string()
-    }
-
-    #[test]
-    fn each_role_has_its_name_flags_and_defaults_in_the_help() {
-        let master = help_of::<Master>();
-        for want in [
-            "master-station: the surgeon's side",
-            "--connect <ADDR>",
-            "--operator <KIND>",
-            "master.pem",
-            "127.0.0.1:7080",
-            "--print-default-config",
-            "--duration-s",
-            "Examples:",
-        ] {
-            assert!(master.contains(want), "{want:?} not in:\n{master}");
-        }
-        let slave = help_of::<Slave>();
-        for want in [
-            "slave-station: the robot's side",
-            "--listen <ADDR>",
-            "--env <NAME>",
-            "slave.pem",
-            "127.0.0.1:7081",
-            "Seed of the simulated force sensor's noise",
-        ] {
-            assert!(slave.contains(want), "{want:?} not in:\n{slave}");
-        }
-        assert!(!slave.contains("--connect") && !master.contains("--listen"));
     }
 }

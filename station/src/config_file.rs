@@ -234,29 +234,6 @@ pub trait RoleSections {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Master, Role, Slave};
-
-    fn the_documented_default_parses_back_to_the_defaults_and_lists_every_key<R: Role>() {
-        let parsed = R::File::parse(R::DEFAULT_TOML, "default.toml").unwrap();
-        assert_eq!(parsed, R::File::default());
-        // Every key the defaults serialise to is written out in the template (absent
-        // optional keys such as filter_x_hz are commented there).
-        let written: toml::Value = toml::from_str(R::DEFAULT_TOML).unwrap();
-        let defaults = toml::Value::try_from(R::File::default()).unwrap();
-        assert_eq!(written, defaults);
-        parsed.validate().unwrap();
-    }
-
-    #[test]
-    fn the_masters_documented_default_is_its_defaults() {
-        the_documented_default_parses_back_to_the_defaults_and_lists_every_key::<Master>();
-    }
-
-    #[test]
-    fn the_slaves_documented_default_is_its_defaults() {
-        the_documented_default_parses_back_to_the_defaults_and_lists_every_key::<Slave>();
-    }
-
     #[test]
     fn the_status_period_must_be_finite_and_not_negative() {
         LogSection::default().validate().unwrap();

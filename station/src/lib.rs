@@ -8,7 +8,8 @@
 //! - [`cli`]: the command line (shared flags, the role's flattened in);
 //! - [`config_file`]: the TOML file's shared sections and loading ([`config_file::StationFile`]);
 //! - [`control_loop`]: the loop thread's skeleton — ticker, exchange draining, session
-//!   bookkeeping, commands, transmits, recording ([`control_loop::Tap`]), status cadence;
+//!   bookkeeping, commands, transmits, status cadence;
+//! - [`tap`]: the loop's side of the recording;
 //! - [`watch`]: the change log lines both roles write;
 //! - [`api`]: the HTTP API's commands into the loop's ring, and its publisher;
 //! - [`run`]: start-up and shut-down;
@@ -54,6 +55,7 @@ pub mod run;
 pub mod session;
 pub mod shutdown;
 pub mod slave;
+pub mod tap;
 pub mod watch;
 
 pub use clock::StationClock;

@@ -2,15 +2,14 @@
 //! master or the slave) names its file, flags, commands, recording, API and network, and
 //! its [`RoleLoop`] is its half of the control loop — the core and the devices.
 //!
-//! Everything else is written once: the command line ([`crate::cli`]), the file's shared
-//! sections ([`crate::config_file`]), the loop's skeleton ([`crate::control_loop`]), the
-//! start-up and shut-down ([`crate::run`]). The implementations are [`crate::master::Master`]
-//! and [`crate::slave::Slave`].
+//! Everything else is written once: the command line (`cli`), the file's shared sections
+//! (`config_file`), the loop's skeleton (`control_loop`), the start-up and shut-down
+//! (`run`). The implementations are `master::Master` and `slave::Slave`.
 
 use crate::api::{ApiCommands, ApiFeed};
-use crate::cli::RoleFlags;
 use crate::config_file::StationFile;
 use crate::recorder::{RecordSink, Recorder, Sample};
+use crate::tap::Tap;
 use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, StationClock, Tick};
 use std::future::Future;
 use std::net::SocketAddr;
@@ -18,6 +17,14 @@ use std::path::Path;
 use std::sync::Arc;
 use teleop_link::TlsIdentity;
 use teleop_wire::Transmit;
+
+/// A role's own flags.
+pub trait RoleFlags: clap::Args + std::fmt::Debug {
+    /// The file they override.
+    type File: StationFile;
+    /// Applies them, and `--seed` (whose key is the role's), to `file`.
+    fn apply(&self, seed: Option<u64>, file: &mut Self::File);
+}
 
 /// The `--help` texts of a role's program.
 #[derive(Debug, Clone, Copy)]
@@ -101,7 +108,7 @@ pub struct Publish<'a, R: Role> {
     /// The exchange (its counters).
     pub exchange: &'a Exchange,
     /// The recording.
-    pub tap: &'a mut crate::control_loop::Tap<R::Sample>,
+    pub tap: &'a mut Tap<R::Sample>,
     /// The HTTP API's side (absent with `--http off`).
     pub api: Option<&'a mut R::Api>,
 }
@@ -117,7 +124,7 @@ pub struct LoopStart<'a, R: Role> {
 }
 
 /// A role's half of the loop: the core, the devices and what the role logs and publishes.
-/// The skeleton ([`crate::control_loop`]) hands the received messages to the core and the
+/// The skeleton (`control_loop`) hands the received messages to the core and the
 /// API itself; it calls, per tick: the session events and the commands in order, then
 /// [`RoleLoop::step`], the core's transmits, [`RoleLoop::after_transmit`],
 /// [`RoleLoop::publish`], and now and then [`RoleLoop::log_status`].

@@ -6,8 +6,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 use super::config_file::MasterFile;
-use crate::cli::RoleFlags;
-use crate::role::Help;
+use crate::role::{Help, RoleFlags};
 use clap::Args;
 use teleop_sim::operator::OperatorKind;
 

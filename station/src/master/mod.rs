@@ -5,7 +5,7 @@
 //! | file | job |
 //! |---|---|
 //! | [`cli`] | `--connect`, `--operator`; the `--help` texts |
-//! | [`config_file`] | `[network]`, `[devices]`, `[operator]`; [`MasterFile`](config_file::MasterFile) |
+//! | [`config_file`] | `[network]`, `[devices]`, `[operator]`; [`MasterFile`] |
 //! | [`devices`] | the simulated surgeon and Phantom Omni, or the external device |
 //! | [`bridge`] | `[devices] kind = "udp"`: an external haptic device over the UDP bridge |
 //! | [`core_loop`] | the 1 kHz haptic loop's half that owns the core |

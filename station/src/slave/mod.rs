@@ -5,7 +5,7 @@
 //! | file | job |
 //! |---|---|
 //! | [`cli`] | `--listen`, `--env`; the `--help` texts |
-//! | [`config_file`] | `[network]`, `[devices]`, `[environment]`; [`SlaveFile`](config_file::SlaveFile) |
+//! | [`config_file`] | `[network]`, `[devices]`, `[environment]`; [`SlaveFile`] |
 //! | [`devices`] | the simulated robot, force sensor and tissue (10 kHz physics per tick), or the external controller |
 //! | [`bridge`] | `[devices] kind = "udp"`: an external robot controller over the UDP bridge |
 //! | [`core_loop`] | the 200 Hz control and estimation loop's half that owns the core |
