@@ -46,7 +46,7 @@ pub fn main<R: Role>() -> ExitCode {
 /// retrying cannot fix.
 pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let settings = cli.settings()?;
-    let identity = TlsIdentity::load_dir(&settings.cert_dir(), R::WIRE)?;
+    let identity = TlsIdentity::load_dir(settings.cert_dir(), R::WIRE)?;
     let clock = StationClock::start();
     let recording = match &settings.record().path {
         Some(path) => Some(R::start_recording(path, &settings, &clock)?),

@@ -26,7 +26,6 @@ use crate::recorder::{RecordSink, Recorder};
 use crate::role::{Help, Role};
 use crate::{Exchange, Ring, Shutdown, StationClock};
 use config_file::SlaveFile;
-use std::future::Future;
 use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
@@ -82,15 +81,13 @@ impl Role for Slave {
 
     /// Serves masters until the stop flag (an endpoint that closes early leaves the
     /// station running until then, its loop holding the tool).
-    fn serve(
+    async fn serve(
         listener: Listener,
         exchange: Arc<Exchange>,
         shutdown: Shutdown,
-    ) -> impl Future<Output = anyhow::Result<()>> + Send + 'static {
-        async move {
-            network::run(listener, exchange, shutdown.clone()).await;
-            shutdown.wait().await;
-            Ok(())
-        }
+    ) -> anyhow::Result<()> {
+        network::run(listener, exchange, shutdown.clone()).await;
+        shutdown.wait().await;
+        Ok(())
     }
 }
