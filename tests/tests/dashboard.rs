@@ -298,7 +298,7 @@ impl Drop for Demo {
 fn start_demo(dir: &Path) -> (Demo, Value) {
     binary("slave-station", "slave-station");
     binary("master-station", "master-station");
-    binary("teleop-netem", "netem");
+    binary("teleop-netem-relay", "netem");
     let exe = binary("teleop-lab", "teleop-lab");
     let out = dir.join("out");
     let process = Process::start(

@@ -22,7 +22,7 @@ const WAIT: Duration = Duration::from_secs(300);
 fn demo_exe() -> PathBuf {
     binary("slave-station", "slave-station");
     binary("master-station", "master-station");
-    binary("teleop-netem", "netem");
+    binary("teleop-netem-relay", "netem");
     binary("teleop-lab", "teleop-lab")
 }
 

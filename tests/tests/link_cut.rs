@@ -91,7 +91,7 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     );
     let slave_addr = slave_addr.to_string();
     let netem = Process::start(
-        &binary("teleop-netem", "netem"),
+        &binary("teleop-netem-relay", "netem"),
         &[
             "--listen",
             "127.0.0.1:0",
