@@ -9,10 +9,10 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use crate::{Exchange, Ring, Tick};
-use std::sync::Arc;
-use teleop_api::publish::{add_wire, Feed, Publisher};
-use teleop_api::station::StationControl;
+use crate::api::{ApiCommands, ApiFeed};
+use crate::role::RoleApi;
+use crate::{Exchange, Tick};
+use teleop_api::publish::add_wire;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
     Status, WatchdogState,
@@ -21,43 +21,62 @@ use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
 use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
 
-/// Commands from HTTP, queued like console lines.
-pub struct ApiControl {
-    /// The console's ring.
-    pub commands: Arc<Ring<Command>>,
-}
+impl ApiCommands for Command {
+    const ESTOP: (Self, &'static str) = (
+        Command::EStop,
+        "e-stop latched on the master and sent to the slave",
+    );
+    const RESET: (Self, &'static str) = (
+        Command::Reset,
+        "e-stop cleared on the master and on the slave",
+    );
 
-impl ApiControl {
-    fn push(&self, c: Command) -> Result<(), ApiError> {
-        self.commands
-            .try_push(c)
-            .map_err(|_| ApiError::queue_full())
-    }
-}
-
-impl StationControl for ApiControl {
-    fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
-        self.push(Command::Mode(mode))?;
-        Ok(format!(
+    fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
+        let detail = format!(
             "the master asks the slave for {mode}; both switch at an agreed sequence point"
-        ))
+        );
+        Ok((Command::Mode(mode), detail))
+    }
+}
+
+impl RoleApi for LoopApi {
+    type File = MasterFile;
+
+    const ROLE: Role = Role::Master;
+
+    fn new(feed: ApiFeed, settings: &MasterFile) -> LoopApi {
+        LoopApi {
+            feed,
+            session_id: None,
+            base: WireCounters::default(),
+            last: WireCounters::default(),
+            stale: false,
+            watchdog_trips: 0,
+            limits_hit: 0,
+            updates: 0,
+            slave_force_n: None,
+            rtt_us: None,
+            offset_us: None,
+            stale_after_ms: settings.station.stale_after_ms,
+        }
     }
 
-    fn estop(&self) -> Result<String, ApiError> {
-        self.push(Command::EStop)?;
-        Ok("e-stop latched on the master and sent to the slave".into())
-    }
-
-    fn reset(&self) -> Result<String, ApiError> {
-        self.push(Command::Reset)?;
-        Ok("e-stop cleared on the master and on the slave".into())
+    /// An envelope received from the slave on the current session.
+    fn received(&mut self, now_us: u64, bytes: &[u8], _stream: bool) {
+        self.feed.publisher.received(now_us, bytes, self.offset_us);
+        if let Ok(env) = teleop_wire::decode(bytes) {
+            match env.body {
+                Message::ParameterUpdate(_) => self.updates += 1,
+                Message::ForceSample(f) => self.slave_force_n = Some(f.force_n),
+                _ => {}
+            }
+        }
     }
 }
 
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
-    publisher: Publisher,
-    session: u64,
+    feed: ApiFeed,
     session_id: Option<SessionId>,
     /// Counters of the sessions before this one (each session has a fresh core).
     base: WireCounters,
@@ -73,50 +92,14 @@ pub struct LoopApi {
 }
 
 impl LoopApi {
-    /// The publisher for this configuration, and the feed for the server.
-    pub fn new(settings: &MasterFile) -> (LoopApi, Feed) {
-        let cfg = &settings.station;
-        let initial = Status::initial(Role::Master, cfg.mode, cfg.rate_hz);
-        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
-        let api = LoopApi {
-            publisher,
-            session: 0,
-            session_id: None,
-            base: WireCounters::default(),
-            last: WireCounters::default(),
-            stale: false,
-            watchdog_trips: 0,
-            limits_hit: 0,
-            updates: 0,
-            slave_force_n: None,
-            rtt_us: None,
-            offset_us: None,
-            stale_after_ms: cfg.stale_after_ms,
-        };
-        (api, feed)
-    }
-
     /// A new session with a fresh core.
     pub fn new_session(&mut self, session: u64, id: SessionId) {
         self.base = add_wire(self.base, self.last);
         self.last = WireCounters::default();
-        self.session = session;
         self.session_id = Some(id);
         self.slave_force_n = None;
         self.offset_us = None;
-        self.publisher.new_session();
-    }
-
-    /// An envelope received from the slave on the current session.
-    pub fn received(&mut self, now_us: u64, bytes: &[u8]) {
-        self.publisher.received(now_us, bytes, self.offset_us);
-        if let Ok(env) = teleop_wire::decode(bytes) {
-            match env.body {
-                Message::ParameterUpdate(_) => self.updates += 1,
-                Message::ForceSample(f) => self.slave_force_n = Some(f.force_n),
-                _ => {}
-            }
-        }
+        self.feed.new_session(session);
     }
 
     /// Every tick, after the force was rendered: `requested_n` is what the core asked for
@@ -134,7 +117,7 @@ impl LoopApi {
         exchange: &Exchange,
     ) {
         let now = tick.due_us;
-        self.publisher.tick(now + tick.late_us, tick.skipped);
+        self.feed.publisher.tick(now + tick.late_us, tick.skipped);
         self.last = s.counters.wire;
         self.offset_us = s.clock_offset_us;
         if requested_n.is_some_and(|r| (r - felt_n).abs() > 1e-9) {
@@ -147,15 +130,15 @@ impl LoopApi {
         self.stale = stale;
         if s.rtt_us.is_some() && s.rtt_us != self.rtt_us {
             if let Some(rtt) = s.rtt_us {
-                self.publisher.observe_rtt(rtt as f64 / 1000.0);
+                self.feed.publisher.observe_rtt(rtt as f64 / 1000.0);
             }
         }
         self.rtt_us = s.rtt_us;
-        if !self.publisher.due(now) {
+        if !self.feed.publisher.due(now) {
             return;
         }
         let status = self.status(now, s, core, link_up, stylus_mm, felt_n, exchange);
-        self.publisher.publish(now, status);
+        self.feed.publisher.publish(now, status);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -194,7 +177,7 @@ impl LoopApi {
             version: teleop_api::VERSION.into(),
             uptime_s: now as f64 * 1e-6,
             session: SessionInfo {
-                number: self.session,
+                number: self.feed.session,
                 id: self.session_id.map(|id| format!("{:016x}", id.0)),
             },
             mode: ModeState {
@@ -206,7 +189,7 @@ impl LoopApi {
                 rtt_ms,
                 clock_offset_ms: s.clock_offset_us.map(|o| o as f64 / 1000.0),
                 loss_down: None,
-                loss_up: self.publisher.loss(),
+                loss_up: self.feed.publisher.loss(),
                 newest_age_ms: s.link_age_ms,
                 datagrams_sent: wire.sent,
                 datagrams_received: wire.received,
@@ -238,7 +221,7 @@ impl LoopApi {
                 limits_hit: self.limits_hit,
                 watchdog_trips: self.watchdog_trips,
             },
-            loop_timing: self.publisher.loop_status(),
+            loop_timing: self.feed.publisher.loop_status(),
             sample,
         }
     }

@@ -13,10 +13,10 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::{Exchange, Ring, Tick};
-use std::sync::Arc;
-use teleop_api::publish::{add_wire, Feed, Publisher};
-use teleop_api::station::StationControl;
+use crate::api::{ApiCommands, ApiFeed};
+use crate::role::RoleApi;
+use crate::{Exchange, Tick};
+use teleop_api::publish::add_wire;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
     Status, WatchdogState,
@@ -36,38 +36,21 @@ pub enum Command {
     Reset,
 }
 
-/// The ring's capacity: commands are rare; a full ring means the loop is stuck.
-pub const COMMAND_SLOTS: usize = 16;
+impl ApiCommands for Command {
+    const ESTOP: (Self, &'static str) = (
+        Command::EStop,
+        "e-stop latched on the slave (it holds) and sent to the master",
+    );
+    const RESET: (Self, &'static str) = (
+        Command::Reset,
+        "the slave's e-stop latch cleared; reset on the master to clear both",
+    );
 
-/// Commands from HTTP, queued for the loop.
-pub struct ApiControl {
-    /// The loop's command ring.
-    pub commands: Arc<Ring<Command>>,
-}
-
-impl ApiControl {
-    fn push(&self, c: Command) -> Result<(), ApiError> {
-        self.commands
-            .try_push(c)
-            .map_err(|_| ApiError::queue_full())
-    }
-}
-
-impl StationControl for ApiControl {
-    fn request_mode(&self, mode: Mode) -> Result<String, ApiError> {
+    /// The mode is the master's to choose: 409, saying to ask the master.
+    fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
         Err(ApiError::Conflict(format!(
             "the slave follows the mode the master chooses: POST /api/mode {{\"mode\":\"{mode}\"}} to the master-station instead"
         )))
-    }
-
-    fn estop(&self) -> Result<String, ApiError> {
-        self.push(Command::EStop)?;
-        Ok("e-stop latched on the slave (it holds) and sent to the master".into())
-    }
-
-    fn reset(&self) -> Result<String, ApiError> {
-        self.push(Command::Reset)?;
-        Ok("the slave's e-stop latch cleared; reset on the master to clear both".into())
     }
 }
 
@@ -80,51 +63,25 @@ fn add_limits(a: LimitHits, b: LimitHits) -> LimitHits {
     }
 }
 
-/// The loop's side: the publisher and what the status needs beyond the core's.
-pub struct LoopApi {
-    publisher: Publisher,
-    session: u64,
-    session_id: Option<u64>,
-    /// Counters of the sessions before this one (each session has a fresh core).
-    base: (WireCounters, LimitHits),
-    last: (WireCounters, LimitHits),
-    last_rx_us: Option<u64>,
-}
+impl RoleApi for LoopApi {
+    type File = SlaveFile;
 
-impl LoopApi {
-    /// The publisher for this configuration, and the feed for the server.
-    pub fn new(settings: &SlaveFile) -> (LoopApi, Feed) {
-        let cfg = &settings.station;
-        let initial = Status::initial(Role::Slave, cfg.mode, cfg.rate_hz);
-        let (publisher, feed) = Publisher::new(cfg.rate_hz, initial);
-        let api = LoopApi {
-            publisher,
-            session: 0,
+    const ROLE: Role = Role::Slave;
+
+    fn new(feed: ApiFeed, _settings: &SlaveFile) -> LoopApi {
+        LoopApi {
+            feed,
             session_id: None,
             base: Default::default(),
             last: Default::default(),
             last_rx_us: None,
-        };
-        (api, feed)
-    }
-
-    /// A new session with a fresh core.
-    pub fn new_session(&mut self, session: u64) {
-        self.base = (
-            add_wire(self.base.0, self.last.0),
-            add_limits(self.base.1, self.last.1),
-        );
-        self.last = Default::default();
-        self.session = session;
-        self.session_id = None;
-        self.last_rx_us = None;
-        self.publisher.new_session();
+        }
     }
 
     /// An envelope received from the master on the current session; `stream` when it came
     /// on the control stream (where the Hello with the session id travels).
-    pub fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool) {
-        self.publisher.received(now_us, bytes, None);
+    fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool) {
+        self.feed.publisher.received(now_us, bytes, None);
         self.last_rx_us = Some(now_us);
         if stream {
             if let Ok(env) = teleop_wire::decode(bytes) {
@@ -133,6 +90,30 @@ impl LoopApi {
                 }
             }
         }
+    }
+}
+
+/// The loop's side: the publisher and what the status needs beyond the core's.
+pub struct LoopApi {
+    feed: ApiFeed,
+    session_id: Option<u64>,
+    /// Counters of the sessions before this one (each session has a fresh core).
+    base: (WireCounters, LimitHits),
+    last: (WireCounters, LimitHits),
+    last_rx_us: Option<u64>,
+}
+
+impl LoopApi {
+    /// A new session with a fresh core.
+    pub fn new_session(&mut self, session: u64) {
+        self.base = (
+            add_wire(self.base.0, self.last.0),
+            add_limits(self.base.1, self.last.1),
+        );
+        self.last = Default::default();
+        self.session_id = None;
+        self.last_rx_us = None;
+        self.feed.new_session(session);
     }
 
     /// Every tick, after the sample and the actuation.
@@ -146,13 +127,13 @@ impl LoopApi {
         exchange: &Exchange,
     ) {
         let now = tick.due_us;
-        self.publisher.tick(now + tick.late_us, tick.skipped);
+        self.feed.publisher.tick(now + tick.late_us, tick.skipped);
         self.last = (s.counters.wire, s.limits);
-        if !self.publisher.due(now) {
+        if !self.feed.publisher.due(now) {
             return;
         }
         let status = self.status(now, s, core, link_up, sample, exchange);
-        self.publisher.publish(now, status);
+        self.feed.publisher.publish(now, status);
     }
 
     fn status(
@@ -187,7 +168,7 @@ impl LoopApi {
             version: teleop_api::VERSION.into(),
             uptime_s: t_s,
             session: SessionInfo {
-                number: self.session,
+                number: self.feed.session,
                 id: self.session_id.map(|id| format!("{id:016x}")),
             },
             mode: ModeState {
@@ -198,7 +179,7 @@ impl LoopApi {
                 connected: link_up && s.connected,
                 rtt_ms: None,
                 clock_offset_ms: None,
-                loss_down: self.publisher.loss(),
+                loss_down: self.feed.publisher.loss(),
                 loss_up: None,
                 newest_age_ms: self
                     .last_rx_us
@@ -233,7 +214,7 @@ impl LoopApi {
                 limits_hit: limits.force + limits.workspace + limits.speed,
                 watchdog_trips: limits.watchdog_trips,
             },
-            loop_timing: self.publisher.loop_status(),
+            loop_timing: self.feed.publisher.loop_status(),
             sample,
         }
     }

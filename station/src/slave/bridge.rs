@@ -9,73 +9,21 @@
 //! stale-link fade takes the force away. The newest target goes back to the controller as a
 //! `Command` packet every tick, from the first valid sample on.
 
-use crate::bridge::endpoint::{BridgeCounters, EndpointConfig};
-use crate::bridge::station::{positive, Device, SectionKeys, StationLink};
-use serde::{Deserialize, Serialize};
-use std::net::SocketAddr;
+use super::Slave;
+use crate::bridge::endpoint::BridgeCounters;
+use crate::bridge::section::{ForceMax, UdpDefaults};
+use crate::bridge::station::{Device, StationLink};
 use teleop_slave_core::core::SlaveSample;
-use teleop_wire::bridge::{Command, Kind, Limits, Payload};
-use teleop_wire::Bounds;
+use teleop_wire::bridge::{Command, Kind, Payload};
 
 /// `[devices.udp]`: the bridge to an external robot controller.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct UdpDeviceSection {
-    /// Where the station listens for `RobotState` packets (port 0: any free port, logged).
-    pub bind: SocketAddr,
-    /// The controller's address: the only source accepted, where `Command` packets go.
-    pub peer: SocketAddr,
-    /// Allow non-loopback addresses (the bridge is not authenticated).
-    pub allow_remote: bool,
-    /// No valid packet for longer than this: the controller counts as silent, ms.
-    pub timeout_ms: f64,
-    /// Accepted tool positions, `[min, max]` mm.
-    pub x_range_mm: [f64; 2],
-    /// Accepted tool speed, mm/s (symmetric).
-    pub v_max_mm_s: f64,
-    /// Accepted measured force, N (symmetric).
-    pub f_max_n: f64,
-}
+pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
 
-impl Default for UdpDeviceSection {
-    fn default() -> Self {
-        UdpDeviceSection {
-            bind: SocketAddr::from(([127, 0, 0, 1], 7092)),
-            peer: SocketAddr::from(([127, 0, 0, 1], 7093)),
-            allow_remote: false,
-            timeout_ms: 100.0,
-            x_range_mm: [-100.0, 100.0],
-            v_max_mm_s: 1000.0,
-            f_max_n: 100.0,
-        }
-    }
-}
-
-impl UdpDeviceSection {
-    fn keys(&self) -> SectionKeys {
-        SectionKeys {
-            endpoint: EndpointConfig {
-                bind: self.bind,
-                peer: self.peer,
-                allow_remote: self.allow_remote,
-                timeout_ms: self.timeout_ms,
-            },
-            x_range_mm: self.x_range_mm,
-            v_max_mm_s: self.v_max_mm_s,
-        }
-    }
-
-    /// The accepted ranges of `RobotState` fields.
-    pub fn limits(&self) -> Limits {
-        self.keys().limits(Bounds::symmetric(self.f_max_n, "N"))
-    }
-
-    /// Checks every value; the error names the key.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        self.keys().validate()?;
-        positive("f_max_n", self.f_max_n, "N")?;
-        Ok(())
-    }
+impl UdpDefaults for Slave {
+    const BIND_PORT: u16 = 7092;
+    const PEER_PORT: u16 = 7093;
+    const X_RANGE_MM: [f64; 2] = [-100.0, 100.0];
+    type Force = ForceMax;
 }
 
 /// The robot controller, for the bridge's log lines.
@@ -151,85 +99,26 @@ impl UdpRobot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::net::UdpSocket;
-    use std::time::{Duration, Instant};
-    use teleop_wire::bridge::{decode, encode, Packet, RobotState};
-
-    #[test]
-    fn the_device_flag_and_the_file_choose_the_bridge() {
-        use crate::slave::cli::Cli;
-        use clap::Parser;
-        use teleop_wire::bridge::DeviceKind;
-        let cli = Cli::parse_from(["slave-station", "--device", "udp"]);
-        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Udp);
-        let cli = Cli::parse_from(["slave-station"]);
-        assert_eq!(cli.settings().unwrap().devices.kind, DeviceKind::Sim);
-        assert!(Cli::try_parse_from(["slave-station", "--device", "usb"]).is_err());
-        let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
-        let file = super::super::config_file::SlaveFile::parse(text, "x.toml").unwrap();
-        assert_eq!(file.devices.kind, DeviceKind::Udp);
-        let e = file.validate().unwrap_err().to_string();
-        assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
-        let typo = "[devices.udp]\ntimeout = 5.0\n";
-        let e = super::super::config_file::SlaveFile::parse(typo, "x.toml").unwrap_err();
-        assert!(format!("{e:#}").contains("timeout"), "{e:#}");
-    }
-
-    #[test]
-    fn bad_sections_are_refused_by_key() {
-        UdpDeviceSection::default().validate().unwrap();
-        let e = |s: UdpDeviceSection| s.validate().unwrap_err().to_string();
-        let s = e(UdpDeviceSection {
-            bind: "0.0.0.0:7092".parse().unwrap(),
-            ..Default::default()
-        });
-        assert!(
-            s.starts_with("[devices.udp] bind = 0.0.0.0:7092: expected a loopback"),
-            "{s}"
-        );
-        assert!(e(UdpDeviceSection {
-            f_max_n: -1.0,
-            ..Default::default()
-        })
-        .contains("f_max_n = -1"));
-        assert!(e(UdpDeviceSection {
-            x_range_mm: [f64::NAN, 1.0],
-            ..Default::default()
-        })
-        .contains("x_range_mm"));
-    }
+    use crate::bridge::fake_device::{poll_until, FakeDevice};
+    use teleop_wire::bridge::RobotState;
 
     #[test]
     fn samples_skip_quiet_ticks_fail_when_silent_and_commands_repeat() {
-        let robot = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let section = UdpDeviceSection {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            peer: robot.local_addr().unwrap(),
-            ..Default::default()
-        };
+        let (robot, section) = FakeDevice::bind::<Slave>();
         let mut udp = UdpRobot::open(&section, 0).unwrap();
-        robot.connect(udp.link.local_addr().unwrap()).unwrap();
+        robot.connect(udp.link.local_addr().unwrap());
         assert_eq!(udp.sample(0), None, "nothing yet, within the timeout");
         let send = |seq, f_n| {
-            let p = Packet {
-                seq,
-                t_us: 0,
-                payload: Payload::RobotState(RobotState {
-                    x_mm: 2.0,
-                    v_mm_s: 0.5,
-                    f_n,
-                }),
+            let state = RobotState {
+                x_mm: 2.0,
+                v_mm_s: 0.5,
+                f_n,
             };
-            robot.send(&encode(&p)).unwrap();
+            robot.send(seq, Payload::RobotState(state));
         };
         send(1, 1e6); // beyond f_max_n: refused
         send(2, 1.5);
-        let deadline = Instant::now() + Duration::from_secs(5);
-        let mut s = udp.sample(5_000);
-        while s.is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(1));
-            s = udp.sample(5_000);
-        }
+        let s = poll_until(|| udp.sample(5_000), Option::is_some);
         assert_eq!(
             s,
             Some(SlaveSample {
@@ -244,13 +133,8 @@ mod tests {
         assert_eq!(udp.sample(105_000), None, "still within the timeout");
         let s = udp.sample(105_001).expect("silent: a failed sample");
         assert!(s.x_mm.is_nan() && s.force_n.is_nan());
-        robot
-            .set_read_timeout(Some(Duration::from_secs(5)))
-            .unwrap();
-        let mut buf = [0; 64];
         for t_us in [5_000, 10_000, 105_000] {
-            let n = robot.recv(&mut buf).unwrap();
-            let p = decode(&buf[..n], Kind::Command, &Limits::WIRE).unwrap();
+            let p = robot.recv(Kind::Command);
             assert_eq!(p.payload, Payload::Command(Command { x_cmd_mm: 2.25 }));
             assert_eq!(p.t_us, t_us);
         }

@@ -1,0 +1,214 @@
+//! What differs between the two stations, as the one runtime sees it: a [`Role`] (the
+//! master or the slave) names its file, flags, commands, recording, API and network, and
+//! its [`RoleLoop`] is its half of the control loop — the core and the devices.
+//!
+//! Everything else is written once: the command line (`cli`), the file's shared sections
+//! (`config_file`), the loop's skeleton (`control_loop`), the start-up and shut-down
+//! (`run`). The implementations are `master::Master` and `slave::Slave`.
+
+use crate::api::{ApiCommands, ApiFeed};
+use crate::config_file::StationFile;
+use crate::tap::Tap;
+use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, StationClock, Tick};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::Arc;
+use teleop_link::TlsIdentity;
+use teleop_record::{RecordSink, Recorder, Sample};
+use teleop_wire::Transmit;
+
+/// A role's own flags.
+pub trait RoleFlags: clap::Args + std::fmt::Debug {
+    /// The file they override.
+    type File: StationFile;
+    /// Applies them, and `--seed` (whose key is the role's), to `file`.
+    fn apply(&self, seed: Option<u64>, file: &mut Self::File);
+}
+
+/// The `--help` texts of a role's program.
+#[derive(Debug, Clone, Copy)]
+pub struct Help {
+    /// The first line.
+    pub about: &'static str,
+    /// The rest of the description, after the first line.
+    pub long_about: &'static str,
+    /// The examples after the flags.
+    pub examples: &'static str,
+    /// The help of the shared flags whose text names the role's keys, by id: `mode`,
+    /// `seed`, `device`.
+    pub flags: &'static [(&'static str, &'static str)],
+}
+
+/// One station role: the master or the slave.
+pub trait Role: Sized + 'static {
+    /// `master` or `slave`: log lines, thread names.
+    const NAME: &'static str;
+    /// The program, `master-station` or `slave-station`.
+    const PROGRAM: &'static str;
+    /// Which certificate the station presents.
+    const WIRE: teleop_wire::Role;
+    /// The loop, for log lines (`haptic loop`, `control loop`).
+    const LOOP_NAME: &'static str;
+    /// The loop thread's name.
+    const LOOP_THREAD: &'static str;
+    /// The documented default file (`--print-default-config`).
+    const DEFAULT_TOML: &'static str;
+    /// `--help`.
+    const HELP: Help;
+
+    /// The whole TOML file.
+    type File: StationFile;
+    /// The role's own flags.
+    type Flags: RoleFlags<File = Self::File>;
+    /// A command for the loop (from the console or the HTTP API).
+    type Command: ApiCommands;
+    /// One loop tick, as recorded.
+    type Sample: Sample;
+    /// The loop's side of the HTTP API.
+    type Api: RoleApi<File = Self::File> + Send + 'static;
+    /// The role's half of the loop.
+    type Loop: RoleLoop<Self>;
+    /// What the network side is given to run (a target to connect to, a bound listener).
+    type Network: Send + 'static;
+
+    /// Starts the recorder for `path` with the role's sample topic and manifest.
+    fn start_recording(
+        path: &Path,
+        settings: &Self::File,
+        clock: &StationClock,
+    ) -> anyhow::Result<(Recorder, RecordSink<Self::Sample>)>;
+
+    /// Starts what else queues commands (the master's stdin console).
+    fn start_console(commands: &Arc<Ring<Self::Command>>);
+
+    /// Prepares the network side in the station's runtime (the slave binds and says where).
+    fn open_network(
+        settings: &Self::File,
+        identity: TlsIdentity,
+        runtime: &tokio::runtime::Runtime,
+    ) -> anyhow::Result<Self::Network>;
+
+    /// Runs the network side until the stop flag; an error ends the station.
+    fn serve(
+        network: Self::Network,
+        exchange: Arc<Exchange>,
+        shutdown: Shutdown,
+    ) -> impl Future<Output = anyhow::Result<()>> + Send + 'static;
+}
+
+/// What one tick's publishing needs from the loop's skeleton.
+pub struct Publish<'a, R: Role> {
+    /// The tick.
+    pub tick: &'a Tick,
+    /// Whether the session's link is up.
+    pub link_up: bool,
+    /// Whether the control stream spoke this tick.
+    pub heard_stream: bool,
+    /// The exchange (its counters).
+    pub exchange: &'a Exchange,
+    /// The recording.
+    pub tap: &'a mut Tap<R::Sample>,
+    /// The HTTP API's side (absent with `--http off`).
+    pub api: Option<&'a mut R::Api>,
+}
+
+/// What a role's loop half is built from.
+pub struct LoopStart<'a, R: Role> {
+    /// The station's configuration.
+    pub settings: &'a R::File,
+    /// Station time when the loop starts, µs.
+    pub start_us: u64,
+    /// The loop period, µs.
+    pub period_us: u64,
+}
+
+/// A role's half of the loop: the core, the devices and what the role logs and publishes.
+/// The skeleton (`control_loop`) hands the received messages to the core and the
+/// API itself; it calls, per tick: the session events and the commands in order, then
+/// [`RoleLoop::step`], the core's transmits, [`RoleLoop::after_transmit`],
+/// [`RoleLoop::publish`], and now and then [`RoleLoop::log_status`].
+pub trait RoleLoop<R: Role>: Sized {
+    /// The sans-IO core.
+    type Core: SansIoCore;
+
+    /// Builds the core and the devices; logs that the loop runs.
+    fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;
+
+    /// The core of the current session.
+    fn core(&mut self) -> &mut Self::Core;
+
+    /// Session `session` is up with `peer`: the session lifecycle (`api`: the HTTP API's
+    /// side, to start its session too).
+    fn session_up(
+        &mut self,
+        now_us: u64,
+        session: u64,
+        peer: SocketAddr,
+        api: Option<&mut R::Api>,
+    ) -> anyhow::Result<()>;
+
+    /// The current session's link ended.
+    fn session_down(&mut self, session: u64, end: &SessionEnd);
+
+    /// A command from the console or the HTTP API.
+    fn handle_command(&mut self, now_us: u64, command: R::Command);
+
+    /// The devices and the core for this tick.
+    fn step(&mut self, now_us: u64, tick: &Tick);
+
+    /// What follows the transmits (the slave's actuation).
+    fn after_transmit(&mut self) {}
+
+    /// Records, publishes to the API and logs changes.
+    fn publish(&mut self, now_us: u64, p: Publish<'_, R>);
+
+    /// The status line.
+    fn log_status(&self, now_us: u64, session: u64, link_up: bool, period: &PeriodSummary);
+
+    /// The loop's last line.
+    fn stopped(&self, overruns: u64);
+}
+
+/// The calls both sans-IO cores take alike: encoded envelopes in, transmits out.
+pub trait SansIoCore {
+    /// A control-stream message.
+    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
+    /// A datagram.
+    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
+    /// The next message for the network.
+    fn poll_transmit(&mut self) -> Option<Transmit>;
+}
+
+macro_rules! sans_io_core {
+    ($($core:ty),*) => {$(
+        impl SansIoCore for $core {
+            fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
+                <$core>::handle_stream(self, now_us, bytes)
+            }
+            fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
+                <$core>::handle_datagram(self, now_us, bytes)
+            }
+            fn poll_transmit(&mut self) -> Option<Transmit> {
+                <$core>::poll_transmit(self)
+            }
+        }
+    )*};
+}
+sans_io_core!(
+    teleop_master_core::core::MasterCore,
+    teleop_slave_core::core::SlaveCore
+);
+
+/// The loop's side of a role's HTTP API.
+pub trait RoleApi: Sized {
+    /// The whole file.
+    type File;
+    /// Which station the status is of.
+    const ROLE: teleop_api::status::Role;
+    /// The loop's API side of this configuration around its `feed`.
+    fn new(feed: ApiFeed, settings: &Self::File) -> Self;
+    /// An envelope received on the current session; `stream` when it came on the control
+    /// stream.
+    fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool);
+}
