@@ -97,7 +97,7 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                 Inbound::Stream(_) => {}
                 Inbound::Down { session: s, end } if s == session => {
                     link_up = false;
-                    role.session_down(s, &end);
+                    role.session_down(now, s, &end);
                 }
                 Inbound::Down { .. } => {}
             }
@@ -116,6 +116,10 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
         }
 
         role.step(now, &tick);
+        if role.core().poll_timeout().is_some_and(|due| due <= now) {
+            role.core().handle_timeout(now);
+        }
+        role.core().log_events();
         while let Some(t) = role.core().poll_transmit() {
             if link_up {
                 tap.message(now, true, t.channel, &t.bytes);

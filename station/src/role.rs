@@ -135,11 +135,11 @@ pub trait RoleLoop<R: Role>: Sized {
     /// Builds the core and the devices; logs that the loop runs.
     fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;
 
-    /// The core of the current session.
+    /// The station's core: one for its whole life, across sessions.
     fn core(&mut self) -> &mut Self::Core;
 
-    /// Session `session` is up with `peer`: the session lifecycle (`api`: the HTTP API's
-    /// side, to start its session too).
+    /// Session `session` is up with `peer`: tell the core (`handle_connected`, which keeps
+    /// what must outlive a session) and the HTTP API's side (`api`).
     fn session_up(
         &mut self,
         now_us: u64,
@@ -148,8 +148,8 @@ pub trait RoleLoop<R: Role>: Sized {
         api: Option<&mut R::Api>,
     ) -> anyhow::Result<()>;
 
-    /// The current session's link ended.
-    fn session_down(&mut self, session: u64, end: &SessionEnd);
+    /// The current session's link ended: tell the core (`handle_disconnected`) and log it.
+    fn session_down(&mut self, now_us: u64, session: u64, end: &SessionEnd);
 
     /// A command from the console or the HTTP API.
     fn handle_command(&mut self, now_us: u64, command: R::Command);
@@ -178,6 +178,12 @@ pub trait SansIoCore {
     fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
     /// The next message for the network.
     fn poll_transmit(&mut self) -> Option<Transmit>;
+    /// When the core next wants [`SansIoCore::handle_timeout`], µs (None: nothing pending).
+    fn poll_timeout(&self) -> Option<u64>;
+    /// Time alone has passed: heartbeats, the watchdog, the fade, staleness.
+    fn handle_timeout(&mut self, now_us: u64);
+    /// Logs (at debug level) and forgets what happened inside the core since the last call.
+    fn log_events(&mut self);
 }
 
 macro_rules! sans_io_core {
@@ -191,6 +197,17 @@ macro_rules! sans_io_core {
             }
             fn poll_transmit(&mut self) -> Option<Transmit> {
                 <$core>::poll_transmit(self)
+            }
+            fn poll_timeout(&self) -> Option<u64> {
+                <$core>::poll_timeout(self)
+            }
+            fn handle_timeout(&mut self, now_us: u64) {
+                <$core>::handle_timeout(self, now_us)
+            }
+            fn log_events(&mut self) {
+                while let Some(event) = <$core>::poll_event(self) {
+                    tracing::debug!(?event, "core event");
+                }
             }
         }
     )*};

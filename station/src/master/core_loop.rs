@@ -34,12 +34,6 @@ pub struct MasterLoop {
     core: MasterCore,
     hand: Devices,
     period_s: f64,
-    /// The mode asked for last (console, API or start-up): a new session asks for it again.
-    mode: Mode,
-    /// Ask the slave for our mode after the new session's first tick (after its Hello).
-    announce_mode: bool,
-    /// The e-stop outlives a session: latched until reset, whatever the link does.
-    latched: Option<EStopReason>,
     ever_connected: bool,
     last: Rendered,
     watch: Watch,
@@ -57,7 +51,8 @@ impl RoleLoop<Master> for MasterLoop {
         } = start;
         let cfg = settings.station;
         let hand = Devices::new(&settings.operator, &settings.devices, start_us)?;
-        let core = MasterCore::new(cfg, session_id())?;
+        // One core for the station's life: sessions come and go through `handle_connected`.
+        let core = MasterCore::idle(cfg)?;
         info!(
             rate_hz = cfg.rate_hz,
             mode = %cfg.mode,
@@ -69,9 +64,6 @@ impl RoleLoop<Master> for MasterLoop {
             core,
             hand,
             period_s: period_us as f64 * 1e-6,
-            mode: cfg.mode,
-            announce_mode: false,
-            latched: None,
             ever_connected: false,
             last: Rendered {
                 sample: DeviceSample {
@@ -90,30 +82,32 @@ impl RoleLoop<Master> for MasterLoop {
         &mut self.core
     }
 
-    // SESSION LIFECYCLE (master): a new connection gets a new core with a new session id,
-    // asking for the mode last asked for; the latched e-stop is re-sent with it on the next
-    // tick (`step`). This moves into the core (`handle_connected`) once it has one.
+    // The session lifecycle is the core's: a new session keeps the force path (slew limiter,
+    // fade, rendered surface) and re-announces the requested mode and a latched e-stop.
     fn session_up(
         &mut self,
-        _now_us: u64,
+        now_us: u64,
         session: u64,
         peer: SocketAddr,
         api: Option<&mut LoopApi>,
     ) -> anyhow::Result<()> {
         self.ever_connected = true;
         let id = session_id();
-        let mode = self.mode;
-        self.core = MasterCore::new(MasterConfig { mode, ..self.cfg }, id)?;
+        self.core.handle_connected(now_us, id);
         if let Some(a) = api {
             a.new_session(session, id);
         }
-        self.announce_mode = true;
         self.watch = Watch::default();
+        let mode = self.core.requested_mode();
         info!(%peer, session, "connected to the slave: new session, {mode} mode");
+        if let Some(reason) = self.core.status(now_us).estop.map(EStopReason::from) {
+            warn!(%reason, "the e-stop is still latched: telling the slave");
+        }
         Ok(())
     }
 
-    fn session_down(&mut self, session: u64, end: &SessionEnd) {
+    fn session_down(&mut self, now_us: u64, session: u64, end: &SessionEnd) {
+        self.core.handle_disconnected(now_us);
         if *end != SessionEnd::Stopped {
             warn!(
                 session,
@@ -125,7 +119,6 @@ impl RoleLoop<Master> for MasterLoop {
     fn handle_command(&mut self, now_us: u64, command: Command) {
         match command {
             Command::Mode(m) => {
-                self.mode = m;
                 info!(mode = %m, "mode requested (console or HTTP API)");
                 self.core.request_mode(now_us, m);
             }
@@ -145,15 +138,6 @@ impl RoleLoop<Master> for MasterLoop {
         let sample = self.hand.read(now_us, dt_s, self.ever_connected);
         self.last.sample = sample;
         self.core.handle_device(now_us, sample);
-        // SESSION LIFECYCLE (master), continued: the new session's first tick.
-        if self.announce_mode {
-            self.announce_mode = false;
-            self.core.request_mode(now_us, self.mode);
-            if let Some(reason) = self.latched {
-                warn!(%reason, "the e-stop is still latched: telling the slave");
-                self.core.estop(now_us, reason);
-            }
-        }
         self.last.force = self.core.poll_force();
         if let Some(f) = self.last.force {
             self.last.felt_n = self.hand.render(f.rendered_n);
@@ -168,7 +152,6 @@ impl RoleLoop<Master> for MasterLoop {
             self.recorded
                 .tick(now_us, p.tap, &self.last, stale_after_ms, &status, heard);
         }
-        self.latched = status.estop.map(EStopReason::from);
         if let Some(a) = p.api {
             let requested_n = self.last.force.map(|f| f.rendered_n);
             a.tick(

@@ -18,7 +18,6 @@ use crate::{PeriodSummary, SessionEnd, Tick};
 use std::net::SocketAddr;
 use teleop_record::SlaveSample as SampleRecord;
 use teleop_record::{Entry, SafetyKind};
-use teleop_slave_core::config::SlaveConfig;
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
 use teleop_wire::{EStopReason, Mode, SessionId};
@@ -26,11 +25,8 @@ use tracing::{info, warn};
 
 /// The slave's core, world and bookkeeping.
 pub struct SlaveLoop {
-    cfg: SlaveConfig,
     core: SlaveCore,
     world: Devices,
-    /// The e-stop outlives a session: latched until a master resets it.
-    latched: Option<EStopReason>,
     /// The last sample the core was given.
     last: SlaveSample,
     watch: Watch,
@@ -47,13 +43,12 @@ impl RoleLoop<Slave> for SlaveLoop {
         let cfg = settings.station;
         let (env_name, env) = settings.environment.load()?;
         let world = Devices::new(&settings.devices, env, start_us)?;
-        let core = SlaveCore::new(cfg, SessionId(0))?;
+        // One core for the station's life: sessions come and go through `handle_connected`.
+        let core = SlaveCore::idle(cfg)?;
         info!(rate_hz = cfg.rate_hz, mode = %cfg.mode, env = %env_name, "control loop running");
         Ok(SlaveLoop {
-            cfg,
             core,
             world,
-            latched: None,
             last: SlaveSample::default(),
             watch: Watch::default(),
             recorded: Recorded::default(),
@@ -64,9 +59,8 @@ impl RoleLoop<Slave> for SlaveLoop {
         &mut self.core
     }
 
-    // SESSION LIFECYCLE (slave): a new connection gets a new core for its session; a
-    // latched e-stop is re-latched on it at once (and so told to the master). This moves
-    // into the core (`handle_connected`) once it has one.
+    // The session lifecycle is the core's: a new session keeps the filters, the estimate,
+    // the target and the e-stop latch (re-sent to the master), and the watchdog's clock.
     fn session_up(
         &mut self,
         now_us: u64,
@@ -74,20 +68,20 @@ impl RoleLoop<Slave> for SlaveLoop {
         peer: SocketAddr,
         api: Option<&mut LoopApi>,
     ) -> anyhow::Result<()> {
-        self.core = SlaveCore::new(self.cfg, SessionId(session))?;
+        self.core.handle_connected(now_us, SessionId(session));
         if let Some(a) = api {
             a.new_session(session);
         }
         self.watch = Watch::default();
         info!(%peer, session, "master connected: new session");
-        if let Some(reason) = self.latched {
+        if let Some(reason) = self.core.estop_reason() {
             warn!(%reason, "the e-stop is still latched: holding, telling the master");
-            self.core.estop(now_us, reason);
         }
         Ok(())
     }
 
-    fn session_down(&mut self, session: u64, end: &SessionEnd) {
+    fn session_down(&mut self, now_us: u64, session: u64, end: &SessionEnd) {
+        self.core.handle_disconnected(now_us);
         match end {
             SessionEnd::PeerClosed | SessionEnd::Stopped => info!(
                 session,
@@ -133,7 +127,6 @@ impl RoleLoop<Slave> for SlaveLoop {
             self.recorded
                 .tick(now_us, p.tap, &self.last, surface_mm, &status);
         }
-        self.latched = status.estop.map(EStopReason::from);
         if let Some(a) = p.api {
             a.tick(
                 p.tick, &status, &self.core, p.link_up, &self.last, p.exchange,
