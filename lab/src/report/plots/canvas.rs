@@ -238,6 +238,78 @@ pub const MASTER_COLOR: RGBColor = RGBColor(31, 119, 180);
 /// The slave's colour.
 pub const SLAVE_COLOR: RGBColor = RGBColor(214, 39, 40);
 
+/// A chart with f64 axes, as [`framed_chart`] and [`panel_chart`] build it.
+pub type Chart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The mesh every chart draws: tick labels from the ranges, light and bold grid lines.
+fn draw_mesh(
+    chart: &mut Chart<'_, '_>,
+    xr: &Range<f64>,
+    yr: &Range<f64>,
+    x_desc: Option<&str>,
+    y_desc: &str,
+    y_labels: Option<usize>,
+) -> DrawResult {
+    let xf = tick_formatter(xr);
+    let yf = tick_formatter(yr);
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(y_desc)
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
+        .label_style(label_style())
+        .axis_desc_style(desc_style())
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(210, 210, 210));
+    if let Some(n) = y_labels {
+        mesh.y_labels(n);
+    }
+    if let Some(d) = x_desc {
+        mesh.x_desc(d);
+    }
+    mesh.draw()?;
+    Ok(())
+}
+
+/// A full-size chart on `plot`: caption, margins, label areas and the mesh, drawn.
+pub fn framed_chart<'a, 'b>(
+    plot: &'a Area<'b>,
+    title: &str,
+    (xr, yr): (&Range<f64>, &Range<f64>),
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<Chart<'a, 'b>, Box<dyn Error>> {
+    let mut chart = ChartBuilder::on(plot)
+        .caption(title, caption_style())
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(xr.clone(), yr.clone())?;
+    draw_mesh(&mut chart, xr, yr, Some(x_desc), y_desc, None)?;
+    Ok(chart)
+}
+
+/// One panel of a stack of time plots sharing the x axis: only the `last` panel describes
+/// time and has room for its labels.
+pub fn panel_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    (xr, yr): (&Range<f64>, &Range<f64>),
+    y_desc: &str,
+    last: bool,
+) -> Result<Chart<'a, 'b>, Box<dyn Error>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(12)
+        .margin_right(24)
+        .margin_top(8)
+        .margin_bottom(4)
+        .x_label_area_size(if last { 50 } else { 28 })
+        .y_label_area_size(90)
+        .build_cartesian_2d(xr.clone(), yr.clone())?;
+    let x_desc = last.then_some("time t (s)");
+    draw_mesh(&mut chart, xr, yr, x_desc, y_desc, Some(5))?;
+    Ok(chart)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -313,76 +385,4 @@ mod tests {
         }
         assert_eq!(mode_color("other"), mode_color("other"));
     }
-}
-
-/// A chart with f64 axes, as [`framed_chart`] and [`panel_chart`] build it.
-pub type Chart<'a, 'b> =
-    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-
-/// The mesh every chart draws: tick labels from the ranges, light and bold grid lines.
-fn draw_mesh(
-    chart: &mut Chart<'_, '_>,
-    xr: &Range<f64>,
-    yr: &Range<f64>,
-    x_desc: Option<&str>,
-    y_desc: &str,
-    y_labels: Option<usize>,
-) -> DrawResult {
-    let xf = tick_formatter(xr);
-    let yf = tick_formatter(yr);
-    let mut mesh = chart.configure_mesh();
-    mesh.y_desc(y_desc)
-        .x_label_formatter(&xf)
-        .y_label_formatter(&yf)
-        .label_style(label_style())
-        .axis_desc_style(desc_style())
-        .light_line_style(RGBColor(238, 238, 238))
-        .bold_line_style(RGBColor(210, 210, 210));
-    if let Some(n) = y_labels {
-        mesh.y_labels(n);
-    }
-    if let Some(d) = x_desc {
-        mesh.x_desc(d);
-    }
-    mesh.draw()?;
-    Ok(())
-}
-
-/// A full-size chart on `plot`: caption, margins, label areas and the mesh, drawn.
-pub fn framed_chart<'a, 'b>(
-    plot: &'a Area<'b>,
-    title: &str,
-    (xr, yr): (&Range<f64>, &Range<f64>),
-    x_desc: &str,
-    y_desc: &str,
-) -> Result<Chart<'a, 'b>, Box<dyn Error>> {
-    let mut chart = ChartBuilder::on(plot)
-        .caption(title, caption_style())
-        .margin(12)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(xr.clone(), yr.clone())?;
-    draw_mesh(&mut chart, xr, yr, Some(x_desc), y_desc, None)?;
-    Ok(chart)
-}
-
-/// One panel of a stack of time plots sharing the x axis: only the `last` panel describes
-/// time and has room for its labels.
-pub fn panel_chart<'a, 'b>(
-    area: &'a Area<'b>,
-    (xr, yr): (&Range<f64>, &Range<f64>),
-    y_desc: &str,
-    last: bool,
-) -> Result<Chart<'a, 'b>, Box<dyn Error>> {
-    let mut chart = ChartBuilder::on(area)
-        .margin_left(12)
-        .margin_right(24)
-        .margin_top(8)
-        .margin_bottom(4)
-        .x_label_area_size(if last { 50 } else { 28 })
-        .y_label_area_size(90)
-        .build_cartesian_2d(xr.clone(), yr.clone())?;
-    let x_desc = last.then_some("time t (s)");
-    draw_mesh(&mut chart, xr, yr, x_desc, y_desc, Some(5))?;
-    Ok(chart)
 }
