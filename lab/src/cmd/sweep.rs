@@ -4,7 +4,7 @@ use crate::cli::SweepArgs;
 use crate::report::{sort_trials, write_sweep_outputs};
 use crate::run::run_trial;
 use crate::summary::TrialSummary;
-use crate::sweep::figures::{detail_series, DetailSeries};
+use crate::sweep::figures::DetailSeries;
 use crate::sweep::plan::{Arm, TrialSpec};
 use crate::sweep::pool::run_parallel;
 use crate::sweep::settings::{Manifest, FORMAT};
@@ -39,17 +39,10 @@ fn run_trials(
     let done = run_parallel(trials, sweep.jobs, |(spec, cfg)| {
         progress.set_message(sweep.plan.label(spec));
         let (out, summary) = run_trial(cfg)?;
-        let detail = sweep.plan.is_detail_trial(spec).then(|| {
-            detail_series(
-                &sweep.plan.envs[spec.env],
-                sweep.env_stem(spec.env),
-                sweep.settings.envs[spec.env].switches,
-                spec.mode,
-                spec.delay_ms,
-                spec.seed,
-                &out,
-            )
-        });
+        let detail = sweep
+            .plan
+            .is_detail_trial(spec)
+            .then(|| sweep.detail_series(spec, &out));
         progress.inc();
         Ok(Done {
             arm: spec.arm,

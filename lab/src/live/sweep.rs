@@ -25,7 +25,6 @@ use crate::live::demo::stack::{certificates, stop_flag};
 use crate::live::run_live_trial;
 use crate::report::{sort_trials, write_results, write_sweep_outputs, RESULTS_FILE};
 use crate::summary::TrialSummary;
-use crate::sweep::figures::detail_series;
 use crate::sweep::plan::Arm;
 use crate::sweep::settings::{Manifest, FORMAT};
 use crate::sweep::setup::{write_prelude, Sweep};
@@ -157,15 +156,7 @@ pub fn main(args: &SweepArgs, sweep: &Sweep) -> anyhow::Result<()> {
             s.wall_ms / 1000.0
         );
         if sweep.plan.is_detail_trial(spec) {
-            details.push(detail_series(
-                &sweep.plan.envs[spec.env],
-                sweep.env_stem(spec.env),
-                sweep.settings.envs[spec.env].switches,
-                spec.mode,
-                spec.delay_ms,
-                spec.seed,
-                &t.records.output,
-            ));
+            details.push(sweep.detail_series(spec, &t.records.output));
         }
         windows.push((t.summary.clone(), t.same_window));
         rows.push(t.summary);

@@ -2,13 +2,13 @@
 //! configuration of each trial), shared by the virtual-time sweep and `sweep --live`, and the
 //! preparation of a sweep directory for its report ([`write_prelude`]).
 
-use super::figures::{write_detail, DetailSeries};
+use super::figures::{detail_series, write_detail, DetailSeries};
 use super::plan::{parse_delays, parse_list, parse_modes, seed_range, Arm, Plan, Shard, TrialSpec};
 use super::settings::{EnvInfo, Manifest, SweepSettings};
 use super::{clear_old_outputs, report_err};
 use crate::cli::{SweepArgs, TrialArgs};
 use crate::run::trial_config;
-use crate::trial::TrialConfig;
+use crate::trial::{TrialConfig, TrialOutput};
 use crate::InputError;
 use anyhow::Context;
 use clap::ValueEnum;
@@ -46,6 +46,19 @@ fn env_kind(env: &Environment) -> &'static str {
 }
 
 impl Sweep {
+    /// The time series of the detail figures for trial `spec`'s output.
+    pub fn detail_series(&self, spec: &TrialSpec, out: &TrialOutput) -> DetailSeries {
+        detail_series(
+            &self.plan.envs[spec.env],
+            self.env_stem(spec.env),
+            self.settings.envs[spec.env].switches,
+            spec.mode,
+            spec.delay_ms,
+            spec.seed,
+            out,
+        )
+    }
+
     /// Checks every argument; nothing is run or written.
     pub fn from_args(args: &SweepArgs) -> Result<Sweep, InputError> {
         let modes = parse_modes("--modes", &args.modes)?;
