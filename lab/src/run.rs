@@ -52,33 +52,32 @@ pub fn trial_config(
     )?;
     check_arg(
         "--jitter-ms",
-        t.jitter_ms,
-        t.jitter_ms >= 0.0,
+        t.conditions.jitter_ms,
+        t.conditions.jitter_ms >= 0.0,
         "a jitter >= 0 ms",
     )?;
     check_arg(
         "--loss",
-        t.loss,
-        (0.0..1.0).contains(&t.loss),
+        t.conditions.loss,
+        (0.0..1.0).contains(&t.conditions.loss),
         "a probability in [0, 1)",
     )?;
     check_arg(
         "--duration-s",
-        t.duration_s,
-        t.duration_s > 0.0 && t.duration_s <= 3600.0,
+        t.conditions.duration_s,
+        t.conditions.duration_s > 0.0 && t.conditions.duration_s <= 3600.0,
         "a duration in (0, 3600] s",
     )?;
     let env = EnvChoice::load(&t.env)
         .map_err(|e| InputError::whole("--env", format!("`{}`", t.env), e))?;
-    let uplink: Uplink = t
-        .uplink
-        .parse()
-        .map_err(|e: String| InputError::whole("--uplink", format!("`{}`", t.uplink), e))?;
-    let mut cfg =
-        TrialConfig::new(mode, delay_ms, env, t.operator.into(), seed).with_uplink(uplink);
-    cfg.jitter_ms = t.jitter_ms;
-    cfg.loss = t.loss;
-    cfg.duration_s = t.duration_s;
+    let uplink: Uplink = t.conditions.uplink.parse().map_err(|e: String| {
+        InputError::whole("--uplink", format!("`{}`", t.conditions.uplink), e)
+    })?;
+    let mut cfg = TrialConfig::new(mode, delay_ms, env, t.conditions.operator.into(), seed)
+        .with_uplink(uplink);
+    cfg.jitter_ms = t.conditions.jitter_ms;
+    cfg.loss = t.conditions.loss;
+    cfg.duration_s = t.conditions.duration_s;
     cfg.slave
         .validate()
         .map_err(|e| InputError::whole("--uplink", e.value.to_string(), e.expected))?;

@@ -382,7 +382,16 @@ pub struct TrialArgs {
     /// The environment: a preset (foam, tissue, foam-to-tissue) or a TOML file.
     #[arg(long, value_name = "NAME|FILE.toml", default_value = "foam")]
     pub env: String,
-    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory.
+    /// The operator, the trial's length, the network's jitter and loss, the uplink policy.
+    #[command(flatten)]
+    pub conditions: Conditions,
+}
+
+/// The conditions of a trial besides its environment, mode, delay and seed (`run` and `sweep`).
+#[derive(Debug, Args, Clone)]
+pub struct Conditions {
+    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory. The
+    /// RMSE targets are defined for palpation.
     #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
     pub operator: OperatorArg,
     /// Length of each trial, s.
@@ -464,22 +473,9 @@ pub struct SweepArgs {
     /// `tissue` is pure Hunt-Crossley (its own RMSE target).
     #[arg(long, value_name = "LIST", default_value = "foam")]
     pub env: String,
-    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory. The
-    /// RMSE targets are defined for palpation.
-    #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
-    pub operator: OperatorArg,
-    /// Length of each trial, s.
-    #[arg(long, value_name = "S", default_value_t = 60.0)]
-    pub duration_s: f64,
-    /// Jitter (normal σ) added to the delay in each direction, ms.
-    #[arg(long, value_name = "MS", default_value_t = 0.0)]
-    pub jitter_ms: f64,
-    /// Datagram loss probability in each direction (0–1).
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
-    pub loss: f64,
-    /// How the slave sends parameters: `every` sample (200 Hz) or `deadband:R[:MAX_MS]`.
-    #[arg(long, value_name = "POLICY", default_value = "every")]
-    pub uplink: String,
+    /// The operator, each trial's length, the network's jitter and loss, the uplink policy.
+    #[command(flatten)]
+    pub conditions: Conditions,
     /// Also run the hc trials with this deadband uplink (`deadband:R[:MAX_MS]`, R a fraction
     /// such as 0.05) into DIR/uplink/, and judge it against --uplink every in the targets
     /// (≥ 90 % fewer packets at ≤ 10 % higher prediction RMSE).

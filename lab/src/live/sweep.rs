@@ -47,10 +47,10 @@ pub fn check_live_args(args: &SweepArgs) -> Result<(), InputError> {
              policy; run the comparison in virtual time)",
         ));
     }
-    if args.uplink != "every" {
+    if args.conditions.uplink != "every" {
         return Err(InputError::whole(
             "--uplink",
-            format!("`{}` with --live", args.uplink),
+            format!("`{}` with --live", args.conditions.uplink),
             "`every` with --live (the stations send every sample; they have no option for \
              another policy)",
         ));

@@ -94,11 +94,7 @@ impl Sweep {
         }
         let template = TrialArgs {
             env: String::new(),
-            operator: args.operator,
-            duration_s: args.duration_s,
-            jitter_ms: args.jitter_ms,
-            loss: args.loss,
-            uplink: args.uplink.clone(),
+            conditions: args.conditions.clone(),
         };
         let first_mode = modes[0];
         let (d0, s0) = (delays[0], seeds[0]);
@@ -111,10 +107,8 @@ impl Sweep {
             };
             let cfg = trial_config(&t, first_mode, d0, s0)?;
             if let Some(c) = &args.compare_uplink {
-                let t = TrialArgs {
-                    uplink: c.clone(),
-                    ..t.clone()
-                };
+                let mut t = t.clone();
+                t.conditions.uplink = c.clone();
                 trial_config(&t, teleop_wire::Mode::Hc, d0, s0).map_err(|mut e| {
                     if e.source == "--uplink" {
                         e.source = "--compare-uplink".to_string();
@@ -150,13 +144,14 @@ impl Sweep {
             seeds: args.seeds,
             seed_base: args.seed_base,
             operator: args
+                .conditions
                 .operator
                 .to_possible_value()
                 .map_or_else(String::new, |v| v.get_name().to_string()),
-            duration_s: args.duration_s,
-            jitter_ms: args.jitter_ms,
-            loss: args.loss,
-            uplink: args.uplink.clone(),
+            duration_s: args.conditions.duration_s,
+            jitter_ms: args.conditions.jitter_ms,
+            loss: args.conditions.loss,
+            uplink: args.conditions.uplink.clone(),
             compare_uplink: args.compare_uplink.clone(),
         };
         Ok(Sweep {
@@ -177,7 +172,7 @@ impl Sweep {
             ..self.trial.clone()
         };
         if t.arm == Arm::Compare {
-            args.uplink = self
+            args.conditions.uplink = self
                 .settings
                 .compare_uplink
                 .clone()
