@@ -25,10 +25,9 @@
 //! slew-limit, and — in kv, hc, wave and auto — pass through the passivity controller.
 
 use crate::config::MasterConfig;
-use crate::event::{EStopOrigin, MasterEvent};
+use crate::event::MasterEvent;
 use crate::surface::RenderedSurface;
 use serde::Serialize;
-use std::collections::VecDeque;
 use teleop_control::contact::{ContactConfig, ContactDetector};
 use teleop_control::filter::Butterworth1;
 use teleop_control::model::Params;
@@ -39,9 +38,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat,
-    Hello, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, SessionId,
-    WaveDirection, WaveVariable, Wire, WireCounters, PROTOCOL_VERSION, TOOL_AXIS,
+    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, EventQueue,
+    ForceSample, Heartbeat, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Received,
+    Role, Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -122,14 +121,12 @@ pub struct MasterStatus {
 #[derive(Debug, Clone)]
 pub struct MasterCore {
     cfg: MasterConfig,
-    session: SessionId,
+    session: Session,
     dt_s: f64,
-    wire: Wire,
     force: Option<MasterForce>,
     counters: MasterCounters,
     ticks: u64,
     hello_sent: bool,
-    connected: bool,
     last_heartbeat_us: Option<u64>,
     clock: Option<ClockSample>,
     // Modes.
@@ -161,16 +158,10 @@ pub struct MasterCore {
     estop: Option<EStopReason>,
     // Time and lifecycle.
     fade_at_us: Option<u64>,
-    linked: bool,
     ever_heard: bool,
     stale: bool,
-    events: VecDeque<MasterEvent>,
-    events_dropped: u64,
+    events: EventQueue<MasterEvent>,
 }
-
-/// Events kept for the shell before the oldest are dropped (a shell that never drains them,
-/// like the lab's trials, stays bounded).
-const EVENTS_MAX: usize = 1024;
 
 impl MasterCore {
     /// A core for one session, after validating `cfg`.
@@ -191,13 +182,11 @@ impl MasterCore {
             requested: cfg.mode,
             active: cfg.mode,
             cfg,
-            session,
-            wire: Wire::default(),
+            session: Session::live(session),
             force: None,
             counters: MasterCounters::default(),
             ticks: 0,
             hello_sent: false,
-            connected: false,
             last_heartbeat_us: None,
             clock: None,
             awaiting_ack: None,
@@ -217,11 +206,9 @@ impl MasterCore {
             last_x_mm: None,
             estop: None,
             fade_at_us: None,
-            linked: true,
             ever_heard: false,
             stale: false,
-            events: VecDeque::new(),
-            events_dropped: 0,
+            events: EventQueue::default(),
         })
     }
 
@@ -229,7 +216,7 @@ impl MasterCore {
     /// The rendering runs all the same (the force stays faded out until the slave is heard).
     pub fn idle(cfg: MasterConfig) -> Result<Self, ConfigError> {
         let mut core = Self::new(cfg, SessionId(0))?;
-        core.linked = false;
+        core.session = Session::idle();
         Ok(core)
     }
 
@@ -240,15 +227,12 @@ impl MasterCore {
     /// re-announces the requested mode and a latched e-stop. The force path is kept: the fade
     /// and the slew limiter carry on from where they are, so the force never jumps.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
-        self.session = session;
-        self.wire = Wire::default();
-        self.linked = true;
-        self.connected = false;
+        self.session.connect(session);
         self.clock = None;
         self.last_heartbeat_us = None;
         self.awaiting_ack = None;
         self.pending_render = None;
-        self.event(MasterEvent::Connected { session });
+        self.events.push(MasterEvent::Connected { session });
         self.send_hello(now_us);
         self.request_mode(now_us, self.requested);
         if let Some(reason) = self.estop {
@@ -260,22 +244,18 @@ impl MasterCore {
     /// [`MasterCore::handle_connected`]. Everything else carries on in time: the link goes
     /// stale and the force fades out.
     pub fn handle_disconnected(&mut self, _now_us: u64) {
-        if !self.linked {
-            return;
+        if self.session.disconnect() {
+            self.events.push(MasterEvent::Disconnected);
         }
-        self.linked = false;
-        self.connected = false;
-        while self.wire.poll_transmit().is_some() {}
-        self.event(MasterEvent::Disconnected);
     }
 
     /// Time passes: the Hello and the heartbeats when due, the fade, the stale-link
     /// detection. Idempotent at one `now_us`; [`MasterCore::handle_device`] runs it first.
     pub fn handle_timeout(&mut self, now_us: u64) {
-        if self.linked && !self.hello_sent {
+        if self.session.linked() && !self.hello_sent {
             self.send_hello(now_us);
         }
-        if self.linked
+        if self.session.linked()
             && self
                 .last_heartbeat_us
                 .is_none_or(|t| now_us.saturating_sub(t) as f64 >= self.cfg.heartbeat_ms * 1000.0)
@@ -294,7 +274,7 @@ impl MasterCore {
         let stale = self.ever_heard && self.silent(now_us);
         if stale != self.stale {
             self.stale = stale;
-            self.event(if stale {
+            self.events.push(if stale {
                 MasterEvent::LinkStale {
                     link_age_ms: self
                         .last_upstream_us
@@ -308,15 +288,7 @@ impl MasterCore {
 
     fn send_hello(&mut self, now_us: u64) {
         self.hello_sent = true;
-        self.send(
-            now_us,
-            Channel::Stream,
-            Message::Hello(Hello {
-                protocol_version: PROTOCOL_VERSION,
-                session_id: self.session,
-                role: Role::Master,
-            }),
-        );
+        self.session.send_hello(now_us, Role::Master);
     }
 
     /// The slave is silent: no real-time message for `stale_after_ms` (or none yet).
@@ -371,14 +343,6 @@ impl MasterCore {
         }
     }
 
-    fn event(&mut self, e: MasterEvent) {
-        if self.events.len() >= EVENTS_MAX {
-            self.events.pop_front();
-            self.events_dropped += 1;
-        }
-        self.events.push_back(e);
-    }
-
     // ---- inputs -------------------------------------------------------------------------
 
     /// A datagram from the slave: decoded, validated, newest-wins; invalid ones counted and dropped.
@@ -392,13 +356,13 @@ impl MasterCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        let invalid = self.wire.counters().invalid;
-        let Some(env) = self.wire.receive(bytes, channel) else {
-            let now = self.wire.counters().invalid;
-            if now > invalid {
-                self.event(MasterEvent::Refused { invalid: now });
+        let env = match self.session.receive(bytes, channel) {
+            Received::Envelope(env) => env,
+            Received::Refused { invalid } => {
+                self.events.push(MasterEvent::Refused { invalid });
+                return;
             }
-            return;
+            Received::Stale => return,
         };
         let realtime = matches!(
             env.body,
@@ -411,7 +375,7 @@ impl MasterCore {
                     self.pending_render = None;
                     if mode != self.active {
                         self.crossfade = Some((self.active, now_us));
-                        self.event(MasterEvent::ModeChanged {
+                        self.events.push(MasterEvent::ModeChanged {
                             from: self.active,
                             to: mode,
                         });
@@ -430,16 +394,16 @@ impl MasterCore {
                 self.wave_v = Some(w.value)
             }
             Message::Hello(h) if h.role == Role::Slave => {
-                self.connected = true;
+                self.session.peer_hello();
                 self.ever_heard = true;
-                self.event(MasterEvent::PeerHello);
+                self.events.push(MasterEvent::PeerHello);
             }
             Message::ModeAck(a) => {
                 if self.awaiting_ack == Some(a.mode) {
                     self.awaiting_ack = None;
                 }
                 self.pending_render = Some((a.mode, a.at_seq));
-                self.event(MasterEvent::ModeAcknowledged {
+                self.events.push(MasterEvent::ModeAcknowledged {
                     mode: a.mode,
                     at_seq: a.at_seq,
                 });
@@ -447,7 +411,7 @@ impl MasterCore {
             Message::EStop(e) => {
                 if self.estop.is_none() {
                     self.estop = Some(e.reason);
-                    self.event(MasterEvent::EStopLatched {
+                    self.events.push(MasterEvent::EStopLatched {
                         reason: e.reason,
                         origin: EStopOrigin::Peer,
                     });
@@ -456,7 +420,7 @@ impl MasterCore {
             Message::Heartbeat(hb) => {
                 if let Some(c) = hb.clock_sample(now_us) {
                     self.clock = Some(c);
-                    self.event(MasterEvent::Clock(c));
+                    self.events.push(MasterEvent::Clock(c));
                 }
             }
             _ => self.counters.unexpected += 1,
@@ -469,8 +433,8 @@ impl MasterCore {
     pub fn request_mode(&mut self, now_us: u64, mode: Mode) {
         self.requested = mode;
         self.awaiting_ack = Some(mode);
-        self.event(MasterEvent::ModeRequested { mode });
-        let at_seq = self.wire.next_seq() + 1;
+        self.events.push(MasterEvent::ModeRequested { mode });
+        let at_seq = self.session.wire().next_seq() + 1;
         self.send(
             now_us,
             Channel::Stream,
@@ -482,7 +446,7 @@ impl MasterCore {
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
         if self.estop.is_none() {
             self.estop = Some(reason);
-            self.event(MasterEvent::EStopLatched {
+            self.events.push(MasterEvent::EStopLatched {
                 reason,
                 origin: EStopOrigin::Local,
             });
@@ -493,7 +457,7 @@ impl MasterCore {
     /// Clears the e-stop on both sides.
     pub fn reset(&mut self, now_us: u64) {
         if self.estop.take().is_some() {
-            self.event(MasterEvent::EStopReset);
+            self.events.push(MasterEvent::EStopReset);
         }
         self.send(now_us, Channel::Stream, Message::Reset);
     }
@@ -758,16 +722,14 @@ impl MasterCore {
 
     /// Queues `body`; without a session it has nowhere to go and is dropped.
     fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        if self.linked {
-            self.wire.send(now_us, channel, body);
-        }
+        self.session.send(now_us, channel, body);
     }
 
     // ---- outputs ------------------------------------------------------------------------
 
     /// The next message to send, if any.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.wire.poll_transmit()
+        self.session.poll_transmit()
     }
 
     /// This tick's device force.
@@ -777,12 +739,12 @@ impl MasterCore {
 
     /// The next event, oldest first.
     pub fn poll_event(&mut self) -> Option<MasterEvent> {
-        self.events.pop_front()
+        self.events.pop()
     }
 
     /// Events dropped because the shell did not drain them (more than 1024 pending).
     pub fn events_dropped(&self) -> u64 {
-        self.events_dropped
+        self.events.dropped()
     }
 
     /// When [`MasterCore::handle_timeout`] next has something to do (µs; a time already past
@@ -791,8 +753,8 @@ impl MasterCore {
     /// are not timeouts: the shell runs them on its own clock.
     pub fn poll_timeout(&self) -> Option<u64> {
         let dt_us = (self.dt_s * 1e6).round() as u64;
-        let hello = (self.linked && !self.hello_sent).then_some(0);
-        let heartbeat = self.linked.then(|| {
+        let hello = (self.session.linked() && !self.hello_sent).then_some(0);
+        let heartbeat = self.session.linked().then(|| {
             self.last_heartbeat_us
                 .map_or(0, |t| t + (self.cfg.heartbeat_ms * 1000.0).ceil() as u64)
         });
@@ -820,7 +782,7 @@ impl MasterCore {
     /// The core's counters, with the wire's merged in.
     fn counters_now(&self) -> MasterCounters {
         MasterCounters {
-            wire: self.wire.counters(),
+            wire: self.session.wire().counters(),
             ..self.counters
         }
     }
@@ -835,7 +797,7 @@ impl MasterCore {
         MasterStatus {
             requested_mode: self.requested,
             active_mode: self.active,
-            connected: self.connected,
+            connected: self.session.connected(),
             link_age_ms: self
                 .last_upstream_us
                 .map(|t| now_us.saturating_sub(t) as f64 / 1000.0),
@@ -879,18 +841,18 @@ impl MasterCore {
 
     /// The current session.
     pub fn session(&self) -> SessionId {
-        self.session
+        self.session.id()
     }
 
     /// Whether a session is up (always, for a core from [`MasterCore::new`] until
     /// [`MasterCore::handle_disconnected`]).
     pub fn linked(&self) -> bool {
-        self.linked
+        self.session.linked()
     }
 
     /// The last decode error, for logs.
     pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.wire.last_error()
+        self.session.last_decode_error()
     }
 
     /// The configuration.

@@ -2,16 +2,8 @@
 //! it never has to diff status snapshots to find them. Drained with
 //! [`MasterCore::poll_event`](crate::MasterCore::poll_event), oldest first.
 
+pub use teleop_wire::EStopOrigin;
 use teleop_wire::{ClockSample, EStopReason, Mode, SessionId};
-
-/// Who latched an e-stop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EStopOrigin {
-    /// This station ([`MasterCore::estop`](crate::MasterCore::estop): console, HTTP, device).
-    Local,
-    /// The slave said so (its own e-stop, its force limit, or its latch re-sent on reconnect).
-    Peer,
-}
 
 /// One thing that happened in the master core.
 #[derive(Debug, Clone, Copy, PartialEq)]

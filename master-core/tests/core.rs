@@ -1,23 +1,10 @@
 //! MasterCore in virtual time: fade on a silent link, saturation, slew limit, bad input.
 
-use teleop_master_core::{DeviceSample, MasterConfig, MasterCore};
-use teleop_wire::{encode, ContactParams, Message, Mode, ParameterUpdate, SeqCounter, SessionId};
+mod common;
 
-fn update(k: f64) -> Message {
-    Message::ParameterUpdate(ParameterUpdate {
-        params: ContactParams::Hc {
-            k,
-            b: 1.5e-4,
-            n: 1.6,
-        },
-        surface_mm: 0.0,
-        lambda: 0.99,
-        e_est_n: 0.01,
-        confidence: 0.95,
-        valid: true,
-        sample_us: 0,
-    })
-}
+use common::{hc_core, still_at, update};
+use teleop_master_core::{DeviceSample, MasterCore};
+use teleop_wire::{encode, SeqCounter};
 
 /// Runs `ms` ticks with the stylus at `x`; feeds a parameter update every 5 ms while `fresh(t)`.
 fn drive(
@@ -35,13 +22,7 @@ fn drive(
         if i % 5 == 0 && fresh(i) {
             core.handle_datagram(t, &encode(&seq.wrap(t, update(k))));
         }
-        core.handle_device(
-            t,
-            DeviceSample {
-                x_mm: x,
-                xdot_mm_s: 0.0,
-            },
-        );
+        core.handle_device(t, still_at(x));
         let f = core.poll_force().expect("one force per tick");
         assert!(f.rendered_n.is_finite() && f.rendered_n.abs() <= 3.3);
         out.push(f.rendered_n);
@@ -52,14 +33,7 @@ fn drive(
 
 #[test]
 fn a_silent_slave_fades_the_force_to_zero_within_50_ms_without_jumps() {
-    let mut core = MasterCore::new(
-        MasterConfig {
-            mode: Mode::Hc,
-            ..MasterConfig::default()
-        },
-        SessionId(1),
-    )
-    .unwrap();
+    let mut core = hc_core();
     let mut seq = SeqCounter::default();
     // The model arrives with the stylus outside (so the rendered surface is the estimate),
     // then the stylus is 6 mm in: K 6^1.6 = 0.08 × 17.6 ≈ 1.41 N. Silence from t = 2 s.
@@ -104,14 +78,7 @@ fn a_silent_slave_fades_the_force_to_zero_within_50_ms_without_jumps() {
 
 #[test]
 fn force_is_saturated_at_the_device_limit_and_slew_limited() {
-    let mut core = MasterCore::new(
-        MasterConfig {
-            mode: Mode::Hc,
-            ..MasterConfig::default()
-        },
-        SessionId(1),
-    )
-    .unwrap();
+    let mut core = hc_core();
     let mut seq = SeqCounter::default();
     // A very stiff estimate: 0.5 × 10^1.6 ≈ 20 N predicted.
     drive(&mut core, &mut seq, 0, 100, -1.0, 0.5, |_| true);
@@ -122,14 +89,7 @@ fn force_is_saturated_at_the_device_limit_and_slew_limited() {
 
 #[test]
 fn bad_datagrams_are_counted_and_change_nothing() {
-    let mut core = MasterCore::new(
-        MasterConfig {
-            mode: Mode::Hc,
-            ..MasterConfig::default()
-        },
-        SessionId(1),
-    )
-    .unwrap();
+    let mut core = hc_core();
     let mut seq = SeqCounter::default();
     drive(&mut core, &mut seq, 0, 100, -1.0, 0.08, |_| true);
     let before = drive(&mut core, &mut seq, 100, 100, 6.0, 0.08, |_| true);

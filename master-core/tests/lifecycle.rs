@@ -2,46 +2,11 @@
 //! (`handle_timeout` at `poll_timeout`), events say what changed, and a reconnect restarts the
 //! wire only — the force never jumps, the requested mode and a latched e-stop are re-sent.
 
-use teleop_master_core::{DeviceSample, EStopOrigin, MasterConfig, MasterCore, MasterEvent};
-use teleop_wire::{
-    decode, encode, ContactParams, EStopReason, Hello, Message, Mode, ParameterUpdate, Role,
-    SeqCounter, SessionId, PROTOCOL_VERSION,
-};
+mod common;
 
-fn update(k: f64) -> Message {
-    Message::ParameterUpdate(ParameterUpdate {
-        params: ContactParams::Hc {
-            k,
-            b: 1.5e-4,
-            n: 1.6,
-        },
-        surface_mm: 0.0,
-        lambda: 0.99,
-        e_est_n: 0.01,
-        confidence: 0.95,
-        valid: true,
-        sample_us: 0,
-    })
-}
-
-fn slave_hello() -> Message {
-    Message::Hello(Hello {
-        protocol_version: PROTOCOL_VERSION,
-        session_id: SessionId(0),
-        role: Role::Slave,
-    })
-}
-
-fn core() -> MasterCore {
-    MasterCore::new(
-        MasterConfig {
-            mode: Mode::Hc,
-            ..MasterConfig::default()
-        },
-        SessionId(1),
-    )
-    .unwrap()
-}
+use common::{hc_core as core, slave_hello, still_at, update};
+use teleop_master_core::{EStopOrigin, MasterConfig, MasterCore, MasterEvent};
+use teleop_wire::{decode, encode, EStopReason, Message, Mode, Role, SeqCounter, SessionId};
 
 /// The messages queued for the slave, decoded.
 fn sent(core: &mut MasterCore) -> Vec<Message> {
@@ -60,13 +25,7 @@ fn tick(core: &mut MasterCore, seq: &mut SeqCounter, ms: u64, x: f64, fresh: boo
     if fresh && ms % 5 == 0 {
         core.handle_datagram(t, &encode(&seq.wrap(t, update(0.08))));
     }
-    core.handle_device(
-        t,
-        DeviceSample {
-            x_mm: x,
-            xdot_mm_s: 0.0,
-        },
-    );
+    core.handle_device(t, still_at(x));
     core.poll_force().expect("one force per tick").rendered_n
 }
 
@@ -251,13 +210,7 @@ fn an_idle_core_sends_nothing_until_connected_and_reports_first_contact() {
     let mut c = MasterCore::idle(MasterConfig::default()).unwrap();
     assert!(!c.linked());
     for ms in 0..200 {
-        c.handle_device(
-            ms * 1000,
-            DeviceSample {
-                x_mm: 0.0,
-                xdot_mm_s: 0.0,
-            },
-        );
+        c.handle_device(ms * 1000, still_at(0.0));
         assert_eq!(c.poll_force().unwrap().rendered_n, 0.0);
     }
     assert!(sent(&mut c).is_empty());

@@ -19,11 +19,10 @@
 //! target, the watchdog's clock, the e-stop latch) carries on, and a latched e-stop is re-sent.
 
 use crate::config::SlaveConfig;
-use crate::event::{EStopOrigin, LimitKind, SlaveEvent};
+use crate::event::{LimitKind, SlaveEvent};
 use crate::publish::Publisher;
 use crate::safety::{limit_target, EStopLatch, LimitHits, Watchdog};
 use serde::Serialize;
-use std::collections::VecDeque;
 use teleop_control::contact::ContactDetector;
 use teleop_control::estimator::{Estimate, Estimator, Sample};
 use teleop_control::filter::FilterBank;
@@ -32,9 +31,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
-    Hello, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, SessionId, WaveDirection,
-    WaveVariable, Wire, WireCounters, PROTOCOL_VERSION, TOOL_AXIS,
+    Channel, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, EventQueue, ForceSample,
+    Heartbeat, HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Received, Role,
+    Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -111,12 +110,10 @@ pub struct SlaveStatus {
 #[derive(Debug, Clone)]
 pub struct SlaveCore {
     cfg: SlaveConfig,
-    session: SessionId,
+    session: Session,
     dt_s: f64,
-    wire: Wire,
     actuation: Option<SlaveActuation>,
     counters: SlaveCounters,
-    connected: bool,
     // Commands.
     last_command_us: Option<u64>,
     command_x_mm: Option<f64>,
@@ -143,15 +140,9 @@ pub struct SlaveCore {
     retract_goal_mm: Option<f64>,
     // Lifecycle.
     commanded: bool,
-    linked: bool,
     limiting: [bool; 3],
-    events: VecDeque<SlaveEvent>,
-    events_dropped: u64,
+    events: EventQueue<SlaveEvent>,
 }
-
-/// Events kept for the shell before the oldest are dropped (a shell that never drains them,
-/// like the lab's trials, stays bounded).
-const EVENTS_MAX: usize = 1024;
 
 impl SlaveCore {
     /// A core for one session, after validating `cfg`.
@@ -166,12 +157,10 @@ impl SlaveCore {
             wave: WaveTransform::new(cfg.wave_b)?,
             mode: cfg.mode,
             cfg,
-            session,
+            session: Session::live(session),
             dt_s,
-            wire: Wire::default(),
             actuation: None,
             counters: SlaveCounters::default(),
-            connected: false,
             last_command_us: None,
             command_x_mm: None,
             wave_u: None,
@@ -186,10 +175,8 @@ impl SlaveCore {
             limits: LimitHits::default(),
             retract_goal_mm: None,
             commanded: false,
-            linked: true,
             limiting: [false; 3],
-            events: VecDeque::new(),
-            events_dropped: 0,
+            events: EventQueue::default(),
         })
     }
 
@@ -197,7 +184,7 @@ impl SlaveCore {
     /// watchdog waits (holds) until the first command.
     pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
         let mut core = Self::new(cfg, SessionId(0))?;
-        core.linked = false;
+        core.session = Session::idle();
         Ok(core)
     }
 
@@ -209,17 +196,14 @@ impl SlaveCore {
     /// parameters go out at once); re-sends a latched e-stop. The watchdog keeps its clock: it
     /// holds or retracts until the new session's first command.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
-        self.session = session;
-        self.wire = Wire::default();
-        self.linked = true;
-        self.connected = false;
+        self.session.connect(session);
         self.command_x_mm = None;
         self.wave_u = None;
         self.latest_down_seq = 0;
         self.commanded = false;
         self.pending = None;
         self.publisher = Publisher::new(self.cfg.uplink);
-        self.event(SlaveEvent::Connected { session });
+        self.events.push(SlaveEvent::Connected { session });
         if let Some(reason) = self.estop.reason() {
             self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
@@ -228,13 +212,9 @@ impl SlaveCore {
     /// The session ended: queued messages are dropped and nothing is sent until the next
     /// [`SlaveCore::handle_connected`]. The watchdog holds, then retracts.
     pub fn handle_disconnected(&mut self, _now_us: u64) {
-        if !self.linked {
-            return;
+        if self.session.disconnect() {
+            self.events.push(SlaveEvent::Disconnected);
         }
-        self.linked = false;
-        self.connected = false;
-        while self.wire.poll_transmit().is_some() {}
-        self.event(SlaveEvent::Disconnected);
     }
 
     /// Time passes: the command watchdog. Idempotent at one `now_us`;
@@ -256,21 +236,13 @@ impl SlaveCore {
             self.retract_goal_mm = None;
         }
         if watchdog != self.watchdog {
-            self.event(SlaveEvent::Watchdog {
+            self.events.push(SlaveEvent::Watchdog {
                 from: self.watchdog,
                 to: watchdog,
             });
         }
         self.watchdog = watchdog;
         watchdog
-    }
-
-    fn event(&mut self, e: SlaveEvent) {
-        if self.events.len() >= EVENTS_MAX {
-            self.events.pop_front();
-            self.events_dropped += 1;
-        }
-        self.events.push_back(e);
     }
 
     fn estimator(cfg: &SlaveConfig, model: Model) -> Result<Estimator, ConfigError> {
@@ -291,13 +263,13 @@ impl SlaveCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        let invalid = self.wire.counters().invalid;
-        let Some(env) = self.wire.receive(bytes, channel) else {
-            let now = self.wire.counters().invalid;
-            if now > invalid {
-                self.event(SlaveEvent::Refused { invalid: now });
+        let env = match self.session.receive(bytes, channel) {
+            Received::Envelope(env) => env,
+            Received::Refused { invalid } => {
+                self.events.push(SlaveEvent::Refused { invalid });
+                return;
             }
-            return;
+            Received::Stale => return,
         };
         match env.body {
             Message::PositionCommand(c) => {
@@ -309,21 +281,13 @@ impl SlaveCore {
                 self.command_arrived(now_us, env.seq);
             }
             Message::Hello(h) if h.role == Role::Master => {
-                self.connected = true;
-                self.event(SlaveEvent::PeerHello);
-                self.send(
-                    now_us,
-                    Channel::Stream,
-                    Message::Hello(Hello {
-                        protocol_version: PROTOCOL_VERSION,
-                        session_id: self.session,
-                        role: Role::Slave,
-                    }),
-                );
+                self.session.peer_hello();
+                self.events.push(SlaveEvent::PeerHello);
+                self.session.send_hello(now_us, Role::Slave);
             }
             Message::ModeSwitch(ms) => {
                 self.pending = Some(ms);
-                self.event(SlaveEvent::ModeRequested {
+                self.events.push(SlaveEvent::ModeRequested {
                     mode: ms.mode,
                     at_seq: ms.at_seq,
                 });
@@ -361,7 +325,8 @@ impl SlaveCore {
 
     fn latch(&mut self, reason: EStopReason, origin: EStopOrigin) {
         if self.estop.reason().is_none() {
-            self.event(SlaveEvent::EStopLatched { reason, origin });
+            self.events
+                .push(SlaveEvent::EStopLatched { reason, origin });
         }
         self.estop.latch(reason);
     }
@@ -369,7 +334,7 @@ impl SlaveCore {
     /// Clears a latched e-stop. The target then moves from where it is, speed-limited.
     pub fn reset(&mut self) {
         if self.estop.reason().is_some() {
-            self.event(SlaveEvent::EStopReset);
+            self.events.push(SlaveEvent::EStopReset);
         }
         self.estop.reset();
     }
@@ -403,14 +368,14 @@ impl SlaveCore {
             self.e_abs_avg_n = 0.0;
         }
         if ms.mode != self.mode {
-            self.event(SlaveEvent::ModeChanged {
+            self.events.push(SlaveEvent::ModeChanged {
                 from: self.mode,
                 to: ms.mode,
             });
         }
         self.mode = ms.mode;
         // Upstream messages from the next sequence number on reflect the new mode.
-        let at_seq = self.wire.next_seq() + 1;
+        let at_seq = self.session.wire().next_seq() + 1;
         self.send(
             now_us,
             Channel::Stream,
@@ -431,7 +396,7 @@ impl SlaveCore {
         let in_contact = self.contact.step(f.x_mm, f.force_n);
         let surface = self.contact.surface_mm();
         if in_contact != was_in_contact {
-            self.event(if in_contact {
+            self.events.push(if in_contact {
                 SlaveEvent::Contact {
                     surface_mm: surface,
                 }
@@ -598,7 +563,7 @@ impl SlaveCore {
             let active = is > was;
             if active != self.limiting[i] {
                 self.limiting[i] = active;
-                self.event(SlaveEvent::Limit {
+                self.events.push(SlaveEvent::Limit {
                     kind,
                     active,
                     count: is,
@@ -609,16 +574,14 @@ impl SlaveCore {
 
     /// Queues `body`; without a session it has nowhere to go and is dropped.
     fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        if self.linked {
-            self.wire.send(now_us, channel, body);
-        }
+        self.session.send(now_us, channel, body);
     }
 
     // ---- outputs ------------------------------------------------------------------------
 
     /// The next message to send, if any.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.wire.poll_transmit()
+        self.session.poll_transmit()
     }
 
     /// The newest actuation, once per sample.
@@ -628,12 +591,12 @@ impl SlaveCore {
 
     /// The next event, oldest first.
     pub fn poll_event(&mut self) -> Option<SlaveEvent> {
-        self.events.pop_front()
+        self.events.pop()
     }
 
     /// Events dropped because the shell did not drain them (more than 1024 pending).
     pub fn events_dropped(&self) -> u64 {
-        self.events_dropped
+        self.events.dropped()
     }
 
     /// When [`SlaveCore::handle_timeout`] next has something to do (µs): the watchdog's next
@@ -654,7 +617,7 @@ impl SlaveCore {
     /// The core's counters, with the wire's merged in.
     fn counters_now(&self) -> SlaveCounters {
         SlaveCounters {
-            wire: self.wire.counters(),
+            wire: self.session.wire().counters(),
             ..self.counters
         }
     }
@@ -668,7 +631,7 @@ impl SlaveCore {
         SlaveStatus {
             mode: self.mode,
             pending_mode: self.pending.map(|m| m.mode),
-            connected: self.connected,
+            connected: self.session.connected(),
             in_contact: self.contact.in_contact(),
             surface_mm: self.contact.surface_mm(),
             k: p.k,
@@ -688,13 +651,13 @@ impl SlaveCore {
 
     /// The current session.
     pub fn session(&self) -> SessionId {
-        self.session
+        self.session.id()
     }
 
     /// Whether a session is up (always, for a core from [`SlaveCore::new`] until
     /// [`SlaveCore::handle_disconnected`]).
     pub fn linked(&self) -> bool {
-        self.linked
+        self.session.linked()
     }
 
     /// The watchdog's state.
@@ -724,7 +687,7 @@ impl SlaveCore {
 
     /// The last decode error, for logs.
     pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.wire.last_error()
+        self.session.last_decode_error()
     }
 
     /// The configuration.

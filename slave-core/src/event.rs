@@ -3,17 +3,8 @@
 //! [`SlaveCore::poll_event`](crate::SlaveCore::poll_event), oldest first.
 
 use crate::safety::Watchdog;
+pub use teleop_wire::EStopOrigin;
 use teleop_wire::{EStopReason, Mode, SessionId};
-
-/// Who latched an e-stop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EStopOrigin {
-    /// This station: [`SlaveCore::estop`](crate::SlaveCore::estop) (HTTP, a button) or the
-    /// force limit.
-    Local,
-    /// The master said so.
-    Peer,
-}
 
 /// A target limit of the slave (see [`limit_target`](crate::safety::limit_target)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

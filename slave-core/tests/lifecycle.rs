@@ -3,87 +3,20 @@
 //! wire only — the new session's commands (numbered from 0 again) are tracked, the old
 //! session's pending mode switch is forgotten, a latched e-stop is re-sent and still holds.
 
-use teleop_slave_core::{EStopOrigin, SlaveConfig, SlaveCore, SlaveEvent, SlaveSample, Watchdog};
+mod common;
+
+use common::{master_hello as hello, Rig};
+use teleop_slave_core::{EStopOrigin, SlaveConfig, SlaveCore, SlaveEvent, Watchdog};
 use teleop_wire::{
-    decode, encode, EStop, EStopReason, Hello, Message, Mode, ModeSwitch, PositionCommand, Role,
-    SeqCounter, SessionId, PROTOCOL_VERSION, TOOL_AXIS,
+    decode, EStop, EStopReason, Hello, Message, Mode, ModeSwitch, Role, SeqCounter, SessionId,
 };
-
-struct Rig {
-    core: SlaveCore,
-    seq: SeqCounter,
-    x_mm: f64,
-}
-
-impl Rig {
-    fn new() -> Self {
-        Rig {
-            core: SlaveCore::new(SlaveConfig::default(), SessionId(7)).unwrap(),
-            seq: SeqCounter::default(),
-            x_mm: 0.0,
-        }
-    }
-
-    fn command(&mut self, now_us: u64, x: f64) {
-        let mut pos = [0.0; 3];
-        pos[TOOL_AXIS] = x;
-        let env = self.seq.wrap(
-            now_us,
-            Message::PositionCommand(PositionCommand {
-                x_mm: pos,
-                xdot_mm_s: [0.0; 3],
-            }),
-        );
-        self.core.handle_datagram(now_us, &encode(&env));
-    }
-
-    fn stream(&mut self, now_us: u64, body: Message) {
-        let env = self.seq.wrap(now_us, body);
-        self.core.handle_stream(now_us, &encode(&env));
-    }
-
-    /// One sample with the robot at its last target; returns the new target.
-    fn sample(&mut self, now_us: u64) -> f64 {
-        self.core.handle_sample(
-            now_us,
-            SlaveSample {
-                x_mm: self.x_mm,
-                xdot_mm_s: 0.0,
-                force_n: 0.0,
-            },
-        );
-        self.x_mm = self.core.poll_actuation().unwrap().x_target_mm;
-        self.x_mm
-    }
-
-    fn sent(&mut self) -> Vec<Message> {
-        std::iter::from_fn(|| self.core.poll_transmit())
-            .map(|t| decode(&t.bytes).unwrap().body)
-            .collect()
-    }
-
-    fn events(&mut self) -> Vec<SlaveEvent> {
-        std::iter::from_fn(|| self.core.poll_event()).collect()
-    }
-}
-
-fn hello() -> Message {
-    Message::Hello(Hello {
-        protocol_version: PROTOCOL_VERSION,
-        session_id: SessionId(7),
-        role: Role::Master,
-    })
-}
 
 #[test]
 fn the_watchdog_holds_then_retracts_on_time_alone_at_the_deadlines_poll_timeout_gives() {
     let mut r = Rig::new();
     assert_eq!(r.core.poll_timeout(), None, "waiting: nothing due");
     r.stream(0, hello());
-    for i in 0..20 {
-        r.command(i * 5000, 3.0);
-        r.sample(i * 5000);
-    }
+    r.track(0, 20, 3.0);
     assert_eq!(r.core.watchdog(), Watchdog::Tracking);
     let last_cmd = 19 * 5000;
     let e = r.events();
@@ -127,10 +60,7 @@ fn the_watchdog_holds_then_retracts_on_time_alone_at_the_deadlines_poll_timeout_
 fn a_new_session_tracks_its_own_commands_and_forgets_the_old_sessions_mode_point() {
     let mut r = Rig::new();
     r.stream(0, hello());
-    for i in 0..200 {
-        r.command(i * 5000, 1.0);
-        r.sample(i * 5000);
-    }
+    r.track(0, 200, 1.0);
     // A mode switch whose sequence point never came in the old session.
     r.stream(
         1_000_000,
@@ -166,12 +96,7 @@ fn a_new_session_tracks_its_own_commands_and_forgets_the_old_sessions_mode_point
     // have refused them as stale).
     r.seq = SeqCounter::default();
     r.stream(1_205_000, hello());
-    let mut last = held;
-    for i in 0..100 {
-        let t = 1_205_000 + i * 5000;
-        r.command(t, 4.0);
-        last = r.sample(t);
-    }
+    let last = r.track(1_205_000, 100, 4.0);
     assert_eq!(r.core.watchdog(), Watchdog::Tracking);
     assert!(
         (last - 4.0).abs() < 1e-9,
@@ -195,10 +120,7 @@ fn a_new_session_tracks_its_own_commands_and_forgets_the_old_sessions_mode_point
 fn a_latched_estop_survives_a_reconnect_is_re_sent_and_no_command_moves_the_robot() {
     let mut r = Rig::new();
     r.stream(0, hello());
-    for i in 0..50 {
-        r.command(i * 5000, 2.0);
-        r.sample(i * 5000);
-    }
+    r.track(0, 50, 2.0);
     r.stream(
         250_000,
         Message::EStop(EStop {
@@ -228,11 +150,7 @@ fn a_latched_estop_survives_a_reconnect_is_re_sent_and_no_command_moves_the_robo
     assert_eq!(r.core.estop_reason(), Some(EStopReason::Operator));
     r.stream(800_000, Message::Reset);
     assert!(r.events().contains(&SlaveEvent::EStopReset));
-    for i in 0..100 {
-        let t = 800_000 + i * 5000;
-        r.command(t, 10.0);
-        r.sample(t);
-    }
+    r.track(800_000, 100, 10.0);
     assert!(
         (r.x_mm - 10.0).abs() < 1e-9,
         "tracking after the reset: {}",

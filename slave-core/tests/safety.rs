@@ -2,69 +2,13 @@
 //! mode switches. The core is driven directly with encoded envelopes, as the lab and the live
 //! binary drive it.
 
-use teleop_slave_core::{SlaveConfig, SlaveCore, SlaveSample, Watchdog};
+mod common;
+
+use common::Rig;
+use teleop_slave_core::{SlaveConfig, SlaveSample, Watchdog};
 use teleop_wire::{
-    encode, EStop, EStopReason, Envelope, Message, Mode, ModeSwitch, PositionCommand, SeqCounter,
-    SessionId, TOOL_AXIS,
+    encode, EStop, EStopReason, Envelope, Message, Mode, ModeSwitch, PositionCommand, TOOL_AXIS,
 };
-
-struct Rig {
-    core: SlaveCore,
-    seq: SeqCounter,
-    x_mm: f64,
-    force_n: f64,
-}
-
-impl Rig {
-    fn new() -> Self {
-        Rig {
-            core: SlaveCore::new(SlaveConfig::default(), SessionId(7)).unwrap(),
-            seq: SeqCounter::default(),
-            x_mm: 0.0,
-            force_n: 0.0,
-        }
-    }
-
-    fn command(&mut self, now_us: u64, x: f64) -> u64 {
-        let mut pos = [0.0; 3];
-        pos[TOOL_AXIS] = x;
-        let env = self.seq.wrap(
-            now_us,
-            Message::PositionCommand(PositionCommand {
-                x_mm: pos,
-                xdot_mm_s: [0.0; 3],
-            }),
-        );
-        self.core.handle_datagram(now_us, &encode(&env));
-        env.seq
-    }
-
-    fn stream(&mut self, now_us: u64, body: Message) {
-        let env = self.seq.wrap(now_us, body);
-        self.core.handle_stream(now_us, &encode(&env));
-    }
-
-    /// One 5 ms sample with the robot exactly at its last target; returns the new target.
-    fn sample(&mut self, now_us: u64) -> f64 {
-        self.core.handle_sample(
-            now_us,
-            SlaveSample {
-                x_mm: self.x_mm,
-                xdot_mm_s: 0.0,
-                force_n: self.force_n,
-            },
-        );
-        let t = self
-            .core
-            .poll_actuation()
-            .expect("one actuation per sample")
-            .x_target_mm;
-        assert!(t.is_finite());
-        self.x_mm = t;
-        while self.core.poll_transmit().is_some() {}
-        t
-    }
-}
 
 #[test]
 fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
@@ -76,7 +20,7 @@ fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
             r.command(t + k * 1_000, 3.0);
         }
         r.force_n = (0.4 * r.x_mm).max(0.0);
-        r.sample(t + 5_000);
+        r.step(t + 5_000);
     }
     assert!(r.core.status().in_contact);
     let surface = r.core.status().surface_mm.unwrap();
@@ -92,7 +36,7 @@ fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
     while t <= last_cmd + 1_600_000 {
         let held_before = r.x_mm;
         r.force_n = (0.4 * r.x_mm).max(0.0);
-        let target = r.sample(t);
+        let target = r.step(t);
         let wd = r.core.status().watchdog;
         let age_ms = (t - last_cmd) as f64 / 1000.0;
         match wd {
@@ -122,7 +66,7 @@ fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
     // Commands again: tracking resumes, speed-limited (no jump).
     let before = r.x_mm;
     r.command(t, 3.0);
-    let after = r.sample(t + 1000);
+    let after = r.step(t + 1000);
     assert_eq!(r.core.status().watchdog, Watchdog::Tracking);
     assert!(after > before && after - before <= 0.46 + 1e-9);
 }
@@ -131,7 +75,7 @@ fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
 fn estop_latches_until_reset() {
     let mut r = Rig::new();
     r.command(0, 1.0);
-    r.sample(5_000);
+    r.step(5_000);
     r.stream(
         6_000,
         Message::EStop(EStop {
@@ -141,12 +85,12 @@ fn estop_latches_until_reset() {
     let held = r.x_mm;
     for i in 2..100u64 {
         r.command(i * 5_000 - 1_000, 10.0);
-        assert_eq!(r.sample(i * 5_000), held, "latched: commands are ignored");
+        assert_eq!(r.step(i * 5_000), held, "latched: commands are ignored");
     }
     assert_eq!(r.core.status().estop, Some(EStopReason::Operator.code()));
     r.stream(500_000, Message::Reset);
     r.command(501_000, 10.0);
-    assert!(r.sample(505_000) > held);
+    assert!(r.step(505_000) > held);
     assert_eq!(r.core.status().estop, None);
 }
 
@@ -155,7 +99,7 @@ fn force_above_the_estop_limit_latches_it() {
     let mut r = Rig::new();
     r.command(0, 5.0);
     r.force_n = 20.0;
-    r.sample(5_000);
+    r.step(5_000);
     assert_eq!(r.core.status().estop, Some(EStopReason::ForceLimit.code()));
 }
 
@@ -164,11 +108,11 @@ fn limits_clamp_the_target() {
     let mut r = Rig::new();
     // Far command: 0.46 mm per 5 ms at most (92 mm/s).
     r.command(0, 40.0);
-    assert!((r.sample(5_000) - 0.46).abs() < 1e-12);
+    assert!((r.step(5_000) - 0.46).abs() < 1e-12);
     // Beyond the workspace: clamped at 50 mm.
     for i in 2..400u64 {
         r.command(i * 5_000 - 1_000, 80.0);
-        r.sample(i * 5_000);
+        r.step(i * 5_000);
     }
     assert_eq!(r.x_mm, 50.0);
     let hits = r.core.status().limits;
@@ -176,9 +120,9 @@ fn limits_clamp_the_target() {
     // Force above force_max: no deeper, but retreat allowed.
     r.force_n = 9.0;
     r.command(2_000_000, 60.0);
-    assert_eq!(r.sample(2_005_000), 50.0);
+    assert_eq!(r.step(2_005_000), 50.0);
     r.command(2_006_000, 45.0);
-    assert!(r.sample(2_010_000) < 50.0);
+    assert!(r.step(2_010_000) < 50.0);
     assert!(r.core.status().limits.force > 0);
 }
 
@@ -186,7 +130,7 @@ fn limits_clamp_the_target() {
 fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
     let mut r = Rig::new();
     r.command(0, 2.0);
-    let t0 = r.sample(5_000);
+    let t0 = r.step(5_000);
     // Garbage, truncated and NaN-carrying datagrams.
     r.core.handle_datagram(6_000, b"not an envelope");
     let mut pos = [0.0; 3];
@@ -227,7 +171,7 @@ fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
     );
     assert_eq!(r.core.poll_actuation().unwrap().x_target_mm, t0);
     assert_eq!(r.core.status().counters.invalid_samples, 1);
-    let t1 = r.sample(10_000);
+    let t1 = r.step(10_000);
     assert!(
         t1 >= t0 && t1 <= 2.0,
         "still tracking the valid 2 mm command: {t1}"
@@ -238,7 +182,7 @@ fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
 fn mode_switch_happens_at_the_agreed_sequence_point() {
     let mut r = Rig::new();
     r.command(0, 0.0);
-    r.sample(5_000);
+    r.step(5_000);
     let next = r.seq.peek();
     // The switch itself takes number `next`; the commands after it take next + 1, next + 2.
     r.stream(
@@ -250,7 +194,7 @@ fn mode_switch_happens_at_the_agreed_sequence_point() {
     );
     // Commands before the sequence point: still hc.
     r.command(7_000, 0.0);
-    r.sample(10_000);
+    r.step(10_000);
     assert_eq!(r.core.status().mode, Mode::Hc);
     assert_eq!(r.core.status().pending_mode, Some(Mode::Direct));
     r.command(11_000, 0.0);

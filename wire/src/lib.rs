@@ -11,6 +11,7 @@
 //! - [`codec`]: [`encode`] and [`decode`], the only code that knows the byte format;
 //! - [`bounds`]: an interval of accepted values with its unit ([`Bounds`]);
 //! - [`validate`]: the accepted ranges, as constants, and the [`Validate`] checks;
+//! - [`session`]: a core's [`Session`] (id, wire, lifecycle) and its bounded [`EventQueue`];
 //! - [`error`]: [`DecodeError`], [`ValidationError`], [`ParseModeError`].
 //!
 //! [`decode`] returns only validated envelopes: a NaN, an infinity, an out-of-range value,
@@ -39,6 +40,7 @@ pub mod error;
 pub mod message;
 pub mod mode;
 pub mod sequence;
+pub mod session;
 pub mod validate;
 pub mod wire;
 
@@ -47,11 +49,12 @@ pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
 pub use envelope::{Envelope, PROTOCOL_VERSION};
 pub use error::{DecodeError, ParseModeError, ValidationError};
 pub use message::{
-    Channel, ClockSample, ContactParams, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
-    Hello, Message, ModeAck, ModeSwitch, ParameterUpdate, PositionCommand, Role, SessionId,
-    WaveDirection, WaveVariable, TOOL_AXIS,
+    Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
+    HeartbeatEcho, Hello, Message, ModeAck, ModeSwitch, ParameterUpdate, PositionCommand, Role,
+    SessionId, WaveDirection, WaveVariable, TOOL_AXIS,
 };
 pub use mode::Mode;
 pub use sequence::{NewestWins, SeqCounter};
+pub use session::{EventQueue, Received, Session, EVENTS_MAX};
 pub use validate::Validate;
 pub use wire::{Transmit, Wire, WireCounters};

@@ -198,6 +198,16 @@ pub struct ModeAck {
     pub at_seq: u64,
 }
 
+/// Who latched an e-stop, as a core reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EStopOrigin {
+    /// This station: its own e-stop (console, HTTP, a button, the device) or, at the slave,
+    /// the force limit.
+    Local,
+    /// The peer said so (its own e-stop, or its latch re-sent on reconnect).
+    Peer,
+}
+
 /// Why an e-stop was raised. On the wire a `u16` code, so that a code this build does not
 /// know still stops the robot (as [`EStopReason::Other`]) instead of failing to decode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -1,0 +1,54 @@
+//! Shared setup of the master core's tests: the core under test, the slave's messages, the
+//! stylus.
+#![allow(dead_code)] // each test binary uses its own subset
+
+use teleop_master_core::{DeviceSample, MasterConfig, MasterCore};
+use teleop_wire::{
+    ContactParams, Hello, Message, Mode, ParameterUpdate, Role, SessionId, PROTOCOL_VERSION,
+};
+
+/// A rendering HC core for session 1, otherwise the default configuration.
+pub fn hc_core() -> MasterCore {
+    MasterCore::new(
+        MasterConfig {
+            mode: Mode::Hc,
+            ..MasterConfig::default()
+        },
+        SessionId(1),
+    )
+    .unwrap()
+}
+
+/// A valid, confident HC parameter update from the slave with stiffness `k` (surface at 0).
+pub fn update(k: f64) -> Message {
+    Message::ParameterUpdate(ParameterUpdate {
+        params: ContactParams::Hc {
+            k,
+            b: 1.5e-4,
+            n: 1.6,
+        },
+        surface_mm: 0.0,
+        lambda: 0.99,
+        e_est_n: 0.01,
+        confidence: 0.95,
+        valid: true,
+        sample_us: 0,
+    })
+}
+
+/// The slave's Hello.
+pub fn slave_hello() -> Message {
+    Message::Hello(Hello {
+        protocol_version: PROTOCOL_VERSION,
+        session_id: SessionId(0),
+        role: Role::Slave,
+    })
+}
+
+/// The stylus held still at `x_mm`.
+pub fn still_at(x_mm: f64) -> DeviceSample {
+    DeviceSample {
+        x_mm,
+        xdot_mm_s: 0.0,
+    }
+}
