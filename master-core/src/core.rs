@@ -38,9 +38,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, EventQueue,
-    ForceSample, Heartbeat, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Received,
-    Role, Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample,
+    Heartbeat, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session,
+    SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -121,7 +121,7 @@ pub struct MasterStatus {
 #[derive(Debug, Clone)]
 pub struct MasterCore {
     cfg: MasterConfig,
-    session: Session,
+    session: Session<MasterEvent>,
     dt_s: f64,
     force: Option<MasterForce>,
     counters: MasterCounters,
@@ -160,7 +160,6 @@ pub struct MasterCore {
     fade_at_us: Option<u64>,
     ever_heard: bool,
     stale: bool,
-    events: EventQueue<MasterEvent>,
 }
 
 impl MasterCore {
@@ -208,7 +207,6 @@ impl MasterCore {
             fade_at_us: None,
             ever_heard: false,
             stale: false,
-            events: EventQueue::default(),
         })
     }
 
@@ -227,16 +225,16 @@ impl MasterCore {
     /// re-announces the requested mode and a latched e-stop. The force path is kept: the fade
     /// and the slew limiter carry on from where they are, so the force never jumps.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
-        self.session.connect(session);
         self.clock = None;
         self.last_heartbeat_us = None;
         self.awaiting_ack = None;
         self.pending_render = None;
-        self.events.push(MasterEvent::Connected { session });
+        self.session.connect(session);
         self.send_hello(now_us);
         self.request_mode(now_us, self.requested);
         if let Some(reason) = self.estop {
-            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+            self.session
+                .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
     }
 
@@ -244,9 +242,7 @@ impl MasterCore {
     /// [`MasterCore::handle_connected`]. Everything else carries on in time: the link goes
     /// stale and the force fades out.
     pub fn handle_disconnected(&mut self, _now_us: u64) {
-        if self.session.disconnect() {
-            self.events.push(MasterEvent::Disconnected);
-        }
+        self.session.disconnect();
     }
 
     /// Time passes: the Hello and the heartbeats when due, the fade, the stale-link
@@ -261,7 +257,7 @@ impl MasterCore {
                 .is_none_or(|t| now_us.saturating_sub(t) as f64 >= self.cfg.heartbeat_ms * 1000.0)
         {
             self.last_heartbeat_us = Some(now_us);
-            self.send(
+            self.session.send(
                 now_us,
                 Channel::Stream,
                 Message::Heartbeat(Heartbeat {
@@ -274,7 +270,7 @@ impl MasterCore {
         let stale = self.ever_heard && self.silent(now_us);
         if stale != self.stale {
             self.stale = stale;
-            self.events.push(if stale {
+            self.session.event(if stale {
                 MasterEvent::LinkStale {
                     link_age_ms: self
                         .last_upstream_us
@@ -356,13 +352,8 @@ impl MasterCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        let env = match self.session.receive(bytes, channel) {
-            Received::Envelope(env) => env,
-            Received::Refused { invalid } => {
-                self.events.push(MasterEvent::Refused { invalid });
-                return;
-            }
-            Received::Stale => return,
+        let Some(env) = self.session.receive(bytes, channel) else {
+            return;
         };
         let realtime = matches!(
             env.body,
@@ -375,7 +366,7 @@ impl MasterCore {
                     self.pending_render = None;
                     if mode != self.active {
                         self.crossfade = Some((self.active, now_us));
-                        self.events.push(MasterEvent::ModeChanged {
+                        self.session.event(MasterEvent::ModeChanged {
                             from: self.active,
                             to: mode,
                         });
@@ -396,14 +387,13 @@ impl MasterCore {
             Message::Hello(h) if h.role == Role::Slave => {
                 self.session.peer_hello();
                 self.ever_heard = true;
-                self.events.push(MasterEvent::PeerHello);
             }
             Message::ModeAck(a) => {
                 if self.awaiting_ack == Some(a.mode) {
                     self.awaiting_ack = None;
                 }
                 self.pending_render = Some((a.mode, a.at_seq));
-                self.events.push(MasterEvent::ModeAcknowledged {
+                self.session.event(MasterEvent::ModeAcknowledged {
                     mode: a.mode,
                     at_seq: a.at_seq,
                 });
@@ -411,7 +401,7 @@ impl MasterCore {
             Message::EStop(e) => {
                 if self.estop.is_none() {
                     self.estop = Some(e.reason);
-                    self.events.push(MasterEvent::EStopLatched {
+                    self.session.event(MasterEvent::EStopLatched {
                         reason: e.reason,
                         origin: EStopOrigin::Peer,
                     });
@@ -420,7 +410,7 @@ impl MasterCore {
             Message::Heartbeat(hb) => {
                 if let Some(c) = hb.clock_sample(now_us) {
                     self.clock = Some(c);
-                    self.events.push(MasterEvent::Clock(c));
+                    self.session.event(MasterEvent::Clock(c));
                 }
             }
             _ => self.counters.unexpected += 1,
@@ -433,9 +423,9 @@ impl MasterCore {
     pub fn request_mode(&mut self, now_us: u64, mode: Mode) {
         self.requested = mode;
         self.awaiting_ack = Some(mode);
-        self.events.push(MasterEvent::ModeRequested { mode });
+        self.session.event(MasterEvent::ModeRequested { mode });
         let at_seq = self.session.wire().next_seq() + 1;
-        self.send(
+        self.session.send(
             now_us,
             Channel::Stream,
             Message::ModeSwitch(ModeSwitch { mode, at_seq }),
@@ -446,20 +436,21 @@ impl MasterCore {
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
         if self.estop.is_none() {
             self.estop = Some(reason);
-            self.events.push(MasterEvent::EStopLatched {
+            self.session.event(MasterEvent::EStopLatched {
                 reason,
                 origin: EStopOrigin::Local,
             });
-            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+            self.session
+                .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
     }
 
     /// Clears the e-stop on both sides.
     pub fn reset(&mut self, now_us: u64) {
         if self.estop.take().is_some() {
-            self.events.push(MasterEvent::EStopReset);
+            self.session.event(MasterEvent::EStopReset);
         }
-        self.send(now_us, Channel::Stream, Message::Reset);
+        self.session.send(now_us, Channel::Stream, Message::Reset);
     }
 
     /// One haptic tick: [`MasterCore::handle_timeout`], then render the force and send the
@@ -575,7 +566,7 @@ impl MasterCore {
             let mut vel = [0.0; 3];
             pos[TOOL_AXIS] = d.x_mm.clamp(-1000.0, 1000.0);
             vel[TOOL_AXIS] = xdot.clamp(-10_000.0, 10_000.0);
-            self.send(
+            self.session.send(
                 now_us,
                 Channel::Datagram,
                 Message::PositionCommand(PositionCommand {
@@ -585,7 +576,7 @@ impl MasterCore {
             );
             if matches!(self.requested, Mode::Wave | Mode::Auto) {
                 let u = self.wave.master_u(d.xdot_mm_s, f_wave);
-                self.send(
+                self.session.send(
                     now_us,
                     Channel::Datagram,
                     Message::WaveVariable(WaveVariable {
@@ -720,11 +711,6 @@ impl MasterCore {
         }
     }
 
-    /// Queues `body`; without a session it has nowhere to go and is dropped.
-    fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        self.session.send(now_us, channel, body);
-    }
-
     // ---- outputs ------------------------------------------------------------------------
 
     /// The next message to send, if any.
@@ -739,12 +725,7 @@ impl MasterCore {
 
     /// The next event, oldest first.
     pub fn poll_event(&mut self) -> Option<MasterEvent> {
-        self.events.pop()
-    }
-
-    /// Events dropped because the shell did not drain them (more than 1024 pending).
-    pub fn events_dropped(&self) -> u64 {
-        self.events.dropped()
+        self.session.poll_event()
     }
 
     /// When [`MasterCore::handle_timeout`] next has something to do (µs; a time already past
@@ -839,15 +820,10 @@ impl MasterCore {
         self.requested
     }
 
-    /// The current session.
-    pub fn session(&self) -> SessionId {
-        self.session.id()
-    }
-
-    /// Whether a session is up (always, for a core from [`MasterCore::new`] until
-    /// [`MasterCore::handle_disconnected`]).
-    pub fn linked(&self) -> bool {
-        self.session.linked()
+    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
+    /// events dropped because the shell did not drain them.
+    pub fn session(&self) -> &Session<MasterEvent> {
+        &self.session
     }
 
     /// The last decode error, for logs.

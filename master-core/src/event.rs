@@ -3,7 +3,7 @@
 //! [`MasterCore::poll_event`](crate::MasterCore::poll_event), oldest first.
 
 pub use teleop_wire::EStopOrigin;
-use teleop_wire::{ClockSample, EStopReason, Mode, SessionId};
+use teleop_wire::{ClockSample, EStopReason, Mode, SessionEvent, SessionId};
 
 /// One thing that happened in the master core.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,4 +63,22 @@ pub enum MasterEvent {
         /// Invalid envelopes this session so far.
         invalid: u64,
     },
+}
+
+impl SessionEvent for MasterEvent {
+    fn connected(session: SessionId) -> Self {
+        MasterEvent::Connected { session }
+    }
+
+    fn disconnected() -> Self {
+        MasterEvent::Disconnected
+    }
+
+    fn peer_hello() -> Self {
+        MasterEvent::PeerHello
+    }
+
+    fn refused(invalid: u64) -> Self {
+        MasterEvent::Refused { invalid }
+    }
 }

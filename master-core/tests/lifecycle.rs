@@ -208,7 +208,7 @@ fn a_quick_reconnect_keeps_the_force_without_a_jump_and_re_announces_mode_and_es
 #[test]
 fn an_idle_core_sends_nothing_until_connected_and_reports_first_contact() {
     let mut c = MasterCore::idle(MasterConfig::default()).unwrap();
-    assert!(!c.linked());
+    assert!(!c.session().linked());
     for ms in 0..200 {
         c.handle_device(ms * 1000, still_at(0.0));
         assert_eq!(c.poll_force().unwrap().rendered_n, 0.0);

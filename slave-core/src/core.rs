@@ -31,9 +31,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, EventQueue, ForceSample,
-    Heartbeat, HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Received, Role,
-    Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Channel, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
+    HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId,
+    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -110,7 +110,7 @@ pub struct SlaveStatus {
 #[derive(Debug, Clone)]
 pub struct SlaveCore {
     cfg: SlaveConfig,
-    session: Session,
+    session: Session<SlaveEvent>,
     dt_s: f64,
     actuation: Option<SlaveActuation>,
     counters: SlaveCounters,
@@ -141,7 +141,6 @@ pub struct SlaveCore {
     // Lifecycle.
     commanded: bool,
     limiting: [bool; 3],
-    events: EventQueue<SlaveEvent>,
 }
 
 impl SlaveCore {
@@ -176,7 +175,6 @@ impl SlaveCore {
             retract_goal_mm: None,
             commanded: false,
             limiting: [false; 3],
-            events: EventQueue::default(),
         })
     }
 
@@ -196,25 +194,23 @@ impl SlaveCore {
     /// parameters go out at once); re-sends a latched e-stop. The watchdog keeps its clock: it
     /// holds or retracts until the new session's first command.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
-        self.session.connect(session);
         self.command_x_mm = None;
         self.wave_u = None;
         self.latest_down_seq = 0;
         self.commanded = false;
         self.pending = None;
         self.publisher = Publisher::new(self.cfg.uplink);
-        self.events.push(SlaveEvent::Connected { session });
+        self.session.connect(session);
         if let Some(reason) = self.estop.reason() {
-            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+            self.session
+                .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
     }
 
     /// The session ended: queued messages are dropped and nothing is sent until the next
     /// [`SlaveCore::handle_connected`]. The watchdog holds, then retracts.
     pub fn handle_disconnected(&mut self, _now_us: u64) {
-        if self.session.disconnect() {
-            self.events.push(SlaveEvent::Disconnected);
-        }
+        self.session.disconnect();
     }
 
     /// Time passes: the command watchdog. Idempotent at one `now_us`;
@@ -236,7 +232,7 @@ impl SlaveCore {
             self.retract_goal_mm = None;
         }
         if watchdog != self.watchdog {
-            self.events.push(SlaveEvent::Watchdog {
+            self.session.event(SlaveEvent::Watchdog {
                 from: self.watchdog,
                 to: watchdog,
             });
@@ -263,13 +259,8 @@ impl SlaveCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        let env = match self.session.receive(bytes, channel) {
-            Received::Envelope(env) => env,
-            Received::Refused { invalid } => {
-                self.events.push(SlaveEvent::Refused { invalid });
-                return;
-            }
-            Received::Stale => return,
+        let Some(env) = self.session.receive(bytes, channel) else {
+            return;
         };
         match env.body {
             Message::PositionCommand(c) => {
@@ -282,19 +273,18 @@ impl SlaveCore {
             }
             Message::Hello(h) if h.role == Role::Master => {
                 self.session.peer_hello();
-                self.events.push(SlaveEvent::PeerHello);
                 self.session.send_hello(now_us, Role::Slave);
             }
             Message::ModeSwitch(ms) => {
                 self.pending = Some(ms);
-                self.events.push(SlaveEvent::ModeRequested {
+                self.session.event(SlaveEvent::ModeRequested {
                     mode: ms.mode,
                     at_seq: ms.at_seq,
                 });
             }
             Message::EStop(e) => self.latch(e.reason, EStopOrigin::Peer),
             Message::Reset => self.reset(),
-            Message::Heartbeat(hb) => self.send(
+            Message::Heartbeat(hb) => self.session.send(
                 now_us,
                 Channel::Stream,
                 Message::Heartbeat(Heartbeat {
@@ -318,15 +308,16 @@ impl SlaveCore {
     /// Latches the e-stop locally (HTTP or a hardware button) and tells the master.
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
         if self.estop.reason().is_none() {
-            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+            self.session
+                .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
         self.latch(reason, EStopOrigin::Local);
     }
 
     fn latch(&mut self, reason: EStopReason, origin: EStopOrigin) {
         if self.estop.reason().is_none() {
-            self.events
-                .push(SlaveEvent::EStopLatched { reason, origin });
+            self.session
+                .event(SlaveEvent::EStopLatched { reason, origin });
         }
         self.estop.latch(reason);
     }
@@ -334,7 +325,7 @@ impl SlaveCore {
     /// Clears a latched e-stop. The target then moves from where it is, speed-limited.
     pub fn reset(&mut self) {
         if self.estop.reason().is_some() {
-            self.events.push(SlaveEvent::EStopReset);
+            self.session.event(SlaveEvent::EStopReset);
         }
         self.estop.reset();
     }
@@ -368,7 +359,7 @@ impl SlaveCore {
             self.e_abs_avg_n = 0.0;
         }
         if ms.mode != self.mode {
-            self.events.push(SlaveEvent::ModeChanged {
+            self.session.event(SlaveEvent::ModeChanged {
                 from: self.mode,
                 to: ms.mode,
             });
@@ -376,7 +367,7 @@ impl SlaveCore {
         self.mode = ms.mode;
         // Upstream messages from the next sequence number on reflect the new mode.
         let at_seq = self.session.wire().next_seq() + 1;
-        self.send(
+        self.session.send(
             now_us,
             Channel::Stream,
             Message::ModeAck(ModeAck {
@@ -396,7 +387,7 @@ impl SlaveCore {
         let in_contact = self.contact.step(f.x_mm, f.force_n);
         let surface = self.contact.surface_mm();
         if in_contact != was_in_contact {
-            self.events.push(if in_contact {
+            self.session.event(if in_contact {
                 SlaveEvent::Contact {
                     surface_mm: surface,
                 }
@@ -460,12 +451,13 @@ impl SlaveCore {
                 sample_us: now_us,
             };
             self.counters.parameter_updates += 1;
-            self.send(now_us, Channel::Datagram, Message::ParameterUpdate(update));
+            self.session
+                .send(now_us, Channel::Datagram, Message::ParameterUpdate(update));
         }
         let wave_needed =
             self.mode == Mode::Wave || (self.mode == Mode::Auto && confidence < 0.999);
         match self.mode {
-            Mode::Direct | Mode::Spring => self.send(
+            Mode::Direct | Mode::Spring => self.session.send(
                 now_us,
                 Channel::Datagram,
                 Message::ForceSample(ForceSample {
@@ -476,7 +468,7 @@ impl SlaveCore {
             ),
             _ if wave_needed => {
                 let v = self.wave.slave_v(s.force_n);
-                self.send(
+                self.session.send(
                     now_us,
                     Channel::Datagram,
                     Message::WaveVariable(WaveVariable {
@@ -563,18 +555,13 @@ impl SlaveCore {
             let active = is > was;
             if active != self.limiting[i] {
                 self.limiting[i] = active;
-                self.events.push(SlaveEvent::Limit {
+                self.session.event(SlaveEvent::Limit {
                     kind,
                     active,
                     count: is,
                 });
             }
         }
-    }
-
-    /// Queues `body`; without a session it has nowhere to go and is dropped.
-    fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        self.session.send(now_us, channel, body);
     }
 
     // ---- outputs ------------------------------------------------------------------------
@@ -591,12 +578,7 @@ impl SlaveCore {
 
     /// The next event, oldest first.
     pub fn poll_event(&mut self) -> Option<SlaveEvent> {
-        self.events.pop()
-    }
-
-    /// Events dropped because the shell did not drain them (more than 1024 pending).
-    pub fn events_dropped(&self) -> u64 {
-        self.events.dropped()
+        self.session.poll_event()
     }
 
     /// When [`SlaveCore::handle_timeout`] next has something to do (µs): the watchdog's next
@@ -649,15 +631,10 @@ impl SlaveCore {
         }
     }
 
-    /// The current session.
-    pub fn session(&self) -> SessionId {
-        self.session.id()
-    }
-
-    /// Whether a session is up (always, for a core from [`SlaveCore::new`] until
-    /// [`SlaveCore::handle_disconnected`]).
-    pub fn linked(&self) -> bool {
-        self.session.linked()
+    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
+    /// events dropped because the shell did not drain them.
+    pub fn session(&self) -> &Session<SlaveEvent> {
+        &self.session
     }
 
     /// The watchdog's state.

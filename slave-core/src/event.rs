@@ -4,7 +4,7 @@
 
 use crate::safety::Watchdog;
 pub use teleop_wire::EStopOrigin;
-use teleop_wire::{EStopReason, Mode, SessionId};
+use teleop_wire::{EStopReason, Mode, SessionEvent, SessionId};
 
 /// A target limit of the slave (see [`limit_target`](crate::safety::limit_target)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,4 +94,22 @@ pub enum SlaveEvent {
         /// Invalid envelopes this session so far.
         invalid: u64,
     },
+}
+
+impl SessionEvent for SlaveEvent {
+    fn connected(session: SessionId) -> Self {
+        SlaveEvent::Connected { session }
+    }
+
+    fn disconnected() -> Self {
+        SlaveEvent::Disconnected
+    }
+
+    fn peer_hello() -> Self {
+        SlaveEvent::PeerHello
+    }
+
+    fn refused(invalid: u64) -> Self {
+        SlaveEvent::Refused { invalid }
+    }
 }

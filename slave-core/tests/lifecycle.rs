@@ -161,7 +161,7 @@ fn a_latched_estop_survives_a_reconnect_is_re_sent_and_no_command_moves_the_robo
 #[test]
 fn an_idle_core_sends_nothing_and_waits() {
     let mut c = SlaveCore::idle(SlaveConfig::default()).unwrap();
-    assert!(!c.linked());
+    assert!(!c.session().linked());
     c.estop(0, EStopReason::Operator);
     assert!(c.poll_transmit().is_none());
     c.handle_connected(1000, SessionId(3));

@@ -55,6 +55,6 @@ pub use message::{
 };
 pub use mode::Mode;
 pub use sequence::{NewestWins, SeqCounter};
-pub use session::{EventQueue, Received, Session, EVENTS_MAX};
+pub use session::{EventQueue, Session, SessionEvent, EVENTS_MAX};
 pub use validate::Validate;
 pub use wire::{Transmit, Wire, WireCounters};

@@ -1,6 +1,7 @@
-//! The session half of a station core: which session is up, its [`Wire`] (restarted with
-//! every new session), whether the peer's Hello has arrived, and the core's bounded
-//! [`EventQueue`]. Both cores own one of each, so the lifecycle they share is written once.
+//! The session half of a station core ([`Session`]): which session is up, its [`Wire`]
+//! (restarted with every new session), whether the peer's Hello has arrived, and the core's
+//! bounded [`EventQueue`], with the lifecycle events ([`SessionEvent`]) reported here. Both
+//! cores own one, so the lifecycle they share is written once.
 
 use crate::message::{Channel, Hello, Message, Role, SessionId};
 use crate::wire::{Transmit, Wire};
@@ -49,31 +50,31 @@ impl<E> EventQueue<E> {
     }
 }
 
-/// What [`Session::receive`] made of received bytes.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Received {
-    /// A valid envelope, new enough to act on.
-    Envelope(Envelope),
-    /// The bytes failed to decode or validate; `invalid` such envelopes this session so far.
-    Refused {
-        /// Invalid envelopes this session so far.
-        invalid: u64,
-    },
-    /// A datagram not newer than the newest of its kind (counted as stale).
-    Stale,
+/// The lifecycle events a core's event type has: what [`Session`] itself reports.
+pub trait SessionEvent {
+    /// A session began ([`Session::connect`]).
+    fn connected(session: SessionId) -> Self;
+    /// The session ended ([`Session::disconnect`]).
+    fn disconnected() -> Self;
+    /// The peer's Hello arrived ([`Session::peer_hello`]).
+    fn peer_hello() -> Self;
+    /// A received envelope failed to decode or validate; `invalid` such envelopes this session.
+    fn refused(invalid: u64) -> Self;
 }
 
-/// One station's session with its peer: the id, the wire, whether it is up (`linked`) and
-/// whether the peer's Hello has arrived (`connected`).
+/// One station's session with its peer: the id, the wire, whether it is up (`linked`),
+/// whether the peer's Hello has arrived (`connected`), and the core's events `E` (which outlive
+/// sessions).
 #[derive(Debug, Clone)]
-pub struct Session {
+pub struct Session<E> {
     id: SessionId,
     wire: Wire,
     linked: bool,
     connected: bool,
+    events: EventQueue<E>,
 }
 
-impl Session {
+impl<E: SessionEvent> Session<E> {
     /// A session that is up at once (the lab's one-session trials).
     pub fn live(id: SessionId) -> Self {
         Session {
@@ -81,6 +82,7 @@ impl Session {
             wire: Wire::default(),
             linked: true,
             connected: false,
+            events: EventQueue::default(),
         }
     }
 
@@ -92,40 +94,50 @@ impl Session {
         }
     }
 
-    /// A new session is up: the wire restarts (sequence numbers, newest-wins, counters) and
-    /// the peer has not said Hello yet.
+    /// A new session is up: the wire restarts (sequence numbers, newest-wins, counters), the
+    /// peer has not said Hello yet; reported as [`SessionEvent::connected`].
     pub fn connect(&mut self, id: SessionId) {
-        *self = Session::live(id);
+        self.id = id;
+        self.wire = Wire::default();
+        self.linked = true;
+        self.connected = false;
+        self.event(E::connected(id));
     }
 
     /// The session ended: queued messages are dropped and nothing is sent until the next
-    /// [`Session::connect`]. Returns whether one was up (false: nothing changed).
-    pub fn disconnect(&mut self) -> bool {
+    /// [`Session::connect`]; reported as [`SessionEvent::disconnected`]. Without a session,
+    /// nothing happens.
+    pub fn disconnect(&mut self) {
         if !self.linked {
-            return false;
+            return;
         }
         self.linked = false;
         self.connected = false;
         while self.wire.poll_transmit().is_some() {}
-        true
+        self.event(E::disconnected());
     }
 
-    /// Decodes, validates and de-duplicates `bytes` that arrived on `channel`.
-    pub fn receive(&mut self, bytes: &[u8], channel: Channel) -> Received {
+    /// Decodes, validates and de-duplicates `bytes` that arrived on `channel`: the envelope,
+    /// or `None` when it is dropped (counted; an invalid one reported as
+    /// [`SessionEvent::refused`]).
+    pub fn receive(&mut self, bytes: &[u8], channel: Channel) -> Option<Envelope> {
         let invalid = self.wire.counters().invalid;
-        match self.wire.receive(bytes, channel) {
-            Some(env) => Received::Envelope(env),
-            None => {
-                let now = self.wire.counters().invalid;
-                if now > invalid {
-                    Received::Refused { invalid: now }
-                } else {
-                    Received::Stale
-                }
-            }
+        let env = self.wire.receive(bytes, channel);
+        let now = self.wire.counters().invalid;
+        if now > invalid {
+            self.event(E::refused(now));
         }
+        env
     }
 
+    /// The peer's Hello arrived; reported as [`SessionEvent::peer_hello`].
+    pub fn peer_hello(&mut self) {
+        self.connected = true;
+        self.event(E::peer_hello());
+    }
+}
+
+impl<E> Session<E> {
     /// Queues `body`; without a session it has nowhere to go and is dropped.
     pub fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
         if self.linked {
@@ -143,9 +155,19 @@ impl Session {
         self.send(now_us, Channel::Stream, hello);
     }
 
-    /// The peer's Hello arrived.
-    pub fn peer_hello(&mut self) {
-        self.connected = true;
+    /// Queues an event for the shell.
+    pub fn event(&mut self, e: E) {
+        self.events.push(e);
+    }
+
+    /// The next event, oldest first.
+    pub fn poll_event(&mut self) -> Option<E> {
+        self.events.pop()
+    }
+
+    /// Events dropped because the shell did not drain them (more than [`EVENTS_MAX`] pending).
+    pub fn events_dropped(&self) -> u64 {
+        self.events.dropped()
     }
 
     /// The next message to send, if any.
@@ -193,18 +215,57 @@ mod tests {
         assert_eq!(q.pop(), Some(2));
     }
 
+    /// Lifecycle events as plain values.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Ev {
+        Connected(SessionId),
+        Disconnected,
+        PeerHello,
+        Refused(u64),
+    }
+
+    impl SessionEvent for Ev {
+        fn connected(session: SessionId) -> Self {
+            Ev::Connected(session)
+        }
+        fn disconnected() -> Self {
+            Ev::Disconnected
+        }
+        fn peer_hello() -> Self {
+            Ev::PeerHello
+        }
+        fn refused(invalid: u64) -> Self {
+            Ev::Refused(invalid)
+        }
+    }
+
     #[test]
-    fn an_idle_session_sends_nothing_until_connected() {
-        let mut s = Session::idle();
+    fn an_idle_session_sends_nothing_until_connected_and_reports_its_lifecycle() {
+        let mut s = Session::<Ev>::idle();
         s.send_hello(0, Role::Master);
         assert!(s.poll_transmit().is_none());
-        assert!(!s.disconnect(), "nothing was up");
+        s.disconnect();
+        assert_eq!(s.poll_event(), None, "nothing was up");
         s.connect(SessionId(7));
         s.send_hello(1, Role::Master);
         assert!(s.poll_transmit().is_some());
+        assert!(s.receive(b"junk", Channel::Stream).is_none());
+        s.peer_hello();
+        assert!(s.connected());
         s.send_hello(2, Role::Master);
-        assert!(s.disconnect());
+        s.disconnect();
         assert!(s.poll_transmit().is_none(), "queued messages are dropped");
+        assert!(!s.connected() && !s.linked());
         assert_eq!(s.id(), SessionId(7));
+        let events: Vec<Ev> = std::iter::from_fn(|| s.poll_event()).collect();
+        assert_eq!(
+            events,
+            [
+                Ev::Connected(SessionId(7)),
+                Ev::Refused(1),
+                Ev::PeerHello,
+                Ev::Disconnected
+            ]
+        );
     }
 }
