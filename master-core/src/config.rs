@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use teleop_control::ConfigError;
+use teleop_wire::validate::WAVE_IMPEDANCE_N_S_MM;
 use teleop_wire::Mode;
 
 /// Everything the master core needs to know.
@@ -88,106 +89,47 @@ impl Default for MasterConfig {
 impl MasterConfig {
     /// Checks every value; the error names the first one out of range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let c = ConfigError::check;
-        c(
-            "rate_hz",
-            self.rate_hz,
-            self.rate_hz > 0.0 && self.rate_hz <= 20_000.0,
-            "a rate in (0, 20000] Hz",
-        )?;
-        for (name, f) in [
+        let nyquist_hz = self.rate_hz / 2.0;
+        #[rustfmt::skip]
+        let rate = [
+            ("rate_hz", self.rate_hz, self.rate_hz > 0.0 && self.rate_hz <= 20_000.0, "a rate in (0, 20000] Hz"),
+        ];
+        let cut_offs = [
             ("filter_x_hz", self.filter_x_hz),
             ("filter_xdot_hz", self.filter_xdot_hz),
             ("filter_force_hz", self.filter_force_hz),
-        ] {
-            if let Some(f) = f {
-                c(
+        ]
+        .into_iter()
+        .filter_map(|(name, f)| {
+            f.map(|f| {
+                (
                     name,
                     f,
-                    f > 0.0 && f < self.rate_hz / 2.0,
+                    f > 0.0 && f < nyquist_hz,
                     "a cut-off below rate_hz / 2",
-                )?;
-            }
+                )
+            })
+        });
+        #[rustfmt::skip]
+        let rest = [
+            ("force_max_n", self.force_max_n, self.force_max_n > 0.0, "> 0 N"),
+            ("slew_n_per_s", self.slew_n_per_s, self.slew_n_per_s > 0.0, "> 0 N/s"),
+            ("stale_after_ms", self.stale_after_ms, self.stale_after_ms > 0.0, "> 0 ms"),
+            ("fade_ms", self.fade_ms, self.fade_ms > 0.0, "> 0 ms"),
+            ("fade_in_ms", self.fade_in_ms, self.fade_in_ms > 0.0, "> 0 ms"),
+            ("wave_b", self.wave_b, WAVE_IMPEDANCE_N_S_MM.contains(self.wave_b), "[0.001, 10] N·s/mm"),
+            ("surface_migration_mm_s", self.surface_migration_mm_s, self.surface_migration_mm_s > 0.0, "> 0 mm/s"),
+            ("crossfade_ms", self.crossfade_ms, self.crossfade_ms >= 0.0, ">= 0 ms"),
+            ("blend_rate_per_s", self.blend_rate_per_s, self.blend_rate_per_s > 0.0, "> 0 1/s"),
+            ("debt_damping_max", self.debt_damping_max, self.debt_damping_max >= 0.0, ">= 0 N·s/mm"),
+            ("debt_scale_mj", self.debt_scale_mj, self.debt_scale_mj > 0.0, "> 0 mJ"),
+            ("spring_k_max", self.spring_k_max, self.spring_k_max >= 0.0, ">= 0 N/mm"),
+            ("command_every", f64::from(self.command_every), self.command_every >= 1, ">= 1"),
+            ("heartbeat_ms", self.heartbeat_ms, self.heartbeat_ms > 0.0, "> 0 ms"),
+        ];
+        for (name, value, ok, expected) in rate.into_iter().chain(cut_offs).chain(rest) {
+            ConfigError::check(name, value, ok, expected)?;
         }
-        c(
-            "force_max_n",
-            self.force_max_n,
-            self.force_max_n > 0.0,
-            "> 0 N",
-        )?;
-        c(
-            "slew_n_per_s",
-            self.slew_n_per_s,
-            self.slew_n_per_s > 0.0,
-            "> 0 N/s",
-        )?;
-        c(
-            "stale_after_ms",
-            self.stale_after_ms,
-            self.stale_after_ms > 0.0,
-            "> 0 ms",
-        )?;
-        c("fade_ms", self.fade_ms, self.fade_ms > 0.0, "> 0 ms")?;
-        c(
-            "fade_in_ms",
-            self.fade_in_ms,
-            self.fade_in_ms > 0.0,
-            "> 0 ms",
-        )?;
-        c(
-            "wave_b",
-            self.wave_b,
-            self.wave_b >= 0.001 && self.wave_b <= 10.0,
-            "[0.001, 10] N·s/mm",
-        )?;
-        c(
-            "surface_migration_mm_s",
-            self.surface_migration_mm_s,
-            self.surface_migration_mm_s > 0.0,
-            "> 0 mm/s",
-        )?;
-        c(
-            "crossfade_ms",
-            self.crossfade_ms,
-            self.crossfade_ms >= 0.0,
-            ">= 0 ms",
-        )?;
-        c(
-            "blend_rate_per_s",
-            self.blend_rate_per_s,
-            self.blend_rate_per_s > 0.0,
-            "> 0 1/s",
-        )?;
-        c(
-            "debt_damping_max",
-            self.debt_damping_max,
-            self.debt_damping_max >= 0.0,
-            ">= 0 N·s/mm",
-        )?;
-        c(
-            "debt_scale_mj",
-            self.debt_scale_mj,
-            self.debt_scale_mj > 0.0,
-            "> 0 mJ",
-        )?;
-        c(
-            "spring_k_max",
-            self.spring_k_max,
-            self.spring_k_max >= 0.0,
-            ">= 0 N/mm",
-        )?;
-        c(
-            "command_every",
-            f64::from(self.command_every),
-            self.command_every >= 1,
-            ">= 1",
-        )?;
-        c(
-            "heartbeat_ms",
-            self.heartbeat_ms,
-            self.heartbeat_ms > 0.0,
-            "> 0 ms",
-        )?;
         Ok(())
     }
 }

@@ -165,6 +165,16 @@ pub struct MasterCore {
 impl MasterCore {
     /// A core for one session, after validating `cfg`.
     pub fn new(cfg: MasterConfig, session: SessionId) -> Result<Self, ConfigError> {
+        Self::with_session(cfg, Session::live(session))
+    }
+
+    /// A core with no session yet: nothing is sent until [`MasterCore::handle_connected`].
+    /// The rendering runs all the same (the force stays faded out until the slave is heard).
+    pub fn idle(cfg: MasterConfig) -> Result<Self, ConfigError> {
+        Self::with_session(cfg, Session::idle())
+    }
+
+    fn with_session(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let lp = |f: Option<f64>| f.map(|f| Butterworth1::new(f, cfg.rate_hz)).transpose();
         Ok(MasterCore {
@@ -181,7 +191,7 @@ impl MasterCore {
             requested: cfg.mode,
             active: cfg.mode,
             cfg,
-            session: Session::live(session),
+            session,
             force: None,
             counters: MasterCounters::default(),
             ticks: 0,
@@ -208,14 +218,6 @@ impl MasterCore {
             ever_heard: false,
             stale: false,
         })
-    }
-
-    /// A core with no session yet: nothing is sent until [`MasterCore::handle_connected`].
-    /// The rendering runs all the same (the force stays faded out until the slave is heard).
-    pub fn idle(cfg: MasterConfig) -> Result<Self, ConfigError> {
-        let mut core = Self::new(cfg, SessionId(0))?;
-        core.session = Session::idle();
-        Ok(core)
     }
 
     // ---- lifecycle ----------------------------------------------------------------------

@@ -7,6 +7,7 @@ use teleop_control::forgetting::{AdaptiveLambda, Forgetting};
 use teleop_control::model::Model;
 use teleop_control::robust::{PassivityProjection, RobustOptions};
 use teleop_control::ConfigError;
+use teleop_wire::validate::WAVE_IMPEDANCE_N_S_MM;
 use teleop_wire::Mode;
 
 /// How often parameters go upstream.
@@ -236,119 +237,60 @@ impl SlaveConfig {
 
     /// Checks every value; the error names the first one out of range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let c = ConfigError::check;
-        c(
-            "rate_hz",
-            self.rate_hz,
-            self.rate_hz > 0.0 && self.rate_hz <= 10_000.0,
-            "a rate in (0, 10000] Hz",
-        )?;
-        c(
-            "filter_hz",
-            self.filter_hz,
-            self.filter_hz > 0.0 && self.filter_hz < self.rate_hz / 2.0,
-            "a cut-off below rate_hz / 2",
-        )?;
+        #[rustfmt::skip]
+        let timing = [
+            ("rate_hz", self.rate_hz, self.rate_hz > 0.0 && self.rate_hz <= 10_000.0, "a rate in (0, 10000] Hz"),
+            ("filter_hz", self.filter_hz, self.filter_hz > 0.0 && self.filter_hz < self.rate_hz / 2.0, "a cut-off below rate_hz / 2"),
+        ];
+        first_invalid(timing)?;
         self.contact_config().validate()?;
         self.forgetting()?;
-        c(
-            "covariance_trace_max",
-            self.covariance_trace_max,
-            self.covariance_trace_max > 0.0,
-            "> 0",
-        )?;
-        c("n_range[0]", self.n_range[0], self.n_range[0] > 0.0, "> 0")?;
-        c(
-            "n_range[1]",
-            self.n_range[1],
-            self.n_range[1] >= self.n_range[0] && self.n_range[1] <= 5.0,
-            "n_range[0] <= n_range[1] <= 5",
-        )?;
+        let n = self.n_range;
+        #[rustfmt::skip]
+        let estimator = [
+            ("covariance_trace_max", self.covariance_trace_max, self.covariance_trace_max > 0.0, "> 0"),
+            ("n_range[0]", n[0], n[0] > 0.0, "> 0"),
+            ("n_range[1]", n[1], n[1] >= n[0] && n[1] <= 5.0, "n_range[0] <= n_range[1] <= 5"),
+        ];
+        first_invalid(estimator)?;
         if let Uplink::Deadband {
             relative,
             max_interval_ms,
         } = self.uplink
         {
-            c(
-                "uplink.relative",
-                relative,
-                relative > 0.0 && relative < 10.0,
-                "a fraction in (0, 10)",
-            )?;
-            c(
-                "uplink.max_interval_ms",
-                max_interval_ms,
-                max_interval_ms > 0.0 && max_interval_ms <= 10_000.0,
-                "(0, 10000] ms",
-            )?;
+            #[rustfmt::skip]
+            let deadband = [
+                ("uplink.relative", relative, relative > 0.0 && relative < 10.0, "a fraction in (0, 10)"),
+                ("uplink.max_interval_ms", max_interval_ms, max_interval_ms > 0.0 && max_interval_ms <= 10_000.0, "(0, 10000] ms"),
+            ];
+            first_invalid(deadband)?;
         }
-        c(
-            "confidence_e_n",
-            self.confidence_e_n,
-            self.confidence_e_n > 0.0,
-            "> 0 N",
-        )?;
-        c(
-            "confidence_window_s",
-            self.confidence_window_s,
-            self.confidence_window_s > 0.0,
-            "> 0 s",
-        )?;
-        c(
-            "wave_b",
-            self.wave_b,
-            self.wave_b >= 0.001 && self.wave_b <= 10.0,
-            "[0.001, 10] N·s/mm",
-        )?;
-        c(
-            "wave_drift_gain_per_s",
-            self.wave_drift_gain_per_s,
-            self.wave_drift_gain_per_s >= 0.0,
-            ">= 0 1/s",
-        )?;
         let s = &self.safety;
-        c(
-            "safety.hold_after_ms",
-            s.hold_after_ms,
-            s.hold_after_ms > 0.0,
-            "> 0 ms",
-        )?;
-        c(
-            "safety.retract_after_ms",
-            s.retract_after_ms,
-            s.retract_after_ms > s.hold_after_ms,
-            "> hold_after_ms",
-        )?;
-        c(
-            "safety.retract_clearance_mm",
-            s.retract_clearance_mm,
-            s.retract_clearance_mm >= 0.0,
-            ">= 0 mm",
-        )?;
-        c(
-            "safety.speed_max_mm_s",
-            s.speed_max_mm_s,
-            s.speed_max_mm_s > 0.0,
-            "> 0 mm/s",
-        )?;
-        c(
-            "safety.workspace_mm[1]",
-            s.workspace_mm[1],
-            s.workspace_mm[1] > s.workspace_mm[0],
-            "> workspace_mm[0]",
-        )?;
-        c(
-            "safety.force_max_n",
-            s.force_max_n,
-            s.force_max_n > 0.0,
-            "> 0 N",
-        )?;
-        c(
-            "safety.force_estop_n",
-            s.force_estop_n,
-            s.force_estop_n >= s.force_max_n,
-            ">= force_max_n",
-        )?;
-        Ok(())
+        #[rustfmt::skip]
+        let rest = [
+            ("confidence_e_n", self.confidence_e_n, self.confidence_e_n > 0.0, "> 0 N"),
+            ("confidence_window_s", self.confidence_window_s, self.confidence_window_s > 0.0, "> 0 s"),
+            ("wave_b", self.wave_b, WAVE_IMPEDANCE_N_S_MM.contains(self.wave_b), "[0.001, 10] N·s/mm"),
+            ("wave_drift_gain_per_s", self.wave_drift_gain_per_s, self.wave_drift_gain_per_s >= 0.0, ">= 0 1/s"),
+            ("safety.hold_after_ms", s.hold_after_ms, s.hold_after_ms > 0.0, "> 0 ms"),
+            ("safety.retract_after_ms", s.retract_after_ms, s.retract_after_ms > s.hold_after_ms, "> hold_after_ms"),
+            ("safety.retract_clearance_mm", s.retract_clearance_mm, s.retract_clearance_mm >= 0.0, ">= 0 mm"),
+            ("safety.speed_max_mm_s", s.speed_max_mm_s, s.speed_max_mm_s > 0.0, "> 0 mm/s"),
+            ("safety.workspace_mm[1]", s.workspace_mm[1], s.workspace_mm[1] > s.workspace_mm[0], "> workspace_mm[0]"),
+            ("safety.force_max_n", s.force_max_n, s.force_max_n > 0.0, "> 0 N"),
+            ("safety.force_estop_n", s.force_estop_n, s.force_estop_n >= s.force_max_n, ">= force_max_n"),
+        ];
+        first_invalid(rest)
     }
+}
+
+/// The first row of a validation table (name, value, whether it is acceptable, what is
+/// expected) that fails, as the error.
+fn first_invalid<const N: usize>(
+    checks: [(&'static str, f64, bool, &'static str); N],
+) -> Result<(), ConfigError> {
+    for (name, value, ok, expected) in checks {
+        ConfigError::check(name, value, ok, expected)?;
+    }
+    Ok(())
 }

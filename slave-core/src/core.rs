@@ -146,6 +146,16 @@ pub struct SlaveCore {
 impl SlaveCore {
     /// A core for one session, after validating `cfg`.
     pub fn new(cfg: SlaveConfig, session: SessionId) -> Result<Self, ConfigError> {
+        Self::with_session(cfg, Session::live(session))
+    }
+
+    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
+    /// watchdog waits (holds) until the first command.
+    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
+        Self::with_session(cfg, Session::idle())
+    }
+
+    fn with_session(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let dt_s = 1.0 / cfg.rate_hz;
         Ok(SlaveCore {
@@ -156,7 +166,7 @@ impl SlaveCore {
             wave: WaveTransform::new(cfg.wave_b)?,
             mode: cfg.mode,
             cfg,
-            session: Session::live(session),
+            session,
             dt_s,
             actuation: None,
             counters: SlaveCounters::default(),
@@ -176,14 +186,6 @@ impl SlaveCore {
             commanded: false,
             limiting: [false; 3],
         })
-    }
-
-    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
-    /// watchdog waits (holds) until the first command.
-    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
-        let mut core = Self::new(cfg, SessionId(0))?;
-        core.session = Session::idle();
-        Ok(core)
     }
 
     // ---- lifecycle ----------------------------------------------------------------------
