@@ -3,7 +3,7 @@
 //! [`MasterCore::poll_event`](crate::MasterCore::poll_event), oldest first.
 
 pub use teleop_wire::EStopOrigin;
-use teleop_wire::{ClockSample, EStopReason, Mode, SessionEvent, SessionId};
+use teleop_wire::{ClockSample, EStopReason, Mode, SessionId};
 
 /// One thing that happened in the master core.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,9 +40,9 @@ pub enum MasterEvent {
     },
     /// The e-stop latched: the force fades to zero.
     EStopLatched {
-        /// Why.
+        /// Why: this station's reason, or the one the slave sent.
         reason: EStopReason,
-        /// Who latched it.
+        /// This station, or the slave.
         origin: EStopOrigin,
     },
     /// The e-stop was cleared ([`MasterCore::reset`](crate::MasterCore::reset)).
@@ -65,20 +65,4 @@ pub enum MasterEvent {
     },
 }
 
-impl SessionEvent for MasterEvent {
-    fn connected(session: SessionId) -> Self {
-        MasterEvent::Connected { session }
-    }
-
-    fn disconnected() -> Self {
-        MasterEvent::Disconnected
-    }
-
-    fn peer_hello() -> Self {
-        MasterEvent::PeerHello
-    }
-
-    fn refused(invalid: u64) -> Self {
-        MasterEvent::Refused { invalid }
-    }
-}
+teleop_wire::impl_session_event!(MasterEvent);

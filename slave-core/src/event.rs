@@ -4,7 +4,7 @@
 
 use crate::safety::Watchdog;
 pub use teleop_wire::EStopOrigin;
-use teleop_wire::{EStopReason, Mode, SessionEvent, SessionId};
+use teleop_wire::{EStopReason, Mode, SessionId};
 
 /// A target limit of the slave (see [`limit_target`](crate::safety::limit_target)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,9 +72,9 @@ pub enum SlaveEvent {
     },
     /// The e-stop latched: the target holds.
     EStopLatched {
-        /// Why.
+        /// Why: this station's reason (the force limit among them), or the one the master sent.
         reason: EStopReason,
-        /// Who latched it.
+        /// This station, or the master.
         origin: EStopOrigin,
     },
     /// The e-stop was cleared.
@@ -96,20 +96,4 @@ pub enum SlaveEvent {
     },
 }
 
-impl SessionEvent for SlaveEvent {
-    fn connected(session: SessionId) -> Self {
-        SlaveEvent::Connected { session }
-    }
-
-    fn disconnected() -> Self {
-        SlaveEvent::Disconnected
-    }
-
-    fn peer_hello() -> Self {
-        SlaveEvent::PeerHello
-    }
-
-    fn refused(invalid: u64) -> Self {
-        SlaveEvent::Refused { invalid }
-    }
-}
+teleop_wire::impl_session_event!(SlaveEvent);

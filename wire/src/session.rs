@@ -62,6 +62,31 @@ pub trait SessionEvent {
     fn refused(invalid: u64) -> Self;
 }
 
+/// Implements [`SessionEvent`] for a core's event enum, whose lifecycle variants are
+/// `Connected { session }`, `Disconnected`, `PeerHello` and `Refused { invalid }`.
+#[macro_export]
+macro_rules! impl_session_event {
+    ($event:ident) => {
+        impl $crate::SessionEvent for $event {
+            fn connected(session: $crate::SessionId) -> Self {
+                $event::Connected { session }
+            }
+
+            fn disconnected() -> Self {
+                $event::Disconnected
+            }
+
+            fn peer_hello() -> Self {
+                $event::PeerHello
+            }
+
+            fn refused(invalid: u64) -> Self {
+                $event::Refused { invalid }
+            }
+        }
+    };
+}
+
 /// One station's session with its peer: the id, the wire, whether it is up (`linked`),
 /// whether the peer's Hello has arrived (`connected`), and the core's events `E` (which outlive
 /// sessions).
@@ -218,26 +243,13 @@ mod tests {
     /// Lifecycle events as plain values.
     #[derive(Debug, Clone, Copy, PartialEq)]
     enum Ev {
-        Connected(SessionId),
+        Connected { session: SessionId },
         Disconnected,
         PeerHello,
-        Refused(u64),
+        Refused { invalid: u64 },
     }
 
-    impl SessionEvent for Ev {
-        fn connected(session: SessionId) -> Self {
-            Ev::Connected(session)
-        }
-        fn disconnected() -> Self {
-            Ev::Disconnected
-        }
-        fn peer_hello() -> Self {
-            Ev::PeerHello
-        }
-        fn refused(invalid: u64) -> Self {
-            Ev::Refused(invalid)
-        }
-    }
+    crate::impl_session_event!(Ev);
 
     #[test]
     fn an_idle_session_sends_nothing_until_connected_and_reports_its_lifecycle() {
@@ -261,8 +273,10 @@ mod tests {
         assert_eq!(
             events,
             [
-                Ev::Connected(SessionId(7)),
-                Ev::Refused(1),
+                Ev::Connected {
+                    session: SessionId(7)
+                },
+                Ev::Refused { invalid: 1 },
                 Ev::PeerHello,
                 Ev::Disconnected
             ]
