@@ -3,66 +3,50 @@
 //! [`MasterCore::poll_event`](crate::MasterCore::poll_event), oldest first.
 
 pub use teleop_wire::EStopOrigin;
-use teleop_wire::{ClockSample, EStopReason, Mode, SessionId};
+use teleop_wire::{ClockSample, EStopReason, Mode};
 
-/// One thing that happened in the master core.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum MasterEvent {
-    /// A session began ([`MasterCore::handle_connected`](crate::MasterCore::handle_connected));
-    /// the Hello, the requested mode and a latched e-stop were queued for the slave.
-    Connected {
-        /// The new session.
-        session: SessionId,
-    },
-    /// The session ended ([`MasterCore::handle_disconnected`](crate::MasterCore::handle_disconnected));
-    /// nothing is sent until the next one, the force fades once the slave is silent.
-    Disconnected,
-    /// The slave's Hello arrived: the session is established (first contact).
-    PeerHello,
-    /// A mode switch was asked of the slave (also when re-announced on a new session).
-    ModeRequested {
-        /// The mode asked for.
-        mode: Mode,
-    },
-    /// The slave acknowledged a mode switch; the master follows at `at_seq`.
-    ModeAcknowledged {
-        /// The mode the slave switched to.
-        mode: Mode,
-        /// The first upstream sequence number that reflects it.
-        at_seq: u64,
-    },
-    /// The rendered mode changed (a cross-fade from `from` begins).
-    ModeChanged {
-        /// The mode rendered before.
-        from: Mode,
-        /// The mode rendered now.
-        to: Mode,
-    },
-    /// The e-stop latched: the force fades to zero.
-    EStopLatched {
-        /// Why: this station's reason, or the one the slave sent.
-        reason: EStopReason,
-        /// This station, or the slave.
-        origin: EStopOrigin,
-    },
-    /// The e-stop was cleared ([`MasterCore::reset`](crate::MasterCore::reset)).
-    EStopReset,
-    /// No real-time message from the slave for `stale_after_ms` (after first contact): the
-    /// force fades out.
-    LinkStale {
-        /// Age of the newest upstream message, ms (None: none yet this lifetime).
-        link_age_ms: Option<f64>,
-    },
-    /// The slave is heard again: the force fades back in.
-    LinkFresh,
-    /// A heartbeat echo gave a new clock sample.
-    Clock(ClockSample),
-    /// A received envelope failed to decode or validate (see
-    /// [`MasterCore::last_decode_error`](crate::MasterCore::last_decode_error)).
-    Refused {
-        /// Invalid envelopes this session so far.
-        invalid: u64,
-    },
+teleop_wire::session_events! {
+    /// One thing that happened in the master core: the session's lifecycle (see
+    /// [`teleop_wire::session_events!`]), then the master's own.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub enum MasterEvent {
+        /// A mode switch was asked of the slave (also when re-announced on a new session).
+        ModeRequested {
+            /// The mode asked for.
+            mode: Mode,
+        },
+        /// The slave acknowledged a mode switch; the master follows at `at_seq`.
+        ModeAcknowledged {
+            /// The mode the slave switched to.
+            mode: Mode,
+            /// The first upstream sequence number that reflects it.
+            at_seq: u64,
+        },
+        /// The rendered mode changed (a cross-fade from `from` begins).
+        ModeChanged {
+            /// The mode rendered before.
+            from: Mode,
+            /// The mode rendered now.
+            to: Mode,
+        },
+        /// The e-stop latched: the force fades to zero.
+        EStopLatched {
+            /// Why: this station's reason, or the one the slave sent.
+            reason: EStopReason,
+            /// This station, or the slave.
+            origin: EStopOrigin,
+        },
+        /// The e-stop was cleared ([`MasterCore::reset`](crate::MasterCore::reset)).
+        EStopReset,
+        /// No real-time message from the slave for `stale_after_ms` (after first contact): the
+        /// force fades out.
+        LinkStale {
+            /// Age of the newest upstream message, ms (None: none yet this lifetime).
+            link_age_ms: Option<f64>,
+        },
+        /// The slave is heard again: the force fades back in.
+        LinkFresh,
+        /// A heartbeat echo gave a new clock sample.
+        Clock(ClockSample),
+    }
 }
-
-teleop_wire::impl_session_event!(MasterEvent);

@@ -4,7 +4,7 @@
 
 use crate::safety::Watchdog;
 pub use teleop_wire::EStopOrigin;
-use teleop_wire::{EStopReason, Mode, SessionId};
+use teleop_wire::{EStopReason, Mode};
 
 /// A target limit of the slave (see [`limit_target`](crate::safety::limit_target)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,72 +28,56 @@ impl LimitKind {
     }
 }
 
-/// One thing that happened in the slave core.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SlaveEvent {
-    /// A session began ([`SlaveCore::handle_connected`](crate::SlaveCore::handle_connected));
-    /// a latched e-stop was re-sent to the master.
-    Connected {
-        /// The new session.
-        session: SessionId,
-    },
-    /// The session ended ([`SlaveCore::handle_disconnected`](crate::SlaveCore::handle_disconnected));
-    /// the watchdog holds, then retracts.
-    Disconnected,
-    /// The master's Hello arrived: the session is established (first contact).
-    PeerHello,
-    /// The master asked for a mode switch, applied at its sequence point.
-    ModeRequested {
-        /// The mode asked for.
-        mode: Mode,
-        /// The first command sequence number it applies to.
-        at_seq: u64,
-    },
-    /// The mode changed (and the acknowledgement was sent).
-    ModeChanged {
-        /// The mode before.
-        from: Mode,
-        /// The mode now.
-        to: Mode,
-    },
-    /// Contact detected: the estimator runs.
-    Contact {
-        /// The detected surface, mm.
-        surface_mm: Option<f64>,
-    },
-    /// Contact released.
-    ContactReleased,
-    /// The command watchdog changed state.
-    Watchdog {
-        /// The state before.
-        from: Watchdog,
-        /// The state now.
-        to: Watchdog,
-    },
-    /// The e-stop latched: the target holds.
-    EStopLatched {
-        /// Why: this station's reason (the force limit among them), or the one the master sent.
-        reason: EStopReason,
-        /// This station, or the master.
-        origin: EStopOrigin,
-    },
-    /// The e-stop was cleared.
-    EStopReset,
-    /// A target limit started (`active`) or stopped holding the target back.
-    Limit {
-        /// Which limit.
-        kind: LimitKind,
-        /// Whether it acts now.
-        active: bool,
-        /// Samples it has limited so far.
-        count: u64,
-    },
-    /// A received envelope failed to decode or validate (see
-    /// [`SlaveCore::last_decode_error`](crate::SlaveCore::last_decode_error)).
-    Refused {
-        /// Invalid envelopes this session so far.
-        invalid: u64,
-    },
+teleop_wire::session_events! {
+    /// One thing that happened in the slave core: the session's lifecycle (see
+    /// [`teleop_wire::session_events!`]), then the slave's own.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub enum SlaveEvent {
+        /// The master asked for a mode switch, applied at its sequence point.
+        ModeRequested {
+            /// The mode asked for.
+            mode: Mode,
+            /// The first command sequence number it applies to.
+            at_seq: u64,
+        },
+        /// The mode changed (and the acknowledgement was sent).
+        ModeChanged {
+            /// The mode before.
+            from: Mode,
+            /// The mode now.
+            to: Mode,
+        },
+        /// Contact detected: the estimator runs.
+        Contact {
+            /// The detected surface, mm.
+            surface_mm: Option<f64>,
+        },
+        /// Contact released.
+        ContactReleased,
+        /// The command watchdog changed state.
+        Watchdog {
+            /// The state before.
+            from: Watchdog,
+            /// The state now.
+            to: Watchdog,
+        },
+        /// The e-stop latched: the target holds.
+        EStopLatched {
+            /// Why: this station's reason (the force limit among them), or the one the master sent.
+            reason: EStopReason,
+            /// This station, or the master.
+            origin: EStopOrigin,
+        },
+        /// The e-stop was cleared.
+        EStopReset,
+        /// A target limit started (`active`) or stopped holding the target back.
+        Limit {
+            /// Which limit.
+            kind: LimitKind,
+            /// Whether it acts now.
+            active: bool,
+            /// Samples it has limited so far.
+            count: u64,
+        },
+    }
 }
-
-teleop_wire::impl_session_event!(SlaveEvent);

@@ -62,11 +62,36 @@ pub trait SessionEvent {
     fn refused(invalid: u64) -> Self;
 }
 
-/// Implements [`SessionEvent`] for a core's event enum, whose lifecycle variants are
-/// `Connected { session }`, `Disconnected`, `PeerHello` and `Refused { invalid }`.
+/// Declares a core's event enum with the session lifecycle's variants first — the ones
+/// [`Session`] reports — then the core's own, and implements [`SessionEvent`] for it:
+///
+/// - `Connected { session }`: a session began (the core's `handle_connected`); what a new
+///   session re-sends is queued;
+/// - `Disconnected`: the session ended (`handle_disconnected`); nothing is sent until the next;
+/// - `PeerHello`: the peer's Hello arrived: the session is established (first contact);
+/// - `Refused { invalid }`: a received envelope failed to decode or validate.
 #[macro_export]
-macro_rules! impl_session_event {
-    ($event:ident) => {
+macro_rules! session_events {
+    ($(#[$meta:meta])* $vis:vis enum $event:ident { $($own:tt)* }) => {
+        $(#[$meta])*
+        $vis enum $event {
+            /// A session began (`handle_connected`); what a new session re-sends is queued.
+            Connected {
+                /// The new session.
+                session: $crate::SessionId,
+            },
+            /// The session ended (`handle_disconnected`): nothing is sent until the next one.
+            Disconnected,
+            /// The peer's Hello arrived: the session is established (first contact).
+            PeerHello,
+            /// A received envelope failed to decode or validate (see `last_decode_error`).
+            Refused {
+                /// Invalid envelopes this session so far.
+                invalid: u64,
+            },
+            $($own)*
+        }
+
         impl $crate::SessionEvent for $event {
             fn connected(session: $crate::SessionId) -> Self {
                 $event::Connected { session }
@@ -240,16 +265,11 @@ mod tests {
         assert_eq!(q.pop(), Some(2));
     }
 
-    /// Lifecycle events as plain values.
-    #[derive(Debug, Clone, Copy, PartialEq)]
-    enum Ev {
-        Connected { session: SessionId },
-        Disconnected,
-        PeerHello,
-        Refused { invalid: u64 },
+    crate::session_events! {
+        /// Lifecycle events only.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        enum Ev {}
     }
-
-    crate::impl_session_event!(Ev);
 
     #[test]
     fn an_idle_session_sends_nothing_until_connected_and_reports_its_lifecycle() {
