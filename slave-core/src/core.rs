@@ -19,11 +19,10 @@
 //! target, the watchdog's clock, the e-stop latch) carries on, and a latched e-stop is re-sent.
 
 use crate::config::SlaveConfig;
-use crate::event::{EStopOrigin, LimitKind, SlaveEvent};
+use crate::event::{LimitKind, SlaveEvent};
 use crate::publish::Publisher;
 use crate::safety::{limit_target, EStopLatch, LimitHits, Watchdog};
 use serde::Serialize;
-use std::collections::VecDeque;
 use teleop_control::contact::ContactDetector;
 use teleop_control::estimator::{Estimate, Estimator, Sample};
 use teleop_control::filter::FilterBank;
@@ -32,9 +31,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ContactParams, DecodeError, EStop, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
-    Hello, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, SessionId, WaveDirection,
-    WaveVariable, Wire, WireCounters, PROTOCOL_VERSION, TOOL_AXIS,
+    Channel, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
+    HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId,
+    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -111,12 +110,10 @@ pub struct SlaveStatus {
 #[derive(Debug, Clone)]
 pub struct SlaveCore {
     cfg: SlaveConfig,
-    session: SessionId,
+    session: Session<SlaveEvent>,
     dt_s: f64,
-    wire: Wire,
     actuation: Option<SlaveActuation>,
     counters: SlaveCounters,
-    connected: bool,
     // Commands.
     last_command_us: Option<u64>,
     command_x_mm: Option<f64>,
@@ -143,19 +140,22 @@ pub struct SlaveCore {
     retract_goal_mm: Option<f64>,
     // Lifecycle.
     commanded: bool,
-    linked: bool,
     limiting: [bool; 3],
-    events: VecDeque<SlaveEvent>,
-    events_dropped: u64,
 }
-
-/// Events kept for the shell before the oldest are dropped (a shell that never drains them,
-/// like the lab's trials, stays bounded).
-const EVENTS_MAX: usize = 1024;
 
 impl SlaveCore {
     /// A core for one session, after validating `cfg`.
     pub fn new(cfg: SlaveConfig, session: SessionId) -> Result<Self, ConfigError> {
+        Self::with_session(cfg, Session::live(session))
+    }
+
+    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
+    /// watchdog waits (holds) until the first command.
+    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
+        Self::with_session(cfg, Session::idle())
+    }
+
+    fn with_session(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let dt_s = 1.0 / cfg.rate_hz;
         Ok(SlaveCore {
@@ -168,10 +168,8 @@ impl SlaveCore {
             cfg,
             session,
             dt_s,
-            wire: Wire::default(),
             actuation: None,
             counters: SlaveCounters::default(),
-            connected: false,
             last_command_us: None,
             command_x_mm: None,
             wave_u: None,
@@ -186,19 +184,8 @@ impl SlaveCore {
             limits: LimitHits::default(),
             retract_goal_mm: None,
             commanded: false,
-            linked: true,
             limiting: [false; 3],
-            events: VecDeque::new(),
-            events_dropped: 0,
         })
-    }
-
-    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
-    /// watchdog waits (holds) until the first command.
-    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
-        let mut core = Self::new(cfg, SessionId(0))?;
-        core.linked = false;
-        Ok(core)
     }
 
     // ---- lifecycle ----------------------------------------------------------------------
@@ -209,32 +196,23 @@ impl SlaveCore {
     /// parameters go out at once); re-sends a latched e-stop. The watchdog keeps its clock: it
     /// holds or retracts until the new session's first command.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
-        self.session = session;
-        self.wire = Wire::default();
-        self.linked = true;
-        self.connected = false;
         self.command_x_mm = None;
         self.wave_u = None;
         self.latest_down_seq = 0;
         self.commanded = false;
         self.pending = None;
         self.publisher = Publisher::new(self.cfg.uplink);
-        self.event(SlaveEvent::Connected { session });
+        self.session.connect(session);
         if let Some(reason) = self.estop.reason() {
-            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+            self.session
+                .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
     }
 
     /// The session ended: queued messages are dropped and nothing is sent until the next
     /// [`SlaveCore::handle_connected`]. The watchdog holds, then retracts.
     pub fn handle_disconnected(&mut self, _now_us: u64) {
-        if !self.linked {
-            return;
-        }
-        self.linked = false;
-        self.connected = false;
-        while self.wire.poll_transmit().is_some() {}
-        self.event(SlaveEvent::Disconnected);
+        self.session.disconnect();
     }
 
     /// Time passes: the command watchdog. Idempotent at one `now_us`;
@@ -256,21 +234,13 @@ impl SlaveCore {
             self.retract_goal_mm = None;
         }
         if watchdog != self.watchdog {
-            self.event(SlaveEvent::Watchdog {
+            self.session.event(SlaveEvent::Watchdog {
                 from: self.watchdog,
                 to: watchdog,
             });
         }
         self.watchdog = watchdog;
         watchdog
-    }
-
-    fn event(&mut self, e: SlaveEvent) {
-        if self.events.len() >= EVENTS_MAX {
-            self.events.pop_front();
-            self.events_dropped += 1;
-        }
-        self.events.push_back(e);
     }
 
     fn estimator(cfg: &SlaveConfig, model: Model) -> Result<Estimator, ConfigError> {
@@ -291,12 +261,7 @@ impl SlaveCore {
     }
 
     fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        let invalid = self.wire.counters().invalid;
-        let Some(env) = self.wire.receive(bytes, channel) else {
-            let now = self.wire.counters().invalid;
-            if now > invalid {
-                self.event(SlaveEvent::Refused { invalid: now });
-            }
+        let Some(env) = self.session.receive(bytes, channel) else {
             return;
         };
         match env.body {
@@ -309,28 +274,19 @@ impl SlaveCore {
                 self.command_arrived(now_us, env.seq);
             }
             Message::Hello(h) if h.role == Role::Master => {
-                self.connected = true;
-                self.event(SlaveEvent::PeerHello);
-                self.send(
-                    now_us,
-                    Channel::Stream,
-                    Message::Hello(Hello {
-                        protocol_version: PROTOCOL_VERSION,
-                        session_id: self.session,
-                        role: Role::Slave,
-                    }),
-                );
+                self.session.peer_hello();
+                self.session.send_hello(now_us, Role::Slave);
             }
             Message::ModeSwitch(ms) => {
                 self.pending = Some(ms);
-                self.event(SlaveEvent::ModeRequested {
+                self.session.event(SlaveEvent::ModeRequested {
                     mode: ms.mode,
                     at_seq: ms.at_seq,
                 });
             }
             Message::EStop(e) => self.latch(e.reason, EStopOrigin::Peer),
             Message::Reset => self.reset(),
-            Message::Heartbeat(hb) => self.send(
+            Message::Heartbeat(hb) => self.session.send(
                 now_us,
                 Channel::Stream,
                 Message::Heartbeat(Heartbeat {
@@ -354,14 +310,16 @@ impl SlaveCore {
     /// Latches the e-stop locally (HTTP or a hardware button) and tells the master.
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
         if self.estop.reason().is_none() {
-            self.send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
+            self.session
+                .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
         self.latch(reason, EStopOrigin::Local);
     }
 
     fn latch(&mut self, reason: EStopReason, origin: EStopOrigin) {
         if self.estop.reason().is_none() {
-            self.event(SlaveEvent::EStopLatched { reason, origin });
+            self.session
+                .event(SlaveEvent::EStopLatched { reason, origin });
         }
         self.estop.latch(reason);
     }
@@ -369,7 +327,7 @@ impl SlaveCore {
     /// Clears a latched e-stop. The target then moves from where it is, speed-limited.
     pub fn reset(&mut self) {
         if self.estop.reason().is_some() {
-            self.event(SlaveEvent::EStopReset);
+            self.session.event(SlaveEvent::EStopReset);
         }
         self.estop.reset();
     }
@@ -403,15 +361,15 @@ impl SlaveCore {
             self.e_abs_avg_n = 0.0;
         }
         if ms.mode != self.mode {
-            self.event(SlaveEvent::ModeChanged {
+            self.session.event(SlaveEvent::ModeChanged {
                 from: self.mode,
                 to: ms.mode,
             });
         }
         self.mode = ms.mode;
         // Upstream messages from the next sequence number on reflect the new mode.
-        let at_seq = self.wire.next_seq() + 1;
-        self.send(
+        let at_seq = self.session.wire().next_seq() + 1;
+        self.session.send(
             now_us,
             Channel::Stream,
             Message::ModeAck(ModeAck {
@@ -431,7 +389,7 @@ impl SlaveCore {
         let in_contact = self.contact.step(f.x_mm, f.force_n);
         let surface = self.contact.surface_mm();
         if in_contact != was_in_contact {
-            self.event(if in_contact {
+            self.session.event(if in_contact {
                 SlaveEvent::Contact {
                     surface_mm: surface,
                 }
@@ -495,12 +453,13 @@ impl SlaveCore {
                 sample_us: now_us,
             };
             self.counters.parameter_updates += 1;
-            self.send(now_us, Channel::Datagram, Message::ParameterUpdate(update));
+            self.session
+                .send(now_us, Channel::Datagram, Message::ParameterUpdate(update));
         }
         let wave_needed =
             self.mode == Mode::Wave || (self.mode == Mode::Auto && confidence < 0.999);
         match self.mode {
-            Mode::Direct | Mode::Spring => self.send(
+            Mode::Direct | Mode::Spring => self.session.send(
                 now_us,
                 Channel::Datagram,
                 Message::ForceSample(ForceSample {
@@ -511,7 +470,7 @@ impl SlaveCore {
             ),
             _ if wave_needed => {
                 let v = self.wave.slave_v(s.force_n);
-                self.send(
+                self.session.send(
                     now_us,
                     Channel::Datagram,
                     Message::WaveVariable(WaveVariable {
@@ -598,7 +557,7 @@ impl SlaveCore {
             let active = is > was;
             if active != self.limiting[i] {
                 self.limiting[i] = active;
-                self.event(SlaveEvent::Limit {
+                self.session.event(SlaveEvent::Limit {
                     kind,
                     active,
                     count: is,
@@ -607,18 +566,11 @@ impl SlaveCore {
         }
     }
 
-    /// Queues `body`; without a session it has nowhere to go and is dropped.
-    fn send(&mut self, now_us: u64, channel: Channel, body: Message) {
-        if self.linked {
-            self.wire.send(now_us, channel, body);
-        }
-    }
-
     // ---- outputs ------------------------------------------------------------------------
 
     /// The next message to send, if any.
     pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.wire.poll_transmit()
+        self.session.poll_transmit()
     }
 
     /// The newest actuation, once per sample.
@@ -628,12 +580,7 @@ impl SlaveCore {
 
     /// The next event, oldest first.
     pub fn poll_event(&mut self) -> Option<SlaveEvent> {
-        self.events.pop_front()
-    }
-
-    /// Events dropped because the shell did not drain them (more than 1024 pending).
-    pub fn events_dropped(&self) -> u64 {
-        self.events_dropped
+        self.session.poll_event()
     }
 
     /// When [`SlaveCore::handle_timeout`] next has something to do (µs): the watchdog's next
@@ -654,7 +601,7 @@ impl SlaveCore {
     /// The core's counters, with the wire's merged in.
     fn counters_now(&self) -> SlaveCounters {
         SlaveCounters {
-            wire: self.wire.counters(),
+            wire: self.session.wire().counters(),
             ..self.counters
         }
     }
@@ -668,7 +615,7 @@ impl SlaveCore {
         SlaveStatus {
             mode: self.mode,
             pending_mode: self.pending.map(|m| m.mode),
-            connected: self.connected,
+            connected: self.session.connected(),
             in_contact: self.contact.in_contact(),
             surface_mm: self.contact.surface_mm(),
             k: p.k,
@@ -686,15 +633,10 @@ impl SlaveCore {
         }
     }
 
-    /// The current session.
-    pub fn session(&self) -> SessionId {
-        self.session
-    }
-
-    /// Whether a session is up (always, for a core from [`SlaveCore::new`] until
-    /// [`SlaveCore::handle_disconnected`]).
-    pub fn linked(&self) -> bool {
-        self.linked
+    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
+    /// events dropped because the shell did not drain them.
+    pub fn session(&self) -> &Session<SlaveEvent> {
+        &self.session
     }
 
     /// The watchdog's state.
@@ -724,7 +666,7 @@ impl SlaveCore {
 
     /// The last decode error, for logs.
     pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.wire.last_error()
+        self.session.last_decode_error()
     }
 
     /// The configuration.
