@@ -84,3 +84,18 @@ pub trait Sample: Serialize + Send + 'static {
     /// µs on the station clock.
     fn t_us(&self) -> u64;
 }
+
+/// `impl Sample` for a sample struct with a `t_us: u64` field: `sample!(Type, "role", TOPIC)`.
+macro_rules! sample {
+    ($sample:ty, $role:literal, $topic:expr) => {
+        impl $crate::entry::Sample for $sample {
+            const ROLE: &'static str = $role;
+            const TOPIC: $crate::topics::TopicSpec = $topic;
+
+            fn t_us(&self) -> u64 {
+                self.t_us
+            }
+        }
+    };
+}
+pub(crate) use sample;

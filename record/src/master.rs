@@ -1,33 +1,27 @@
 //! What the master records: one [`MasterSample`] per haptic loop tick on its sample topic
 //! ([`MasterSample::TOPIC`], `/master/sample`).
 
-use crate::entry::{f64_or_nan, Sample};
-use crate::topics::TopicSpec;
+use crate::entry::{f64_or_nan, sample};
+use crate::topics::{topic_spec, TopicSpec};
 use serde::{Deserialize, Serialize};
 
 /// The master's sample topic.
-pub const SAMPLE_TOPIC: TopicSpec = TopicSpec {
-    topic: "/master/sample",
-    schema_name: "teleop.MasterSample",
-    schema: r#"{
-  "$schema": "https://json-schema.org/draft/2020-12/schema",
-  "title": "teleop.MasterSample",
-  "description": "One 1 kHz haptic loop tick of the master station.",
-  "type": "object",
-  "properties": {
-    "t_us": {"type": "integer", "description": "The tick's deadline, µs on the master's clock"},
-    "x_mm": {"type": ["number", "null"], "description": "Stylus position along the tool axis, mm (raw: the master does not know the true surface)"},
-    "xdot_mm_s": {"type": ["number", "null"], "description": "Stylus velocity, mm/s"},
-    "predicted_n": {"type": ["number", "null"], "description": "Predicted master force before fade and saturation, N"},
-    "rendered_n": {"type": ["number", "null"], "description": "Force the device exerts on the hand (saturated), N"},
-    "mode": {"type": "string", "description": "The mode being rendered"},
-    "blend_hc": {"type": ["number", "null"], "description": "auto: the blend weight of HC (1 = pure HC)"},
-    "fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}
-  },
-  "$comment": "null stands for NaN",
-  "required": ["t_us", "x_mm", "xdot_mm_s", "predicted_n", "rendered_n", "mode", "blend_hc", "fade"]
-}"#,
-};
+pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/master/sample",
+    title: "teleop.MasterSample",
+    description: "One 1 kHz haptic loop tick of the master station.",
+    comment: "null stands for NaN",
+    properties: [
+        r#""t_us": {"type": "integer", "description": "The tick's deadline, µs on the master's clock"}"#,
+        r#""x_mm": {"type": ["number", "null"], "description": "Stylus position along the tool axis, mm (raw: the master does not know the true surface)"}"#,
+        r#""xdot_mm_s": {"type": ["number", "null"], "description": "Stylus velocity, mm/s"}"#,
+        r#""predicted_n": {"type": ["number", "null"], "description": "Predicted master force before fade and saturation, N"}"#,
+        r#""rendered_n": {"type": ["number", "null"], "description": "Force the device exerts on the hand (saturated), N"}"#,
+        r#""mode": {"type": "string", "description": "The mode being rendered"}"#,
+        r#""blend_hc": {"type": ["number", "null"], "description": "auto: the blend weight of HC (1 = pure HC)"}"#,
+        r#""fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}"#,
+    ],
+    required: ["t_us", "x_mm", "xdot_mm_s", "predicted_n", "rendered_n", "mode", "blend_hc", "fade"],
+);
 
 /// One haptic loop tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,11 +50,4 @@ pub struct MasterSample {
     pub fade: f64,
 }
 
-impl Sample for MasterSample {
-    const ROLE: &'static str = "master";
-    const TOPIC: TopicSpec = SAMPLE_TOPIC;
-
-    fn t_us(&self) -> u64 {
-        self.t_us
-    }
-}
+sample!(MasterSample, "master", SAMPLE_TOPIC);

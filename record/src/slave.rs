@@ -2,38 +2,32 @@
 //! ([`SlaveSample::TOPIC`], `/slave/sample`), positions relative to the true surface of the
 //! simulated environment.
 
-use crate::entry::{f64_or_nan, Sample};
-use crate::topics::TopicSpec;
+use crate::entry::{f64_or_nan, sample};
+use crate::topics::{topic_spec, TopicSpec};
 use serde::{Deserialize, Serialize};
 
 /// The slave's sample topic.
-pub const SAMPLE_TOPIC: TopicSpec = TopicSpec {
-    topic: "/slave/sample",
-    schema_name: "teleop.SlaveSample",
-    schema: r#"{
-  "$schema": "https://json-schema.org/draft/2020-12/schema",
-  "title": "teleop.SlaveSample",
-  "description": "One 200 Hz control tick of the slave station.",
-  "$comment": "null stands for NaN",
-  "type": "object",
-  "properties": {
-    "t_us": {"type": "integer", "description": "The tick's deadline, µs on the slave's clock"},
-    "x_mm": {"type": ["number", "null"], "description": "Tool penetration: position minus the simulated environment's true surface, mm"},
-    "xdot_mm_s": {"type": ["number", "null"], "description": "Tool velocity, mm/s"},
-    "force_n": {"type": ["number", "null"], "description": "Measured force, N"},
-    "target_mm": {"type": ["number", "null"], "description": "The robot's position target relative to the true surface, mm"},
-    "surface_mm": {"type": ["number", "null"], "description": "The true surface, mm (tool-axis coordinate)"},
-    "in_contact": {"type": "boolean", "description": "In contact per the slave's detector"},
-    "k": {"type": ["number", "null"], "description": "Estimated K (N/mm^n; N/mm for kv)"},
-    "b": {"type": ["number", "null"], "description": "Estimated B (N s/mm^(n+1); N s/mm for kv)"},
-    "n": {"type": ["number", "null"], "description": "Estimated n (null for kv)"},
-    "lambda": {"type": ["number", "null"], "description": "Forgetting factor of the last estimator sample"},
-    "e_est_n": {"type": ["number", "null"], "description": "Estimation error of the last estimator sample, N"},
-    "confidence": {"type": ["number", "null"], "description": "Model confidence in [0, 1]"}
-  },
-  "required": ["t_us", "x_mm", "xdot_mm_s", "force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence"]
-}"#,
-};
+pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/slave/sample",
+    title: "teleop.SlaveSample",
+    description: "One 200 Hz control tick of the slave station.",
+    comment: "null stands for NaN",
+    properties: [
+        r#""t_us": {"type": "integer", "description": "The tick's deadline, µs on the slave's clock"}"#,
+        r#""x_mm": {"type": ["number", "null"], "description": "Tool penetration: position minus the simulated environment's true surface, mm"}"#,
+        r#""xdot_mm_s": {"type": ["number", "null"], "description": "Tool velocity, mm/s"}"#,
+        r#""force_n": {"type": ["number", "null"], "description": "Measured force, N"}"#,
+        r#""target_mm": {"type": ["number", "null"], "description": "The robot's position target relative to the true surface, mm"}"#,
+        r#""surface_mm": {"type": ["number", "null"], "description": "The true surface, mm (tool-axis coordinate)"}"#,
+        r#""in_contact": {"type": "boolean", "description": "In contact per the slave's detector"}"#,
+        r#""k": {"type": ["number", "null"], "description": "Estimated K (N/mm^n; N/mm for kv)"}"#,
+        r#""b": {"type": ["number", "null"], "description": "Estimated B (N s/mm^(n+1); N s/mm for kv)"}"#,
+        r#""n": {"type": ["number", "null"], "description": "Estimated n (null for kv)"}"#,
+        r#""lambda": {"type": ["number", "null"], "description": "Forgetting factor of the last estimator sample"}"#,
+        r#""e_est_n": {"type": ["number", "null"], "description": "Estimation error of the last estimator sample, N"}"#,
+        r#""confidence": {"type": ["number", "null"], "description": "Model confidence in [0, 1]"}"#,
+    ],
+    required: ["t_us", "x_mm", "xdot_mm_s", "force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence"],
+);
 
 /// One control tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,11 +71,4 @@ pub struct SlaveSample {
     pub confidence: f64,
 }
 
-impl Sample for SlaveSample {
-    const ROLE: &'static str = "slave";
-    const TOPIC: TopicSpec = SAMPLE_TOPIC;
-
-    fn t_us(&self) -> u64 {
-        self.t_us
-    }
-}
+sample!(SlaveSample, "slave", SAMPLE_TOPIC);
