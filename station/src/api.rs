@@ -4,13 +4,15 @@
 //! publishes, are the role's (`master::api`, `slave::api`).
 
 use crate::config_file::StationFile;
-use crate::Ring;
+use crate::{Exchange, Ring, Tick};
 use std::sync::Arc;
 use teleop_api::publish::{Feed, Publisher};
 use teleop_api::station::StationControl;
-use teleop_api::status::{Role, Status};
+use teleop_api::status::{
+    finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status,
+};
 use teleop_api::ApiError;
-use teleop_wire::Mode;
+use teleop_wire::{Mode, WireCounters};
 
 /// A role's loop commands, as the HTTP API takes them: each with the answer's detail.
 pub trait ApiCommands: Sized + Send + 'static {
@@ -67,6 +69,93 @@ pub struct ApiFeed {
     pub publisher: Publisher,
     /// The session (connection) number, from 1; 0 before the first.
     pub session: u64,
+    /// Which station publishes.
+    role: Role,
+}
+
+/// What a role's status says in its own way; [`ApiFeed::status`] adds what every status
+/// says alike.
+pub struct RoleStatus {
+    /// The feedback mode.
+    pub mode: ModeState,
+    /// The link (start from [`link_counts`]).
+    pub link: LinkStatus,
+    /// The contact model (see [`Estimate::status`]).
+    pub estimator: EstimatorStatus,
+    /// Watchdog, e-stop, limits.
+    pub safety: SafetyStatus,
+    /// The newest sample (see [`Estimate::sample`]).
+    pub sample: Sample,
+}
+
+/// The link's datagram counters, as both roles count them, around an unknown link: the
+/// core's `wire` counters of every session so far, and the `exchange`'s, since the link
+/// refuses invalid and stale datagrams before the core.
+pub fn link_counts(connected: bool, wire: WireCounters, exchange: &Exchange) -> LinkStatus {
+    let counters = exchange.counters();
+    LinkStatus {
+        connected,
+        rtt_ms: None,
+        clock_offset_ms: None,
+        loss_down: None,
+        loss_up: None,
+        newest_age_ms: None,
+        datagrams_sent: wire.sent,
+        datagrams_received: wire.received,
+        datagrams_dropped: wire.stale + counters.in_datagrams_dropped + counters.link_stale,
+        invalid: wire.invalid + counters.link_invalid,
+    }
+}
+
+/// The contact model's newest estimate, as the cores' statuses give it (NaN when unknown);
+/// both the sample and the estimator status report it, non-finite values as `null`.
+#[derive(Debug, Clone, Copy)]
+pub struct Estimate {
+    /// K.
+    pub k: f64,
+    /// B.
+    pub b: f64,
+    /// n.
+    pub n: f64,
+    /// λ, the forgetting factor.
+    pub lambda: f64,
+    /// The estimation error, N.
+    pub e_est_n: f64,
+}
+
+impl Estimate {
+    /// `sample` with the estimate.
+    pub fn sample(&self, sample: Sample) -> Sample {
+        Sample {
+            k: finite(self.k),
+            b: finite(self.b),
+            n: finite(self.n),
+            lambda: finite(self.lambda),
+            e_est_n: finite(self.e_est_n),
+            ..sample
+        }
+    }
+
+    /// The estimator's status: the estimate of `model`, and what the role knows of it.
+    pub fn status(
+        &self,
+        model: Option<String>,
+        confidence: Option<f64>,
+        in_contact: bool,
+        updates: u64,
+    ) -> EstimatorStatus {
+        EstimatorStatus {
+            model,
+            k: finite(self.k),
+            b: finite(self.b),
+            n: finite(self.n),
+            lambda: finite(self.lambda),
+            e_est_n: finite(self.e_est_n),
+            confidence,
+            in_contact,
+            updates,
+        }
+    }
 }
 
 impl ApiFeed {
@@ -79,6 +168,7 @@ impl ApiFeed {
             ApiFeed {
                 publisher,
                 session: 0,
+                role,
             },
             feed,
         )
@@ -88,5 +178,33 @@ impl ApiFeed {
     pub fn new_session(&mut self, session: u64) {
         self.session = session;
         self.publisher.new_session();
+    }
+
+    /// Every loop tick, first: the loop's timing. Whether a status is due this tick.
+    pub fn tick(&mut self, tick: &Tick) -> bool {
+        self.publisher
+            .tick(tick.due_us + tick.late_us, tick.skipped);
+        self.publisher.due(tick.due_us)
+    }
+
+    /// Publishes the status at `now_us` of session `session_id` (`None` before one is known).
+    pub fn publish(&mut self, now_us: u64, session_id: Option<u64>, status: RoleStatus) {
+        let uptime_s = now_us as f64 * 1e-6;
+        let status = Status {
+            role: self.role,
+            version: teleop_api::VERSION.into(),
+            uptime_s,
+            session: SessionInfo {
+                number: self.session,
+                id: session_id.map(|id| format!("{id:016x}")),
+            },
+            mode: status.mode,
+            link: status.link,
+            estimator: status.estimator,
+            safety: status.safety,
+            loop_timing: self.publisher.loop_status(),
+            sample: status.sample,
+        };
+        self.publisher.publish(now_us, status);
     }
 }

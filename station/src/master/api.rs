@@ -9,13 +9,12 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use crate::api::{ApiCommands, ApiFeed};
+use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::publish::add_wire;
 use teleop_api::status::{
-    finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
-    Status, WatchdogState,
+    finite, LinkStatus, ModeState, Role, SafetyStatus, Sample, WatchdogState,
 };
 use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
@@ -117,7 +116,7 @@ impl LoopApi {
         exchange: &Exchange,
     ) {
         let now = tick.due_us;
-        self.feed.publisher.tick(now + tick.late_us, tick.skipped);
+        let due = self.feed.tick(tick);
         self.last = s.counters.wire;
         self.offset_us = s.clock_offset_us;
         if requested_n.is_some_and(|r| (r - felt_n).abs() > 1e-9) {
@@ -134,11 +133,12 @@ impl LoopApi {
             }
         }
         self.rtt_us = s.rtt_us;
-        if !self.feed.publisher.due(now) {
+        if !due {
             return;
         }
         let status = self.status(now, s, core, link_up, stylus_mm, felt_n, exchange);
-        self.feed.publisher.publish(now, status);
+        let session_id = self.session_id.map(|id| id.0);
+        self.feed.publish(now, session_id, status);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -151,7 +151,7 @@ impl LoopApi {
         stylus_mm: f64,
         felt_n: f64,
         exchange: &Exchange,
-    ) -> Status {
+    ) -> RoleStatus {
         let wire = add_wire(self.base, self.last);
         let params = core.params();
         let model = params.map(|p| match p.params {
@@ -159,57 +159,39 @@ impl LoopApi {
             ContactParams::Hc { .. } => "hc".to_owned(),
         });
         let rtt_ms = s.rtt_us.map(|r| r as f64 / 1000.0);
-        let sample = Sample {
+        let estimate = Estimate {
+            k: s.k,
+            b: s.b,
+            n: s.n,
+            lambda: s.lambda,
+            e_est_n: s.e_est_n,
+        };
+        let sample = estimate.sample(Sample {
             t_s: now as f64 * 1e-6,
             x_m_mm: finite(stylus_mm),
             f_m_n: finite(felt_n),
             f_s_n: self.slave_force_n,
-            k: finite(s.k),
-            b: finite(s.b),
-            n: finite(s.n),
-            lambda: finite(s.lambda),
-            e_est_n: finite(s.e_est_n),
             rtt_ms,
             ..Sample::empty(now as f64 * 1e-6, s.active_mode)
-        };
-        Status {
-            role: Role::Master,
-            version: teleop_api::VERSION.into(),
-            uptime_s: now as f64 * 1e-6,
-            session: SessionInfo {
-                number: self.feed.session,
-                id: self.session_id.map(|id| format!("{:016x}", id.0)),
-            },
+        });
+        RoleStatus {
             mode: ModeState {
                 requested: s.requested_mode.into(),
                 active: s.active_mode.into(),
             },
             link: LinkStatus {
-                connected: link_up && s.connected,
                 rtt_ms,
                 clock_offset_ms: s.clock_offset_us.map(|o| o as f64 / 1000.0),
-                loss_down: None,
                 loss_up: self.feed.publisher.loss(),
                 newest_age_ms: s.link_age_ms,
-                datagrams_sent: wire.sent,
-                datagrams_received: wire.received,
-                // The link refuses invalid and stale datagrams before the core: both counted.
-                datagrams_dropped: wire.stale
-                    + exchange.counters().in_datagrams_dropped
-                    + exchange.counters().link_stale,
-                invalid: wire.invalid + exchange.counters().link_invalid,
+                ..link_counts(link_up && s.connected, wire, exchange)
             },
-            estimator: EstimatorStatus {
+            estimator: estimate.status(
                 model,
-                k: finite(s.k),
-                b: finite(s.b),
-                n: finite(s.n),
-                lambda: finite(s.lambda),
-                e_est_n: finite(s.e_est_n),
-                confidence: params.map(|p| p.confidence),
-                in_contact: params.is_some_and(|p| p.valid),
-                updates: self.updates,
-            },
+                params.map(|p| p.confidence),
+                params.is_some_and(|p| p.valid),
+                self.updates,
+            ),
             safety: SafetyStatus {
                 watchdog: if self.stale {
                     WatchdogState::Hold
@@ -221,7 +203,6 @@ impl LoopApi {
                 limits_hit: self.limits_hit,
                 watchdog_trips: self.watchdog_trips,
             },
-            loop_timing: self.feed.publisher.loop_status(),
             sample,
         }
     }

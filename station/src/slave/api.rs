@@ -13,13 +13,12 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::api::{ApiCommands, ApiFeed};
+use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::publish::add_wire;
 use teleop_api::status::{
-    finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo,
-    Status, WatchdogState,
+    finite, LinkStatus, ModeState, Role, SafetyStatus, Sample, WatchdogState,
 };
 use teleop_api::ApiError;
 use teleop_control::model::Model;
@@ -127,13 +126,13 @@ impl LoopApi {
         exchange: &Exchange,
     ) {
         let now = tick.due_us;
-        self.feed.publisher.tick(now + tick.late_us, tick.skipped);
+        let due = self.feed.tick(tick);
         self.last = (s.counters.wire, s.limits);
-        if !self.feed.publisher.due(now) {
+        if !due {
             return;
         }
         let status = self.status(now, s, core, link_up, sample, exchange);
-        self.feed.publisher.publish(now, status);
+        self.feed.publish(now, self.session_id, status);
     }
 
     fn status(
@@ -144,65 +143,44 @@ impl LoopApi {
         link_up: bool,
         sample: &SlaveSample,
         exchange: &Exchange,
-    ) -> Status {
+    ) -> RoleStatus {
         let wire = add_wire(self.base.0, self.last.0);
         let limits = add_limits(self.base.1, self.last.1);
         let model = match core.params().model {
             Model::Kv => "kv",
             Model::Hc => "hc",
         };
-        let t_s = now as f64 * 1e-6;
-        let sample = Sample {
+        let estimate = Estimate {
+            k: s.k,
+            b: s.b,
+            n: s.n,
+            lambda: s.lambda,
+            e_est_n: s.e_est_n,
+        };
+        let sample = estimate.sample(Sample {
             x_s_mm: finite(sample.x_mm),
             x_cmd_mm: finite(s.x_target_mm),
             f_s_n: finite(sample.force_n),
-            k: finite(s.k),
-            b: finite(s.b),
-            n: finite(s.n),
-            lambda: finite(s.lambda),
-            e_est_n: finite(s.e_est_n),
-            ..Sample::empty(t_s, s.mode)
-        };
-        Status {
-            role: Role::Slave,
-            version: teleop_api::VERSION.into(),
-            uptime_s: t_s,
-            session: SessionInfo {
-                number: self.feed.session,
-                id: self.session_id.map(|id| format!("{id:016x}")),
-            },
+            ..Sample::empty(now as f64 * 1e-6, s.mode)
+        });
+        RoleStatus {
             mode: ModeState {
                 requested: s.pending_mode.unwrap_or(s.mode).into(),
                 active: s.mode.into(),
             },
             link: LinkStatus {
-                connected: link_up && s.connected,
-                rtt_ms: None,
-                clock_offset_ms: None,
                 loss_down: self.feed.publisher.loss(),
-                loss_up: None,
                 newest_age_ms: self
                     .last_rx_us
                     .map(|t| now.saturating_sub(t) as f64 / 1000.0),
-                datagrams_sent: wire.sent,
-                datagrams_received: wire.received,
-                // The link refuses invalid and stale datagrams before the core: both counted.
-                datagrams_dropped: wire.stale
-                    + exchange.counters().in_datagrams_dropped
-                    + exchange.counters().link_stale,
-                invalid: wire.invalid + exchange.counters().link_invalid,
+                ..link_counts(link_up && s.connected, wire, exchange)
             },
-            estimator: EstimatorStatus {
-                model: Some(model.into()),
-                k: finite(s.k),
-                b: finite(s.b),
-                n: finite(s.n),
-                lambda: finite(s.lambda),
-                e_est_n: finite(s.e_est_n),
-                confidence: finite(s.confidence),
-                in_contact: s.in_contact,
-                updates: s.updates,
-            },
+            estimator: estimate.status(
+                Some(model.into()),
+                finite(s.confidence),
+                s.in_contact,
+                s.updates,
+            ),
             safety: SafetyStatus {
                 watchdog: match s.watchdog {
                     Watchdog::Waiting | Watchdog::Tracking => WatchdogState::Ok,
@@ -214,7 +192,6 @@ impl LoopApi {
                 limits_hit: limits.force + limits.workspace + limits.speed,
                 watchdog_trips: limits.watchdog_trips,
             },
-            loop_timing: self.feed.publisher.loop_status(),
             sample,
         }
     }
