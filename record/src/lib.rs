@@ -32,7 +32,7 @@
 //!   the summary section and the footer ([`Recorder::finish`] waits for it).
 //!
 //! No async runtime, no sockets: the stations open a recording from their settings
-//! (`teleop_station::{master, slave}::record::start`), the lab reads one with the `mcap`
+//! (`teleop_station::recording::start`), the lab reads one with the `mcap`
 //! crate and these types.
 
 #![forbid(unsafe_code)]

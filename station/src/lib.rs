@@ -27,7 +27,7 @@
 //! - [`logging`]: the `tracing` subscriber (stderr, `RUST_LOG`);
 //! - [`bridge`]: the UDP bridge to an external device.
 //!
-//! Each role's `record` module opens its MCAP recording from the settings; the recorder
+//! [`recording`] opens either role's MCAP recording from its settings; the recorder
 //! itself (a bounded, never-blocking queue from the loop to a recorder thread) and the
 //! sample types are `teleop_record`'s.
 //!
@@ -49,6 +49,7 @@ pub mod control_loop;
 pub mod exchange;
 pub mod logging;
 pub mod master;
+pub mod recording;
 pub mod role;
 pub mod run;
 pub mod session;

@@ -3,19 +3,18 @@
 //! its [`RoleLoop`] is its half of the control loop — the core and the devices.
 //!
 //! Everything else is written once: the command line (`cli`), the file's shared sections
-//! (`config_file`), the loop's skeleton (`control_loop`), the start-up and shut-down
-//! (`run`). The implementations are `master::Master` and `slave::Slave`.
+//! (`config_file`), the loop's skeleton (`control_loop`), the recording (`recording`), the
+//! start-up and shut-down (`run`). The implementations are `master::Master` and `slave::Slave`.
 
 use crate::api::{ApiCommands, ApiFeed};
 use crate::config_file::StationFile;
 use crate::tap::Tap;
-use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, StationClock, Tick};
+use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, Tick};
 use std::future::Future;
 use std::net::SocketAddr;
-use std::path::Path;
 use std::sync::Arc;
 use teleop_link::TlsIdentity;
-use teleop_record::{RecordSink, Recorder, Sample};
+use teleop_record::Sample;
 use teleop_wire::Transmit;
 
 /// A role's own flags.
@@ -72,12 +71,8 @@ pub trait Role: Sized + 'static {
     /// What the network side is given to run (a target to connect to, a bound listener).
     type Network: Send + 'static;
 
-    /// Starts the recorder for `path` with the role's sample topic and manifest.
-    fn start_recording(
-        path: &Path,
-        settings: &Self::File,
-        clock: &StationClock,
-    ) -> anyhow::Result<(Recorder, RecordSink<Self::Sample>)>;
+    /// The seed the recording's manifest names: its name (`operator`, `sensor`) and value.
+    fn recorded_seed(settings: &Self::File) -> (&'static str, u64);
 
     /// Starts what else queues commands (the master's stdin console).
     fn start_console(commands: &Arc<Ring<Self::Command>>);

@@ -49,7 +49,7 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let identity = TlsIdentity::load_dir(settings.cert_dir(), R::WIRE)?;
     let clock = StationClock::start();
     let recording = match &settings.record().path {
-        Some(path) => Some(R::start_recording(path, &settings, &clock)?),
+        Some(path) => Some(crate::recording::start::<R>(path, &settings, &clock)?),
         None => None,
     };
     let (recorder, record_sink) = recording.unzip();

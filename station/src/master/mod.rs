@@ -11,7 +11,6 @@
 //! | [`core_loop`] | the 1 kHz haptic loop's half that owns the core |
 //! | [`network`] | connect, serve the link, reconnect (tokio) |
 //! | [`console`] | `mode NAME`, `estop`, `reset` on stdin |
-//! | [`record`] | what `--record FILE.mcap` writes: the sample topic and the manifest |
 //! | [`api`] | the HTTP API: commands into the console's ring, the loop's 100 Hz status |
 
 pub mod api;
@@ -22,16 +21,13 @@ pub mod console;
 pub mod core_loop;
 pub mod devices;
 pub mod network;
-pub mod record;
 
 use crate::role::{Help, Role};
-use crate::{Exchange, Ring, Shutdown, StationClock};
+use crate::{Exchange, Ring, Shutdown};
 use config_file::MasterFile;
 use std::future::Future;
-use std::path::Path;
 use std::sync::Arc;
 use teleop_link::TlsIdentity;
-use teleop_record::{RecordSink, Recorder};
 
 /// The master station: the surgeon's side.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -54,12 +50,8 @@ impl Role for Master {
     type Loop = core_loop::MasterLoop;
     type Network = network::Target;
 
-    fn start_recording(
-        path: &Path,
-        settings: &MasterFile,
-        clock: &StationClock,
-    ) -> anyhow::Result<(Recorder, RecordSink<teleop_record::MasterSample>)> {
-        record::start(path, settings, clock)
+    fn recorded_seed(settings: &MasterFile) -> (&'static str, u64) {
+        ("operator", settings.operator.seed)
     }
 
     fn start_console(commands: &Arc<Ring<console::Command>>) {

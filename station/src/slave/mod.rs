@@ -10,7 +10,6 @@
 //! | [`bridge`] | `[devices] kind = "udp"`: an external robot controller over the UDP bridge |
 //! | [`core_loop`] | the 200 Hz control and estimation loop's half that owns the core |
 //! | [`network`] | accept one master at a time, serve its link (tokio) |
-//! | [`record`] | what `--record FILE.mcap` writes: the sample topic and the manifest |
 //! | [`api`] | the HTTP API: e-stop commands into the loop's ring, the loop's 100 Hz status |
 
 pub mod api;
@@ -20,16 +19,13 @@ pub mod config_file;
 pub mod core_loop;
 pub mod devices;
 pub mod network;
-pub mod record;
 
 use crate::role::{Help, Role};
-use crate::{Exchange, Ring, Shutdown, StationClock};
+use crate::{Exchange, Ring, Shutdown};
 use config_file::SlaveFile;
 use std::io::Write;
-use std::path::Path;
 use std::sync::Arc;
 use teleop_link::{Link, Listener, TlsIdentity};
-use teleop_record::{RecordSink, Recorder};
 
 /// The slave station: the robot's side.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -52,12 +48,8 @@ impl Role for Slave {
     type Loop = core_loop::SlaveLoop;
     type Network = Listener;
 
-    fn start_recording(
-        path: &Path,
-        settings: &SlaveFile,
-        clock: &StationClock,
-    ) -> anyhow::Result<(Recorder, RecordSink<teleop_record::SlaveSample>)> {
-        record::start(path, settings, clock)
+    fn recorded_seed(settings: &SlaveFile) -> (&'static str, u64) {
+        ("sensor", settings.devices.seed)
     }
 
     /// The slave has no console: its commands come over HTTP only.
