@@ -84,7 +84,12 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                 Inbound::Up { session: s, peer } => {
                     session = s;
                     link_up = true;
-                    role.session_up(now, s, peer, api.as_mut())?;
+                    let id = role.session_id(s);
+                    role.core().handle_connected(now, id);
+                    if let Some(a) = &mut api {
+                        a.new_session(s, id);
+                    }
+                    role.session_up(now, s, peer);
                 }
                 Inbound::Stream(p) if p.session == session => {
                     role.core().handle_stream(now, &p.bytes);
@@ -97,7 +102,8 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                 Inbound::Stream(_) => {}
                 Inbound::Down { session: s, end } if s == session => {
                     link_up = false;
-                    role.session_down(now, s, &end);
+                    role.core().handle_disconnected(now);
+                    role.session_down(s, &end);
                 }
                 Inbound::Down { .. } => {}
             }

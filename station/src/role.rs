@@ -15,7 +15,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use teleop_link::TlsIdentity;
 use teleop_record::Sample;
-use teleop_wire::Transmit;
+use teleop_wire::{SessionId, Transmit};
 
 /// A role's own flags.
 pub trait RoleFlags: clap::Args + std::fmt::Debug {
@@ -119,8 +119,8 @@ pub struct LoopStart<'a, R: Role> {
 }
 
 /// A role's half of the loop: the core, the devices and what the role logs and publishes.
-/// The skeleton (`control_loop`) hands the received messages to the core and the
-/// API itself; it calls, per tick: the session events and the commands in order, then
+/// The skeleton (`control_loop`) hands the received messages and the session events to the
+/// core and the API itself; it calls, per tick: the session events and the commands in order, then
 /// [`RoleLoop::step`], the core's transmits, [`RoleLoop::after_transmit`],
 /// [`RoleLoop::publish`], and now and then [`RoleLoop::log_status`].
 pub trait RoleLoop<R: Role>: Sized {
@@ -133,18 +133,17 @@ pub trait RoleLoop<R: Role>: Sized {
     /// The station's core: one for its whole life, across sessions.
     fn core(&mut self) -> &mut Self::Core;
 
-    /// Session `session` is up with `peer`: tell the core (`handle_connected`, which keeps
-    /// what must outlive a session) and the HTTP API's side (`api`).
-    fn session_up(
-        &mut self,
-        now_us: u64,
-        session: u64,
-        peer: SocketAddr,
-        api: Option<&mut R::Api>,
-    ) -> anyhow::Result<()>;
+    /// The id of session `session` (the master draws one; the slave takes what it is given).
+    fn session_id(&self, session: u64) -> SessionId;
 
-    /// The current session's link ended: tell the core (`handle_disconnected`) and log it.
-    fn session_down(&mut self, now_us: u64, session: u64, end: &SessionEnd);
+    /// Session `session` is up with `peer`, and the core and the HTTP API's side know it
+    /// (the core's `handle_connected` keeps what must outlive a session): the role's own
+    /// bookkeeping and log lines.
+    fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr);
+
+    /// The current session's link ended, and the core knows it (`handle_disconnected`): the
+    /// role's log lines.
+    fn session_down(&mut self, session: u64, end: &SessionEnd);
 
     /// A command from the console or the HTTP API.
     fn handle_command(&mut self, now_us: u64, command: R::Command);
@@ -167,6 +166,10 @@ pub trait RoleLoop<R: Role>: Sized {
 
 /// The calls both sans-IO cores take alike: encoded envelopes in, transmits out.
 pub trait SansIoCore {
+    /// Session `session` is up (the core keeps what must outlive a session).
+    fn handle_connected(&mut self, now_us: u64, session: SessionId);
+    /// The current session's link ended.
+    fn handle_disconnected(&mut self, now_us: u64);
     /// A control-stream message.
     fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
     /// A datagram.
@@ -184,6 +187,12 @@ pub trait SansIoCore {
 macro_rules! sans_io_core {
     ($($core:ty),*) => {$(
         impl SansIoCore for $core {
+            fn handle_connected(&mut self, now_us: u64, session: SessionId) {
+                <$core>::handle_connected(self, now_us, session)
+            }
+            fn handle_disconnected(&mut self, now_us: u64) {
+                <$core>::handle_disconnected(self, now_us)
+            }
             fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
                 <$core>::handle_stream(self, now_us, bytes)
             }
@@ -220,6 +229,8 @@ pub trait RoleApi: Sized {
     const ROLE: teleop_api::status::Role;
     /// The loop's API side of this configuration around its `feed`.
     fn new(feed: ApiFeed, settings: &Self::File) -> Self;
+    /// Session `session` (id `id`) begins, with a fresh core.
+    fn new_session(&mut self, session: u64, id: SessionId);
     /// An envelope received on the current session; `stream` when it came on the control
     /// stream.
     fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool);

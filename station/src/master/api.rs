@@ -60,6 +60,15 @@ impl RoleApi for LoopApi {
         }
     }
 
+    fn new_session(&mut self, session: u64, id: SessionId) {
+        self.base = add_wire(self.base, self.last);
+        self.last = WireCounters::default();
+        self.session_id = Some(id);
+        self.slave_force_n = None;
+        self.offset_us = None;
+        self.feed.new_session(session);
+    }
+
     /// An envelope received from the slave on the current session.
     fn received(&mut self, now_us: u64, bytes: &[u8], _stream: bool) {
         self.feed.publisher.received(now_us, bytes, self.offset_us);
@@ -91,16 +100,6 @@ pub struct LoopApi {
 }
 
 impl LoopApi {
-    /// A new session with a fresh core.
-    pub fn new_session(&mut self, session: u64, id: SessionId) {
-        self.base = add_wire(self.base, self.last);
-        self.last = WireCounters::default();
-        self.session_id = Some(id);
-        self.slave_force_n = None;
-        self.offset_us = None;
-        self.feed.new_session(session);
-    }
-
     /// Every tick, after the force was rendered: `requested_n` is what the core asked for
     /// (`None` without a force this tick), `felt_n` what the device exerts.
     #[allow(clippy::too_many_arguments)]

@@ -5,7 +5,6 @@
 //! messages and console commands: read the stylus, [`MasterCore::handle_device`], render
 //! [`MasterCore::poll_force`]; the skeleton then queues every [`MasterCore::poll_transmit`].
 
-use super::api::LoopApi;
 use super::console::Command;
 use super::devices::Devices;
 use super::Master;
@@ -22,11 +21,6 @@ use teleop_record::MasterSample;
 use teleop_record::{Entry, SafetyKind};
 use teleop_wire::{EStopReason, Mode, SessionId};
 use tracing::{info, warn};
-
-/// A fresh session id (random: the master chooses it, docs/ARCHITECTURE.md).
-fn session_id() -> SessionId {
-    SessionId(RandomState::new().build_hasher().finish())
-}
 
 /// The master's core, devices and bookkeeping.
 pub struct MasterLoop {
@@ -84,30 +78,22 @@ impl RoleLoop<Master> for MasterLoop {
 
     // The session lifecycle is the core's: a new session keeps the force path (slew limiter,
     // fade, rendered surface) and re-announces the requested mode and a latched e-stop.
-    fn session_up(
-        &mut self,
-        now_us: u64,
-        session: u64,
-        peer: SocketAddr,
-        api: Option<&mut LoopApi>,
-    ) -> anyhow::Result<()> {
+    /// A fresh random one (the master chooses it, docs/ARCHITECTURE.md).
+    fn session_id(&self, _session: u64) -> SessionId {
+        SessionId(RandomState::new().build_hasher().finish())
+    }
+
+    fn session_up(&mut self, now_us: u64, session: u64, peer: SocketAddr) {
         self.ever_connected = true;
-        let id = session_id();
-        self.core.handle_connected(now_us, id);
-        if let Some(a) = api {
-            a.new_session(session, id);
-        }
         self.watch = Watch::default();
         let mode = self.core.requested_mode();
         info!(%peer, session, "connected to the slave: new session, {mode} mode");
         if let Some(reason) = self.core.status(now_us).estop.map(EStopReason::from) {
             warn!(%reason, "the e-stop is still latched: telling the slave");
         }
-        Ok(())
     }
 
-    fn session_down(&mut self, now_us: u64, session: u64, end: &SessionEnd) {
-        self.core.handle_disconnected(now_us);
+    fn session_down(&mut self, session: u64, end: &SessionEnd) {
         if *end != SessionEnd::Stopped {
             warn!(
                 session,

@@ -24,7 +24,7 @@ use teleop_api::ApiError;
 use teleop_control::model::Model;
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
-use teleop_wire::{EStopReason, Message, Mode, WireCounters};
+use teleop_wire::{EStopReason, Message, Mode, SessionId, WireCounters};
 
 /// A command for the slave's control loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -77,6 +77,18 @@ impl RoleApi for LoopApi {
         }
     }
 
+    /// The session id is learnt from the master's Hello (see [`RoleApi::received`]).
+    fn new_session(&mut self, session: u64, _id: SessionId) {
+        self.base = (
+            add_wire(self.base.0, self.last.0),
+            add_limits(self.base.1, self.last.1),
+        );
+        self.last = Default::default();
+        self.session_id = None;
+        self.last_rx_us = None;
+        self.feed.new_session(session);
+    }
+
     /// An envelope received from the master on the current session; `stream` when it came
     /// on the control stream (where the Hello with the session id travels).
     fn received(&mut self, now_us: u64, bytes: &[u8], stream: bool) {
@@ -103,18 +115,6 @@ pub struct LoopApi {
 }
 
 impl LoopApi {
-    /// A new session with a fresh core.
-    pub fn new_session(&mut self, session: u64) {
-        self.base = (
-            add_wire(self.base.0, self.last.0),
-            add_limits(self.base.1, self.last.1),
-        );
-        self.last = Default::default();
-        self.session_id = None;
-        self.last_rx_us = None;
-        self.feed.new_session(session);
-    }
-
     /// Every tick, after the sample and the actuation.
     pub fn tick(
         &mut self,

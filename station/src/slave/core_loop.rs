@@ -8,7 +8,7 @@
 //! [`SlaveCore::poll_actuation`]. A lost session keeps the old core, whose watchdog holds
 //! and then retracts.
 
-use super::api::{Command, LoopApi};
+use super::api::Command;
 use super::devices::Devices;
 use super::Slave;
 use crate::control_loop::status_line;
@@ -61,27 +61,20 @@ impl RoleLoop<Slave> for SlaveLoop {
 
     // The session lifecycle is the core's: a new session keeps the filters, the estimate,
     // the target and the e-stop latch (re-sent to the master), and the watchdog's clock.
-    fn session_up(
-        &mut self,
-        now_us: u64,
-        session: u64,
-        peer: SocketAddr,
-        api: Option<&mut LoopApi>,
-    ) -> anyhow::Result<()> {
-        self.core.handle_connected(now_us, SessionId(session));
-        if let Some(a) = api {
-            a.new_session(session);
-        }
+    /// The session's number: the master's Hello carries the id the link goes by.
+    fn session_id(&self, session: u64) -> SessionId {
+        SessionId(session)
+    }
+
+    fn session_up(&mut self, _now_us: u64, session: u64, peer: SocketAddr) {
         self.watch = Watch::default();
         info!(%peer, session, "master connected: new session");
         if let Some(reason) = self.core.estop_reason() {
             warn!(%reason, "the e-stop is still latched: holding, telling the master");
         }
-        Ok(())
     }
 
-    fn session_down(&mut self, now_us: u64, session: u64, end: &SessionEnd) {
-        self.core.handle_disconnected(now_us);
+    fn session_down(&mut self, session: u64, end: &SessionEnd) {
         match end {
             SessionEnd::PeerClosed | SessionEnd::Stopped => info!(
                 session,
