@@ -4,7 +4,7 @@
 //! has none (a stylus carries no force) and refuses the key as unknown ([`NoForceKey`]).
 
 use crate::bridge::endpoint::EndpointConfig;
-use crate::bridge::station::{positive, SectionError, SectionKeys};
+use crate::bridge::station::{positive, Device, OpenError, SectionError, SectionKeys, StationLink};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt::Debug;
@@ -12,8 +12,10 @@ use std::net::SocketAddr;
 use teleop_wire::bridge::Limits;
 use teleop_wire::validate::{Bounds, FORCE_N};
 
-/// A station's defaults of `[devices.udp]`.
+/// A station's side of `[devices.udp]`: the defaults, and the device at the other end.
 pub trait UdpDefaults {
+    /// The device, for the bridge's log lines.
+    const DEVICE: Device;
     /// The default `bind` port (on 127.0.0.1).
     const BIND_PORT: u16;
     /// The default `peer` port (on 127.0.0.1).
@@ -156,6 +158,12 @@ impl<D: UdpDefaults> UdpDeviceSection<D> {
     /// The accepted ranges of the device's packets.
     pub fn limits(&self) -> Limits {
         self.keys().limits(self.f_max_n.bounds())
+    }
+
+    /// Binds the bridge to the station's device ([`UdpDefaults::DEVICE`]) at station time
+    /// `now_us` ([`StationLink::open`]).
+    pub fn open_link(&self, now_us: u64) -> Result<StationLink, OpenError> {
+        StationLink::open(&self.keys().endpoint, D::DEVICE, self.limits(), now_us)
     }
 
     /// Checks every value; the error names the key.

@@ -19,19 +19,18 @@ use teleop_wire::bridge::{Force, Kind, Payload};
 pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Master>;
 
 impl UdpDefaults for Master {
+    /// The haptic device, for the bridge's log lines.
+    const DEVICE: Device = Device {
+        name: "haptic device",
+        sends: Kind::Stylus,
+        when_silent: "rendering zero force, no commands to the slave",
+        when_heard: "tracking the stylus",
+    };
     const BIND_PORT: u16 = 7090;
     const PEER_PORT: u16 = 7091;
     const X_RANGE_MM: [f64; 2] = [-60.0, 60.0];
     type Force = NoForceKey;
 }
-
-/// The haptic device, for the bridge's log lines.
-const DEVICE: Device = Device {
-    name: "haptic device",
-    sends: Kind::Stylus,
-    when_silent: "rendering zero force, no commands to the slave",
-    when_heard: "tracking the stylus",
-};
 
 /// The external haptic device.
 #[derive(Debug)]
@@ -43,7 +42,7 @@ pub struct UdpStylus {
 impl UdpStylus {
     /// Binds the bridge at station time `now_us`.
     pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
-        let link = StationLink::open(&section.keys().endpoint, DEVICE, section.limits(), now_us)?;
+        let link = section.open_link(now_us)?;
         Ok(UdpStylus { link, last: None })
     }
 

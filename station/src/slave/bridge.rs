@@ -20,19 +20,18 @@ use teleop_wire::bridge::{Command, Kind, Payload};
 pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
 
 impl UdpDefaults for Slave {
+    /// The robot controller, for the bridge's log lines.
+    const DEVICE: Device = Device {
+        name: "robot controller",
+        sends: Kind::RobotState,
+        when_silent: "holding the target, nothing goes to the master",
+        when_heard: "sampling it",
+    };
     const BIND_PORT: u16 = 7092;
     const PEER_PORT: u16 = 7093;
     const X_RANGE_MM: [f64; 2] = [-100.0, 100.0];
     type Force = ForceMax;
 }
-
-/// The robot controller, for the bridge's log lines.
-const ROBOT: Device = Device {
-    name: "robot controller",
-    sends: Kind::RobotState,
-    when_silent: "holding the target, nothing goes to the master",
-    when_heard: "sampling it",
-};
 
 /// The external robot controller.
 #[derive(Debug)]
@@ -44,7 +43,7 @@ pub struct UdpRobot {
 impl UdpRobot {
     /// Binds the bridge at station time `now_us`.
     pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
-        let link = StationLink::open(&section.keys().endpoint, ROBOT, section.limits(), now_us)?;
+        let link = section.open_link(now_us)?;
         Ok(UdpRobot {
             link,
             target_mm: None,
