@@ -187,7 +187,7 @@ impl LossMeter {
     }
 }
 
-/// The envelope header (DESIGN.md §7: version u16, seq u64, sent_us u64, little-endian):
+/// The envelope header (docs/ARCHITECTURE.md#transport: version u16, seq u64, sent_us u64, little-endian):
 /// `(seq, sent_us)`, or `None` for bytes that are not a current-version envelope.
 pub fn peek_header(bytes: &[u8]) -> Option<(u64, u64)> {
     let version = u16::from_le_bytes(bytes.get(0..2)?.try_into().ok()?);

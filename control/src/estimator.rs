@@ -1,5 +1,5 @@
 //! The online environment estimator: model, EWRLS, update gate, forgetting and estimation
-//! error, in exactly the order of operations of `ESTIMATION.md`.
+//! error, in exactly the order of operations of `docs/ESTIMATION.md`.
 //!
 //! Per sample k:
 //! 1. λₖ = the static value, or λ(e_last) (eq. 6.7 with a one-sample delay);
@@ -58,7 +58,7 @@ pub struct EstimatorConfig {
 }
 
 impl EstimatorConfig {
-    /// The reference mode of `ESTIMATION.md`: Table 4.2 initial values, P₀ = I, the reference
+    /// The reference mode of `docs/ESTIMATION.md`: Table 4.2 initial values, P₀ = I, the reference
     /// gate, no robust options.
     pub fn reference(model: Model, forgetting: Forgetting) -> Self {
         EstimatorConfig {
@@ -174,7 +174,7 @@ impl Estimator {
         }
     }
 
-    /// Processes one sample in the order of `ESTIMATION.md` and reports the result.
+    /// Processes one sample in the order of `docs/ESTIMATION.md` and reports the result.
     pub fn step(&mut self, s: &Sample) -> Estimate {
         // 1. λₖ from the last gated error (one-sample delay closes eq. 6.2's circularity).
         let lambda = self.config.forgetting.lambda(self.e_last_n);

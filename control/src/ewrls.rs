@@ -1,7 +1,7 @@
 //! Exponentially weighted recursive least squares over a fixed parameter count (eq. 4.5).
 //!
 //! Written exactly as the thesis prints it, with no symmetrisation or regularisation: that is
-//! the reference mode of `ESTIMATION.md`. Guards for live use (a covariance bound) live in
+//! the reference mode of `docs/ESTIMATION.md`. Guards for live use (a covariance bound) live in
 //! [`crate::robust`] and are applied by the estimator, not here.
 
 use nalgebra::{SMatrix, SVector};

@@ -1,6 +1,6 @@
 //! When an estimator update may run.
 //!
-//! Reference mode (`ESTIMATION.md`): the update at sample k runs iff x[k] > 0 and F[k] > 0.1 N,
+//! Reference mode (`docs/ESTIMATION.md`): the update at sample k runs iff x[k] > 0 and F[k] > 0.1 N,
 //! both strict — the thesis's contact threshold. The live stations may add the
 //! log-linearisation validity condition of eq. 2.22a.
 

@@ -10,16 +10,16 @@
 //! | [`ewrls`] | exponentially weighted recursive least squares over a fixed parameter count | eq. 4.5 |
 //! | [`forgetting`] | static or adaptive forgetting factor λ(e) | eq. 6.2–6.8 |
 //! | [`gate`] | when an update may run: contact, log-linearisation validity | §4.3, eq. 2.22a |
-//! | [`estimator`] | model + EWRLS + gate + forgetting + estimation error, in the reference order | eq. 4.8, `ESTIMATION.md` |
-//! | [`robust`] | guards for the live stations (covariance bound, passivity projection); off in reference mode | DESIGN.md §5 |
+//! | [`estimator`] | model + EWRLS + gate + forgetting + estimation error, in the reference order | eq. 4.8, `docs/ESTIMATION.md` |
+//! | [`robust`] | guards for the live stations (covariance bound, passivity projection); off in reference mode | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
 //! | [`filter`] | first-order Butterworth low-pass and the phase-coherent filter bank | §4.3.2, Table 6.2 |
 //! | [`spring`] | the spring adaptor | eq. 5.2–5.3 |
 //! | [`metrics`] | prediction error, estimation RMSE, the optimal solution | §4.2 |
 //! | [`contact`] | contact and surface detection with hysteresis | §6.1.3 |
 //! | [`wave`] | wave-variable transforms (the passive fallback) | eq. 2.18 |
-//! | [`energy`] | the energy observer at the master port | DESIGN.md §5 |
-//! | [`slew`] | slew-rate limiting of rendered forces | DESIGN.md §8 |
-//! | [`passivity`] | energy-budgeted passivity controller at the master port | DESIGN.md §5 |
+//! | [`energy`] | the energy observer at the master port | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
+//! | [`slew`] | slew-rate limiting of rendered forces | docs/ARCHITECTURE.md#safety-in-one-place-each |
+//! | [`passivity`] | energy-budgeted passivity controller at the master port | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
 //!
 //! Units are the thesis's: millimetres, mm/s, newtons, seconds. Kelvin-Voigt K in N/mm,
 //! B in N·s/mm; Hunt-Crossley K in N/mm^n, B in N·s/mm^(n+1).

@@ -189,7 +189,7 @@ mod tests {
         let p = Params::hc(0.08, 1.5e-4, 1.6);
         let q = hc_params(&hc_theta(&p));
         assert!((q.k - p.k).abs() < 1e-15 && (q.b - p.b).abs() < 1e-18 && q.n == p.n);
-        // Table 4.2 → θ0_HC = [ln 0.5, 0.02, 2] (ESTIMATION.md).
+        // Table 4.2 → θ0_HC = [ln 0.5, 0.02, 2] (docs/ESTIMATION.md).
         let t0 = hc_theta(&Params::initial(Model::Hc));
         assert_eq!(t0[0], 0.5f64.ln());
         assert!((t0[1] - 0.02).abs() < 1e-17);

@@ -1,4 +1,4 @@
-//! A timestamped sample of one station's record (the `ESTIMATION.md` input format).
+//! A timestamped sample of one station's record (the `docs/ESTIMATION.md` input format).
 
 use crate::estimator::Sample;
 

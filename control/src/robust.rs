@@ -1,5 +1,5 @@
-//! Guards for the live stations, beyond the thesis (DESIGN.md §5). All are off in reference
-//! mode, so `teleop-lab estimate` reproduces `ESTIMATION.md` exactly.
+//! Guards for the live stations, beyond the thesis (docs/ARCHITECTURE.md#algorithms-beyond-the-thesis). All are off in reference
+//! mode, so `teleop-lab estimate` reproduces `docs/ESTIMATION.md` exactly.
 //!
 //! - A **covariance bound**: when excitation is poor (holding still, §6.1), λ < 1 divides P by λ
 //!   every sample and P winds up; bounding its trace keeps the next contact from producing a

@@ -3,7 +3,7 @@
 //! With wave impedance b (N·s/mm), velocity ẋ (mm/s, positive into the environment) and force F
 //! (N, the environment pushing back, positive):
 //! u = (b ẋ + F)/√(2b) travels master → slave, v = (b ẋ − F)/√(2b) travels slave → master
-//! (thesis eq. 2.18 with its typo resolved, ESTIMATION.md). The power into the channel,
+//! (thesis eq. 2.18 with its typo resolved, docs/ESTIMATION.md). The power into the channel,
 //! F ẋ = (u² − v²)/2, so a channel that only delays u and v stores energy and never makes it.
 //! Units of u, v: √(N·mm/s) = √mW.
 //!

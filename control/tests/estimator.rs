@@ -1,4 +1,4 @@
-//! The estimator against a second, straightforward formulation of `ESTIMATION.md`, and
+//! The estimator against a second, straightforward formulation of `docs/ESTIMATION.md`, and
 //! property tests that noiseless data drive it to the true parameters.
 
 use proptest::prelude::*;
@@ -6,7 +6,7 @@ use teleop_control::estimator::{Estimator, EstimatorConfig, Sample};
 use teleop_control::forgetting::{AdaptiveLambda, Forgetting};
 use teleop_control::model::{hc_force, kv_force, Model};
 
-/// ESTIMATION.md written out with plain arrays and scalar loops (no nalgebra), the a1…a4 form
+/// docs/ESTIMATION.md written out with plain arrays and scalar loops (no nalgebra), the a1…a4 form
 /// of eq. 6.2, and the gate/λ/e_last bookkeeping spelled out. Returns (k, b, n, λ, e_est) rows.
 fn second_formulation(
     model: Model,

@@ -13,7 +13,7 @@ pub struct TrialSummary {
     pub seed: u64,
     /// Environment name (preset or file stem).
     pub env: String,
-    /// Prediction RMSE over the palpation phase (ESTIMATION.md), N; NaN when nothing matched.
+    /// Prediction RMSE over the palpation phase (docs/ESTIMATION.md), N; NaN when nothing matched.
     pub prediction_rmse_n: f64,
     /// Estimation RMSE of the slave's estimator over its gated samples, N.
     pub estimation_rmse_n: f64,

@@ -1,7 +1,7 @@
 //! `teleop-lab` as a user runs it: the real binary, real files.
 //!
 //! The golden files in `tests/data/` were written by `tools/reference_numerics.py`, an
-//! independent numpy implementation of `ESTIMATION.md` that shares no code with this crate.
+//! independent numpy implementation of `docs/ESTIMATION.md` that shares no code with this crate.
 
 use std::path::{Path, PathBuf};
 

@@ -67,7 +67,7 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         json.get("wall_ms").is_none(),
         "wall time is not part of the deterministic summary"
     );
-    // The records are in the ESTIMATION.md format: `analyze` reads them as they are.
+    // The records are in the docs/ESTIMATION.md format: `analyze` reads them as they are.
     ok(&[
         "analyze",
         "--slave",

@@ -27,7 +27,7 @@
 //! cargo bench -p teleop-link --bench link_latency -- --workers 1   # 1-worker runtimes
 //! ```
 //!
-//! Loopback only; nothing is asserted (DESIGN.md §10): it prints figures.
+//! Loopback only; nothing is asserted (docs/ARCHITECTURE.md#testing): it prints figures.
 
 #[path = "../../tools/bench/host.rs"]
 mod host;

@@ -2,7 +2,7 @@
 //!
 //! # Why not quinn's default
 //!
-//! QUIC applies congestion control to DATAGRAM frames (DESIGN.md §11). quinn's default, CUBIC,
+//! QUIC applies congestion control to DATAGRAM frames (docs/ARCHITECTURE.md#known-pitfalls). quinn's default, CUBIC,
 //! treats every lost packet as a congestion signal and shrinks its window; on a path with
 //! random (non-congestive) loss and a long round trip it stays near its minimum window
 //! (2 × 1200 bytes) and so caps the send rate near `window / RTT`. Datagrams offered beyond
@@ -41,7 +41,7 @@ use std::time::Instant;
 ///
 /// Sizing: the window must exceed the bytes in flight, rate × RTT. At a generous 0.5 MB/s
 /// (real traffic is ≈ 0.3 MB/s at 1 kHz) and a 4 s round trip (the 2 s one-way delays of the
-/// latency experiments, DESIGN.md §5) that is 2 MB.
+/// latency experiments, docs/ARCHITECTURE.md#algorithms-beyond-the-thesis) that is 2 MB.
 pub const DEFAULT_FIXED_WINDOW_BYTES: u64 = 2 * 1024 * 1024;
 
 /// Which congestion controller a link uses. The default, [`CongestionControl::Fixed`], was

@@ -1,9 +1,9 @@
-//! The real-time channel: QUIC DATAGRAMs, latest wins (DESIGN.md §7).
+//! The real-time channel: QUIC DATAGRAMs, latest wins (docs/ARCHITECTURE.md#transport).
 //!
 //! # Sending: a small send buffer
 //!
 //! quinn queues datagrams until congestion control and pacing let them out, and when its
-//! queue is full `send_datagram` drops the **oldest** queued one (DESIGN.md §11). A large
+//! queue is full `send_datagram` drops the **oldest** queued one (docs/ARCHITECTURE.md#known-pitfalls). A large
 //! buffer (quinn's default is 1 MiB, thousands of our datagrams) would let stale commands
 //! pile up and leave late; a small one means that when the path cannot keep up, old commands
 //! are the ones that go. The link sizes the buffer in *slots* of [`DATAGRAM_SLOT_BYTES`]:

@@ -7,7 +7,7 @@
 //! exchange are done (see [`control_stream`](crate::control_stream)), so a master whose
 //! certificate the slave refuses gets the refusal from `connect` itself.
 //!
-//! Tokio is used for the network only (DESIGN.md §6): real-time loops exchange values with the
+//! Tokio is used for the network only (docs/ARCHITECTURE.md#threads-of-a-station): real-time loops exchange values with the
 //! tasks that own the link through watch channels. [`Link::send_datagram`] does not block and
 //! may be called from any thread.
 
@@ -40,7 +40,7 @@ pub struct LinkConfig {
     /// timer fires while the operator is not moving: default 1 s.
     pub keep_alive_interval: Duration,
     /// Silence after which the connection is declared dead, on either side (QUIC takes the
-    /// smaller of the two): default 10 s. The slave's watchdog (100 ms, DESIGN.md §8) acts
+    /// smaller of the two): default 10 s. The slave's watchdog (100 ms, docs/ARCHITECTURE.md#safety-in-one-place-each) acts
     /// long before; this only bounds how long a dead peer holds the session.
     pub idle_timeout: Duration,
     /// Bound on connecting: the QUIC/TLS handshake plus the control-stream preface exchange.

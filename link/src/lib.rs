@@ -1,4 +1,4 @@
-//! The QUIC link between the master and the slave (DESIGN.md §7, §8, §11).
+//! The QUIC link between the master and the slave (docs/ARCHITECTURE.md#transport, docs/ARCHITECTURE.md#safety-in-one-place-each, docs/ARCHITECTURE.md#known-pitfalls).
 //!
 //! One QUIC connection per session (quinn, ALPN `teleop/1`): the slave listens, the master
 //! connects. On it:

@@ -1,5 +1,5 @@
 //! Certificates and TLS: the private CA, the station identities, and the rustls configs for
-//! mutual TLS (DESIGN.md §7, §8).
+//! mutual TLS (docs/ARCHITECTURE.md#transport, docs/ARCHITECTURE.md#safety-in-one-place-each).
 //!
 //! # Trust model
 //!
@@ -19,7 +19,7 @@
 //! CA key lying around to steal).
 //!
 //! webpki does not accept a self-signed end-entity certificate as its own trust anchor
-//! (DESIGN.md §11), which is why even a test setup goes through a CA.
+//! (docs/ARCHITECTURE.md#known-pitfalls), which is why even a test setup goes through a CA.
 //!
 //! # Files
 //!
@@ -619,7 +619,7 @@ impl TlsIdentity {
     }
 }
 
-/// ring, explicitly, so that no process-wide default provider is needed (DESIGN.md §11).
+/// ring, explicitly, so that no process-wide default provider is needed (docs/ARCHITECTURE.md#known-pitfalls).
 ///
 /// rustls 0.23.48 deprecates ring's provider because ring has no post-quantum key exchange
 /// (X25519MLKEM768 needs aws-lc-rs). The design chooses ring (aws-lc-rs needs a C/CMake

@@ -2,7 +2,7 @@
 //!
 //! The model and the surface reach the master a round trip after the slave touched — by then
 //! the stylus is already inside, and rendering the estimate at once would make a compressed
-//! spring appear under the hand (DESIGN.md §5). So on first arrival the virtual surface is put
+//! spring appear under the hand (docs/ARCHITECTURE.md#algorithms-beyond-the-thesis). So on first arrival the virtual surface is put
 //! at the stylus (or at the estimate, if the stylus is still outside), and then migrated to the
 //! estimate at a bounded speed.
 

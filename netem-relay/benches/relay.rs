@@ -14,7 +14,7 @@
 //! cargo bench -p teleop-netem-relay --bench relay -- --quick   # 1 s per case, writes nothing
 //! ```
 //!
-//! Loopback only. Timing is never asserted: this prints figures (DESIGN.md §10).
+//! Loopback only. Timing is never asserted: this prints figures (docs/ARCHITECTURE.md#testing).
 
 #[path = "../../tools/bench/host.rs"]
 mod host;

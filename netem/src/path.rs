@@ -12,7 +12,7 @@ use crate::stats::Stats;
 /// Configs of both directions.
 ///
 /// `down` is master → slave (position commands, wave variable u_m); `up` is slave → master
-/// (forces, model parameters, wave variable v_s), as in DESIGN.md §3.
+/// (forces, model parameters, wave variable v_s), as in docs/ARCHITECTURE.md#what-travels-per-mode
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PathConfig {
@@ -23,7 +23,7 @@ pub struct PathConfig {
 }
 
 impl PathConfig {
-    /// The same impairment in both directions (a `--delay-ms` applies to each, DESIGN.md §4:
+    /// The same impairment in both directions (a `--delay-ms` applies to each, docs/ARCHITECTURE.md#units-and-conventions:
     /// the round trip is twice the one-way delay).
     pub fn symmetric(link: LinkConfig) -> Self {
         Self {

@@ -124,7 +124,7 @@ impl Default for ContactSettings {
     }
 }
 
-/// Limits and the watchdog (DESIGN.md §8).
+/// Limits and the watchdog (docs/ARCHITECTURE.md#safety-in-one-place-each).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {

@@ -1,5 +1,5 @@
 //! Safety inside the slave core: the command watchdog, the e-stop latch and the target
-//! limits (DESIGN.md §8). Pure: time is handed in.
+//! limits (docs/ARCHITECTURE.md#safety-in-one-place-each). Pure: time is handed in.
 
 use crate::config::SafetyConfig;
 use serde::Serialize;

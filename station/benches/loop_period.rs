@@ -28,7 +28,7 @@
 //! cargo bench -p teleop-station --bench loop_period -- --pid "$(pgrep -n master-station)"
 //! ```
 //!
-//! Nothing is asserted (DESIGN.md §10): it prints figures.
+//! Nothing is asserted (docs/ARCHITECTURE.md#testing): it prints figures.
 
 #[path = "../../tools/bench/host.rs"]
 mod host;

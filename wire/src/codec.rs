@@ -1,5 +1,5 @@
 //! The codec: envelopes to bytes and back. The only module that knows bincode, so that
-//! replacing it (RUSTSEC-2025-0141, DESIGN.md §7) is a change to this file alone; the
+//! replacing it (RUSTSEC-2025-0141, docs/ARCHITECTURE.md#transport) is a change to this file alone; the
 //! golden-byte tests then show whether the wire format survived.
 //!
 //! # Wire format

@@ -4,7 +4,7 @@
 use crate::bounds::Bounds;
 
 /// Why [`decode`](crate::decode) refused its input. Every variant means: count it, log it,
-/// drop it (DESIGN.md §8).
+/// drop it (docs/ARCHITECTURE.md#safety-in-one-place-each).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecodeError {
     /// Longer than any envelope may be; refused before reading a byte of it.

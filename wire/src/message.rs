@@ -1,4 +1,4 @@
-//! The messages themselves: what the stations say to each other (DESIGN.md §3, §7, §8).
+//! The messages themselves: what the stations say to each other (docs/ARCHITECTURE.md#what-travels-per-mode, docs/ARCHITECTURE.md#transport, docs/ARCHITECTURE.md#safety-in-one-place-each).
 //!
 //! Real-time messages ([`PositionCommand`] downstream; [`ParameterUpdate`], [`ForceSample`]
 //! upstream; [`WaveVariable`] both ways) travel as QUIC datagrams, latest wins. Control
@@ -8,7 +8,7 @@
 //! # Coordinates and units
 //!
 //! - 3-D positions and velocities are in the master frame, in mm and mm/s, after motion
-//!   scaling (DESIGN.md §4).
+//!   scaling (docs/ARCHITECTURE.md#units-and-conventions).
 //! - A *tool-axis coordinate* is a scalar position along the tool axis in mm, positive into
 //!   the environment, with one origin shared by every tool-axis field (`x_s_mm`,
 //!   `surface_mm`, [`WaveVariable::x_mm`]). A penetration is a tool-axis coordinate minus
@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// The index of the tool axis in 3-D positions: z, the insertion direction (thesis Fig. 4.4).
-/// Contact estimation and rendering run along this axis (DESIGN.md §4).
+/// Contact estimation and rendering run along this axis (docs/ARCHITECTURE.md#units-and-conventions).
 pub const TOOL_AXIS: usize = 2;
 
 /// Downstream, every master loop tick: where the master wants the slave's tool tip.
@@ -90,7 +90,7 @@ pub struct ParameterUpdate {
     pub confidence: f64,
     /// True when the slave vouches for these parameters: it is in contact and the estimate
     /// is trusted. When false the master must not render them (it holds the last trusted
-    /// set, fades it out or hands over to the fallback, DESIGN.md §8).
+    /// set, fades it out or hands over to the fallback, docs/ARCHITECTURE.md#safety-in-one-place-each).
     pub valid: bool,
     /// The slave sample these parameters were estimated from, µs since the slave's session
     /// start. Never later than the envelope's `sent_us`.
@@ -118,7 +118,7 @@ pub enum WaveDirection {
     V,
 }
 
-/// A wave variable (Niemeyer–Slotine, DESIGN.md §5), sent in `wave` mode and, in `auto`,
+/// A wave variable (Niemeyer–Slotine, docs/ARCHITECTURE.md#algorithms-beyond-the-thesis), sent in `wave` mode and, in `auto`,
 /// while the fallback is active.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WaveVariable {
@@ -345,7 +345,7 @@ impl Heartbeat {
     }
 }
 
-/// Which transport a message uses (DESIGN.md §7).
+/// Which transport a message uses (docs/ARCHITECTURE.md#transport).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Channel {
     /// A QUIC datagram: unreliable, latest wins, older sequence numbers dropped.

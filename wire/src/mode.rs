@@ -1,5 +1,5 @@
 //! The feedback mode: which signals travel and how the master computes its force
-//! (DESIGN.md §3).
+//! (docs/ARCHITECTURE.md#what-travels-per-mode).
 
 use crate::error::ParseModeError;
 use serde::{Deserialize, Serialize};

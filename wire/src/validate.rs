@@ -1,4 +1,4 @@
-//! Validation of every received value (DESIGN.md §8): finite, in range, consistent.
+//! Validation of every received value (docs/ARCHITECTURE.md#safety-in-one-place-each): finite, in range, consistent.
 //!
 //! The ranges are sanity walls against corrupt, hostile or buggy peers, not control policy:
 //! each is wider than anything a working station sends (the slave's 92 mm/s speed limit,
@@ -32,7 +32,7 @@ pub const FORCE_N: Bounds = Bounds::symmetric(100.0, "N");
 pub const ESTIMATION_ERROR_N: Bounds = Bounds::symmetric(1_000.0, "N");
 
 /// Stiffness K: 0 < K ≤ 1000, in N/mm (KV) or N/mmⁿ (HC). Strictly positive: only passive
-/// models are published (DESIGN.md §5).
+/// models are published (docs/ARCHITECTURE.md#algorithms-beyond-the-thesis).
 pub const STIFFNESS: Bounds = Bounds::open_closed(0.0, 1_000.0, "N/mm or N/mm^n");
 
 /// Damping B: 0 ≤ B ≤ 100, in N·s/mm (KV) or N·s/mm⁽ⁿ⁺¹⁾ (HC). Never negative: negative

@@ -109,7 +109,7 @@ mod tests {
 
     #[test]
     fn group_delays_at_one_hertz_match_the_thesis() {
-        // ESTIMATION.md: 9.55 samples for fc = 3 Hz, 6.11 for fc = 5 Hz (scipy: 9.5458, 6.1112).
+        // docs/ESTIMATION.md: 9.55 samples for fc = 3 Hz, 6.11 for fc = 5 Hz (scipy: 9.5458, 6.1112).
         let d3 = Butterworth1::new(3.0, 200.0)
             .unwrap()
             .group_delay_samples(1.0, 200.0);

@@ -16,7 +16,7 @@ pub fn rmse<I: IntoIterator<Item = f64>>(values: I) -> f64 {
     }
 }
 
-/// Estimation RMSE in N: over the samples that passed the update gate only (`ESTIMATION.md`).
+/// Estimation RMSE in N: over the samples that passed the update gate only (`docs/ESTIMATION.md`).
 pub fn estimation_rmse(estimates: &[crate::estimator::Estimate]) -> f64 {
     rmse(estimates.iter().filter(|e| e.updated).map(|e| e.e_est_n))
 }

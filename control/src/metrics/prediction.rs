@@ -1,4 +1,4 @@
-//! The prediction error (thesis §4.2.2, eq. 4.9–4.10), exactly as `ESTIMATION.md` fixes it.
+//! The prediction error (thesis §4.2.2, eq. 4.9–4.10), exactly as `docs/ESTIMATION.md` fixes it.
 //!
 //! For each slave sample i, the master record is searched backwards in time from t_s[i] for the
 //! most recent moment the master passed through the slave's position moving the same way; the
@@ -7,7 +7,7 @@
 use super::rmse;
 use crate::record::Record;
 
-/// How far back the search looks, in s (`ESTIMATION.md`: 2.0 s).
+/// How far back the search looks, in s (`docs/ESTIMATION.md`: 2.0 s).
 pub const DEFAULT_WINDOW_S: f64 = 2.0;
 
 /// sgn with sgn(0) = 0 (and NaN mapped to 0, though validated records hold none).

@@ -11,7 +11,7 @@ use teleop_control::metrics::estimation_rmse;
 use teleop_control::record::Record;
 use teleop_control::robust::RobustOptions;
 
-/// The estimator output header (`ESTIMATION.md`).
+/// The estimator output header (`docs/ESTIMATION.md`).
 pub const ESTIMATE_HEADER: &str = "time_s,k,b,n,lambda,e_est_n";
 
 /// The sample rate of a record in Hz, from its median sample interval.

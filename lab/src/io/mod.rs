@@ -1,4 +1,4 @@
-//! File formats: the `ESTIMATION.md` record CSV in, estimator and analysis CSVs out.
+//! File formats: the `docs/ESTIMATION.md` record CSV in, estimator and analysis CSVs out.
 
 mod error;
 mod number;

@@ -1,7 +1,7 @@
 //! Float formatting for the CSV outputs.
 
 /// Full round-trip precision (Rust's `{}`), with `nan`, `inf` and `-inf` spelled as
-/// `ESTIMATION.md` and numpy/pandas read them.
+/// `docs/ESTIMATION.md` and numpy/pandas read them.
 pub fn fmt_f64(v: f64) -> String {
     if v.is_nan() {
         "nan".to_string()

@@ -1,4 +1,4 @@
-//! The record CSV of `ESTIMATION.md`: header `time_s,x_mm,xdot_mm_s,force_n`, one row per
+//! The record CSV of `docs/ESTIMATION.md`: header `time_s,x_mm,xdot_mm_s,force_n`, one row per
 //! sample. Extra columns after the first four are allowed and ignored (station records carry
 //! more). Every bad cell is reported with file, line, column, what was found and what was
 //! expected; nothing is silently skipped except blank lines.

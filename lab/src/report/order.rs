@@ -4,7 +4,7 @@
 use crate::summary::TrialSummary;
 use std::cmp::Ordering;
 
-/// The feedback modes, in the order reports list them (DESIGN.md §3).
+/// The feedback modes, in the order reports list them (docs/ARCHITECTURE.md#what-travels-per-mode).
 pub const MODES: [&str; 6] = ["direct", "spring", "kv", "hc", "wave", "auto"];
 
 /// A mode's position in [`MODES`]; unknown modes sort after all known ones.

@@ -3,7 +3,7 @@
 //! One trial drives the slave along the eq. 4.11 sine in the foam (hc mode, no delay; the
 //! trajectory is open-loop, so force feedback plays no part, as in the thesis). Its slave record
 //! (x, ẋ, measured F at 200 Hz) is then re-estimated offline with the reference estimator of
-//! `ESTIMATION.md` (Table 4.2: K = 0.5, B = 0.01, n = 2, P₀ = I, static λ = 0.999), for
+//! `docs/ESTIMATION.md` (Table 4.2: K = 0.5, B = 0.01, n = 2, P₀ = I, static λ = 0.999), for
 //! Hunt-Crossley and Kelvin-Voigt, under five filter conditions: unfiltered; a first-order
 //! Butterworth at 5 or 2 Hz on x, ẋ and F alike (PVF, [`FilterBank::coherent`]); or on ẋ and F
 //! only (VF, [`FilterBank::velocity_force_only`]). For each: the estimation RMSE (Table 4.3),

@@ -22,7 +22,7 @@ pub fn slave_records(out: &TrialOutput, from: f64, to: f64) -> Vec<Record> {
         .collect()
 }
 
-/// The prediction error (ESTIMATION.md) of the slave samples with `from ≤ t ≤ to` against
+/// The prediction error (docs/ESTIMATION.md) of the slave samples with `from ≤ t ≤ to` against
 /// the whole master record.
 pub fn prediction_over(out: &TrialOutput, from: f64, to: f64) -> PredictionError {
     let master: Vec<Record> = out

@@ -86,7 +86,7 @@ pub struct Records {
 }
 
 impl Records {
-    /// `master.csv`: the ESTIMATION.md record format, extra columns after the first four.
+    /// `master.csv`: the docs/ESTIMATION.md record format, extra columns after the first four.
     pub fn write_master(&self, w: &mut dyn Write) -> std::io::Result<()> {
         writeln!(
             w,
@@ -108,7 +108,7 @@ impl Records {
         w.flush()
     }
 
-    /// `slave.csv`: the ESTIMATION.md record format, extra columns after the first four.
+    /// `slave.csv`: the docs/ESTIMATION.md record format, extra columns after the first four.
     pub fn write_slave(&self, w: &mut dyn Write) -> std::io::Result<()> {
         writeln!(w, "time_s,x_mm,xdot_mm_s,force_n,target_mm,in_contact")?;
         for r in &self.slave {
@@ -126,7 +126,7 @@ impl Records {
         w.flush()
     }
 
-    /// `params.csv`: the estimator output format of ESTIMATION.md plus `updated`.
+    /// `params.csv`: the estimator output format of docs/ESTIMATION.md plus `updated`.
     pub fn write_params(&self, w: &mut dyn Write) -> std::io::Result<()> {
         writeln!(w, "time_s,k,b,n,lambda,e_est_n,updated")?;
         for r in &self.params {

@@ -8,7 +8,7 @@
 //! impedance (a few hundred N/m); m = 0.25 kg for the hand, fingers and stylus. Free hand: 5.5 Hz,
 //! damping ratio 0.46. The soft grasp matters: holding 2.9 N takes the intention ~10 mm past the
 //! stylus, and direct force feedback with delay is expected to go unstable with a soft hand
-//! (DESIGN.md §5). Integrated by semi-implicit Euler at `substep_s` (default 0.5 ms).
+//! (docs/ARCHITECTURE.md#algorithms-beyond-the-thesis). Integrated by semi-implicit Euler at `substep_s` (default 0.5 ms).
 
 use serde::{Deserialize, Serialize};
 
