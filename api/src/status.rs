@@ -59,6 +59,19 @@ pub enum Role {
     Slave,
 }
 
+/// The sections every `GET /api/status` document has besides `role`, in order.
+pub const STATUS_SECTIONS: [&str; 9] = [
+    "version",
+    "uptime_s",
+    "session",
+    "mode",
+    "link",
+    "estimator",
+    "safety",
+    "loop",
+    "sample",
+];
+
 /// `GET /api/status`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Status {

@@ -290,19 +290,15 @@ fn status_and_metrics_show_what_the_loop_published() {
     assert_eq!(s["estimator"]["k"], 0.25);
     assert!(s["estimator"]["lambda"].is_null());
     assert!((s["sample"]["t_s"].as_f64().unwrap() - 1.49).abs() < 1e-9);
-    for key in [
-        "version",
-        "uptime_s",
-        "session",
-        "mode",
-        "link",
-        "estimator",
-        "safety",
-        "loop",
-        "sample",
-    ] {
+    for key in teleop_api::status::STATUS_SECTIONS {
         assert!(!s[key].is_null(), "{key} missing: {s}");
     }
+    let mut keys: Vec<&str> = s.as_object().unwrap().keys().map(String::as_str).collect();
+    let mut want = teleop_api::status::STATUS_SECTIONS.to_vec();
+    want.push("role");
+    keys.sort_unstable();
+    want.sort_unstable();
+    assert_eq!(keys, want, "the status document has exactly these sections");
 
     let r = call("GET", &format!("{}/metrics", h.base), &[], None);
     assert_eq!(r.status, 200);

@@ -187,8 +187,8 @@ impl Recorder {
     }
 }
 
-/// `error: cause: cause…`, for the log.
-fn error_chain(e: &dyn std::error::Error) -> String {
+/// `error: cause: cause…`: an error and its sources on one line, for a log or a panic message.
+pub fn error_chain(e: &dyn std::error::Error) -> String {
     let mut text = e.to_string();
     let mut source = e.source();
     while let Some(s) = source {

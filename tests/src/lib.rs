@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
 use std::sync::{Mutex, OnceLock};
 use std::time::Duration;
+use teleop_record::recorder::error_chain;
 use teleop_supervisor::{Spec, Stream};
 
 /// `target/<profile>/`, from the running test executable (`target/<profile>/deps/NAME-HASH`).
@@ -155,18 +156,6 @@ impl Process {
     pub fn kill(&mut self) {
         let _ = self.inner.kill();
     }
-}
-
-/// `error: cause: cause…`.
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut text = e.to_string();
-    let mut source = e.source();
-    while let Some(s) = source {
-        text.push_str(": ");
-        text.push_str(&s.to_string());
-        source = s.source();
-    }
-    text
 }
 
 /// The `slave-station` binary, built first (see [`binary`]).

@@ -136,17 +136,7 @@ fn the_api_reports_both_stations_and_its_commands_reach_both_cores() {
         (Some("slave"), Some("master"))
     );
     for v in [&s, &m] {
-        for key in [
-            "version",
-            "uptime_s",
-            "session",
-            "mode",
-            "link",
-            "estimator",
-            "safety",
-            "loop",
-            "sample",
-        ] {
+        for key in teleop_api::status::STATUS_SECTIONS {
             assert!(!v[key].is_null(), "{key} missing: {v}");
         }
         assert_eq!(v["session"]["number"], 1);

@@ -222,20 +222,16 @@ impl SweepSettings {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn settings() -> SweepSettings {
+    /// Settings for tests: two seeds of 60-s palpation trials on an ideal network, the hc
+    /// trials compared with a 5 % deadband uplink.
+    pub(crate) fn example(envs: Vec<EnvInfo>, modes: &[&str], delays_ms: &[f64]) -> SweepSettings {
         SweepSettings {
-            envs: vec![EnvInfo {
-                name: "foam".into(),
-                spec: "foam".into(),
-                kind: "foam".into(),
-                pure_hc: false,
-                switches: false,
-            }],
-            modes: vec!["hc".into(), "auto".into()],
-            delays_ms: vec![0.0, 300.0],
+            envs,
+            modes: modes.iter().map(|m| m.to_string()).collect(),
+            delays_ms: delays_ms.to_vec(),
             seeds: 2,
             seed_base: 1,
             operator: "palpation".into(),
@@ -245,6 +241,17 @@ mod tests {
             uplink: "every".into(),
             compare_uplink: Some("deadband:0.05".into()),
         }
+    }
+
+    fn settings() -> SweepSettings {
+        let foam = EnvInfo {
+            name: "foam".into(),
+            spec: "foam".into(),
+            kind: "foam".into(),
+            pure_hc: false,
+            switches: false,
+        };
+        example(vec![foam], &["hc", "auto"], &[0.0, 300.0])
     }
 
     #[test]

@@ -500,19 +500,11 @@ mod tests {
     }
 
     fn settings() -> SweepSettings {
-        SweepSettings {
-            envs: vec![info("foam", false), info("tissue", true)],
-            modes: vec!["direct".into(), "spring".into(), "hc".into(), "auto".into()],
-            delays_ms: vec![0.0, 300.0, 2000.0],
-            seeds: 2,
-            seed_base: 1,
-            operator: "palpation".into(),
-            duration_s: 60.0,
-            jitter_ms: 0.0,
-            loss: 0.0,
-            uplink: "every".into(),
-            compare_uplink: Some("deadband:0.05".into()),
-        }
+        crate::sweep::settings::tests::example(
+            vec![info("foam", false), info("tissue", true)],
+            &["direct", "spring", "hc", "auto"],
+            &[0.0, 300.0, 2000.0],
+        )
     }
 
     fn row(env: &str, mode: &str, delay_ms: f64, seed: u64, rmse: f64) -> TrialSummary {

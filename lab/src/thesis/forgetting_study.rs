@@ -12,7 +12,9 @@
 use super::tables::{fixed, mean_pm, mean_std, raw, sci, thesis, Table};
 use super::{thin, Finding};
 use crate::report::{plot_params, ParamsTrace, ReportError};
-use crate::trial::{EnvChoice, ParamsRow, SlaveRow, TrialConfig, TrialOutput};
+use crate::trial::{
+    master_records, slave_records_in, EnvChoice, ParamsRow, SlaveRow, TrialConfig, TrialOutput,
+};
 use std::path::Path;
 use teleop_control::estimator::{Estimator, Sample};
 use teleop_control::filter::FilterBank;
@@ -20,7 +22,6 @@ use teleop_control::forgetting::Forgetting;
 use teleop_control::metrics::prediction::{prediction_error, DEFAULT_WINDOW_S};
 use teleop_control::metrics::rmse;
 use teleop_control::model::Model;
-use teleop_control::record::Record;
 use teleop_sim::environment::presets::FOAM_TO_TISSUE_AT_S;
 use teleop_sim::operator::OperatorKind;
 use teleop_wire::Mode;
@@ -271,28 +272,8 @@ fn view(
     with_prediction: bool,
 ) -> View {
     let r = &out.records;
-    let master: Vec<Record> = r
-        .master
-        .iter()
-        .map(|m| Record {
-            time_s: m.time_s,
-            x_mm: m.x_mm,
-            xdot_mm_s: m.xdot_mm_s,
-            force_n: m.force_n,
-        })
-        .collect();
-    let slave_in = |w: (f64, f64)| -> Vec<Record> {
-        r.slave
-            .iter()
-            .filter(|s| s.time_s >= w.0 && s.time_s <= w.1)
-            .map(|s| Record {
-                time_s: s.time_s,
-                x_mm: s.x_mm,
-                xdot_mm_s: s.xdot_mm_s,
-                force_n: s.force_n,
-            })
-            .collect()
-    };
+    let master = master_records(&r.master);
+    let slave_in = |w: (f64, f64)| slave_records_in(&r.slave, w);
     let contacts = contact_windows(&r.slave);
     let material = |c: Option<(f64, f64)>| -> Material {
         let Some(c) = c else {

@@ -2,6 +2,7 @@
 
 use super::config::TrialConfig;
 use super::harness::TrialOutput;
+use super::records::{MasterRow, SlaveRow};
 use crate::summary::TrialSummary;
 use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
 use teleop_control::metrics::rmse;
@@ -9,8 +10,12 @@ use teleop_control::record::Record;
 
 /// The slave's samples with `from ≤ t ≤ to` as records.
 pub fn slave_records(out: &TrialOutput, from: f64, to: f64) -> Vec<Record> {
-    out.records
-        .slave
+    slave_records_in(&out.records.slave, (from, to))
+}
+
+/// The slave rows with `from ≤ t ≤ to`, as records.
+pub fn slave_records_in(slave: &[SlaveRow], (from, to): (f64, f64)) -> Vec<Record> {
+    slave
         .iter()
         .filter(|s| s.time_s >= from && s.time_s <= to)
         .map(|s| Record {
@@ -22,12 +27,9 @@ pub fn slave_records(out: &TrialOutput, from: f64, to: f64) -> Vec<Record> {
         .collect()
 }
 
-/// The prediction error (docs/ESTIMATION.md) of the slave samples with `from ≤ t ≤ to` against
-/// the whole master record.
-pub fn prediction_over(out: &TrialOutput, from: f64, to: f64) -> PredictionError {
-    let master: Vec<Record> = out
-        .records
-        .master
+/// The whole master record, as records (the predicted force, before saturation).
+pub fn master_records(master: &[MasterRow]) -> Vec<Record> {
+    master
         .iter()
         .map(|m| Record {
             time_s: m.time_s,
@@ -35,7 +37,13 @@ pub fn prediction_over(out: &TrialOutput, from: f64, to: f64) -> PredictionError
             xdot_mm_s: m.xdot_mm_s,
             force_n: m.force_n,
         })
-        .collect();
+        .collect()
+}
+
+/// The prediction error (docs/ESTIMATION.md) of the slave samples with `from ≤ t ≤ to` against
+/// the whole master record.
+pub fn prediction_over(out: &TrialOutput, from: f64, to: f64) -> PredictionError {
+    let master = master_records(&out.records.master);
     prediction_error(
         &slave_records(out, from, to),
         &master,
