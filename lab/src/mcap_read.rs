@@ -64,25 +64,19 @@ impl StationLog {
 
     /// The loop samples as records (see [`StationRecord::records`]).
     pub fn records(&self) -> Vec<Record> {
+        let row = |t_us: u64, x_mm: f64, xdot_mm_s: f64, force_n: f64| Record {
+            time_s: t_us as f64 / 1e6,
+            x_mm,
+            xdot_mm_s,
+            force_n,
+        };
         let rows: Vec<Record> = if self.role == "master" {
-            self.master
-                .iter()
-                .map(|s| Record {
-                    time_s: s.t_us as f64 / 1e6,
-                    x_mm: s.x_mm,
-                    xdot_mm_s: s.xdot_mm_s,
-                    force_n: s.predicted_n,
-                })
+            let m = self.master.iter();
+            m.map(|s| row(s.t_us, s.x_mm, s.xdot_mm_s, s.predicted_n))
                 .collect()
         } else {
-            self.slave
-                .iter()
-                .map(|s| Record {
-                    time_s: s.t_us as f64 / 1e6,
-                    x_mm: s.x_mm,
-                    xdot_mm_s: s.xdot_mm_s,
-                    force_n: s.force_n,
-                })
+            let sl = self.slave.iter();
+            sl.map(|s| row(s.t_us, s.x_mm, s.xdot_mm_s, s.force_n))
                 .collect()
         };
         rows.into_iter()

@@ -233,7 +233,7 @@ fn paced_run(
     }
     let target = relay
         .as_ref()
-        .map_or(receiver.local_addr().unwrap(), RelayHandle::local_addr);
+        .map_or(receiver.local_addr().unwrap(), |h| h.local_addr());
     let offset_ns = (delay_ms.unwrap_or(0.0) * 1e6) as i64;
 
     let clock = Clock::start();
@@ -355,7 +355,7 @@ fn throughput_run(count: u64, through_relay: bool) -> ThroughputRun {
     let relay = through_relay.then(|| start_relay(receiver.local_addr().unwrap(), 0.0));
     let target = relay
         .as_ref()
-        .map_or(receiver.local_addr().unwrap(), RelayHandle::local_addr);
+        .map_or(receiver.local_addr().unwrap(), |h| h.local_addr());
 
     let received = Arc::new(AtomicU64::new(0));
     let done = Arc::new(AtomicBool::new(false));

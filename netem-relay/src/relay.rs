@@ -196,10 +196,13 @@ impl Relay {
         });
 
         let mut handle = RelayHandle {
+            control: RelayControl {
+                shared: Arc::clone(&shared),
+                local_addr,
+                forward_addr: config.forward,
+            },
             shared,
-            local_addr,
             forward_local_addr,
-            forward_addr: config.forward,
             threads: Vec::with_capacity(3),
         };
         handle.spawn("netem-timer", {
@@ -226,59 +229,32 @@ impl Relay {
 /// A running relay. Dropping it stops it, as [`stop`](RelayHandle::stop) does.
 #[derive(Debug)]
 pub struct RelayHandle {
+    /// The addresses, counters and impairment: what [`RelayHandle`] dereferences to.
+    control: RelayControl,
     shared: Arc<Shared>,
-    local_addr: SocketAddr,
     forward_local_addr: SocketAddr,
-    forward_addr: SocketAddr,
     threads: Vec<(&'static str, JoinHandle<()>)>,
 }
 
-impl RelayHandle {
-    /// The listen socket's address: where the client sends (the port is real even if 0 was
-    /// asked for).
-    pub fn local_addr(&self) -> SocketAddr {
-        self.local_addr
+/// The owner reads and changes the relay as any [`RelayControl`] does (`local_addr`,
+/// `forward_addr`, `clock`, `stats`, `config`, `set_config`, `update_config`, …).
+impl std::ops::Deref for RelayHandle {
+    type Target = RelayControl;
+    fn deref(&self) -> &RelayControl {
+        &self.control
     }
+}
 
+impl RelayHandle {
     /// The address the server sees the relay's packets come from.
     pub fn forward_local_addr(&self) -> SocketAddr {
         self.forward_local_addr
     }
 
-    /// The server's address.
-    pub fn forward_addr(&self) -> SocketAddr {
-        self.forward_addr
-    }
-
-    /// The relay's time base: the clock the model runs on (µs since start).
-    pub fn clock(&self) -> Clock {
-        self.shared.clock
-    }
-
-    /// A snapshot of the counters.
-    pub fn stats(&self) -> RelayStats {
-        self.shared.stats()
-    }
-
-    /// The impairment as last set: what packets arriving from now on get.
-    pub fn config(&self) -> PathConfig {
-        self.shared.live.get()
-    }
-
-    /// Change the impairment of both directions now, live: see
-    /// [`RelayControl::set_config`].
-    pub fn set_config(&self, config: PathConfig) -> Result<(), ConfigError> {
-        self.control().set_config(config)
-    }
-
     /// A cloneable handle on the counters and the impairment, for other threads (the HTTP
     /// API).
     pub fn control(&self) -> RelayControl {
-        RelayControl {
-            shared: Arc::clone(&self.shared),
-            local_addr: self.local_addr,
-            forward_addr: self.forward_addr,
-        }
+        self.control.clone()
     }
 
     /// Run the relay's threads (the timer and both receivers) under `SCHED_FIFO` at
