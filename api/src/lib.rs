@@ -1,7 +1,7 @@
 //! # teleop-api — the HTTP API of the stations and the netem relay
 //!
 //! One job: everything HTTP, written once for `master-station`, `slave-station` and the
-//! `netem` relay (issue 5). The control loops never see it: a station's loop publishes a
+//! `netem` relay. The control loops never see it: a station's loop publishes a
 //! small snapshot at ≤ 100 Hz into a [`tokio::sync::watch`] channel and a bounded history
 //! ([`publish`]), and takes commands from the same bounded ring its console feeds
 //! ([`station::StationControl`]). Nothing here can make a loop wait.

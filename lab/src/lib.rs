@@ -1,6 +1,6 @@
 //! # teleop-lab — the laboratory
 //!
-//! One job: run the station code and the numerics offline, for experiments and reports. Today:
+//! One job: run the station code and the numerics offline, for experiments and reports:
 //! offline estimation (`estimate`), prediction-error analysis (`analyze`), the optimal solution
 //! (`fit`) and synthetic records (`synth`); virtual-time runs of the very same station cores
 //! (`run`), latency sweeps over many of them (`sweep`, [`sweep`]) and the merge of a sweep's

@@ -1,4 +1,4 @@
-//! # master-station — the surgeon's side
+//! # teleop-master-core — the surgeon's side
 //!
 //! One job: `MasterCore`, the sans-IO state machine of the master station: it takes haptic
 //! device samples and received datagrams, renders the local virtual environment from the
@@ -7,8 +7,7 @@
 //! stale-link fade, saturation, slew limit and passivity controller inside. The
 //! `master-station` binary drives this core; so does `teleop-lab`, in virtual time.
 //!
-//! [`shell`] is that binary's I/O half — CLI and TOML file, the 1 kHz haptic loop thread, the
-//! QUIC link with reconnection, the simulated devices; the core modules never use it.
+//! Pure: time is an argument, no sockets, no async, no clock (`teleop-station` is the I/O half).
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

@@ -33,7 +33,7 @@ impl Manifest {
     pub fn new(role: &str, config_toml: String) -> Self {
         let mut versions = BTreeMap::new();
         versions.insert(
-            "teleop-runtime".to_string(),
+            "teleop-record".to_string(),
             env!("CARGO_PKG_VERSION").to_string(),
         );
         versions.insert("mcap".to_string(), "0.26.0".to_string());

@@ -1,4 +1,4 @@
-//! # slave-station — the robot's side
+//! # teleop-slave-core — the robot's side
 //!
 //! One job: `SlaveCore`, the sans-IO state machine of the slave station: it tracks the newest
 //! position command, filters x, ẋ and F alike, detects contact and the surface, estimates the
@@ -7,8 +7,7 @@
 //! e-stop inside. The `slave-station` binary drives this core; so does `teleop-lab`, in
 //! virtual time.
 //!
-//! [`shell`] is that binary's I/O half — CLI and TOML file, the 200 Hz loop thread with the
-//! simulated robot, sensor and tissue, the QUIC listener; the core modules never use it.
+//! Pure: time is an argument, no sockets, no async, no clock (`teleop-station` is the I/O half).
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

@@ -1,8 +1,9 @@
 //! # teleop-tests — end-to-end tests over the real binaries
 //!
-//! One job: tests in `tests/` that run the real programs (the stations now; the `netem`
-//! relay, the HTTP API and the dashboard later) as a user would, and check what they print
-//! and write. This library only holds helpers for finding and running those binaries:
+//! One job: tests in `tests/` that run the real programs (the two stations, the `netem`
+//! relay, their HTTP APIs, the dashboard in headless Chromium, the lab's demo) as a user would,
+//! and check what they print and write; `tests/architecture.rs` checks the workspace's rules
+//! (pure crates, no module cycles). This library only holds helpers for finding and running those binaries:
 //!
 //! - [`binary`] builds a workspace binary (once per test process, a no-op when it is up to
 //!   date) with the profile of the running test and returns its path — `CARGO_BIN_EXE_*`

@@ -1,9 +1,11 @@
-//! # teleop-protocol — what travels between the stations
+//! # teleop-wire — what travels between the stations
 //!
 //! One job: the wire messages (position commands downstream; parameters, forces and wave
 //! variables upstream; control messages on a reliable stream), their envelope (version,
 //! sequence number, sender timestamp), the one codec module (bincode 2, fixed-width
-//! little-endian) and validation of every received value. Later also the QUIC link helpers.
+//! little-endian), validation of every received value, the sans-IO send/receive half both
+//! cores use (`Wire`, the session half in `session`), and the external-device bridge's packet
+//! format (`bridge`). Pure: no sockets, no clock, no async — the QUIC transport is `teleop-link`.
 //!
 //! - [`message`]: the messages, their fields and units ([`Message`]);
 //! - [`mode`]: the feedback [`Mode`];
