@@ -38,8 +38,8 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample,
-    Heartbeat, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session,
+    Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
+    Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionCore,
     SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
@@ -715,19 +715,9 @@ impl MasterCore {
 
     // ---- outputs ------------------------------------------------------------------------
 
-    /// The next message to send, if any.
-    pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.session.poll_transmit()
-    }
-
     /// This tick's device force.
     pub fn poll_force(&mut self) -> Option<MasterForce> {
         self.force.take()
-    }
-
-    /// The next event, oldest first.
-    pub fn poll_event(&mut self) -> Option<MasterEvent> {
-        self.session.poll_event()
     }
 
     /// When [`MasterCore::handle_timeout`] next has something to do (µs; a time already past
@@ -822,19 +812,23 @@ impl MasterCore {
         self.requested
     }
 
-    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
-    /// events dropped because the shell did not drain them.
-    pub fn session(&self) -> &Session<MasterEvent> {
-        &self.session
-    }
-
-    /// The last decode error, for logs.
-    pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.session.last_decode_error()
-    }
-
     /// The configuration.
     pub fn config(&self) -> &MasterConfig {
         &self.cfg
+    }
+}
+
+/// Transmits, events and decode errors are the session's: the session half is its id,
+/// whether it is up and the peer's Hello has arrived, the events dropped because the shell
+/// did not drain them.
+impl SessionCore for MasterCore {
+    type Event = MasterEvent;
+
+    fn session(&self) -> &Session<MasterEvent> {
+        &self.session
+    }
+
+    fn session_mut(&mut self) -> &mut Session<MasterEvent> {
+        &mut self.session
     }
 }

@@ -4,7 +4,7 @@ mod common;
 
 use common::{hc_core, still_at, update};
 use teleop_master_core::{DeviceSample, MasterCore};
-use teleop_wire::{encode, SeqCounter};
+use teleop_wire::{encode, SeqCounter, SessionCore};
 
 /// Runs `ms` ticks with the stylus at `x`; feeds a parameter update every 5 ms while `fresh(t)`.
 fn drive(

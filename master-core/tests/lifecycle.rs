@@ -6,7 +6,9 @@ mod common;
 
 use common::{hc_core as core, slave_hello, still_at, update};
 use teleop_master_core::{EStopOrigin, MasterConfig, MasterCore, MasterEvent};
-use teleop_wire::{decode, encode, EStopReason, Message, Mode, Role, SeqCounter, SessionId};
+use teleop_wire::{
+    decode, encode, EStopReason, Message, Mode, Role, SeqCounter, SessionCore, SessionId,
+};
 
 /// The messages queued for the slave, decoded.
 fn sent(core: &mut MasterCore) -> Vec<Message> {

@@ -31,8 +31,8 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId,
+    Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
+    Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionCore, SessionId,
     WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
@@ -568,19 +568,9 @@ impl SlaveCore {
 
     // ---- outputs ------------------------------------------------------------------------
 
-    /// The next message to send, if any.
-    pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.session.poll_transmit()
-    }
-
     /// The newest actuation, once per sample.
     pub fn poll_actuation(&mut self) -> Option<SlaveActuation> {
         self.actuation.take()
-    }
-
-    /// The next event, oldest first.
-    pub fn poll_event(&mut self) -> Option<SlaveEvent> {
-        self.session.poll_event()
     }
 
     /// When [`SlaveCore::handle_timeout`] next has something to do (µs): the watchdog's next
@@ -633,12 +623,6 @@ impl SlaveCore {
         }
     }
 
-    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
-    /// events dropped because the shell did not drain them.
-    pub fn session(&self) -> &Session<SlaveEvent> {
-        &self.session
-    }
-
     /// The watchdog's state.
     pub fn watchdog(&self) -> Watchdog {
         self.watchdog
@@ -664,11 +648,6 @@ impl SlaveCore {
         self.estimator.params()
     }
 
-    /// The last decode error, for logs.
-    pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.session.last_decode_error()
-    }
-
     /// The configuration.
     pub fn config(&self) -> &SlaveConfig {
         &self.cfg
@@ -684,5 +663,20 @@ fn contact_params(p: &Params) -> ContactParams {
             b: p.b,
             n: p.n,
         },
+    }
+}
+
+/// Transmits, events and decode errors are the session's: the session half is its id,
+/// whether it is up and the peer's Hello has arrived, the events dropped because the shell
+/// did not drain them.
+impl SessionCore for SlaveCore {
+    type Event = SlaveEvent;
+
+    fn session(&self) -> &Session<SlaveEvent> {
+        &self.session
+    }
+
+    fn session_mut(&mut self) -> &mut Session<SlaveEvent> {
+        &mut self.session
     }
 }

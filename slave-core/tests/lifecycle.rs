@@ -8,7 +8,8 @@ mod common;
 use common::{master_hello as hello, Rig};
 use teleop_slave_core::{EStopOrigin, SlaveConfig, SlaveCore, SlaveEvent, Watchdog};
 use teleop_wire::{
-    decode, EStop, EStopReason, Hello, Message, Mode, ModeSwitch, Role, SeqCounter, SessionId,
+    decode, EStop, EStopReason, Hello, Message, Mode, ModeSwitch, Role, SeqCounter, SessionCore,
+    SessionId,
 };
 
 #[test]

@@ -7,7 +7,8 @@ mod common;
 use common::Rig;
 use teleop_slave_core::{SlaveConfig, SlaveSample, Watchdog};
 use teleop_wire::{
-    encode, EStop, EStopReason, Envelope, Message, Mode, ModeSwitch, PositionCommand, TOOL_AXIS,
+    encode, EStop, EStopReason, Envelope, Message, Mode, ModeSwitch, PositionCommand, SessionCore,
+    TOOL_AXIS,
 };
 
 #[test]

@@ -65,17 +65,17 @@ impl<F: RoleFlags> Cli<F> {
             long_about,
             examples,
             flags,
-        } = R::HELP;
+        } = R::SPEC.help;
         let mut cmd = Self::command()
-            .name(R::PROGRAM)
-            .bin_name(R::PROGRAM)
+            .name(R::SPEC.program)
+            .bin_name(R::SPEC.program)
             .about(about)
             .long_about(format!("{about}\n\n{long_about}"))
             .after_help(examples);
         for &(id, help) in flags {
             cmd = cmd.mut_arg(id, |a| a.help(help));
         }
-        let name = R::NAME;
+        let name = R::SPEC.name;
         let certs = format!(
             "Certificate directory: ca.pem, {name}.pem, {name}.key, as `teleop-lab keygen --out \
              DIR` writes them. Overrides [network] cert_dir (default ./certs)"

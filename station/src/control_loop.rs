@@ -17,7 +17,7 @@ use crate::tap::Tap;
 use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
 use teleop_record::RecordSink;
-use teleop_wire::Channel;
+use teleop_wire::{Channel, SessionCore};
 
 /// What the loop needs.
 pub struct LoopContext<R: Role> {
@@ -48,7 +48,7 @@ where
 {
     ctx.shutdown
         .clone()
-        .spawn_loop(R::LOOP_THREAD, move || run::<R>(ctx))
+        .spawn_loop(R::SPEC.loop_thread, move || run::<R>(ctx))
 }
 
 fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {

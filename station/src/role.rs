@@ -15,7 +15,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use teleop_link::TlsIdentity;
 use teleop_record::Sample;
-use teleop_wire::{SessionId, Transmit};
+use teleop_wire::{SessionCore, SessionId};
 
 /// A role's own flags.
 pub trait RoleFlags: clap::Args + std::fmt::Debug {
@@ -39,22 +39,29 @@ pub struct Help {
     pub flags: &'static [(&'static str, &'static str)],
 }
 
+/// A role's facts, as data: names, certificate, default file and `--help`.
+#[derive(Debug, Clone, Copy)]
+pub struct RoleSpec {
+    /// `master` or `slave`: log lines, thread names.
+    pub name: &'static str,
+    /// The program, `master-station` or `slave-station`.
+    pub program: &'static str,
+    /// Which certificate the station presents.
+    pub wire: teleop_wire::Role,
+    /// The loop, for log lines (`haptic loop`, `control loop`).
+    pub loop_name: &'static str,
+    /// The loop thread's name.
+    pub loop_thread: &'static str,
+    /// The documented default file (`--print-default-config`).
+    pub default_toml: &'static str,
+    /// `--help`.
+    pub help: Help,
+}
+
 /// One station role: the master or the slave.
 pub trait Role: Sized + 'static {
-    /// `master` or `slave`: log lines, thread names.
-    const NAME: &'static str;
-    /// The program, `master-station` or `slave-station`.
-    const PROGRAM: &'static str;
-    /// Which certificate the station presents.
-    const WIRE: teleop_wire::Role;
-    /// The loop, for log lines (`haptic loop`, `control loop`).
-    const LOOP_NAME: &'static str;
-    /// The loop thread's name.
-    const LOOP_THREAD: &'static str;
-    /// The documented default file (`--print-default-config`).
-    const DEFAULT_TOML: &'static str;
-    /// `--help`.
-    const HELP: Help;
+    /// The role's names, certificate, default file and `--help`.
+    const SPEC: RoleSpec;
 
     /// The whole TOML file.
     type File: StationFile;
@@ -164,8 +171,9 @@ pub trait RoleLoop<R: Role>: Sized {
     fn stopped(&self, overruns: u64);
 }
 
-/// The calls both sans-IO cores take alike: encoded envelopes in, transmits out.
-pub trait SansIoCore {
+/// The calls both sans-IO cores take alike: encoded envelopes in, transmits out (the
+/// transmits and events are the session's: [`SessionCore`]).
+pub trait SansIoCore: SessionCore<Event: std::fmt::Debug> {
     /// Session `session` is up (the core keeps what must outlive a session).
     fn handle_connected(&mut self, now_us: u64, session: SessionId);
     /// The current session's link ended.
@@ -174,14 +182,16 @@ pub trait SansIoCore {
     fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
     /// A datagram.
     fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
-    /// The next message for the network.
-    fn poll_transmit(&mut self) -> Option<Transmit>;
     /// When the core next wants [`SansIoCore::handle_timeout`], µs (None: nothing pending).
     fn poll_timeout(&self) -> Option<u64>;
     /// Time alone has passed: heartbeats, the watchdog, the fade, staleness.
     fn handle_timeout(&mut self, now_us: u64);
     /// Logs (at debug level) and forgets what happened inside the core since the last call.
-    fn log_events(&mut self);
+    fn log_events(&mut self) {
+        while let Some(event) = self.poll_event() {
+            tracing::debug!(?event, "core event");
+        }
+    }
 }
 
 macro_rules! sans_io_core {
@@ -199,19 +209,11 @@ macro_rules! sans_io_core {
             fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
                 <$core>::handle_datagram(self, now_us, bytes)
             }
-            fn poll_transmit(&mut self) -> Option<Transmit> {
-                <$core>::poll_transmit(self)
-            }
             fn poll_timeout(&self) -> Option<u64> {
                 <$core>::poll_timeout(self)
             }
             fn handle_timeout(&mut self, now_us: u64) {
                 <$core>::handle_timeout(self, now_us)
-            }
-            fn log_events(&mut self) {
-                while let Some(event) = <$core>::poll_event(self) {
-                    tracing::debug!(?event, "core event");
-                }
             }
         }
     )*};

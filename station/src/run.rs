@@ -29,14 +29,14 @@ const CLOSE_GRACE: Duration = Duration::from_secs(2);
 pub fn main<R: Role>() -> ExitCode {
     let cli = Cli::<R::Flags>::parse_for::<R>();
     if cli.print_default_config {
-        print!("{}", R::DEFAULT_TOML);
+        print!("{}", R::SPEC.default_toml);
         return ExitCode::SUCCESS;
     }
     crate::logging::init("info");
     match run::<R>(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{}: error: {e:#}", R::PROGRAM);
+            eprintln!("{}: error: {e:#}", R::SPEC.program);
             ExitCode::FAILURE
         }
     }
@@ -46,7 +46,7 @@ pub fn main<R: Role>() -> ExitCode {
 /// retrying cannot fix.
 pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let settings = cli.settings()?;
-    let identity = TlsIdentity::load_dir(settings.cert_dir(), R::WIRE)?;
+    let identity = TlsIdentity::load_dir(settings.cert_dir(), R::SPEC.wire)?;
     let clock = StationClock::start();
     let recording = match &settings.record().path {
         Some(path) => Some(crate::recording::start::<R>(path, &settings, &clock)?),
@@ -66,7 +66,7 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     })?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
-        .thread_name(format!("{}-net", R::NAME))
+        .thread_name(format!("{}-net", R::SPEC.name))
         .enable_all()
         .build()?;
     let network = R::open_network(&settings, identity, &runtime)?;
@@ -109,13 +109,13 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     });
     let loop_result = control
         .join()
-        .map_err(|_| anyhow::anyhow!("the {} panicked", R::LOOP_NAME))?;
+        .map_err(|_| anyhow::anyhow!("the {} panicked", R::SPEC.loop_name))?;
     runtime.shutdown_timeout(CLOSE_GRACE);
     // The loop dropped its sink: the recorder writes what is queued and the summary.
     let record_result = recorder.map(|r| r.finish()).transpose();
     net_result?;
     loop_result?;
     record_result?;
-    info!("{} station stopped", R::NAME);
+    info!("{} station stopped", R::SPEC.name);
     Ok(())
 }

@@ -41,6 +41,7 @@ pub mod message;
 pub mod mode;
 pub mod sequence;
 pub mod session;
+pub mod session_core;
 pub mod validate;
 pub mod wire;
 
@@ -56,5 +57,6 @@ pub use message::{
 pub use mode::Mode;
 pub use sequence::{NewestWins, SeqCounter};
 pub use session::{EventQueue, Session, SessionEvent, EVENTS_MAX};
+pub use session_core::SessionCore;
 pub use validate::Validate;
 pub use wire::{Transmit, Wire, WireCounters};

@@ -11,7 +11,7 @@ use teleop_sim::robot::{RobotConfig, SlaveRobot};
 use teleop_sim::sensor::{ForceSensor, SensorConfig};
 use teleop_sim::world::{MasterWorld, SlaveWorld};
 use teleop_slave_core::{SlaveCore, SlaveSample};
-use teleop_wire::{Channel, SessionId};
+use teleop_wire::{Channel, SessionCore, SessionId};
 
 /// A trial's records and the facts the metrics need.
 #[derive(Debug, Clone)]

@@ -18,7 +18,7 @@ use teleop_sim::operator::{Operator, OperatorKind, OperatorParams, Phase};
 use teleop_sim::robot::{RobotConfig, SlaveRobot};
 use teleop_sim::sensor::{ForceSensor, SensorConfig};
 use teleop_slave_core::{SlaveConfig, SlaveCore, SlaveEvent, SlaveSample, Watchdog};
-use teleop_wire::{Channel, EStopReason, Mode, SessionId};
+use teleop_wire::{Channel, EStopReason, Mode, SessionCore, SessionId};
 
 /// What happens to the link or at the master's console.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

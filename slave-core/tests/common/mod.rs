@@ -4,8 +4,8 @@
 
 use teleop_slave_core::{SlaveConfig, SlaveCore, SlaveEvent, SlaveSample};
 use teleop_wire::{
-    decode, encode, Hello, Message, PositionCommand, Role, SeqCounter, SessionId, PROTOCOL_VERSION,
-    TOOL_AXIS,
+    decode, encode, Hello, Message, PositionCommand, Role, SeqCounter, SessionCore, SessionId,
+    PROTOCOL_VERSION, TOOL_AXIS,
 };
 
 /// The session the rig's core starts in.

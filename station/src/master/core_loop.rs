@@ -19,7 +19,7 @@ use teleop_master_core::core::{DeviceSample, MasterCore, MasterForce, MasterStat
 use teleop_master_core::MasterConfig;
 use teleop_record::MasterSample;
 use teleop_record::{Entry, SafetyKind};
-use teleop_wire::{EStopReason, Mode, SessionId};
+use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
 use tracing::{info, warn};
 
 /// The master's core, devices and bookkeeping.

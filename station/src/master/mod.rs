@@ -22,7 +22,7 @@ pub mod core_loop;
 pub mod devices;
 pub mod network;
 
-use crate::role::{Help, Role};
+use crate::role::{Role, RoleSpec};
 use crate::{Exchange, Ring, Shutdown};
 use config_file::MasterFile;
 use std::future::Future;
@@ -34,13 +34,15 @@ use teleop_link::TlsIdentity;
 pub struct Master;
 
 impl Role for Master {
-    const NAME: &'static str = "master";
-    const PROGRAM: &'static str = "master-station";
-    const WIRE: teleop_wire::Role = teleop_wire::Role::Master;
-    const LOOP_NAME: &'static str = "haptic loop";
-    const LOOP_THREAD: &'static str = "haptic-loop";
-    const DEFAULT_TOML: &'static str = config_file::DEFAULT_TOML;
-    const HELP: Help = cli::HELP;
+    const SPEC: RoleSpec = RoleSpec {
+        name: "master",
+        program: "master-station",
+        wire: teleop_wire::Role::Master,
+        loop_name: "haptic loop",
+        loop_thread: "haptic-loop",
+        default_toml: config_file::DEFAULT_TOML,
+        help: cli::HELP,
+    };
 
     type File = MasterFile;
     type Flags = cli::MasterFlags;

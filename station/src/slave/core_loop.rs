@@ -20,7 +20,7 @@ use teleop_record::SlaveSample as SampleRecord;
 use teleop_record::{Entry, SafetyKind};
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
-use teleop_wire::{EStopReason, Mode, SessionId};
+use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
 use tracing::{info, warn};
 
 /// The slave's core, world and bookkeeping.

@@ -20,7 +20,7 @@ pub mod core_loop;
 pub mod devices;
 pub mod network;
 
-use crate::role::{Help, Role};
+use crate::role::{Role, RoleSpec};
 use crate::{Exchange, Ring, Shutdown};
 use config_file::SlaveFile;
 use std::io::Write;
@@ -32,13 +32,15 @@ use teleop_link::{Link, Listener, TlsIdentity};
 pub struct Slave;
 
 impl Role for Slave {
-    const NAME: &'static str = "slave";
-    const PROGRAM: &'static str = "slave-station";
-    const WIRE: teleop_wire::Role = teleop_wire::Role::Slave;
-    const LOOP_NAME: &'static str = "control loop";
-    const LOOP_THREAD: &'static str = "control-loop";
-    const DEFAULT_TOML: &'static str = config_file::DEFAULT_TOML;
-    const HELP: Help = cli::HELP;
+    const SPEC: RoleSpec = RoleSpec {
+        name: "slave",
+        program: "slave-station",
+        wire: teleop_wire::Role::Slave,
+        loop_name: "control loop",
+        loop_thread: "control-loop",
+        default_toml: config_file::DEFAULT_TOML,
+        help: cli::HELP,
+    };
 
     type File = SlaveFile;
     type Flags = cli::SlaveFlags;
