@@ -163,18 +163,7 @@ pub struct MasterCore {
 }
 
 impl MasterCore {
-    /// A core for one session, after validating `cfg`.
-    pub fn new(cfg: MasterConfig, session: SessionId) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::live(session))
-    }
-
-    /// A core with no session yet: nothing is sent until [`MasterCore::handle_connected`].
-    /// The rendering runs all the same (the force stays faded out until the slave is heard).
-    pub fn idle(cfg: MasterConfig) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::idle())
-    }
-
-    fn with_session(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
+    fn build(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let lp = |f: Option<f64>| f.map(|f| Butterworth1::new(f, cfg.rate_hz)).transpose();
         Ok(MasterCore {
@@ -343,17 +332,7 @@ impl MasterCore {
 
     // ---- inputs -------------------------------------------------------------------------
 
-    /// A datagram from the slave: decoded, validated, newest-wins; invalid ones counted and dropped.
-    pub fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Datagram);
-    }
-
-    /// A control-stream message from the slave.
-    pub fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Stream);
-    }
-
-    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+    fn receive(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
         let Some(env) = self.session.receive(bytes, channel) else {
             return;
         };
@@ -820,9 +799,20 @@ impl MasterCore {
 
 /// Transmits, events and decode errors are the session's: the session half is its id,
 /// whether it is up and the peer's Hello has arrived, the events dropped because the shell
-/// did not drain them.
+/// did not drain them. An idle core renders all the same (the force stays faded out until
+/// the slave is heard).
 impl SessionCore for MasterCore {
     type Event = MasterEvent;
+    type Config = MasterConfig;
+    type Error = ConfigError;
+
+    fn with_session(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
+        Self::build(cfg, session)
+    }
+
+    fn handle_received(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+        self.receive(now_us, bytes, channel);
+    }
 
     fn session(&self) -> &Session<MasterEvent> {
         &self.session

@@ -144,18 +144,7 @@ pub struct SlaveCore {
 }
 
 impl SlaveCore {
-    /// A core for one session, after validating `cfg`.
-    pub fn new(cfg: SlaveConfig, session: SessionId) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::live(session))
-    }
-
-    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
-    /// watchdog waits (holds) until the first command.
-    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::idle())
-    }
-
-    fn with_session(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
+    fn build(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let dt_s = 1.0 / cfg.rate_hz;
         Ok(SlaveCore {
@@ -249,18 +238,7 @@ impl SlaveCore {
 
     // ---- inputs -------------------------------------------------------------------------
 
-    /// A datagram from the master: decoded, validated, newest-wins; invalid ones are counted and
-    /// dropped.
-    pub fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Datagram);
-    }
-
-    /// A control-stream message from the master (reliable and ordered: no newest-wins).
-    pub fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Stream);
-    }
-
-    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+    fn receive(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
         let Some(env) = self.session.receive(bytes, channel) else {
             return;
         };
@@ -668,9 +646,19 @@ fn contact_params(p: &Params) -> ContactParams {
 
 /// Transmits, events and decode errors are the session's: the session half is its id,
 /// whether it is up and the peer's Hello has arrived, the events dropped because the shell
-/// did not drain them.
+/// did not drain them. An idle core's watchdog waits (holds) until the first command.
 impl SessionCore for SlaveCore {
     type Event = SlaveEvent;
+    type Config = SlaveConfig;
+    type Error = ConfigError;
+
+    fn with_session(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
+        Self::build(cfg, session)
+    }
+
+    fn handle_received(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+        self.receive(now_us, bytes, channel);
+    }
 
     fn session(&self) -> &Session<SlaveEvent> {
         &self.session

@@ -171,17 +171,13 @@ pub trait RoleLoop<R: Role>: Sized {
     fn stopped(&self, overruns: u64);
 }
 
-/// The calls both sans-IO cores take alike: encoded envelopes in, transmits out (the
-/// transmits and events are the session's: [`SessionCore`]).
+/// The calls both sans-IO cores take alike: encoded envelopes in, transmits out (what
+/// passes straight to the session, and the receiving path: [`SessionCore`]).
 pub trait SansIoCore: SessionCore<Event: std::fmt::Debug> {
     /// Session `session` is up (the core keeps what must outlive a session).
     fn handle_connected(&mut self, now_us: u64, session: SessionId);
     /// The current session's link ended.
     fn handle_disconnected(&mut self, now_us: u64);
-    /// A control-stream message.
-    fn handle_stream(&mut self, now_us: u64, bytes: &[u8]);
-    /// A datagram.
-    fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]);
     /// When the core next wants [`SansIoCore::handle_timeout`], µs (None: nothing pending).
     fn poll_timeout(&self) -> Option<u64>;
     /// Time alone has passed: heartbeats, the watchdog, the fade, staleness.
@@ -202,12 +198,6 @@ macro_rules! sans_io_core {
             }
             fn handle_disconnected(&mut self, now_us: u64) {
                 <$core>::handle_disconnected(self, now_us)
-            }
-            fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-                <$core>::handle_stream(self, now_us, bytes)
-            }
-            fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-                <$core>::handle_datagram(self, now_us, bytes)
             }
             fn poll_timeout(&self) -> Option<u64> {
                 <$core>::poll_timeout(self)

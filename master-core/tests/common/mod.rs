@@ -4,7 +4,8 @@
 
 use teleop_master_core::{DeviceSample, MasterConfig, MasterCore};
 use teleop_wire::{
-    ContactParams, Hello, Message, Mode, ParameterUpdate, Role, SessionId, PROTOCOL_VERSION,
+    ContactParams, Hello, Message, Mode, ParameterUpdate, Role, SessionCore, SessionId,
+    PROTOCOL_VERSION,
 };
 
 /// A rendering HC core for session 1, otherwise the default configuration.
