@@ -39,8 +39,8 @@ use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
     Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionCore,
-    SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionId,
+    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -163,6 +163,8 @@ pub struct MasterCore {
 }
 
 impl MasterCore {
+    /// A core over `session`, after validating `cfg` ([`teleop_wire::SessionCore::new`], `idle`).
+    /// An idle core renders all the same (the force stays faded out until the slave is heard).
     fn build(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let lp = |f: Option<f64>| f.map(|f| Butterworth1::new(f, cfg.rate_hz)).transpose();
@@ -797,28 +799,6 @@ impl MasterCore {
     }
 }
 
-/// Transmits, events and decode errors are the session's: the session half is its id,
-/// whether it is up and the peer's Hello has arrived, the events dropped because the shell
-/// did not drain them. An idle core renders all the same (the force stays faded out until
-/// the slave is heard).
-impl SessionCore for MasterCore {
-    type Event = MasterEvent;
-    type Config = MasterConfig;
-    type Error = ConfigError;
-
-    fn with_session(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
-        Self::build(cfg, session)
-    }
-
-    fn handle_received(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        self.receive(now_us, bytes, channel);
-    }
-
-    fn session(&self) -> &Session<MasterEvent> {
-        &self.session
-    }
-
-    fn session_mut(&mut self) -> &mut Session<MasterEvent> {
-        &mut self.session
-    }
-}
+// Transmits, events and decode errors are the session's; new, idle and the two channels'
+// entry points are SessionCore's.
+teleop_wire::session_core!(MasterCore, MasterEvent, MasterConfig, ConfigError);

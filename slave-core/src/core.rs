@@ -32,8 +32,8 @@ use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
     Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
-    Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionCore, SessionId,
-    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId, WaveDirection,
+    WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -144,6 +144,8 @@ pub struct SlaveCore {
 }
 
 impl SlaveCore {
+    /// A core over `session`, after validating `cfg` ([`teleop_wire::SessionCore::new`], `idle`).
+    /// An idle core's watchdog waits (holds) until the first command.
     fn build(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let dt_s = 1.0 / cfg.rate_hz;
@@ -644,27 +646,6 @@ fn contact_params(p: &Params) -> ContactParams {
     }
 }
 
-/// Transmits, events and decode errors are the session's: the session half is its id,
-/// whether it is up and the peer's Hello has arrived, the events dropped because the shell
-/// did not drain them. An idle core's watchdog waits (holds) until the first command.
-impl SessionCore for SlaveCore {
-    type Event = SlaveEvent;
-    type Config = SlaveConfig;
-    type Error = ConfigError;
-
-    fn with_session(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
-        Self::build(cfg, session)
-    }
-
-    fn handle_received(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
-        self.receive(now_us, bytes, channel);
-    }
-
-    fn session(&self) -> &Session<SlaveEvent> {
-        &self.session
-    }
-
-    fn session_mut(&mut self) -> &mut Session<SlaveEvent> {
-        &mut self.session
-    }
-}
+// Transmits, events and decode errors are the session's; new, idle and the two channels'
+// entry points are SessionCore's.
+teleop_wire::session_core!(SlaveCore, SlaveEvent, SlaveConfig, ConfigError);
