@@ -67,15 +67,15 @@ impl<F: RoleFlags> Cli<F> {
             flags,
         } = R::SPEC.help;
         let mut cmd = Self::command()
-            .name(R::SPEC.program)
-            .bin_name(R::SPEC.program)
+            .name(R::SPEC.program())
+            .bin_name(R::SPEC.program())
             .about(about)
             .long_about(format!("{about}\n\n{long_about}"))
             .after_help(examples);
         for &(id, help) in flags {
             cmd = cmd.mut_arg(id, |a| a.help(help));
         }
-        let name = R::SPEC.name;
+        let name = R::SPEC.name();
         let certs = format!(
             "Certificate directory: ca.pem, {name}.pem, {name}.key, as `teleop-lab keygen --out \
              DIR` writes them. Overrides [network] cert_dir (default ./certs)"

@@ -18,6 +18,6 @@ pub fn start<R: Role>(
     let (seed_name, seed) = R::recorded_seed(settings);
     let manifest = Manifest::new(R::Sample::ROLE, toml::to_string(settings)?)
         .with_seed(seed_name, seed)
-        .with_version(R::SPEC.program, env!("CARGO_PKG_VERSION"));
+        .with_version(R::SPEC.program(), env!("CARGO_PKG_VERSION"));
     Ok(Recorder::start(path, manifest, clock.epoch())?)
 }

@@ -39,14 +39,10 @@ pub struct Help {
     pub flags: &'static [(&'static str, &'static str)],
 }
 
-/// A role's facts, as data: names, certificate, default file and `--help`.
+/// A role's facts, as data: which station, its loop's names, default file and `--help`.
 #[derive(Debug, Clone, Copy)]
 pub struct RoleSpec {
-    /// `master` or `slave`: log lines, thread names.
-    pub name: &'static str,
-    /// The program, `master-station` or `slave-station`.
-    pub program: &'static str,
-    /// Which certificate the station presents.
+    /// Which station: the certificate it presents, its name and program.
     pub wire: teleop_wire::Role,
     /// The loop, for log lines (`haptic loop`, `control loop`).
     pub loop_name: &'static str,
@@ -56,6 +52,21 @@ pub struct RoleSpec {
     pub default_toml: &'static str,
     /// `--help`.
     pub help: Help,
+}
+
+impl RoleSpec {
+    /// `master` or `slave`: log lines, thread names.
+    pub const fn name(&self) -> &'static str {
+        self.wire.as_str()
+    }
+
+    /// The program, `master-station` or `slave-station`.
+    pub const fn program(&self) -> &'static str {
+        match self.wire {
+            teleop_wire::Role::Master => "master-station",
+            teleop_wire::Role::Slave => "slave-station",
+        }
+    }
 }
 
 /// One station role: the master or the slave.

@@ -36,7 +36,7 @@ pub fn main<R: Role>() -> ExitCode {
     match run::<R>(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{}: error: {e:#}", R::SPEC.program);
+            eprintln!("{}: error: {e:#}", R::SPEC.program());
             ExitCode::FAILURE
         }
     }
@@ -66,7 +66,7 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     })?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
-        .thread_name(format!("{}-net", R::SPEC.name))
+        .thread_name(format!("{}-net", R::SPEC.name()))
         .enable_all()
         .build()?;
     let network = R::open_network(&settings, identity, &runtime)?;
@@ -116,6 +116,6 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     net_result?;
     loop_result?;
     record_result?;
-    info!("{} station stopped", R::SPEC.name);
+    info!("{} station stopped", R::SPEC.name());
     Ok(())
 }

@@ -30,17 +30,17 @@ fn the_slaves_documented_default_is_its_defaults() {
 }
 
 fn the_device_flag_and_the_file_choose_the_bridge<R: Role>() {
-    let cli = Cli::try_parse_from_for::<R, _, _>([R::SPEC.program, "--device", "udp"]).unwrap();
+    let cli = Cli::try_parse_from_for::<R, _, _>([R::SPEC.program(), "--device", "udp"]).unwrap();
     assert_eq!(
         *cli.settings().unwrap().shared_keys().device,
         DeviceKind::Udp
     );
-    let cli = Cli::try_parse_from_for::<R, _, _>([R::SPEC.program]).unwrap();
+    let cli = Cli::try_parse_from_for::<R, _, _>([R::SPEC.program()]).unwrap();
     assert_eq!(
         *cli.settings().unwrap().shared_keys().device,
         DeviceKind::Sim
     );
-    assert!(Cli::try_parse_from_for::<R, _, _>([R::SPEC.program, "--device", "usb"]).is_err());
+    assert!(Cli::try_parse_from_for::<R, _, _>([R::SPEC.program(), "--device", "usb"]).is_err());
     let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
     let mut file = R::File::parse(text, "x.toml").unwrap();
     assert_eq!(*file.shared_keys().device, DeviceKind::Udp);

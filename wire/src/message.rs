@@ -146,12 +146,19 @@ pub enum Role {
     Slave,
 }
 
-impl fmt::Display for Role {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
+impl Role {
+    /// `master` or `slave`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
             Role::Master => "master",
             Role::Slave => "slave",
-        })
+        }
+    }
+}
+
+impl fmt::Display for Role {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 

@@ -35,8 +35,6 @@ pub struct Master;
 
 impl Role for Master {
     const SPEC: RoleSpec = RoleSpec {
-        name: "master",
-        program: "master-station",
         wire: teleop_wire::Role::Master,
         loop_name: "haptic loop",
         loop_thread: "haptic-loop",

@@ -33,8 +33,6 @@ pub struct Slave;
 
 impl Role for Slave {
     const SPEC: RoleSpec = RoleSpec {
-        name: "slave",
-        program: "slave-station",
         wire: teleop_wire::Role::Slave,
         loop_name: "control loop",
         loop_thread: "control-loop",
