@@ -38,9 +38,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ClockSample, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample,
-    Heartbeat, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session,
-    SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
+    Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionId,
+    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -163,18 +163,9 @@ pub struct MasterCore {
 }
 
 impl MasterCore {
-    /// A core for one session, after validating `cfg`.
-    pub fn new(cfg: MasterConfig, session: SessionId) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::live(session))
-    }
-
-    /// A core with no session yet: nothing is sent until [`MasterCore::handle_connected`].
-    /// The rendering runs all the same (the force stays faded out until the slave is heard).
-    pub fn idle(cfg: MasterConfig) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::idle())
-    }
-
-    fn with_session(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
+    /// A core over `session`, after validating `cfg` ([`teleop_wire::SessionCore::new`], `idle`).
+    /// An idle core renders all the same (the force stays faded out until the slave is heard).
+    fn build(cfg: MasterConfig, session: Session<MasterEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let lp = |f: Option<f64>| f.map(|f| Butterworth1::new(f, cfg.rate_hz)).transpose();
         Ok(MasterCore {
@@ -343,17 +334,7 @@ impl MasterCore {
 
     // ---- inputs -------------------------------------------------------------------------
 
-    /// A datagram from the slave: decoded, validated, newest-wins; invalid ones counted and dropped.
-    pub fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Datagram);
-    }
-
-    /// A control-stream message from the slave.
-    pub fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Stream);
-    }
-
-    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+    fn receive(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
         let Some(env) = self.session.receive(bytes, channel) else {
             return;
         };
@@ -715,19 +696,9 @@ impl MasterCore {
 
     // ---- outputs ------------------------------------------------------------------------
 
-    /// The next message to send, if any.
-    pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.session.poll_transmit()
-    }
-
     /// This tick's device force.
     pub fn poll_force(&mut self) -> Option<MasterForce> {
         self.force.take()
-    }
-
-    /// The next event, oldest first.
-    pub fn poll_event(&mut self) -> Option<MasterEvent> {
-        self.session.poll_event()
     }
 
     /// When [`MasterCore::handle_timeout`] next has something to do (µs; a time already past
@@ -822,19 +793,12 @@ impl MasterCore {
         self.requested
     }
 
-    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
-    /// events dropped because the shell did not drain them.
-    pub fn session(&self) -> &Session<MasterEvent> {
-        &self.session
-    }
-
-    /// The last decode error, for logs.
-    pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.session.last_decode_error()
-    }
-
     /// The configuration.
     pub fn config(&self) -> &MasterConfig {
         &self.cfg
     }
 }
+
+// Transmits, events and decode errors are the session's; new, idle and the two channels'
+// entry points are SessionCore's.
+teleop_wire::session_core!(MasterCore, MasterEvent, MasterConfig, ConfigError);

@@ -31,9 +31,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ContactParams, DecodeError, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId,
-    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
+    Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId, WaveDirection,
+    WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -144,18 +144,9 @@ pub struct SlaveCore {
 }
 
 impl SlaveCore {
-    /// A core for one session, after validating `cfg`.
-    pub fn new(cfg: SlaveConfig, session: SessionId) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::live(session))
-    }
-
-    /// A core with no session yet: nothing is sent until [`SlaveCore::handle_connected`]; the
-    /// watchdog waits (holds) until the first command.
-    pub fn idle(cfg: SlaveConfig) -> Result<Self, ConfigError> {
-        Self::with_session(cfg, Session::idle())
-    }
-
-    fn with_session(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
+    /// A core over `session`, after validating `cfg` ([`teleop_wire::SessionCore::new`], `idle`).
+    /// An idle core's watchdog waits (holds) until the first command.
+    fn build(cfg: SlaveConfig, session: Session<SlaveEvent>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let dt_s = 1.0 / cfg.rate_hz;
         Ok(SlaveCore {
@@ -249,18 +240,7 @@ impl SlaveCore {
 
     // ---- inputs -------------------------------------------------------------------------
 
-    /// A datagram from the master: decoded, validated, newest-wins; invalid ones are counted and
-    /// dropped.
-    pub fn handle_datagram(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Datagram);
-    }
-
-    /// A control-stream message from the master (reliable and ordered: no newest-wins).
-    pub fn handle_stream(&mut self, now_us: u64, bytes: &[u8]) {
-        self.handle_bytes(now_us, bytes, Channel::Stream);
-    }
-
-    fn handle_bytes(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
+    fn receive(&mut self, now_us: u64, bytes: &[u8], channel: Channel) {
         let Some(env) = self.session.receive(bytes, channel) else {
             return;
         };
@@ -568,19 +548,9 @@ impl SlaveCore {
 
     // ---- outputs ------------------------------------------------------------------------
 
-    /// The next message to send, if any.
-    pub fn poll_transmit(&mut self) -> Option<Transmit> {
-        self.session.poll_transmit()
-    }
-
     /// The newest actuation, once per sample.
     pub fn poll_actuation(&mut self) -> Option<SlaveActuation> {
         self.actuation.take()
-    }
-
-    /// The next event, oldest first.
-    pub fn poll_event(&mut self) -> Option<SlaveEvent> {
-        self.session.poll_event()
     }
 
     /// When [`SlaveCore::handle_timeout`] next has something to do (µs): the watchdog's next
@@ -633,12 +603,6 @@ impl SlaveCore {
         }
     }
 
-    /// The session half: its id, whether it is up and the peer's Hello has arrived, the
-    /// events dropped because the shell did not drain them.
-    pub fn session(&self) -> &Session<SlaveEvent> {
-        &self.session
-    }
-
     /// The watchdog's state.
     pub fn watchdog(&self) -> Watchdog {
         self.watchdog
@@ -664,11 +628,6 @@ impl SlaveCore {
         self.estimator.params()
     }
 
-    /// The last decode error, for logs.
-    pub fn last_decode_error(&self) -> Option<&DecodeError> {
-        self.session.last_decode_error()
-    }
-
     /// The configuration.
     pub fn config(&self) -> &SlaveConfig {
         &self.cfg
@@ -686,3 +645,7 @@ fn contact_params(p: &Params) -> ContactParams {
         },
     }
 }
+
+// Transmits, events and decode errors are the session's; new, idle and the two channels'
+// entry points are SessionCore's.
+teleop_wire::session_core!(SlaveCore, SlaveEvent, SlaveConfig, ConfigError);
