@@ -5,6 +5,9 @@ use teleop_control::ConfigError;
 use teleop_wire::validate::WAVE_IMPEDANCE_N_S_MM;
 use teleop_wire::Mode;
 
+/// The longest stop ramp, ms: a station that stops takes the force away within this long.
+pub const STOP_RAMP_MAX_MS: f64 = 50.0;
+
 /// Everything the master core needs to know.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -57,6 +60,10 @@ pub struct MasterConfig {
     pub command_every: u32,
     /// Heartbeat (clock sync) interval on the control stream, ms.
     pub heartbeat_ms: f64,
+    /// When the station stops ([`MasterCore::handle_shutdown`](crate::MasterCore::handle_shutdown)),
+    /// the force ramps linearly to 0 over this long, ms: at most 50, and long enough that the
+    /// ramp from `force_max_n` stays within `slew_n_per_s` (6.6 ms at the defaults).
+    pub stop_ramp_ms: f64,
 }
 
 impl Default for MasterConfig {
@@ -82,6 +89,7 @@ impl Default for MasterConfig {
             spring_k_max: 0.5,
             command_every: 1,
             heartbeat_ms: 100.0,
+            stop_ramp_ms: 20.0,
         }
     }
 }
@@ -126,6 +134,8 @@ impl MasterConfig {
             ("spring_k_max", self.spring_k_max, self.spring_k_max >= 0.0, ">= 0 N/mm"),
             ("command_every", f64::from(self.command_every), self.command_every >= 1, ">= 1"),
             ("heartbeat_ms", self.heartbeat_ms, self.heartbeat_ms > 0.0, "> 0 ms"),
+            ("stop_ramp_ms", self.stop_ramp_ms, self.stop_ramp_ms > 0.0 && self.stop_ramp_ms <= STOP_RAMP_MAX_MS, "a ramp in (0, 50] ms"),
+            ("stop_ramp_ms", self.stop_ramp_ms, self.slew_n_per_s * self.stop_ramp_ms / 1000.0 >= self.force_max_n, "at least force_max_n / slew_n_per_s, so that the stop ramp keeps within the slew limit"),
         ];
         for (name, value, ok, expected) in rate.into_iter().chain(cut_offs).chain(rest) {
             ConfigError::check(name, value, ok, expected)?;

@@ -18,6 +18,12 @@
 //! force path (filters, fade, slew limiter, passivity, the rendered surface and model) carries
 //! on, so the force never jumps; the requested mode and a latched e-stop are re-sent.
 //!
+//! Stopping: when the station stops (Ctrl-C, SIGTERM, an error), the shell calls
+//! [`MasterCore::handle_shutdown`] and keeps ticking [`MasterCore::handle_device`] until
+//! [`MasterCore::shutdown_done`]: the force ramps linearly from where it is to 0 over
+//! `stop_ramp_ms` (≤ 50 ms, within the slew limit), no more commands go to the slave, and the
+//! last tick's force — the final one the device gets — is exactly 0.
+//!
 //! Per tick: filter the stylus (Table 6.2), compute every mode's force (direct eq. 5.1, spring
 //! eq. 5.2–5.3, KV eq. 5.4, HC eq. 4.6/5.5 on the rendered surface, wave variables), blend
 //! (`auto`: HC weighted by the model's confidence, wave variables for the rest; a cross-fade
@@ -160,6 +166,16 @@ pub struct MasterCore {
     fade_at_us: Option<u64>,
     ever_heard: bool,
     stale: bool,
+    stop: Option<StopRamp>,
+}
+
+/// The ramp to zero force of a stopping station.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StopRamp {
+    /// When the stop began, µs.
+    since_us: u64,
+    /// The force then, N.
+    from_n: f64,
 }
 
 impl MasterCore {
@@ -208,6 +224,7 @@ impl MasterCore {
             fade_at_us: None,
             ever_heard: false,
             stale: false,
+            stop: None,
         })
     }
 
@@ -272,6 +289,36 @@ impl MasterCore {
             } else {
                 MasterEvent::LinkFresh
             });
+        }
+    }
+
+    /// The station is stopping: from `now_us` on the force ramps linearly from where it is to
+    /// 0 over `stop_ramp_ms`, whatever the link, the mode or the stylus do, and no more
+    /// position commands or wave variables go to the slave (its watchdog holds). Keep calling
+    /// [`MasterCore::handle_device`] every tick until [`MasterCore::shutdown_done`]. A second
+    /// call keeps the first ramp.
+    pub fn handle_shutdown(&mut self, now_us: u64) {
+        self.stop.get_or_insert(StopRamp {
+            since_us: now_us,
+            from_n: self.slew.value(),
+        });
+    }
+
+    /// Whether a stop ([`MasterCore::handle_shutdown`]) has brought the force to exactly 0:
+    /// the last tick's force was the final one, and the station may go.
+    pub fn shutdown_done(&self) -> bool {
+        self.stop.is_some() && self.slew.value() == 0.0
+    }
+
+    /// The force to apply at `now_us` before the slew limit: `wanted_n`, or while stopping
+    /// the ramp's value.
+    fn stop_ramp(&self, now_us: u64, wanted_n: f64) -> f64 {
+        match self.stop {
+            None => wanted_n,
+            Some(StopRamp { since_us, from_n }) => {
+                let elapsed_ms = now_us.saturating_sub(since_us) as f64 / 1000.0;
+                from_n * (1.0 - elapsed_ms / self.cfg.stop_ramp_ms).max(0.0)
+            }
         }
     }
 
@@ -442,7 +489,7 @@ impl MasterCore {
         self.handle_timeout(now_us);
         if !(d.x_mm.is_finite() && d.xdot_mm_s.is_finite()) {
             self.counters.invalid_samples += 1;
-            let rendered_n = self.slew.step(0.0, self.dt_s);
+            let rendered_n = self.slew.step(self.stop_ramp(now_us, 0.0), self.dt_s);
             self.force = Some(MasterForce {
                 rendered_n,
                 predicted_n: 0.0,
@@ -527,9 +574,9 @@ impl MasterCore {
         } else {
             self.passivity.step(d.x_mm, rendered, 0.0);
         }
-        // Last, so that nothing — fade, mode switch, passivity — makes the force jump; the
-        // passivity observer integrates the force as applied.
-        rendered = self.slew.step(rendered, dt);
+        // Last, so that nothing — fade, mode switch, passivity, the stop — makes the force
+        // jump; the passivity observer integrates the force as applied.
+        rendered = self.slew.step(self.stop_ramp(now_us, rendered), dt);
         self.passivity.applied(rendered);
         let predicted_n = if predicted.is_finite() {
             predicted
@@ -544,7 +591,7 @@ impl MasterCore {
 
         // Downstream: the position command, and the wave u where the slave needs it.
         self.ticks += 1;
-        if self.ticks % u64::from(self.cfg.command_every) == 0 {
+        if self.stop.is_none() && self.ticks % u64::from(self.cfg.command_every) == 0 {
             let mut pos = [0.0; 3];
             let mut vel = [0.0; 3];
             pos[TOOL_AXIS] = d.x_mm.clamp(-1000.0, 1000.0);

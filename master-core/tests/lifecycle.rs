@@ -226,3 +226,125 @@ fn an_idle_core_sends_nothing_until_connected_and_reports_first_contact() {
     assert!(e.contains(&MasterEvent::Refused { invalid: 1 }), "{e:?}");
     assert!(c.status(201_000).connected);
 }
+
+#[test]
+fn a_restarted_slave_whose_model_starts_over_never_makes_the_force_jump() {
+    // Pressed at ~1.41 N; the slave dies and a new one (a fresh core: no valid model yet, then
+    // one far stiffer) is heard in a new session 100 ms later, inside the stale window.
+    let mut c = core();
+    let mut seq = SeqCounter::default();
+    let mut f = pressed(&mut c, &mut seq);
+    c.handle_disconnected(1_000_000);
+    for ms in 1000..1100 {
+        f.push(tick(&mut c, &mut seq, ms, 6.0, false));
+    }
+    assert!(f[1099] > 1.3, "the force is still on: {}", f[1099]);
+    c.handle_connected(1_100_000, SessionId(2));
+    let mut seq2 = SeqCounter::default();
+    c.handle_stream(1_100_000, &encode(&seq2.wrap(1_100_000, slave_hello())));
+    let not_yet = |k| match update(k) {
+        Message::ParameterUpdate(p) => {
+            Message::ParameterUpdate(teleop_wire::ParameterUpdate { valid: false, ..p })
+        }
+        _ => unreachable!(),
+    };
+    for ms in 1100..2000 {
+        let t = ms * 1000;
+        if ms % 5 == 0 {
+            let m = if ms < 1300 { not_yet(0.5) } else { update(0.5) };
+            c.handle_datagram(t, &encode(&seq2.wrap(t, m)));
+        }
+        c.handle_device(t, still_at(6.0));
+        f.push(c.poll_force().unwrap().rendered_n);
+    }
+    let low = f[1100..1300].iter().copied().fold(f64::MAX, f64::min);
+    assert_eq!(low, 0.0, "no valid model: the force went to 0");
+    assert_eq!(*f.last().unwrap(), 3.3, "the stiff model saturates");
+    no_jump(&f, 0.5);
+}
+
+#[test]
+fn a_stop_ramps_the_force_linearly_to_zero_over_stop_ramp_ms_and_commands_no_more() {
+    let mut c = core();
+    let mut seq = SeqCounter::default();
+    let f0 = *pressed(&mut c, &mut seq).last().unwrap();
+    sent(&mut c);
+    assert!(!c.shutdown_done());
+    c.handle_shutdown(1_000_000);
+    assert!(!c.shutdown_done(), "the force is still on");
+    // The slave still speaks and the stylus stays pressed: the ramp ignores both.
+    let mut ramp = Vec::new();
+    for ms in 1000..1100 {
+        ramp.push(tick(&mut c, &mut seq, ms, 6.0, true));
+        if ms == 1010 {
+            c.handle_shutdown(ms * 1000); // a second call keeps the first ramp
+        }
+        if c.shutdown_done() {
+            break;
+        }
+    }
+    let stop_ramp_ms = c.config().stop_ramp_ms;
+    assert_eq!(stop_ramp_ms, 20.0);
+    assert_eq!(ramp.len(), 21, "done on the tick 20 ms in: {ramp:?}");
+    for (k, f) in ramp.iter().enumerate() {
+        let want = f0 * (1.0 - k as f64 / stop_ramp_ms);
+        assert!(
+            (f - want).abs() < 1e-12,
+            "tick {k}: {f} N, the ramp {want} N"
+        );
+    }
+    assert_eq!(*ramp.last().unwrap(), 0.0, "exactly zero at the end");
+    no_jump(&ramp, f0 / stop_ramp_ms + 1e-12);
+    let after = sent(&mut c);
+    assert!(
+        !after
+            .iter()
+            .any(|m| matches!(m, Message::PositionCommand(_) | Message::WaveVariable(_))),
+        "commands after the stop: {after:?}"
+    );
+    // Further ticks stay at zero.
+    assert_eq!(tick(&mut c, &mut seq, 1100, 6.0, true), 0.0);
+    assert!(c.shutdown_done());
+
+    // Without a device (non-finite samples) the same ramp; with no force, done at once.
+    let mut d = core();
+    let mut seq = SeqCounter::default();
+    let f0 = *pressed(&mut d, &mut seq).last().unwrap();
+    d.handle_shutdown(1_000_000);
+    let nan = teleop_master_core::DeviceSample {
+        x_mm: f64::NAN,
+        xdot_mm_s: f64::NAN,
+    };
+    d.handle_device(1_005_000, nan);
+    let f = d.poll_force().unwrap().rendered_n;
+    assert!((f - 0.75 * f0).abs() < 1e-12, "{f}");
+    let mut idle = MasterCore::idle(MasterConfig::default()).unwrap();
+    idle.handle_shutdown(0);
+    idle.handle_device(0, still_at(0.0));
+    assert!(idle.shutdown_done());
+}
+
+#[test]
+fn the_stop_ramp_must_end_within_50_ms_and_keep_within_the_slew_limit() {
+    let err = |cfg: MasterConfig| cfg.validate().unwrap_err().to_string();
+    let ok = MasterConfig::default();
+    ok.validate().unwrap();
+    let long = MasterConfig {
+        stop_ramp_ms: 60.0,
+        ..ok
+    };
+    assert!(err(long).contains("stop_ramp_ms"), "{}", err(long));
+    // 3.3 N over 20 ms is 165 N/s: a slew limit of 100 N/s cannot follow it.
+    let slow = MasterConfig {
+        slew_n_per_s: 100.0,
+        ..ok
+    };
+    assert!(err(slow).contains("stop_ramp_ms"), "{}", err(slow));
+    MasterConfig {
+        slew_n_per_s: 100.0,
+        stop_ramp_ms: 33.0,
+        ..ok
+    }
+    .validate()
+    .unwrap();
+}

@@ -17,6 +17,12 @@
 //! session's wire state restarts (sequence numbers, newest-wins, the commands and a pending mode
 //! switch of the old session, the publisher); the robot side (filters, contact, estimator,
 //! target, the watchdog's clock, the e-stop latch) carries on, and a latched e-stop is re-sent.
+//!
+//! Stopping: when the station stops, the shell calls [`SlaveCore::handle_shutdown`] and sends
+//! the robot the hold it gives ([`SlaveCore::poll_actuation`]), the station's last command.
+//!
+//! Every target it gives lies inside `[safety] workspace_mm`, the first one too: a tool first
+//! seen outside the workspace is sent to the workspace's nearest edge.
 
 use crate::config::SlaveConfig;
 use crate::event::{LimitKind, SlaveEvent};
@@ -141,6 +147,7 @@ pub struct SlaveCore {
     // Lifecycle.
     commanded: bool,
     limiting: [bool; 3],
+    stopping: bool,
 }
 
 impl SlaveCore {
@@ -176,6 +183,7 @@ impl SlaveCore {
             retract_goal_mm: None,
             commanded: false,
             limiting: [false; 3],
+            stopping: false,
         })
     }
 
@@ -204,6 +212,16 @@ impl SlaveCore {
     /// [`SlaveCore::handle_connected`]. The watchdog holds, then retracts.
     pub fn handle_disconnected(&mut self, _now_us: u64) {
         self.session.disconnect();
+    }
+
+    /// The station is stopping: the target holds where it is from now on, whatever commands
+    /// still arrive, and the hold is the next [`SlaveCore::poll_actuation`] (none before the
+    /// first sample: the robot was never commanded).
+    pub fn handle_shutdown(&mut self, _now_us: u64) {
+        self.stopping = true;
+        if let Some(t) = self.target_mm {
+            self.actuation = Some(SlaveActuation { x_target_mm: t });
+        }
     }
 
     /// Time passes: the command watchdog. Idempotent at one `now_us`;
@@ -467,12 +485,13 @@ impl SlaveCore {
     }
 
     fn actuate(&mut self, now_us: u64, s: &SlaveSample, surface: Option<f64>) {
-        let target = *self.target_mm.get_or_insert(s.x_mm);
+        let [lo, hi] = self.cfg.safety.workspace_mm;
+        let target = *self.target_mm.get_or_insert(s.x_mm.clamp(lo, hi));
         let watchdog = self.step_watchdog(now_us);
         if s.force_n > self.cfg.safety.force_estop_n {
             self.estop(now_us, EStopReason::ForceLimit);
         }
-        let goal = if self.estop.reason().is_some() {
+        let goal = if self.estop.reason().is_some() || self.stopping {
             target
         } else {
             match watchdog {

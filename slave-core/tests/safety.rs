@@ -243,3 +243,39 @@ fn a_static_forgetting_factor_is_honoured() {
         teleop_control::forgetting::Forgetting::Adaptive(_)
     ));
 }
+
+#[test]
+fn a_tool_first_seen_outside_the_workspace_gets_a_first_target_on_its_edge() {
+    for (x_mm, edge_mm) in [(89.5, 50.0), (-70.0, -50.0)] {
+        let mut r = Rig::new();
+        r.x_mm = x_mm;
+        // Waiting (no command yet): the first target is the tool's position, clamped.
+        assert_eq!(r.sample(5_000), edge_mm, "tool at {x_mm} mm");
+        // Commanded beyond the same edge: the target stays on it.
+        for i in 2..50u64 {
+            r.command(i * 5_000 - 1_000, 2.0 * x_mm);
+            assert_eq!(r.step(i * 5_000), edge_mm);
+        }
+        // The e-stop's hold stays on it too.
+        r.core.estop(300_000, EStopReason::Operator);
+        r.x_mm = x_mm;
+        assert_eq!(r.sample(305_000), edge_mm);
+    }
+}
+
+#[test]
+fn a_stopping_core_holds_its_target_at_once_and_whatever_commands_still_arrive() {
+    let mut r = Rig::new();
+    let before = r.track(0, 20, 10.0);
+    assert!(before > 5.0 && before < 10.0, "{before}");
+    r.core.handle_shutdown(100_000);
+    let hold = r.core.poll_actuation().expect("the hold goes out at once");
+    assert_eq!(hold.x_target_mm, before);
+    // Commands still arriving (the link is closing) do not move it.
+    assert_eq!(r.track(100_000, 20, 30.0), before);
+    assert_eq!(r.core.watchdog(), Watchdog::Tracking);
+    // A core that never had a sample has nothing to hold.
+    let mut idle = Rig::new();
+    idle.core.handle_shutdown(0);
+    assert_eq!(idle.core.poll_actuation(), None);
+}

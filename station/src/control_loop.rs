@@ -10,6 +10,12 @@
 //! Nothing here blocks but the ticker: with `--record` every sample, message, mode change
 //! and safety event goes to the recorder's bounded queue ([`Tap`](crate::tap::Tap)), dropped (and counted)
 //! when full.
+//!
+//! Once the stop flag is set (Ctrl-C, SIGTERM, `--duration-s`, or a network error that ends
+//! the station) the loop does not just end: it ticks on, for at most [`STOP_BOUND_US`], until the
+//! role has stopped its devices safely ([`RoleLoop::stopping`]: the master ramps the force to
+//! 0 and sends a final zero, the slave sends the robot a hold). Nothing is sent to the peer
+//! meanwhile; the link is closing.
 
 use crate::config_file::StationFile;
 use crate::role::{LoopStart, Publish, Role, RoleApi, RoleLoop, SansIoCore};
@@ -18,6 +24,10 @@ use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
 use teleop_record::RecordSink;
 use teleop_wire::{Channel, SessionCore};
+
+/// The longest the loop ticks on after the stop flag, µs: the master's stop ramp is at most
+/// 50 ms (`stop_ramp_ms`), and a few ticks more.
+pub const STOP_BOUND_US: u64 = 60_000;
 
 /// What the loop needs.
 pub struct LoopContext<R: Role> {
@@ -148,8 +158,27 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
             role.log_status(now, session, link_up, &ticker.take_stats());
         }
     }
+    stop::<R>(&mut role, &mut ticker);
     role.stopped(ticker.take_stats().overruns);
     Ok(())
+}
+
+/// The stop: the role's [`RoleLoop::stopping`] on every tick until it is done, for at most
+/// [`STOP_BOUND_US`]. The core's transmits are dropped (the link is closing); the role's
+/// device outputs go out ([`RoleLoop::after_transmit`]).
+fn stop<R: Role>(role: &mut R::Loop, ticker: &mut Ticker) {
+    let mut since_us = None;
+    loop {
+        let tick = ticker.wait();
+        let now = tick.due_us;
+        let since_us = *since_us.get_or_insert(now);
+        let done = role.stopping(now, &tick);
+        while role.core().poll_transmit().is_some() {}
+        role.after_transmit();
+        if done || now.saturating_sub(since_us) >= STOP_BOUND_US {
+            break;
+        }
+    }
 }
 
 /// The `status` line every `[log] status_every_s`: the role's fields (`session`, `link_up`,

@@ -172,14 +172,21 @@ pub trait RoleLoop<R: Role>: Sized {
     /// What follows the transmits (the slave's actuation).
     fn after_transmit(&mut self) {}
 
+    /// The station is stopping: called on every tick from the stop flag on (then
+    /// [`RoleLoop::after_transmit`]), until it returns true or the skeleton's bound
+    /// ([`STOP_BOUND_US`](crate::control_loop::STOP_BOUND_US)) passes. The role stops its core
+    /// (`handle_shutdown`) and leaves its devices safe: the master ramps the force to 0 and
+    /// ends with a zero, the slave sends the robot a hold.
+    fn stopping(&mut self, now_us: u64, tick: &Tick) -> bool;
+
     /// Records, publishes to the API and logs changes.
     fn publish(&mut self, now_us: u64, p: Publish<'_, R>);
 
     /// The status line.
     fn log_status(&self, now_us: u64, session: u64, link_up: bool, period: &PeriodSummary);
 
-    /// The loop's last line.
-    fn stopped(&self, overruns: u64);
+    /// The loop's last line, after [`RoleLoop::stopping`].
+    fn stopped(&mut self, overruns: u64);
 }
 
 /// The calls both sans-IO cores take alike: encoded envelopes in, transmits out (what

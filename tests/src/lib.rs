@@ -15,7 +15,9 @@
 //!   in `certs`, no HTTP API unless asked), [`listening_addr`] and [`http_addr`] read the
 //!   addresses they bound from their start-up lines;
 //! - [`assert_slave_refused`] checks a slave's verdict on a master's certificate;
-//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line.
+//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line;
+//! - [`udp_device_config`] and [`bridge_addr`] point a station at a test's own device over the
+//!   UDP bridge (docs/BRIDGE.md) and read where the station's end is.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -282,4 +284,33 @@ pub fn log_time_s(line: &str) -> f64 {
             .unwrap_or_else(|e| panic!("bad timestamp {t}: {e}"))
     };
     num(8..10) * 86_400.0 + num(11..13) * 3_600.0 + num(14..16) * 60.0 + num(17..26)
+}
+
+/// Writes the file `name` in `dir`: `[devices] kind = "udp"` with the station's end of the
+/// bridge on a free port, `peer` the test's device, the silence timeout `timeout_ms`, then
+/// `extra` (more TOML, e.g. a `[station]` section). Returns `name`, for `--config`.
+pub fn udp_device_config(
+    dir: &Path,
+    name: &str,
+    peer: SocketAddr,
+    timeout_ms: f64,
+    extra: &str,
+) -> String {
+    let text = format!(
+        "[devices]\nkind = \"udp\"\n\n[devices.udp]\nbind = \"127.0.0.1:0\"\npeer = \"{peer}\"\n\
+         timeout_ms = {timeout_ms:?}\n\n{extra}"
+    );
+    std::fs::write(dir.join(name), text).expect("the test's directory is writable");
+    name.to_owned()
+}
+
+/// The address of a station's end of the bridge, from its `device bridge open` line,
+/// waiting up to `within`; panics with its stderr if the line does not come.
+pub fn bridge_addr(p: &Process, within: Duration) -> SocketAddr {
+    let line = p
+        .stderr_line(within, |l| l.contains("device bridge open"))
+        .unwrap_or_else(|| panic!("no bridge line:\n{}", p.stderr().join("\n")));
+    log_field(&line, "bind")
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no bind= address: {line}"))
 }

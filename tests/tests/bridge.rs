@@ -51,20 +51,12 @@ fn certs_dir() -> tempfile::TempDir {
 /// stalls for longer than 100 ms now and then on a loaded two-core machine, and a silence in
 /// mid-flood restarts the bridge's sequence numbers, which spoils the exact counts.
 fn udp_config(dir: &Path, name: &str, peer: SocketAddr) -> String {
-    let text = format!(
-        "[devices]\nkind = \"udp\"\n\n[devices.udp]\nbind = \"127.0.0.1:0\"\npeer = \"{peer}\"\n\
-         timeout_ms = 250.0\n"
-    );
-    std::fs::write(dir.join(name), text).unwrap();
-    name.to_owned()
+    teleop_tests::udp_device_config(dir, name, peer, 250.0, "")
 }
 
 /// The station's bridge address, from its start-up line.
 fn bridge_addr(p: &Process) -> SocketAddr {
-    let line = p
-        .stderr_line(WAIT, |l| l.contains("device bridge open"))
-        .unwrap_or_else(|| panic!("no bridge line:\n{}", p.stderr().join("\n")));
-    log_field(&line, "bind").unwrap().parse().unwrap()
+    teleop_tests::bridge_addr(p, WAIT)
 }
 
 /// A slave for 600 s on a free port, with `extra`; returns it with its address.

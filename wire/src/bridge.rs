@@ -8,7 +8,9 @@
 //! [`Limits`] — with a typed [`BridgeError`] naming the field, the value and what was
 //! expected. Old and duplicate sequence numbers are refused by [`endpoint::Endpoint`], which
 //! holds the state; the decoder itself is pure. [`station::StationLink`] is what both
-//! stations put on top of it.
+//! stations put on top of it. What the device at the other end must do when its station
+//! falls silent — zero the force, hold the robot, after [`silence::SILENCE_US`] (50 ms) — is
+//! [`silence`], the one rule for every driver.
 //!
 //! | kind | code | direction | bytes | fields after the 24-byte header |
 //! |---|---|---|---|---|
@@ -25,6 +27,8 @@
 //! assert_eq!(bytes.len(), 40);
 //! assert_eq!(decode(&bytes, Kind::Stylus, &Limits::WIRE), Ok(sent));
 //! ```
+
+pub mod silence;
 
 use crate::error::ValidationError;
 use crate::validate::{self, Bounds, FORCE_N, POSITION_MM, VELOCITY_MM_S};

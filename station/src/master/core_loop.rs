@@ -32,6 +32,8 @@ pub struct MasterLoop {
     last: Rendered,
     watch: Watch,
     recorded: Recorded,
+    /// Whether the stop was logged.
+    stop_logged: bool,
 }
 
 impl RoleLoop<Master> for MasterLoop {
@@ -69,6 +71,7 @@ impl RoleLoop<Master> for MasterLoop {
             },
             watch: Watch::default(),
             recorded: Recorded::default(),
+            stop_logged: false,
         })
     }
 
@@ -174,8 +177,31 @@ impl RoleLoop<Master> for MasterLoop {
         );
     }
 
-    fn stopped(&self, overruns: u64) {
-        info!(overruns, "haptic loop stopped");
+    fn stopping(&mut self, now_us: u64, tick: &Tick) -> bool {
+        if !self.stop_logged {
+            self.stop_logged = true;
+            info!(
+                force_n = format_args!("{:.3}", self.last.felt_n),
+                stop_ramp_ms = self.cfg.stop_ramp_ms,
+                "stopping: ramping the force to 0 N"
+            );
+        }
+        self.core.handle_shutdown(now_us);
+        self.step(now_us, tick);
+        self.core.shutdown_done()
+    }
+
+    fn stopped(&mut self, overruns: u64) {
+        // The ramp ends on a tick whose force is 0 N, the device's last packet; should the
+        // loop's bound have cut it short, a zero goes out all the same.
+        if self.last.felt_n != 0.0 {
+            warn!(
+                force_n = self.last.felt_n,
+                "the stop ramp did not reach 0 N in time: sending 0 N"
+            );
+            self.last.felt_n = self.hand.render(0.0);
+        }
+        info!(overruns, "haptic loop stopped: force 0 N");
     }
 }
 

@@ -152,7 +152,16 @@ impl RoleLoop<Slave> for SlaveLoop {
         );
     }
 
-    fn stopped(&self, overruns: u64) {
+    fn stopping(&mut self, now_us: u64, _tick: &Tick) -> bool {
+        self.core.handle_shutdown(now_us);
+        info!(
+            target_mm = format_args!("{:.2}", self.core.status().x_target_mm),
+            "stopping: the robot holds"
+        );
+        true
+    }
+
+    fn stopped(&mut self, overruns: u64) {
         info!(
             overruns,
             x_mm = format_args!("{:.2}", self.last.x_mm),
