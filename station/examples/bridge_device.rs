@@ -9,6 +9,10 @@
 //!   to 200 Hz readings). Sends `RobotState` packets to a `slave-station` started with
 //!   `--device udp` and follows the `Command` targets it gets back.
 //!
+//! Both follow the bridge's silence rule (`teleop_wire::bridge::silence`, docs/BRIDGE.md):
+//! once the station has sent nothing valid for 50 ms the hand feels the force ramp to 0 and the
+//! robot holds where it is, until the station is heard again.
+//!
 //! ```text
 //! cargo run -p teleop-station --example bridge_device -- --role slave
 //! cargo run -p teleop-station --example bridge_device -- --role master --duration-s 60
@@ -28,10 +32,12 @@ use teleop_sim::operator::{Operator, OperatorKind, OperatorParams, PalpationPara
 use teleop_sim::robot::{RobotConfig, SlaveRobot};
 use teleop_sim::sensor::{ForceSensor, SensorConfig};
 use teleop_station::bridge::endpoint::{Endpoint, EndpointConfig};
+use teleop_wire::bridge::silence::{HapticOutput, RobotTarget, SILENCE_US};
 use teleop_wire::bridge::{Kind, Limits, Payload, RobotState, Stylus};
 
-/// Without a packet from the station for this long, this device treats it as gone, ms.
-const STATION_TIMEOUT_MS: f64 = 100.0;
+/// The endpoint's own silence timeout, ms: the bridge's deadline (the rule itself is
+/// [`HapticOutput`] and [`RobotTarget`]).
+const STATION_TIMEOUT_MS: f64 = SILENCE_US as f64 / 1000.0;
 
 #[derive(Debug)]
 struct Args {
@@ -209,18 +215,18 @@ fn run_master(args: &Args) -> Result<(), String> {
         args.station, args.bind
     );
     let dt_s = 0.001;
-    let (mut t_s, mut started, mut felt_n) = (0.0, false, 0.0);
+    let (mut t_s, mut started) = (0.0, false);
+    let mut output = HapticOutput::new();
     let mut status = StatusLine::new();
     while let Some(now_us) = clock.tick() {
         if let Some(p) = ep.poll(now_us) {
             if let Payload::Force(f) = p.payload {
-                felt_n = device.render_force(f.f_n);
+                output.heard(now_us, f);
                 started = true;
             }
         }
-        if ep.is_silent(now_us) {
-            felt_n = 0.0;
-        }
+        // The station's force, or 0 N once it is silent, ramped; the motors saturate it.
+        let felt_n = device.render_force(output.at(now_us));
         let hand = if started {
             t_s += dt_s;
             operator.step(t_s - dt_s, dt_s, felt_n)
@@ -266,14 +272,17 @@ fn run_slave(args: &Args) -> Result<(), String> {
         "bridge_device slave: robot state to {} from {}",
         args.station, args.bind
     );
-    let (mut target_mm, mut force_n, mut t_s) = (robot_cfg.x0_mm, 0.0, 0.0);
+    let (mut force_n, mut t_s) = (0.0, 0.0);
+    let mut target = RobotTarget::new();
     let mut status = StatusLine::new();
     while let Some(now_us) = clock.tick() {
         if let Some(p) = ep.poll(now_us) {
             if let Payload::Command(c) = p.payload {
-                target_mm = c.x_cmd_mm;
+                target.heard(now_us, c);
             }
         }
+        // The station's target, or where the tool is once the station is silent, held.
+        let target_mm = target.at(now_us, robot.state().x_mm);
         // One reading's worth of physics under the newest target.
         for _ in 0..sensor_cfg.block {
             let st = robot.state();

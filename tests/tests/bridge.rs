@@ -610,6 +610,108 @@ fn docs_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs")
 }
 
+/// Whether `python3` can be run. Without it the Python checks are skipped, except on CI
+/// (`CI` set), where that is a failure.
+fn python3_runs() -> bool {
+    match std::process::Command::new("python3")
+        .arg("--version")
+        .output()
+    {
+        Ok(o) if o.status.success() => true,
+        other => {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "python3 is not runnable on CI: {other:?}"
+            );
+            println!("python3 not runnable ({other:?}): skipping the Python check");
+            false
+        }
+    }
+}
+
+/// `python3 docs/bridge_example.py ARGS`: its stdout, trimmed; panics if it fails.
+fn bridge_example(args: &[String]) -> String {
+    let out = std::process::Command::new("python3")
+        .arg(docs_dir().join("bridge_example.py"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "python3 bridge_example.py {}: {}",
+        args.first().map_or("", String::as_str),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap().trim().to_owned()
+}
+
+/// Python's `repr` of each output, back to f64 (exact: `repr` round-trips).
+fn floats(line: &str) -> Vec<f64> {
+    line.split_whitespace()
+        .map(|w| w.parse().unwrap_or_else(|e| panic!("{w}: {e}")))
+        .collect()
+}
+
+#[test]
+fn the_python_silence_rule_gives_what_the_rust_one_does() {
+    use teleop_wire::bridge::silence::{HapticOutput, RobotTarget, SILENCE_US};
+    if !python3_runs() {
+        return;
+    }
+    // A haptic device ticking every 1 ms for 400 ms. The station sends a force every 1 ms
+    // except in 80–200 ms (silent: longer than the 50 ms deadline) and 300–340 ms (a gap
+    // shorter than it), and jumps by more than the device's ramp at 60 and 220 ms.
+    let force_at = |ms: u64| -> Option<f64> {
+        let heard = !(80..200).contains(&ms) && !(300..340).contains(&ms);
+        heard.then(|| match ms {
+            0..60 => 0.03 * ms as f64,
+            60..220 => 3.1,
+            _ => 0.4 + (ms as f64 * 0.05).sin(),
+        })
+    };
+    let (mut rust, mut args) = (HapticOutput::new(), vec!["haptic".to_owned()]);
+    let mut want = Vec::new();
+    for ms in 0..400u64 {
+        let t = ms * 1000 + 7; // the device's clock is not the station's
+        if let Some(f_n) = force_at(ms) {
+            rust.heard(t, Force { f_n });
+            args.push(format!("{t}={f_n:?}"));
+        }
+        want.push(rust.at(t));
+        args.push(t.to_string());
+    }
+    let got = floats(&bridge_example(&args));
+    assert_eq!(got, want);
+    assert!(want[..80].iter().any(|&f| f > 1.0), "the force was on");
+    assert_eq!(
+        want[80 + SILENCE_US as usize / 1000 + 8],
+        0.0,
+        "0 after the deadline"
+    );
+    assert!(want[330] > 0.0, "a shorter gap keeps the force");
+
+    // A robot controller ticking every 5 ms for 500 ms, its tool lagging the target; commands
+    // except in 100–250 ms.
+    let (mut rust, mut args) = (RobotTarget::new(), vec!["robot".to_owned()]);
+    let (mut x_mm, mut want) = (-5.0f64, Vec::new());
+    for tick in 0..100u64 {
+        let t = tick * 5000 + 3;
+        if !(20..50).contains(&tick) {
+            let x_cmd_mm = (tick as f64 * 0.1).sin() * 4.0;
+            rust.heard(t, Command { x_cmd_mm });
+            args.push(format!("{t}={x_cmd_mm:?}"));
+        }
+        let target = rust.at(t, x_mm);
+        args.push(format!("{t}@{x_mm:?}"));
+        want.push(target);
+        x_mm += 0.3 * (target - x_mm);
+    }
+    let got = floats(&bridge_example(&args));
+    assert_eq!(got, want);
+    let held = &want[31..50];
+    assert!(held.iter().all(|&x| x == held[0]), "held: {held:?}");
+}
+
 #[test]
 fn the_python_snippet_matches_the_rust_codec_and_the_doc() {
     let script = docs_dir().join("bridge_example.py");
@@ -625,12 +727,8 @@ fn the_python_snippet_matches_the_rust_codec_and_the_doc() {
             .args(args)
             .output()
     };
-    match python(&["pack", "Force", "0", "0", "0"]) {
-        Ok(_) => {}
-        Err(e) => {
-            println!("python3 not runnable ({e}): skipping the Python check");
-            return;
-        }
+    if !python3_runs() {
+        return;
     }
     let run = |args: &[&str]| {
         let out = python(args).unwrap();

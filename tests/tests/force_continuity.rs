@@ -289,10 +289,14 @@ fn a_slave_killed_and_restarted_in_contact_never_makes_the_force_step_beyond_the
         before.iter().copied().fold(f64::MAX, f64::min),
         before.iter().copied().fold(0.0, f64::max),
     );
-    assert!(pairs > 20_000, "only {pairs} consecutive force packets");
     assert!(
         max <= SLEW_N_PER_TICK + 1e-9,
         "the force stepped {max} N in one tick"
+    );
+    // The record covers the runs (≥ 2 s each at ~1 kHz; a loaded machine skips ticks).
+    assert!(
+        pairs as u64 > RUNS * 1000,
+        "only {pairs} consecutive force packets"
     );
 }
 
@@ -305,10 +309,12 @@ fn stop_in_contact(sig: &str) -> (f64, f64, f64) {
     let (_slave, addr) = start_slave(d, "127.0.0.1:0", &[], WAIT);
     let mut hand = Hand::bind();
     let mut master = master_with_hand(d, &mut hand, &addr.to_string(), "");
-    let f_before = hand
-        .wait_for_force(CONTACT_N, WAIT)
+    hand.wait_for_force(CONTACT_N, WAIT)
         .unwrap_or_else(|| panic!("never in contact:\n{}", master.stderr().join("\n")));
-    std::thread::sleep(Duration::from_millis(300));
+    // Held in contact for a second, then the signal.
+    std::thread::sleep(Duration::from_secs(1));
+    let f_before = hand.felt().last().map_or(0.0, |f| f.f_n);
+    assert!(f_before >= CONTACT_N, "out of contact: {f_before} N");
     let sent = Instant::now();
     signal(&master, sig);
     assert!(

@@ -1,14 +1,22 @@
 //! For the stations' bridge tests: a device process's socket on loopback, and the
-//! `[devices.udp]` section that points a station at it.
+//! `[devices.udp]` section that points a station at it. Like any device on the bridge it
+//! follows the silence rule of [`teleop_wire::bridge::silence`]: what it renders (a haptic
+//! device's force) or holds (a robot controller's target) comes from the station's packets as
+//! they arrive ([`FakeDevice::hear`], at the test's own µs), and goes to zero force or a hold
+//! once the station has been silent for longer than
+//! [`SILENCE_US`](teleop_wire::bridge::silence::SILENCE_US).
 
 use crate::bridge::section::{UdpDefaults, UdpDeviceSection};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
+use teleop_wire::bridge::silence::{HapticOutput, RobotTarget};
 use teleop_wire::bridge::{decode, encode, Kind, Limits, Packet, Payload};
 
 /// The device's end of a bridge.
 pub struct FakeDevice {
     socket: UdpSocket,
+    force: HapticOutput,
+    target: RobotTarget,
 }
 
 impl FakeDevice {
@@ -24,7 +32,12 @@ impl FakeDevice {
             peer: socket.local_addr().unwrap(),
             ..Default::default()
         };
-        (FakeDevice { socket }, section)
+        let device = FakeDevice {
+            socket,
+            force: HapticOutput::new(),
+            target: RobotTarget::new(),
+        };
+        (device, section)
     }
 
     /// Sends only to the station at `station` from now on.
@@ -47,6 +60,29 @@ impl FakeDevice {
         let mut buf = [0; 64];
         let n = self.socket.recv(&mut buf).unwrap();
         decode(&buf[..n], kind, &Limits::WIRE).unwrap()
+    }
+
+    /// [`FakeDevice::recv`], as heard at device time `now_us`: a `Force` or `Command` feeds
+    /// the device's silence rule.
+    pub fn hear(&mut self, kind: Kind, now_us: u64) -> Packet {
+        let p = self.recv(kind);
+        match p.payload {
+            Payload::Force(f) => self.force.heard(now_us, f),
+            Payload::Command(c) => self.target.heard(now_us, c),
+            Payload::Stylus(_) | Payload::RobotState(_) => {}
+        }
+        p
+    }
+
+    /// The force this haptic device renders at `now_us`, N ([`HapticOutput::at`]).
+    pub fn force_at(&mut self, now_us: u64) -> f64 {
+        self.force.at(now_us)
+    }
+
+    /// The target this robot's position loop follows at `now_us` with the tool at `x_mm`
+    /// ([`RobotTarget::at`]).
+    pub fn target_at(&mut self, now_us: u64, x_mm: f64) -> f64 {
+        self.target.at(now_us, x_mm)
     }
 }
 

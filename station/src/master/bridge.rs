@@ -114,4 +114,38 @@ mod tests {
         assert_eq!(p.payload, Payload::Force(Force { f_n: 1.25 }));
         assert_eq!(p.t_us, 101_001);
     }
+
+    #[test]
+    fn the_device_renders_the_stations_force_and_zero_after_50_ms_of_silence() {
+        use teleop_wire::bridge::silence::SILENCE_US;
+        let (mut dev, section) = FakeDevice::bind::<Master>();
+        let mut stylus = UdpStylus::open(&section, 0).unwrap();
+        // The station renders 1.5 N every 1 ms for 10 ms; the device hears each at once.
+        let mut felt = Vec::new();
+        for ms in 1..=10u64 {
+            stylus.read(ms * 1000);
+            stylus.render(1.5);
+            dev.hear(Kind::Force, ms * 1000);
+            felt.push(dev.force_at(ms * 1000));
+        }
+        assert_eq!(felt[..5], [0.0, 0.5, 1.0, 1.5, 1.5], "up at 0.5 N per ms");
+        // Then the station is gone (stopped, killed, stalled) while the device ticks on: the
+        // force stays until the deadline, then ramps to 0 at 0.5 N per ms and stays there.
+        let last_us = 10_000;
+        let mut ms = 11;
+        while ms * 1000 <= last_us + SILENCE_US {
+            assert_eq!(dev.force_at(ms * 1000), 1.5, "{ms} ms");
+            ms += 1;
+        }
+        let after: Vec<f64> = (ms..ms + 4).map(|ms| dev.force_at(ms * 1000)).collect();
+        assert_eq!(after, [1.0, 0.5, 0.0, 0.0]);
+        for ms in ms + 4..200 {
+            assert_eq!(dev.force_at(ms * 1000), 0.0);
+        }
+        // The station is back: followed again, rising at the same rate.
+        stylus.read(200_000);
+        stylus.render(1.5);
+        dev.hear(Kind::Force, 200_000);
+        assert_eq!(dev.force_at(200_000), 0.5);
+    }
 }

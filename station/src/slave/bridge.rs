@@ -138,4 +138,26 @@ mod tests {
             assert_eq!(p.t_us, t_us);
         }
     }
+
+    #[test]
+    fn the_robot_follows_the_stations_target_and_holds_where_it_is_after_50_ms_of_silence() {
+        use teleop_wire::bridge::silence::SILENCE_US;
+        let (mut robot, section) = FakeDevice::bind::<Slave>();
+        let mut udp = UdpRobot::open(&section, 0).unwrap();
+        let mut x_mm = 0.0;
+        for tick in 1..=10u64 {
+            let now_us = tick * 5_000;
+            udp.actuate(tick as f64 * 0.4);
+            robot.hear(Kind::Command, now_us);
+            x_mm += 0.5 * (robot.target_at(now_us, x_mm) - x_mm);
+        }
+        assert_eq!(robot.target_at(50_000, x_mm), 4.0, "following the station");
+        // Silent after the last command at 50 ms: still following at the deadline, then the
+        // target is where the tool is, held while it coasts.
+        assert_eq!(robot.target_at(50_000 + SILENCE_US, x_mm), 4.0);
+        let held = robot.target_at(50_001 + SILENCE_US, x_mm);
+        assert_eq!(held, x_mm);
+        assert!(held < 4.0, "the tool lagged the target: {held}");
+        assert_eq!(robot.target_at(200_000, x_mm + 0.1), held);
+    }
 }
