@@ -77,7 +77,15 @@ pub struct SharedKeys<'a> {
 
 /// A role's whole file, as the runtime sees it (implemented by `station_file!`).
 pub trait StationFile:
-    Serialize + DeserializeOwned + Default + Clone + PartialEq + std::fmt::Debug + Send + 'static
+    Serialize
+    + DeserializeOwned
+    + Default
+    + Clone
+    + PartialEq
+    + std::fmt::Debug
+    + Send
+    + RoleSections
+    + 'static
 {
     /// `master` or `slave`, for messages.
     const ROLE: &'static str;
@@ -224,8 +232,16 @@ macro_rules! station_file {
 }
 pub(crate) use station_file;
 
-/// The checks of a role's own sections, which `station_file!` calls.
+/// What a role's file adds to the shared ones: the flags that override it, its documented
+/// default text, the seed its recording names, and the checks of its own sections (which
+/// `station_file!` calls).
 pub trait RoleSections {
+    /// The role's own flags.
+    type Flags: crate::role::RoleFlags<File = Self>;
+    /// The documented default file (`--print-default-config`).
+    const DEFAULT_TOML: &'static str;
+    /// The seed the recording's manifest names: its name (`operator`, `sensor`) and value.
+    fn recorded_seed(&self) -> (&'static str, u64);
     /// Checks `[network]`, `[devices]` and the role's own section (`[station]` is checked
     /// before).
     fn validate_sections(&self) -> anyhow::Result<()>;

@@ -12,7 +12,9 @@
 //! when full.
 
 use crate::config_file::StationFile;
-use crate::role::{LoopStart, Publish, Role, RoleApi, RoleLoop, SansIoCore};
+use crate::role::{
+    ApiOf, CommandOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
+};
 use crate::tap::Tap;
 use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
@@ -28,13 +30,13 @@ pub struct LoopContext<R: Role> {
     /// Bytes to and from the network.
     pub exchange: Arc<Exchange>,
     /// Commands from the console and the HTTP API.
-    pub commands: Arc<Ring<R::Command>>,
+    pub commands: Arc<Ring<CommandOf<R>>>,
     /// The stop flag.
     pub shutdown: Shutdown,
     /// Where to record, with `--record`.
-    pub record: Option<RecordSink<R::Sample>>,
+    pub record: Option<RecordSink<SampleOf<R>>>,
     /// The HTTP API's publisher (absent with `--http off`).
-    pub api: Option<R::Api>,
+    pub api: Option<ApiOf<R>>,
 }
 
 /// Starts the loop thread. It runs until the stop flag is set; an error (a core or a device
@@ -44,11 +46,11 @@ pub fn spawn<R: Role>(
 ) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>>
 where
     R::File: Send,
-    R::Command: Send,
+    CommandOf<R>: Send,
 {
     ctx.shutdown
         .clone()
-        .spawn_loop(R::SPEC.loop_thread, move || run::<R>(ctx))
+        .spawn_loop(&R::SPEC.loop_thread(), move || run::<R>(ctx))
 }
 
 fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {

@@ -7,7 +7,7 @@
 //! start-up and shut-down (`run`). The implementations are `master::Master` and `slave::Slave`.
 
 use crate::api::{ApiCommands, ApiFeed};
-use crate::config_file::StationFile;
+use crate::config_file::{RoleSections, StationFile};
 use crate::tap::Tap;
 use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, Tick};
 use std::future::Future;
@@ -21,6 +21,8 @@ use teleop_wire::{SessionCore, SessionId};
 pub trait RoleFlags: clap::Args + std::fmt::Debug {
     /// The file they override.
     type File: StationFile;
+    /// The program's `--help`.
+    const HELP: Help;
     /// Applies them, and `--seed` (whose key is the role's), to `file`.
     fn apply(&self, seed: Option<u64>, file: &mut Self::File);
 }
@@ -39,22 +41,22 @@ pub struct Help {
     pub flags: &'static [(&'static str, &'static str)],
 }
 
-/// A role's facts, as data: which station, its loop's names, default file and `--help`.
+/// A role's facts, as data: which station and its loop's name.
 #[derive(Debug, Clone, Copy)]
 pub struct RoleSpec {
     /// Which station: the certificate it presents, its name and program.
     pub wire: teleop_wire::Role,
-    /// The loop, for log lines (`haptic loop`, `control loop`).
+    /// The loop, for log lines (`haptic loop`, `control loop`); its thread is named the same
+    /// with a dash.
     pub loop_name: &'static str,
-    /// The loop thread's name.
-    pub loop_thread: &'static str,
-    /// The documented default file (`--print-default-config`).
-    pub default_toml: &'static str,
-    /// `--help`.
-    pub help: Help,
 }
 
 impl RoleSpec {
+    /// The facts of station `wire`, whose loop is called `loop_name`.
+    pub const fn new(wire: teleop_wire::Role, loop_name: &'static str) -> Self {
+        RoleSpec { wire, loop_name }
+    }
+
     /// `master` or `slave`: log lines, thread names.
     pub const fn name(&self) -> &'static str {
         self.wire.as_str()
@@ -67,33 +69,29 @@ impl RoleSpec {
             teleop_wire::Role::Slave => "slave-station",
         }
     }
+
+    /// The loop thread's name (`haptic-loop`, `control-loop`).
+    pub fn loop_thread(&self) -> String {
+        self.loop_name.replace(' ', "-")
+    }
 }
 
-/// One station role: the master or the slave.
+/// One station role: the master or the slave. What else differs hangs off its file
+/// ([`StationFile`]: the flags that override it, the default text, the recorded seed) and
+/// off its loop half ([`RoleLoop`]: the core, the commands, the recorded sample, the API side).
 pub trait Role: Sized + 'static {
-    /// The role's names, certificate, default file and `--help`.
+    /// The role's names and certificate.
     const SPEC: RoleSpec;
 
     /// The whole TOML file.
     type File: StationFile;
-    /// The role's own flags.
-    type Flags: RoleFlags<File = Self::File>;
-    /// A command for the loop (from the console or the HTTP API).
-    type Command: ApiCommands;
-    /// One loop tick, as recorded.
-    type Sample: Sample;
-    /// The loop's side of the HTTP API.
-    type Api: RoleApi<File = Self::File> + Send + 'static;
     /// The role's half of the loop.
     type Loop: RoleLoop<Self>;
     /// What the network side is given to run (a target to connect to, a bound listener).
     type Network: Send + 'static;
 
-    /// The seed the recording's manifest names: its name (`operator`, `sensor`) and value.
-    fn recorded_seed(settings: &Self::File) -> (&'static str, u64);
-
     /// Starts what else queues commands (the master's stdin console).
-    fn start_console(commands: &Arc<Ring<Self::Command>>);
+    fn start_console(commands: &Arc<Ring<CommandOf<Self>>>);
 
     /// Prepares the network side in the station's runtime (the slave binds and says where).
     fn open_network(
@@ -110,6 +108,15 @@ pub trait Role: Sized + 'static {
     ) -> impl Future<Output = anyhow::Result<()>> + Send + 'static;
 }
 
+/// A role's loop command ([`RoleLoop::Command`]).
+pub type CommandOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Command;
+/// A role's recorded tick ([`RoleLoop::Sample`]).
+pub type SampleOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Sample;
+/// A role's loop side of the HTTP API ([`RoleLoop::Api`]).
+pub type ApiOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Api;
+/// A role's own flags ([`RoleFlags`], through its file).
+pub type FlagsOf<R> = <<R as Role>::File as RoleSections>::Flags;
+
 /// What one tick's publishing needs from the loop's skeleton.
 pub struct Publish<'a, R: Role> {
     /// The tick.
@@ -121,9 +128,9 @@ pub struct Publish<'a, R: Role> {
     /// The exchange (its counters).
     pub exchange: &'a Exchange,
     /// The recording.
-    pub tap: &'a mut Tap<R::Sample>,
+    pub tap: &'a mut Tap<SampleOf<R>>,
     /// The HTTP API's side (absent with `--http off`).
-    pub api: Option<&'a mut R::Api>,
+    pub api: Option<&'a mut ApiOf<R>>,
 }
 
 /// What a role's loop half is built from.
@@ -144,6 +151,12 @@ pub struct LoopStart<'a, R: Role> {
 pub trait RoleLoop<R: Role>: Sized {
     /// The sans-IO core.
     type Core: SansIoCore;
+    /// A command for the loop (from the console or the HTTP API).
+    type Command: ApiCommands;
+    /// One loop tick, as recorded.
+    type Sample: Sample;
+    /// The loop's side of the HTTP API.
+    type Api: RoleApi<File = R::File> + Send + 'static;
 
     /// Builds the core and the devices; logs that the loop runs.
     fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;
@@ -164,7 +177,7 @@ pub trait RoleLoop<R: Role>: Sized {
     fn session_down(&mut self, session: u64, end: &SessionEnd);
 
     /// A command from the console or the HTTP API.
-    fn handle_command(&mut self, now_us: u64, command: R::Command);
+    fn handle_command(&mut self, now_us: u64, command: Self::Command);
 
     /// The devices and the core for this tick.
     fn step(&mut self, now_us: u64, tick: &Tick);

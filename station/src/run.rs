@@ -13,7 +13,7 @@ use crate::api::{ApiControl, ApiFeed, COMMAND_SLOTS};
 use crate::cli::Cli;
 use crate::config_file::StationFile;
 use crate::control_loop::{self, LoopContext};
-use crate::role::{Role, RoleApi};
+use crate::role::{ApiOf, FlagsOf, Role};
 use crate::{Exchange, Ring, Shutdown, StationClock};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -27,9 +27,12 @@ const CLOSE_GRACE: Duration = Duration::from_secs(2);
 /// The program of role `R`: parses the command line, prints the default file or runs the
 /// station, and says why it failed.
 pub fn main<R: Role>() -> ExitCode {
-    let cli = Cli::<R::Flags>::parse_for::<R>();
+    let cli = Cli::<FlagsOf<R>>::parse_for::<R>();
     if cli.print_default_config {
-        print!("{}", R::SPEC.default_toml);
+        print!(
+            "{}",
+            <R::File as crate::config_file::RoleSections>::DEFAULT_TOML
+        );
         return ExitCode::SUCCESS;
     }
     crate::logging::init("info");
@@ -44,7 +47,7 @@ pub fn main<R: Role>() -> ExitCode {
 
 /// Runs the station until Ctrl-C, SIGTERM, `--duration-s` or a network error that
 /// retrying cannot fix.
-pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
+pub fn run<R: Role>(cli: &Cli<FlagsOf<R>>) -> anyhow::Result<()> {
     let settings = cli.settings()?;
     let identity = TlsIdentity::load_dir(settings.cert_dir(), R::SPEC.wire)?;
     let clock = StationClock::start();
@@ -61,8 +64,11 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
         commands: Arc::clone(&commands),
     });
     let (loop_api, http_server) = teleop_api::launch::plan(settings.http(), api_control, || {
-        let (feed, server_feed) = ApiFeed::new(R::Api::ROLE, &settings);
-        (R::Api::new(feed, &settings), server_feed)
+        let (feed, server_feed) = ApiFeed::new(<ApiOf<R> as crate::role::RoleApi>::ROLE, &settings);
+        (
+            <ApiOf<R> as crate::role::RoleApi>::new(feed, &settings),
+            server_feed,
+        )
     })?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

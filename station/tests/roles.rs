@@ -4,16 +4,23 @@
 use teleop_station::bridge::section::{ForceMax, UdpDefaults, UdpDeviceSection};
 use teleop_station::cli::Cli;
 use teleop_station::config_file::StationFile;
+use teleop_station::role::FlagsOf;
 use teleop_station::{Master, Role, Slave};
 use teleop_wire::bridge::DeviceKind;
 use teleop_wire::validate::{Bounds, FORCE_N};
 
 fn the_documented_default_parses_back_to_the_defaults_and_lists_every_key<R: Role>() {
-    let parsed = R::File::parse(R::SPEC.default_toml, "default.toml").unwrap();
+    let parsed = R::File::parse(
+        <R::File as teleop_station::config_file::RoleSections>::DEFAULT_TOML,
+        "default.toml",
+    )
+    .unwrap();
     assert_eq!(parsed, R::File::default());
     // Every key the defaults serialise to is written out in the template (absent
     // optional keys such as filter_x_hz are commented there).
-    let written: toml::Value = toml::from_str(R::SPEC.default_toml).unwrap();
+    let written: toml::Value =
+        toml::from_str(<R::File as teleop_station::config_file::RoleSections>::DEFAULT_TOML)
+            .unwrap();
     let defaults = toml::Value::try_from(R::File::default()).unwrap();
     assert_eq!(written, defaults);
     parsed.validate().unwrap();
@@ -30,17 +37,24 @@ fn the_slaves_documented_default_is_its_defaults() {
 }
 
 fn the_device_flag_and_the_file_choose_the_bridge<R: Role>() {
-    let cli = Cli::try_parse_from_for::<R, _, _>([R::SPEC.program(), "--device", "udp"]).unwrap();
+    let cli =
+        Cli::<FlagsOf<R>>::try_parse_from_for::<R, _, _>([R::SPEC.program(), "--device", "udp"])
+            .unwrap();
     assert_eq!(
         *cli.settings().unwrap().shared_keys().device,
         DeviceKind::Udp
     );
-    let cli = Cli::try_parse_from_for::<R, _, _>([R::SPEC.program()]).unwrap();
+    let cli = Cli::<FlagsOf<R>>::try_parse_from_for::<R, _, _>([R::SPEC.program()]).unwrap();
     assert_eq!(
         *cli.settings().unwrap().shared_keys().device,
         DeviceKind::Sim
     );
-    assert!(Cli::try_parse_from_for::<R, _, _>([R::SPEC.program(), "--device", "usb"]).is_err());
+    assert!(Cli::<FlagsOf<R>>::try_parse_from_for::<R, _, _>([
+        R::SPEC.program(),
+        "--device",
+        "usb"
+    ])
+    .is_err());
     let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
     let mut file = R::File::parse(text, "x.toml").unwrap();
     assert_eq!(*file.shared_keys().device, DeviceKind::Udp);
@@ -62,7 +76,7 @@ fn the_device_flag_and_the_file_choose_the_slave_bridge() {
 }
 
 fn help_of<R: Role>() -> String {
-    Cli::<R::Flags>::command_for::<R>()
+    Cli::<FlagsOf<R>>::command_for::<R>()
         .render_long_help()
         .to_string()
 }

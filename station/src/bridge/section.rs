@@ -4,7 +4,7 @@
 //! has none (a stylus carries no force) and refuses the key as unknown ([`NoForceKey`]).
 
 use crate::bridge::endpoint::EndpointConfig;
-use crate::bridge::station::{positive, Device, OpenError, SectionError, SectionKeys, StationLink};
+use crate::bridge::station::{positive, OpenError, SectionError, SectionKeys, StationLink};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt::Debug;
@@ -12,16 +12,12 @@ use std::net::SocketAddr;
 use teleop_wire::bridge::Limits;
 use teleop_wire::validate::{Bounds, FORCE_N};
 
+pub use crate::bridge::ends::BridgeEnd;
+
 /// A station's side of `[devices.udp]`: the defaults, and the device at the other end.
 pub trait UdpDefaults {
-    /// The device, for the bridge's log lines.
-    const DEVICE: Device;
-    /// The default `bind` port (on 127.0.0.1).
-    const BIND_PORT: u16;
-    /// The default `peer` port (on 127.0.0.1).
-    const PEER_PORT: u16;
-    /// The default `x_range_mm`.
-    const X_RANGE_MM: [f64; 2];
+    /// The device at the other end and the section's defaults: one of [`crate::bridge::ends`].
+    const END: BridgeEnd;
     /// The force key: `f_max_n` or none.
     type Force: ForceKey;
 }
@@ -129,11 +125,11 @@ pub struct UdpDeviceSection<D: UdpDefaults> {
 impl<D: UdpDefaults> Default for UdpDeviceSection<D> {
     fn default() -> Self {
         UdpDeviceSection {
-            bind: SocketAddr::from(([127, 0, 0, 1], D::BIND_PORT)),
-            peer: SocketAddr::from(([127, 0, 0, 1], D::PEER_PORT)),
+            bind: SocketAddr::from(([127, 0, 0, 1], D::END.bind_port)),
+            peer: SocketAddr::from(([127, 0, 0, 1], D::END.peer_port)),
             allow_remote: false,
             timeout_ms: 100.0,
-            x_range_mm: D::X_RANGE_MM,
+            x_range_mm: D::END.x_range_mm,
             v_max_mm_s: 1000.0,
             f_max_n: D::Force::default(),
         }
@@ -160,10 +156,10 @@ impl<D: UdpDefaults> UdpDeviceSection<D> {
         self.keys().limits(self.f_max_n.bounds())
     }
 
-    /// Binds the bridge to the station's device ([`UdpDefaults::DEVICE`]) at station time
+    /// Binds the bridge to the station's device ([`BridgeEnd::device`]) at station time
     /// `now_us` ([`StationLink::open`]).
     pub fn open_link(&self, now_us: u64) -> Result<StationLink, OpenError> {
-        StationLink::open(&self.keys().endpoint, D::DEVICE, self.limits(), now_us)
+        StationLink::open(&self.keys().endpoint, D::END.device, self.limits(), now_us)
     }
 
     /// Checks every value; the error names the key.

@@ -10,25 +10,17 @@
 
 use super::Master;
 use crate::bridge::endpoint::BridgeCounters;
+use crate::bridge::ends::{BridgeEnd, HAPTIC_DEVICE};
 use crate::bridge::section::{NoForceKey, UdpDefaults};
-use crate::bridge::station::{Device, StationLink};
+use crate::bridge::station::StationLink;
 use teleop_master_core::core::DeviceSample;
-use teleop_wire::bridge::{Force, Kind, Payload};
+use teleop_wire::bridge::{Force, Payload};
 
 /// `[devices.udp]`: the bridge to an external haptic device.
 pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Master>;
 
 impl UdpDefaults for Master {
-    /// The haptic device, for the bridge's log lines.
-    const DEVICE: Device = Device {
-        name: "haptic device",
-        sends: Kind::Stylus,
-        when_silent: "rendering zero force, no commands to the slave",
-        when_heard: "tracking the stylus",
-    };
-    const BIND_PORT: u16 = 7090;
-    const PEER_PORT: u16 = 7091;
-    const X_RANGE_MM: [f64; 2] = [-60.0, 60.0];
+    const END: BridgeEnd = HAPTIC_DEVICE;
     type Force = NoForceKey;
 }
 

@@ -26,6 +26,7 @@ pub struct MasterFlags {
 
 impl RoleFlags for MasterFlags {
     type File = MasterFile;
+    const HELP: Help = HELP;
 
     fn apply(&self, seed: Option<u64>, file: &mut MasterFile) {
         if let Some(addr) = &self.connect {

@@ -107,6 +107,13 @@ impl OperatorSection {
 }
 
 impl RoleSections for MasterFile {
+    type Flags = super::cli::MasterFlags;
+    const DEFAULT_TOML: &'static str = DEFAULT_TOML;
+
+    fn recorded_seed(&self) -> (&'static str, u64) {
+        ("operator", self.operator.seed)
+    }
+
     fn validate_sections(&self) -> anyhow::Result<()> {
         self.devices
             .omni

@@ -36,6 +36,9 @@ pub struct MasterLoop {
 
 impl RoleLoop<Master> for MasterLoop {
     type Core = MasterCore;
+    type Command = super::console::Command;
+    type Sample = teleop_record::MasterSample;
+    type Api = super::api::LoopApi;
 
     fn new(start: LoopStart<'_, Master>) -> anyhow::Result<Self> {
         let LoopStart {

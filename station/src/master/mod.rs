@@ -34,25 +34,11 @@ use teleop_link::TlsIdentity;
 pub struct Master;
 
 impl Role for Master {
-    const SPEC: RoleSpec = RoleSpec {
-        wire: teleop_wire::Role::Master,
-        loop_name: "haptic loop",
-        loop_thread: "haptic-loop",
-        default_toml: config_file::DEFAULT_TOML,
-        help: cli::HELP,
-    };
+    const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Master, "haptic loop");
 
     type File = MasterFile;
-    type Flags = cli::MasterFlags;
-    type Command = console::Command;
-    type Sample = teleop_record::MasterSample;
-    type Api = api::LoopApi;
     type Loop = core_loop::MasterLoop;
     type Network = network::Target;
-
-    fn recorded_seed(settings: &MasterFile) -> (&'static str, u64) {
-        ("operator", settings.operator.seed)
-    }
 
     fn start_console(commands: &Arc<Ring<console::Command>>) {
         console::spawn(Arc::clone(commands));

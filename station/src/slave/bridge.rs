@@ -11,25 +11,17 @@
 
 use super::Slave;
 use crate::bridge::endpoint::BridgeCounters;
+use crate::bridge::ends::{BridgeEnd, ROBOT_CONTROLLER};
 use crate::bridge::section::{ForceMax, UdpDefaults};
-use crate::bridge::station::{Device, StationLink};
+use crate::bridge::station::StationLink;
 use teleop_slave_core::core::SlaveSample;
-use teleop_wire::bridge::{Command, Kind, Payload};
+use teleop_wire::bridge::{Command, Payload};
 
 /// `[devices.udp]`: the bridge to an external robot controller.
 pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
 
 impl UdpDefaults for Slave {
-    /// The robot controller, for the bridge's log lines.
-    const DEVICE: Device = Device {
-        name: "robot controller",
-        sends: Kind::RobotState,
-        when_silent: "holding the target, nothing goes to the master",
-        when_heard: "sampling it",
-    };
-    const BIND_PORT: u16 = 7092;
-    const PEER_PORT: u16 = 7093;
-    const X_RANGE_MM: [f64; 2] = [-100.0, 100.0];
+    const END: BridgeEnd = ROBOT_CONTROLLER;
     type Force = ForceMax;
 }
 

@@ -28,6 +28,7 @@ pub struct SlaveFlags {
 
 impl RoleFlags for SlaveFlags {
     type File = SlaveFile;
+    const HELP: Help = HELP;
 
     fn apply(&self, seed: Option<u64>, file: &mut SlaveFile) {
         if let Some(addr) = self.listen {

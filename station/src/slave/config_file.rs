@@ -150,6 +150,13 @@ impl EnvironmentSection {
 }
 
 impl RoleSections for SlaveFile {
+    type Flags = super::cli::SlaveFlags;
+    const DEFAULT_TOML: &'static str = DEFAULT_TOML;
+
+    fn recorded_seed(&self) -> (&'static str, u64) {
+        ("sensor", self.devices.seed)
+    }
+
     /// Also loads the environment once.
     fn validate_sections(&self) -> anyhow::Result<()> {
         self.devices

@@ -35,6 +35,9 @@ pub struct SlaveLoop {
 
 impl RoleLoop<Slave> for SlaveLoop {
     type Core = SlaveCore;
+    type Command = super::api::Command;
+    type Sample = teleop_record::SlaveSample;
+    type Api = super::api::LoopApi;
 
     fn new(start: LoopStart<'_, Slave>) -> anyhow::Result<Self> {
         let LoopStart {

@@ -32,25 +32,11 @@ use teleop_link::{Link, Listener, TlsIdentity};
 pub struct Slave;
 
 impl Role for Slave {
-    const SPEC: RoleSpec = RoleSpec {
-        wire: teleop_wire::Role::Slave,
-        loop_name: "control loop",
-        loop_thread: "control-loop",
-        default_toml: config_file::DEFAULT_TOML,
-        help: cli::HELP,
-    };
+    const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Slave, "control loop");
 
     type File = SlaveFile;
-    type Flags = cli::SlaveFlags;
-    type Command = api::Command;
-    type Sample = teleop_record::SlaveSample;
-    type Api = api::LoopApi;
     type Loop = core_loop::SlaveLoop;
     type Network = Listener;
-
-    fn recorded_seed(settings: &SlaveFile) -> (&'static str, u64) {
-        ("sensor", settings.devices.seed)
-    }
 
     /// The slave has no console: its commands come over HTTP only.
     fn start_console(_commands: &Arc<Ring<api::Command>>) {}
