@@ -77,7 +77,7 @@ impl UdpStylus {
 mod tests {
     use super::*;
     use crate::bridge::fake_device::{poll_until, FakeDevice};
-    use teleop_wire::bridge::Stylus;
+    use teleop_wire::bridge::{Kind, Stylus};
 
     #[test]
     fn holds_the_last_stylus_then_reports_no_device_and_sends_the_force() {

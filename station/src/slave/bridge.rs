@@ -91,7 +91,7 @@ impl UdpRobot {
 mod tests {
     use super::*;
     use crate::bridge::fake_device::{poll_until, FakeDevice};
-    use teleop_wire::bridge::RobotState;
+    use teleop_wire::bridge::{Kind, RobotState};
 
     #[test]
     fn samples_skip_quiet_ticks_fail_when_silent_and_commands_repeat() {
