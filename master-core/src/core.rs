@@ -38,9 +38,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionId,
-    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, EstimateStatus,
+    ForceSample, Heartbeat, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role,
+    Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -89,18 +89,9 @@ pub struct MasterStatus {
     pub rtt_us: Option<u64>,
     /// Newest clock offset (slave − master), µs.
     pub clock_offset_us: Option<i64>,
-    /// The newest parameters (K, B, n; n NaN for KV).
-    pub k: f64,
-    /// B.
-    pub b: f64,
-    /// n.
-    pub n: f64,
-    /// The slave's λ.
-    pub lambda: f64,
-    /// The slave's e_est, N.
-    pub e_est_n: f64,
-    /// The slave's confidence.
-    pub confidence: f64,
+    /// The newest estimate the slave sent (its parameters, λ, e_est, confidence).
+    #[serde(flatten)]
+    pub estimate: EstimateStatus,
     /// The auto blend weight of HC (1 = pure HC).
     pub blend_hc: f64,
     /// Fade factor (1 = fresh link).
@@ -743,11 +734,6 @@ impl MasterCore {
 
     /// A status snapshot at `now_us`.
     pub fn status(&self, now_us: u64) -> MasterStatus {
-        let (k, b, n) = match self.params.map(|p| p.params) {
-            Some(ContactParams::Kv { k, b }) => (k, b, f64::NAN),
-            Some(ContactParams::Hc { k, b, n }) => (k, b, n),
-            None => (f64::NAN, f64::NAN, f64::NAN),
-        };
         MasterStatus {
             requested_mode: self.requested,
             active_mode: self.active,
@@ -757,12 +743,10 @@ impl MasterCore {
                 .map(|t| now_us.saturating_sub(t) as f64 / 1000.0),
             rtt_us: self.clock.map(|c| c.rtt_us),
             clock_offset_us: self.clock.map(|c| c.offset_us),
-            k,
-            b,
-            n,
-            lambda: self.params.map_or(f64::NAN, |p| p.lambda),
-            e_est_n: self.params.map_or(f64::NAN, |p| p.e_est_n),
-            confidence: self.params.map_or(0.0, |p| p.confidence),
+            estimate: self
+                .params
+                .as_ref()
+                .map_or(EstimateStatus::UNKNOWN, EstimateStatus::from),
             blend_hc: self.blend_hc,
             fade: self.fade,
             surface_mm: self.surface.get(),

@@ -105,7 +105,7 @@ fn bad_datagrams_are_counted_and_change_nothing() {
     let status = core.status(200_000);
     assert_eq!(status.counters.wire.invalid, 2);
     assert!(
-        (status.k - 0.08).abs() < 1e-12,
+        (status.estimate.k - 0.08).abs() < 1e-12,
         "the infinite stiffness never arrived"
     );
     let after = drive(&mut core, &mut seq, 200, 10, 6.0, 0.08, |_| true);

@@ -31,9 +31,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
-    Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId, WaveDirection,
-    WaveVariable, WireCounters, TOOL_AXIS,
+    Channel, ContactParams, EStop, EStopOrigin, EStopReason, EstimateStatus, ForceSample,
+    Heartbeat, HeartbeatEcho, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session,
+    SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -80,18 +80,10 @@ pub struct SlaveStatus {
     pub in_contact: bool,
     /// The detected surface, mm.
     pub surface_mm: Option<f64>,
-    /// Estimated (published) K.
-    pub k: f64,
-    /// Estimated (published) B.
-    pub b: f64,
-    /// Estimated (published) n (NaN for KV).
-    pub n: f64,
-    /// λ of the last estimator sample.
-    pub lambda: f64,
-    /// e_est of the last estimator sample, N.
-    pub e_est_n: f64,
-    /// Model confidence in [0, 1].
-    pub confidence: f64,
+    /// The estimate (the estimator's parameters, λ and e_est of its last sample, the
+    /// model confidence in [0, 1]).
+    #[serde(flatten)]
+    pub estimate: EstimateStatus,
     /// Estimator updates so far.
     pub updates: u64,
     /// Watchdog state.
@@ -588,12 +580,14 @@ impl SlaveCore {
             connected: self.session.connected(),
             in_contact: self.contact.in_contact(),
             surface_mm: self.contact.surface_mm(),
-            k: p.k,
-            b: p.b,
-            n: p.n,
-            lambda,
-            e_est_n,
-            confidence: self.confidence(self.contact.surface_mm()),
+            estimate: EstimateStatus {
+                k: p.k,
+                b: p.b,
+                n: p.n,
+                lambda,
+                e_est_n,
+                confidence: self.confidence(self.contact.surface_mm()),
+            },
             updates: self.estimator.updates(),
             watchdog: self.watchdog,
             estop: self.estop.reason().map(|r| r.code()),

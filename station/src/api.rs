@@ -12,14 +12,21 @@ use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status,
 };
 use teleop_api::ApiError;
-use teleop_wire::{Mode, WireCounters};
+use teleop_wire::{EstimateStatus, Mode, WireCounters};
+
+/// The commands every station takes: latch its e-stop, clear it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafetyCommand {
+    /// Latch the e-stop (and tell the peer).
+    EStop,
+    /// Clear the latch.
+    Reset,
+}
 
 /// A role's loop commands, as the HTTP API takes them: each with the answer's detail.
-pub trait ApiCommands: Sized + Send + 'static {
-    /// `POST /api/estop`.
-    const ESTOP: (Self, &'static str);
-    /// `POST /api/estop/reset`.
-    const RESET: (Self, &'static str);
+pub trait ApiCommands: From<SafetyCommand> + Sized + Send + 'static {
+    /// The answers' details to `POST /api/estop` and `POST /api/estop/reset`.
+    const SAFETY_DETAILS: [&'static str; 2];
     /// `POST /api/mode`: the command and the detail, or why the station does not take it.
     fn mode(mode: Mode) -> Result<(Self, String), ApiError>;
 }
@@ -50,15 +57,13 @@ impl<C: ApiCommands> StationControl for ApiControl<C> {
     }
 
     fn estop(&self) -> Result<String, ApiError> {
-        let (c, detail) = C::ESTOP;
-        self.push(c)?;
-        Ok(detail.into())
+        self.push(SafetyCommand::EStop.into())?;
+        Ok(C::SAFETY_DETAILS[0].into())
     }
 
     fn reset(&self) -> Result<String, ApiError> {
-        let (c, detail) = C::RESET;
-        self.push(c)?;
-        Ok(detail.into())
+        self.push(SafetyCommand::Reset.into())?;
+        Ok(C::SAFETY_DETAILS[1].into())
     }
 }
 
@@ -107,25 +112,23 @@ pub fn link_counts(connected: bool, wire: WireCounters, exchange: &Exchange) -> 
     }
 }
 
-/// The contact model's newest estimate, as the cores' statuses give it (NaN when unknown);
+/// The contact model's newest estimate, as the cores' statuses give it (NaN when unknown):
 /// both the sample and the estimator status report it, non-finite values as `null`.
-#[derive(Debug, Clone, Copy)]
-pub struct Estimate {
-    /// K.
-    pub k: f64,
-    /// B.
-    pub b: f64,
-    /// n.
-    pub n: f64,
-    /// λ, the forgetting factor.
-    pub lambda: f64,
-    /// The estimation error, N.
-    pub e_est_n: f64,
+pub trait EstimateFields {
+    /// `sample` with the estimate.
+    fn sample(&self, sample: Sample) -> Sample;
+    /// The estimator's status: the estimate of `model`, and what the role knows of it.
+    fn status(
+        &self,
+        model: Option<String>,
+        confidence: Option<f64>,
+        in_contact: bool,
+        updates: u64,
+    ) -> EstimatorStatus;
 }
 
-impl Estimate {
-    /// `sample` with the estimate.
-    pub fn sample(&self, sample: Sample) -> Sample {
+impl EstimateFields for EstimateStatus {
+    fn sample(&self, sample: Sample) -> Sample {
         Sample {
             k: finite(self.k),
             b: finite(self.b),
@@ -136,8 +139,7 @@ impl Estimate {
         }
     }
 
-    /// The estimator's status: the estimate of `model`, and what the role knows of it.
-    pub fn status(
+    fn status(
         &self,
         model: Option<String>,
         confidence: Option<f64>,

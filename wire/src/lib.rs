@@ -39,6 +39,7 @@ pub mod bridge;
 pub mod codec;
 pub mod envelope;
 pub mod error;
+pub mod estimate;
 pub mod message;
 pub mod mode;
 pub mod sequence;
@@ -51,6 +52,7 @@ pub use bounds::Bounds;
 pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
 pub use envelope::{Envelope, PROTOCOL_VERSION};
 pub use error::{DecodeError, ParseModeError, ValidationError};
+pub use estimate::EstimateStatus;
 pub use message::{
     Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
     HeartbeatEcho, Hello, Message, ModeAck, ModeSwitch, ParameterUpdate, PositionCommand, Role,

@@ -9,7 +9,7 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
+use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::publish::add_wire;
@@ -21,14 +21,10 @@ use teleop_master_core::core::{MasterCore, MasterStatus};
 use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
 
 impl ApiCommands for Command {
-    const ESTOP: (Self, &'static str) = (
-        Command::EStop,
+    const SAFETY_DETAILS: [&'static str; 2] = [
         "e-stop latched on the master and sent to the slave",
-    );
-    const RESET: (Self, &'static str) = (
-        Command::Reset,
         "e-stop cleared on the master and on the slave",
-    );
+    ];
 
     fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
         let detail = format!(
@@ -158,13 +154,7 @@ impl LoopApi {
             ContactParams::Hc { .. } => "hc".to_owned(),
         });
         let rtt_ms = s.rtt_us.map(|r| r as f64 / 1000.0);
-        let estimate = Estimate {
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-        };
+        let estimate = s.estimate;
         let sample = estimate.sample(Sample {
             t_s: now as f64 * 1e-6,
             x_m_mm: finite(stylus_mm),

@@ -20,6 +20,15 @@ pub enum Command {
     Reset,
 }
 
+impl From<crate::api::SafetyCommand> for Command {
+    fn from(c: crate::api::SafetyCommand) -> Self {
+        match c {
+            crate::api::SafetyCommand::EStop => Command::EStop,
+            crate::api::SafetyCommand::Reset => Command::Reset,
+        }
+    }
+}
+
 /// Parses one line; `Ok(None)` for a blank one.
 pub fn parse(line: &str) -> Result<Option<Command>, String> {
     let words: Vec<&str> = line.split_whitespace().collect();

@@ -13,7 +13,7 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
+use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus, SafetyCommand};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::publish::add_wire;
@@ -26,24 +26,14 @@ use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
 use teleop_wire::{EStopReason, Message, Mode, SessionId, WireCounters};
 
-/// A command for the slave's control loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Command {
-    /// Latch the e-stop (and tell the master).
-    EStop,
-    /// Clear the slave's latch.
-    Reset,
-}
+/// A command for the slave's control loop: only the e-stop's (the mode is the master's).
+pub type Command = SafetyCommand;
 
 impl ApiCommands for Command {
-    const ESTOP: (Self, &'static str) = (
-        Command::EStop,
+    const SAFETY_DETAILS: [&'static str; 2] = [
         "e-stop latched on the slave (it holds) and sent to the master",
-    );
-    const RESET: (Self, &'static str) = (
-        Command::Reset,
         "the slave's e-stop latch cleared; reset on the master to clear both",
-    );
+    ];
 
     /// The mode is the master's to choose: 409, saying to ask the master.
     fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
@@ -150,13 +140,7 @@ impl LoopApi {
             Model::Kv => "kv",
             Model::Hc => "hc",
         };
-        let estimate = Estimate {
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-        };
+        let estimate = s.estimate;
         let sample = estimate.sample(Sample {
             x_s_mm: finite(sample.x_mm),
             x_cmd_mm: finite(s.x_target_mm),
@@ -177,7 +161,7 @@ impl LoopApi {
             },
             estimator: estimate.status(
                 Some(model.into()),
-                finite(s.confidence),
+                finite(s.estimate.confidence),
                 s.in_contact,
                 s.updates,
             ),

@@ -146,12 +146,12 @@ impl RoleLoop<Slave> for SlaveLoop {
             force_n = format_args!("{:.3}", sample.force_n),
             depth_mm = format_args!("{:.2}", sample.x_mm - surface_mm),
             target_mm = format_args!("{:.2}", s.x_target_mm),
-            k = format_args!("{:.4}", s.k),
-            b = format_args!("{:.2e}", s.b),
-            n = format_args!("{:.2}", s.n),
-            lambda = format_args!("{:.4}", s.lambda),
-            e_est_n = format_args!("{:.3}", s.e_est_n),
-            confidence = format_args!("{:.2}", s.confidence),
+            k = format_args!("{:.4}", s.estimate.k),
+            b = format_args!("{:.2e}", s.estimate.b),
+            n = format_args!("{:.2}", s.estimate.n),
+            lambda = format_args!("{:.4}", s.estimate.lambda),
+            e_est_n = format_args!("{:.3}", s.estimate.e_est_n),
+            confidence = format_args!("{:.2}", s.estimate.confidence),
         );
     }
 
@@ -194,12 +194,12 @@ impl Recorded {
             target_mm: s.x_target_mm - surface_mm,
             surface_mm,
             in_contact: s.in_contact,
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-            confidence: s.confidence,
+            k: s.estimate.k,
+            b: s.estimate.b,
+            n: s.estimate.n,
+            lambda: s.estimate.lambda,
+            e_est_n: s.estimate.e_est_n,
+            confidence: s.estimate.confidence,
         }));
         if self.mode != Some(s.mode) {
             self.mode = Some(s.mode);
