@@ -72,11 +72,18 @@ impl StationLog {
         };
         let rows: Vec<Record> = if self.role == "master" {
             let m = self.master.iter();
-            m.map(|s| row(s.t_us, s.x_mm, s.xdot_mm_s, s.predicted_n))
-                .collect()
+            m.map(|s| {
+                row(
+                    s.motion.t_us,
+                    s.motion.x_mm,
+                    s.motion.xdot_mm_s,
+                    s.predicted_n,
+                )
+            })
+            .collect()
         } else {
             let sl = self.slave.iter();
-            sl.map(|s| row(s.t_us, s.x_mm, s.xdot_mm_s, s.force_n))
+            sl.map(|s| row(s.motion.t_us, s.motion.x_mm, s.motion.xdot_mm_s, s.force_n))
                 .collect()
         };
         rows.into_iter()
@@ -236,9 +243,11 @@ mod tests {
 
     fn master_sample(k: u64) -> MasterSample {
         MasterSample {
-            t_us: 1_000 + k * 1_000,
-            x_mm: k as f64 * 0.01,
-            xdot_mm_s: 10.0,
+            motion: teleop_record::Motion {
+                t_us: 1_000 + k * 1_000,
+                x_mm: k as f64 * 0.01,
+                xdot_mm_s: 10.0,
+            },
             predicted_n: if k == 3 { f64::NAN } else { 0.5 },
             rendered_n: 0.5,
             mode: "hc".into(),

@@ -74,6 +74,22 @@ pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Erro
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
+/// What every loop sample starts with: the tick's time and the station's device along the
+/// tool axis (the master's stylus, raw; the slave's tool, as penetration past the true
+/// surface).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Motion {
+    /// The tick's deadline, µs on the station's clock.
+    pub t_us: u64,
+    /// Position, mm (master: the stylus, raw; slave: the tool's penetration, position − true
+    /// surface).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub x_mm: f64,
+    /// Velocity, mm/s.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub xdot_mm_s: f64,
+}
+
 /// A loop sample: it knows its time, and which station records it on which topic.
 pub trait Sample: Serialize + Send + 'static {
     /// The role that records it: `master` or `slave` (the manifest's `role`).
@@ -85,7 +101,7 @@ pub trait Sample: Serialize + Send + 'static {
     fn t_us(&self) -> u64;
 }
 
-/// `impl Sample` for a sample struct with a `t_us: u64` field: `sample!(Type, "role", TOPIC)`.
+/// `impl Sample` for a sample struct with a `motion: Motion` field: `sample!(Type, "role", TOPIC)`.
 macro_rules! sample {
     ($sample:ty, $role:literal, $topic:expr) => {
         impl $crate::entry::Sample for $sample {
@@ -93,7 +109,7 @@ macro_rules! sample {
             const TOPIC: $crate::topics::TopicSpec = $topic;
 
             fn t_us(&self) -> u64 {
-                self.t_us
+                self.motion.t_us
             }
         }
     };

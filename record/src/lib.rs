@@ -45,7 +45,7 @@ pub mod recorder;
 pub mod slave;
 pub mod topics;
 
-pub use entry::{f64_or_nan, Entry, SafetyKind, Sample};
+pub use entry::{f64_or_nan, Entry, Motion, SafetyKind, Sample};
 pub use manifest::{git_commit, Manifest, MANIFEST_METADATA, MANIFEST_TOML_KEY};
 pub use master::MasterSample;
 pub use recorder::{

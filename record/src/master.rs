@@ -1,7 +1,7 @@
 //! What the master records: one [`MasterSample`] per haptic loop tick on its sample topic
 //! ([`MasterSample::TOPIC`], `/master/sample`).
 
-use crate::entry::{f64_or_nan, sample};
+use crate::entry::{f64_or_nan, sample, Motion};
 use crate::topics::{topic_spec, TopicSpec};
 use serde::{Deserialize, Serialize};
 
@@ -26,14 +26,9 @@ pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/master/sample",
 /// One haptic loop tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MasterSample {
-    /// The tick's deadline, µs on the master's clock.
-    pub t_us: u64,
-    /// Stylus position, mm (raw; not relative to any surface).
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub x_mm: f64,
-    /// Stylus velocity, mm/s.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub xdot_mm_s: f64,
+    /// When, and where the station's device was (the stylus; the tool).
+    #[serde(flatten)]
+    pub motion: Motion,
     /// Predicted force before fade and saturation, N (the record's `force_n`).
     #[serde(deserialize_with = "f64_or_nan")]
     pub predicted_n: f64,

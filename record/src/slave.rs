@@ -2,7 +2,7 @@
 //! ([`SlaveSample::TOPIC`], `/slave/sample`), positions relative to the true surface of the
 //! simulated environment.
 
-use crate::entry::{f64_or_nan, sample};
+use crate::entry::{f64_or_nan, sample, Motion};
 use crate::topics::{topic_spec, TopicSpec};
 use serde::{Deserialize, Serialize};
 
@@ -32,14 +32,9 @@ pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/slave/sample",
 /// One control tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlaveSample {
-    /// The tick's deadline, µs on the slave's clock.
-    pub t_us: u64,
-    /// Tool penetration (position − true surface), mm.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub x_mm: f64,
-    /// Tool velocity, mm/s.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub xdot_mm_s: f64,
+    /// When, and where the station's device was (the stylus; the tool).
+    #[serde(flatten)]
+    pub motion: Motion,
     /// Measured force, N.
     #[serde(deserialize_with = "f64_or_nan")]
     pub force_n: f64,

@@ -76,6 +76,14 @@ impl RoleSpec {
     }
 }
 
+/// The master station: the surgeon's side (its role is in `crate::master`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Master;
+
+/// The slave station: the robot's side (its role is in `crate::slave`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Slave;
+
 /// One station role: the master or the slave. What else differs hangs off its file
 /// ([`StationFile`]: the flags that override it, the default text, the recorded seed) and
 /// off its loop half ([`RoleLoop`]: the core, the commands, the recorded sample, the API side).
@@ -108,10 +116,10 @@ pub trait Role: Sized + 'static {
     ) -> impl Future<Output = anyhow::Result<()>> + Send + 'static;
 }
 
-/// A role's loop command ([`RoleLoop::Command`]).
-pub type CommandOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Command;
-/// A role's recorded tick ([`RoleLoop::Sample`]).
-pub type SampleOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Sample;
+/// A role's loop command ([`RoleApi::Command`]).
+pub type CommandOf<R> = <ApiOf<R> as RoleApi>::Command;
+/// A role's recorded tick ([`SansIoCore::Sample`]).
+pub type SampleOf<R> = <<<R as Role>::Loop as RoleLoop<R>>::Core as SansIoCore>::Sample;
 /// A role's loop side of the HTTP API ([`RoleLoop::Api`]).
 pub type ApiOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Api;
 /// A role's own flags ([`RoleFlags`], through its file).
@@ -151,11 +159,7 @@ pub struct LoopStart<'a, R: Role> {
 pub trait RoleLoop<R: Role>: Sized {
     /// The sans-IO core.
     type Core: SansIoCore;
-    /// A command for the loop (from the console or the HTTP API).
-    type Command: ApiCommands;
-    /// One loop tick, as recorded.
-    type Sample: Sample;
-    /// The loop's side of the HTTP API.
+    /// The loop's side of the HTTP API (and the commands it queues).
     type Api: RoleApi<File = R::File> + Send + 'static;
 
     /// Builds the core and the devices; logs that the loop runs.
@@ -177,7 +181,7 @@ pub trait RoleLoop<R: Role>: Sized {
     fn session_down(&mut self, session: u64, end: &SessionEnd);
 
     /// A command from the console or the HTTP API.
-    fn handle_command(&mut self, now_us: u64, command: Self::Command);
+    fn handle_command(&mut self, now_us: u64, command: CommandOf<R>);
 
     /// The devices and the core for this tick.
     fn step(&mut self, now_us: u64, tick: &Tick);
@@ -198,6 +202,8 @@ pub trait RoleLoop<R: Role>: Sized {
 /// The calls both sans-IO cores take alike: encoded envelopes in, transmits out (what
 /// passes straight to the session, and the receiving path: [`SessionCore`]).
 pub trait SansIoCore: SessionCore<Event: std::fmt::Debug> {
+    /// One loop tick of a station around this core, as recorded.
+    type Sample: Sample;
     /// Session `session` is up (the core keeps what must outlive a session).
     fn handle_connected(&mut self, now_us: u64, session: SessionId);
     /// The current session's link ended.
@@ -215,8 +221,9 @@ pub trait SansIoCore: SessionCore<Event: std::fmt::Debug> {
 }
 
 macro_rules! sans_io_core {
-    ($($core:ty),*) => {$(
+    ($($core:ty => $sample:ty),*) => {$(
         impl SansIoCore for $core {
+            type Sample = $sample;
             fn handle_connected(&mut self, now_us: u64, session: SessionId) {
                 <$core>::handle_connected(self, now_us, session)
             }
@@ -233,14 +240,16 @@ macro_rules! sans_io_core {
     )*};
 }
 sans_io_core!(
-    teleop_master_core::core::MasterCore,
-    teleop_slave_core::core::SlaveCore
+    teleop_master_core::core::MasterCore => teleop_record::MasterSample,
+    teleop_slave_core::core::SlaveCore => teleop_record::SlaveSample
 );
 
 /// The loop's side of a role's HTTP API.
 pub trait RoleApi: Sized {
     /// The whole file.
     type File;
+    /// A command for the loop (from the HTTP API, and the master's console).
+    type Command: ApiCommands;
     /// Which station the status is of.
     const ROLE: teleop_api::status::Role;
     /// The loop's API side of this configuration around its `feed`.

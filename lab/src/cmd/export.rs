@@ -14,15 +14,18 @@ pub fn write_master(w: &mut dyn Write, log: &StationLog) -> std::io::Result<()> 
         "time_s,x_mm,xdot_mm_s,force_n,rendered_n,blend_hc,fade,mode"
     )?;
     for s in &log.master {
-        if !(s.x_mm.is_finite() && s.xdot_mm_s.is_finite() && s.predicted_n.is_finite()) {
+        if !(s.motion.x_mm.is_finite()
+            && s.motion.xdot_mm_s.is_finite()
+            && s.predicted_n.is_finite())
+        {
             continue;
         }
         writeln!(
             w,
             "{},{},{},{},{},{},{},{}",
-            fmt_f64(s.t_us as f64 / 1e6),
-            fmt_f64(s.x_mm),
-            fmt_f64(s.xdot_mm_s),
+            fmt_f64(s.motion.t_us as f64 / 1e6),
+            fmt_f64(s.motion.x_mm),
+            fmt_f64(s.motion.xdot_mm_s),
             fmt_f64(s.predicted_n),
             fmt_f64(s.rendered_n),
             fmt_f64(s.blend_hc),
@@ -42,15 +45,15 @@ pub fn write_slave(w: &mut dyn Write, log: &StationLog) -> std::io::Result<()> {
         "time_s,x_mm,xdot_mm_s,force_n,target_mm,in_contact,k,b,n,lambda,e_est_n,confidence,surface_mm"
     )?;
     for s in &log.slave {
-        if !(s.x_mm.is_finite() && s.xdot_mm_s.is_finite() && s.force_n.is_finite()) {
+        if !(s.motion.x_mm.is_finite() && s.motion.xdot_mm_s.is_finite() && s.force_n.is_finite()) {
             continue;
         }
         writeln!(
             w,
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            fmt_f64(s.t_us as f64 / 1e6),
-            fmt_f64(s.x_mm),
-            fmt_f64(s.xdot_mm_s),
+            fmt_f64(s.motion.t_us as f64 / 1e6),
+            fmt_f64(s.motion.x_mm),
+            fmt_f64(s.motion.xdot_mm_s),
             fmt_f64(s.force_n),
             fmt_f64(s.target_mm),
             u8::from(s.in_contact),

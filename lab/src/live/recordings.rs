@@ -127,17 +127,19 @@ pub fn from_logs(
     let end_s = duration_s.unwrap_or(f64::INFINITY);
     let op_s = |t_us: u64| (t_us as f64 - start.t0_us as f64) * 1e-6;
     let slave_op_s = |t_us: u64| (t_us as f64 - offset as f64 - start.t0_us as f64) * 1e-6;
-    let covered_s = op_s(samples[samples.len() - 1].t_us);
+    let covered_s = op_s(samples[samples.len() - 1].motion.t_us);
 
     let slave_rows: Vec<SlaveRow> = s
         .slave
         .iter()
-        .map(|r| (slave_op_s(r.t_us), r))
-        .filter(|(t, r)| *t >= 0.0 && *t <= end_s && r.x_mm.is_finite() && r.force_n.is_finite())
+        .map(|r| (slave_op_s(r.motion.t_us), r))
+        .filter(|(t, r)| {
+            *t >= 0.0 && *t <= end_s && r.motion.x_mm.is_finite() && r.force_n.is_finite()
+        })
         .map(|(t, r)| SlaveRow {
             time_s: t,
-            x_mm: r.x_mm,
-            xdot_mm_s: r.xdot_mm_s,
+            x_mm: r.motion.x_mm,
+            xdot_mm_s: r.motion.xdot_mm_s,
             force_n: r.force_n,
             target_mm: r.target_mm,
             in_contact: r.in_contact,
@@ -146,7 +148,7 @@ pub fn from_logs(
     let params: Vec<ParamsRow> = s
         .slave
         .iter()
-        .map(|r| (slave_op_s(r.t_us), r))
+        .map(|r| (slave_op_s(r.motion.t_us), r))
         .filter(|(t, r)| *t >= 0.0 && *t <= end_s && r.in_contact && r.k.is_finite())
         .map(|(t, r)| ParamsRow {
             time_s: t,
@@ -163,7 +165,7 @@ pub fn from_logs(
         .slave
         .iter()
         .filter(|r| r.surface_mm.is_finite())
-        .map(|r| (slave_op_s(r.t_us), r.surface_mm))
+        .map(|r| (slave_op_s(r.motion.t_us), r.surface_mm))
         .collect();
     let mut j = 0;
     let mut surface_at = |t: f64| -> f64 {
@@ -176,18 +178,21 @@ pub fn from_logs(
     // The work of each rendered force over the stylus's next move, as the harness counts it.
     let mut energy = EnergyObserver::default();
     for r in &samples[start.index - 1..] {
-        let t = op_s(r.t_us);
+        let t = op_s(r.motion.t_us);
         if t > end_s {
             break;
         }
-        let energy_mj = energy.step_position(r.x_mm, r.rendered_n);
-        if !(r.x_mm.is_finite() && r.xdot_mm_s.is_finite() && r.predicted_n.is_finite()) {
+        let energy_mj = energy.step_position(r.motion.x_mm, r.rendered_n);
+        if !(r.motion.x_mm.is_finite()
+            && r.motion.xdot_mm_s.is_finite()
+            && r.predicted_n.is_finite())
+        {
             continue;
         }
         master_rows.push(MasterRow {
             time_s: t,
-            x_mm: r.x_mm - surface_at(t),
-            xdot_mm_s: r.xdot_mm_s,
+            x_mm: r.motion.x_mm - surface_at(t),
+            xdot_mm_s: r.motion.xdot_mm_s,
             force_n: r.predicted_n,
             rendered_n: r.rendered_n,
             energy_mj,
@@ -281,18 +286,21 @@ fn replay(
         palpation: (None, None),
     };
     for k in start.max(1)..upto.min(samples.len()) {
-        let gap = samples[k].t_us.saturating_sub(samples[k - 1].t_us);
+        let gap = samples[k]
+            .motion
+            .t_us
+            .saturating_sub(samples[k - 1].motion.t_us);
         let ticks = ((gap + period_us / 2) / period_us).max(1);
         let dt = dt_s * ticks as f64;
         t_s += dt;
         let felt = samples[k - 1].rendered_n;
         let hand = op.step(t_s - dt, dt, if felt.is_finite() { felt } else { 0.0 });
         let reading = device.read(t_s, hand.x_mm, hand.xdot_mm_s);
-        if samples[k].x_mm.is_finite() {
-            out.mismatch_mm += (reading.x_mm - samples[k].x_mm).abs();
+        if samples[k].motion.x_mm.is_finite() {
+            out.mismatch_mm += (reading.x_mm - samples[k].motion.x_mm).abs();
             out.compared += 1;
         }
-        let t_op = (samples[k].t_us - samples[start.max(1) - 1].t_us) as f64 * 1e-6;
+        let t_op = (samples[k].motion.t_us - samples[start.max(1) - 1].motion.t_us) as f64 * 1e-6;
         match op.phase() {
             Phase::Palpation if out.palpation.0.is_none() => out.palpation.0 = Some(t_op),
             Phase::Retraction | Phase::Done
@@ -313,10 +321,10 @@ fn find_start(
     samples: &[MasterSample],
     period_us: u64,
 ) -> anyhow::Result<OperatorStart> {
-    let x0 = samples[0].x_mm;
+    let x0 = samples[0].motion.x_mm;
     let moved = samples
         .iter()
-        .position(|s| s.x_mm.is_finite() && (s.x_mm - x0).abs() > 1e-9)
+        .position(|s| s.motion.x_mm.is_finite() && (s.motion.x_mm - x0).abs() > 1e-9)
         .context("the master's stylus never moved: the operator never started (no connection?)")?;
     let first = moved.saturating_sub(START_SEARCH_TICKS).max(1);
     let mut best: Option<OperatorStart> = None;
@@ -330,7 +338,7 @@ fn find_start(
         if best.is_none_or(|b| mean < b.mismatch_mm) {
             best = Some(OperatorStart {
                 index: start,
-                t0_us: samples[start - 1].t_us,
+                t0_us: samples[start - 1].motion.t_us,
                 mismatch_mm: mean,
             });
         }
@@ -361,9 +369,11 @@ mod tests {
             // A wall at 0 mm, 1 N/mm.
             felt = dev.render_force((hand.x_mm.max(0.0)) * 1.0);
             out.push(MasterSample {
-                t_us: 5_000 + k as u64 * 1_000,
-                x_mm: r.x_mm,
-                xdot_mm_s: r.xdot_mm_s,
+                motion: teleop_record::Motion {
+                    t_us: 5_000 + k as u64 * 1_000,
+                    x_mm: r.x_mm,
+                    xdot_mm_s: r.xdot_mm_s,
+                },
                 predicted_n: felt,
                 rendered_n: felt,
                 mode: "hc".into(),
@@ -381,7 +391,7 @@ mod tests {
         let start = find_start(&settings, &samples, 1_000).unwrap();
         assert_eq!(start.index, 1_234, "{start:?}");
         assert_eq!(start.mismatch_mm, 0.0, "{start:?}");
-        assert_eq!(start.t0_us, samples[1_233].t_us);
+        assert_eq!(start.t0_us, samples[1_233].motion.t_us);
         // The same operator driven directly enters palpation at the same operator time.
         let o = &settings.operator;
         let mut op = Operator::new(o.kind, o.seed, o.params()).unwrap();

@@ -122,6 +122,8 @@ pub struct StationLink {
     quiet: bool,
     silent: bool,
     now_us: u64,
+    /// The newest valid packet's payload, held between packets.
+    newest: Option<Payload>,
 }
 
 impl StationLink {
@@ -155,6 +157,7 @@ impl StationLink {
             quiet: true,
             silent: false,
             now_us,
+            newest: None,
         })
     }
 
@@ -163,6 +166,9 @@ impl StationLink {
     pub fn poll(&mut self, now_us: u64) -> Option<Payload> {
         self.now_us = now_us;
         let payload = self.endpoint.poll(now_us).map(|p| p.payload);
+        if payload.is_some() {
+            self.newest = payload;
+        }
         self.silent = self.endpoint.is_silent(now_us);
         // For the log: "heard" once a valid packet came, "silent" after the timeout.
         let quiet = self.silent || self.endpoint.last_valid_us().is_none();
@@ -179,6 +185,17 @@ impl StationLink {
             }
         }
         payload
+    }
+
+    /// The newest valid packet's payload while the device is heard (none before the first
+    /// or once silent): what holds between packets.
+    pub fn held(&self) -> Option<Payload> {
+        self.newest.filter(|_| !self.silent)
+    }
+
+    /// The newest valid packet's payload ever (none before the first).
+    pub fn newest(&self) -> Option<Payload> {
+        self.newest
     }
 
     /// Whether no valid packet came for longer than the timeout, at the last poll

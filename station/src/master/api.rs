@@ -36,6 +36,7 @@ impl ApiCommands for Command {
 
 impl RoleApi for LoopApi {
     type File = MasterFile;
+    type Command = Command;
 
     const ROLE: Role = Role::Master;
 

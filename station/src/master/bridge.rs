@@ -10,45 +10,34 @@
 
 use super::Master;
 use crate::bridge::endpoint::BridgeCounters;
-use crate::bridge::ends::{BridgeEnd, HAPTIC_DEVICE};
-use crate::bridge::section::{NoForceKey, UdpDefaults};
+use crate::bridge::section::UdpDeviceSection;
 use crate::bridge::station::StationLink;
 use teleop_master_core::core::DeviceSample;
 use teleop_wire::bridge::{Force, Payload};
 
-/// `[devices.udp]`: the bridge to an external haptic device.
-pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Master>;
-
-impl UdpDefaults for Master {
-    const END: BridgeEnd = HAPTIC_DEVICE;
-    type Force = NoForceKey;
-}
-
-/// The external haptic device.
+/// The external haptic device (its newest stylus packet held by the link).
 #[derive(Debug)]
 pub struct UdpStylus {
     link: StationLink,
-    last: Option<DeviceSample>,
 }
 
 impl UdpStylus {
     /// Binds the bridge at station time `now_us`.
-    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
-        let link = section.open_link(now_us)?;
-        Ok(UdpStylus { link, last: None })
+    pub fn open(section: &UdpDeviceSection<Master>, now_us: u64) -> anyhow::Result<Self> {
+        Ok(UdpStylus {
+            link: section.open_link(now_us)?,
+        })
     }
 
     /// The stylus for this tick: the newest valid packet, the last one within the timeout,
     /// or a non-finite sample (the core's "no device") once silent.
     pub fn read(&mut self, now_us: u64) -> DeviceSample {
-        if let Some(Payload::Stylus(s)) = self.link.poll(now_us) {
-            self.last = Some(DeviceSample {
+        self.link.poll(now_us);
+        match self.link.held() {
+            Some(Payload::Stylus(s)) => DeviceSample {
                 x_mm: s.x_mm,
                 xdot_mm_s: s.v_mm_s,
-            });
-        }
-        match self.last {
-            Some(s) if !self.link.is_silent() => s,
+            },
             _ => DeviceSample {
                 x_mm: f64::NAN,
                 xdot_mm_s: f64::NAN,
@@ -64,7 +53,10 @@ impl UdpStylus {
 
     /// The last valid stylus position, mm (NaN before the first).
     pub fn x_mm(&self) -> f64 {
-        self.last.map_or(f64::NAN, |s| s.x_mm)
+        match self.link.newest() {
+            Some(Payload::Stylus(s)) => s.x_mm,
+            _ => f64::NAN,
+        }
     }
 
     /// The bridge's counters.

@@ -5,6 +5,8 @@
 //! key (unit, default, meaning) and parses back to [`MasterFile::default`] (a test checks
 //! both).
 
+use crate::bridge::ends::{BridgeEnd, HAPTIC_DEVICE};
+use crate::bridge::section::{NoForceKey, UdpDefaults, UdpDeviceSection};
 use crate::config_file::{station_file, RoleSections};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -61,7 +63,7 @@ pub struct DevicesSection {
     /// `[devices.omni]`: the simulated Phantom Omni.
     pub omni: DeviceConfig,
     /// `[devices.udp]`: the bridge to an external haptic device.
-    pub udp: super::bridge::UdpDeviceSection,
+    pub udp: UdpDeviceSection<super::Master>,
 }
 
 /// `[operator]`.
@@ -136,6 +138,12 @@ impl MasterFile {
             .next()
             .with_context(|| format!("[network] connect = {c:?}: the name has no address"))
     }
+}
+
+/// `[devices.udp]`'s defaults: the haptic device at the other end of the bridge.
+impl UdpDefaults for super::Master {
+    const END: BridgeEnd = HAPTIC_DEVICE;
+    type Force = NoForceKey;
 }
 
 #[cfg(test)]

@@ -18,7 +18,7 @@ use std::net::SocketAddr;
 use teleop_master_core::core::{DeviceSample, MasterCore, MasterForce, MasterStatus};
 use teleop_master_core::MasterConfig;
 use teleop_record::MasterSample;
-use teleop_record::{Entry, SafetyKind};
+use teleop_record::{Entry, Motion, SafetyKind};
 use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
 use tracing::{info, warn};
 
@@ -36,8 +36,6 @@ pub struct MasterLoop {
 
 impl RoleLoop<Master> for MasterLoop {
     type Core = MasterCore;
-    type Command = super::console::Command;
-    type Sample = teleop_record::MasterSample;
     type Api = super::api::LoopApi;
 
     fn new(start: LoopStart<'_, Master>) -> anyhow::Result<Self> {
@@ -214,9 +212,11 @@ impl Recorded {
         heard_stream: bool,
     ) {
         tap.put(Entry::Sample(MasterSample {
-            t_us: now,
-            x_mm: l.sample.x_mm,
-            xdot_mm_s: l.sample.xdot_mm_s,
+            motion: Motion {
+                t_us: now,
+                x_mm: l.sample.x_mm,
+                xdot_mm_s: l.sample.xdot_mm_s,
+            },
             predicted_n: l.force.map_or(f64::NAN, |f| f.predicted_n),
             rendered_n: l.felt_n,
             mode: s.active_mode.to_string(),

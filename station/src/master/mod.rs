@@ -29,9 +29,7 @@ use std::future::Future;
 use std::sync::Arc;
 use teleop_link::TlsIdentity;
 
-/// The master station: the surgeon's side.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Master;
+pub use crate::role::Master;
 
 impl Role for Master {
     const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Master, "haptic loop");

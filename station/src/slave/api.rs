@@ -54,6 +54,7 @@ fn add_limits(a: LimitHits, b: LimitHits) -> LimitHits {
 
 impl RoleApi for LoopApi {
     type File = SlaveFile;
+    type Command = Command;
 
     const ROLE: Role = Role::Slave;
 

@@ -11,19 +11,10 @@
 
 use super::Slave;
 use crate::bridge::endpoint::BridgeCounters;
-use crate::bridge::ends::{BridgeEnd, ROBOT_CONTROLLER};
-use crate::bridge::section::{ForceMax, UdpDefaults};
+use crate::bridge::section::UdpDeviceSection;
 use crate::bridge::station::StationLink;
 use teleop_slave_core::core::SlaveSample;
 use teleop_wire::bridge::{Command, Payload};
-
-/// `[devices.udp]`: the bridge to an external robot controller.
-pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
-
-impl UdpDefaults for Slave {
-    const END: BridgeEnd = ROBOT_CONTROLLER;
-    type Force = ForceMax;
-}
 
 /// The external robot controller.
 #[derive(Debug)]
@@ -34,7 +25,7 @@ pub struct UdpRobot {
 
 impl UdpRobot {
     /// Binds the bridge at station time `now_us`.
-    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
+    pub fn open(section: &UdpDeviceSection<Slave>, now_us: u64) -> anyhow::Result<Self> {
         let link = section.open_link(now_us)?;
         Ok(UdpRobot {
             link,

@@ -5,6 +5,8 @@
 //! key (unit, default, meaning) and parses back to [`SlaveFile::default`] (a test checks
 //! both).
 
+use crate::bridge::ends::{BridgeEnd, ROBOT_CONTROLLER};
+use crate::bridge::section::{ForceMax, UdpDefaults, UdpDeviceSection};
 use crate::config_file::{station_file, RoleSections};
 use anyhow::{bail, Context};
 use serde::{Deserialize, Serialize};
@@ -64,7 +66,7 @@ pub struct DevicesSection {
     /// `[devices.sensor]`.
     pub sensor: SensorConfig,
     /// `[devices.udp]`: the bridge to an external robot controller.
-    pub udp: super::bridge::UdpDeviceSection,
+    pub udp: UdpDeviceSection<super::Slave>,
 }
 
 impl Default for DevicesSection {
@@ -180,6 +182,12 @@ impl RoleSections for SlaveFile {
         self.environment.load()?;
         Ok(())
     }
+}
+
+/// `[devices.udp]`'s defaults: the robot controller at the other end of the bridge.
+impl UdpDefaults for super::Slave {
+    const END: BridgeEnd = ROBOT_CONTROLLER;
+    type Force = ForceMax;
 }
 
 #[cfg(test)]

@@ -17,7 +17,7 @@ use crate::tap::Tap;
 use crate::{PeriodSummary, SessionEnd, Tick};
 use std::net::SocketAddr;
 use teleop_record::SlaveSample as SampleRecord;
-use teleop_record::{Entry, SafetyKind};
+use teleop_record::{Entry, Motion, SafetyKind};
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
 use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
@@ -25,24 +25,20 @@ use tracing::{info, warn};
 
 /// The slave's core, world and bookkeeping.
 pub struct SlaveLoop {
+    watch: Watch,
+    recorded: Recorded,
     core: SlaveCore,
     world: Devices,
     /// The last sample the core was given.
     last: SlaveSample,
-    watch: Watch,
-    recorded: Recorded,
 }
 
 impl RoleLoop<Slave> for SlaveLoop {
     type Core = SlaveCore;
-    type Command = super::api::Command;
-    type Sample = teleop_record::SlaveSample;
     type Api = super::api::LoopApi;
 
     fn new(start: LoopStart<'_, Slave>) -> anyhow::Result<Self> {
-        let LoopStart {
-            settings, start_us, ..
-        } = start;
+        let (settings, start_us) = (start.settings, start.start_us);
         let cfg = settings.station;
         let (env_name, env) = settings.environment.load()?;
         let world = Devices::new(&settings.devices, env, start_us)?;
@@ -187,9 +183,11 @@ impl Recorded {
         s: &SlaveStatus,
     ) {
         tap.put(Entry::Sample(SampleRecord {
-            t_us: now,
-            x_mm: sample.x_mm - surface_mm,
-            xdot_mm_s: sample.xdot_mm_s,
+            motion: Motion {
+                t_us: now,
+                x_mm: sample.x_mm - surface_mm,
+                xdot_mm_s: sample.xdot_mm_s,
+            },
             force_n: sample.force_n,
             target_mm: s.x_target_mm - surface_mm,
             surface_mm,

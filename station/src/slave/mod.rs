@@ -27,9 +27,7 @@ use std::io::Write;
 use std::sync::Arc;
 use teleop_link::{Link, Listener, TlsIdentity};
 
-/// The slave station: the robot's side.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Slave;
+pub use crate::role::Slave;
 
 impl Role for Slave {
     const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Slave, "control loop");
