@@ -2,25 +2,24 @@
 //! ([`MasterSample::TOPIC`], `/master/sample`).
 
 use crate::entry::{f64_or_nan, sample, Motion};
-use crate::topics::{topic_spec, TopicSpec};
+use crate::topics::{sample_topic, TopicSpec};
 use serde::{Deserialize, Serialize};
 
 /// The master's sample topic.
-pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/master/sample",
+pub const SAMPLE_TOPIC: TopicSpec = sample_topic!("/master/sample",
     title: "teleop.MasterSample",
     description: "One 1 kHz haptic loop tick of the master station.",
-    comment: "null stands for NaN",
+    clock: "master",
+    x_mm: "Stylus position along the tool axis, mm (raw: the master does not know the true surface)",
+    xdot_mm_s: "Stylus velocity, mm/s",
     properties: [
-        r#""t_us": {"type": "integer", "description": "The tick's deadline, µs on the master's clock"}"#,
-        r#""x_mm": {"type": ["number", "null"], "description": "Stylus position along the tool axis, mm (raw: the master does not know the true surface)"}"#,
-        r#""xdot_mm_s": {"type": ["number", "null"], "description": "Stylus velocity, mm/s"}"#,
         r#""predicted_n": {"type": ["number", "null"], "description": "Predicted master force before fade and saturation, N"}"#,
         r#""rendered_n": {"type": ["number", "null"], "description": "Force the device exerts on the hand (saturated), N"}"#,
         r#""mode": {"type": "string", "description": "The mode being rendered"}"#,
         r#""blend_hc": {"type": ["number", "null"], "description": "auto: the blend weight of HC (1 = pure HC)"}"#,
         r#""fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}"#,
     ],
-    required: ["t_us", "x_mm", "xdot_mm_s", "predicted_n", "rendered_n", "mode", "blend_hc", "fade"],
+    required: ["predicted_n", "rendered_n", "mode", "blend_hc", "fade"],
 );
 
 /// One haptic loop tick.

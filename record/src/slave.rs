@@ -3,18 +3,17 @@
 //! simulated environment.
 
 use crate::entry::{f64_or_nan, sample, Motion};
-use crate::topics::{topic_spec, TopicSpec};
+use crate::topics::{sample_topic, TopicSpec};
 use serde::{Deserialize, Serialize};
 
 /// The slave's sample topic.
-pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/slave/sample",
+pub const SAMPLE_TOPIC: TopicSpec = sample_topic!("/slave/sample",
     title: "teleop.SlaveSample",
     description: "One 200 Hz control tick of the slave station.",
-    comment: "null stands for NaN",
+    clock: "slave",
+    x_mm: "Tool penetration: position minus the simulated environment's true surface, mm",
+    xdot_mm_s: "Tool velocity, mm/s",
     properties: [
-        r#""t_us": {"type": "integer", "description": "The tick's deadline, µs on the slave's clock"}"#,
-        r#""x_mm": {"type": ["number", "null"], "description": "Tool penetration: position minus the simulated environment's true surface, mm"}"#,
-        r#""xdot_mm_s": {"type": ["number", "null"], "description": "Tool velocity, mm/s"}"#,
         r#""force_n": {"type": ["number", "null"], "description": "Measured force, N"}"#,
         r#""target_mm": {"type": ["number", "null"], "description": "The robot's position target relative to the true surface, mm"}"#,
         r#""surface_mm": {"type": ["number", "null"], "description": "The true surface, mm (tool-axis coordinate)"}"#,
@@ -26,7 +25,7 @@ pub const SAMPLE_TOPIC: TopicSpec = topic_spec!("/slave/sample",
         r#""e_est_n": {"type": ["number", "null"], "description": "Estimation error of the last estimator sample, N"}"#,
         r#""confidence": {"type": ["number", "null"], "description": "Model confidence in [0, 1]"}"#,
     ],
-    required: ["t_us", "x_mm", "xdot_mm_s", "force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence"],
+    required: ["force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence"],
 );
 
 /// One control tick.

@@ -67,6 +67,36 @@ macro_rules! topic_spec {
 }
 pub(crate) use topic_spec;
 
+/// A station's sample topic: the [`Motion`](crate::Motion) every sample opens with (`t_us`
+/// on the `clock` station's clock, `x_mm` and `xdot_mm_s` as the role means them), then the
+/// role's own properties; floats may be `null` (NaN).
+macro_rules! sample_topic {
+    (
+        $topic:literal,
+        title: $title:literal,
+        description: $description:literal,
+        clock: $clock:literal,
+        x_mm: $x:literal,
+        xdot_mm_s: $xdot:literal,
+        properties: [$($property:expr),* $(,)?],
+        required: [$($required:literal),* $(,)?] $(,)?
+    ) => {
+        $crate::topics::topic_spec!($topic,
+            title: $title,
+            description: $description,
+            comment: "null stands for NaN",
+            properties: [
+                concat!(r#""t_us": {"type": "integer", "description": "The tick's deadline, µs on the "#, $clock, r#"'s clock"}"#),
+                concat!(r#""x_mm": {"type": ["number", "null"], "description": ""#, $x, r#""}"#),
+                concat!(r#""xdot_mm_s": {"type": ["number", "null"], "description": ""#, $xdot, r#""}"#),
+                $($property),*
+            ],
+            required: ["t_us", "x_mm", "xdot_mm_s", $($required),*],
+        )
+    };
+}
+pub(crate) use sample_topic;
+
 /// `t_us` as the shared topics' schemas describe it.
 macro_rules! t_us {
     () => {

@@ -6,7 +6,7 @@
 use crate::config_file::StationFile;
 use crate::{Exchange, Ring, Tick};
 use std::sync::Arc;
-use teleop_api::publish::{Feed, Publisher};
+use teleop_api::publish::{add_wire, Feed, Publisher};
 use teleop_api::station::StationControl;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status,
@@ -76,6 +76,12 @@ pub struct ApiFeed {
     pub session: u64,
     /// Which station publishes.
     role: Role,
+    /// The current session's id, once known (`None` before).
+    pub session_id: Option<u64>,
+    /// The wire counters of the sessions before this one (each session's wire starts at 0).
+    wire_before: WireCounters,
+    /// The current session's wire counters, as of the last tick.
+    wire_now: WireCounters,
 }
 
 /// What a role's status says in its own way; [`ApiFeed::status`] adds what every status
@@ -171,15 +177,33 @@ impl ApiFeed {
                 publisher,
                 session: 0,
                 role,
+                session_id: None,
+                wire_before: WireCounters::default(),
+                wire_now: WireCounters::default(),
             },
             feed,
         )
     }
 
     /// Session `session` begins.
-    pub fn new_session(&mut self, session: u64) {
+    /// Session `session` begins, of id `id` when the role knows it (the slave learns it
+    /// from the master's Hello later): the last session's wire counters join the total.
+    pub fn new_session(&mut self, session: u64, id: Option<u64>) {
         self.session = session;
+        self.session_id = id;
+        self.wire_before = add_wire(self.wire_before, self.wire_now);
+        self.wire_now = WireCounters::default();
         self.publisher.new_session();
+    }
+
+    /// The current session's wire counters (the core's), this tick.
+    pub fn count_wire(&mut self, wire: WireCounters) {
+        self.wire_now = wire;
+    }
+
+    /// The wire counters of every session so far.
+    pub fn wire_total(&self) -> WireCounters {
+        add_wire(self.wire_before, self.wire_now)
     }
 
     /// Every loop tick, first: the loop's timing. Whether a status is due this tick.
@@ -189,8 +213,9 @@ impl ApiFeed {
         self.publisher.due(tick.due_us)
     }
 
-    /// Publishes the status at `now_us` of session `session_id` (`None` before one is known).
-    pub fn publish(&mut self, now_us: u64, session_id: Option<u64>, status: RoleStatus) {
+    /// Publishes the status at `now_us` of the current session.
+    pub fn publish(&mut self, now_us: u64, status: RoleStatus) {
+        let session_id = self.session_id;
         let uptime_s = now_us as f64 * 1e-6;
         let status = Status {
             role: self.role,

@@ -70,6 +70,14 @@ impl RoleSpec {
         }
     }
 
+    /// Which station the HTTP API's status is of.
+    pub const fn api_role(&self) -> teleop_api::status::Role {
+        match self.wire {
+            teleop_wire::Role::Master => teleop_api::status::Role::Master,
+            teleop_wire::Role::Slave => teleop_api::status::Role::Slave,
+        }
+    }
+
     /// The loop thread's name (`haptic-loop`, `control-loop`).
     pub fn loop_thread(&self) -> String {
         self.loop_name.replace(' ', "-")
@@ -250,8 +258,6 @@ pub trait RoleApi: Sized {
     type File;
     /// A command for the loop (from the HTTP API, and the master's console).
     type Command: ApiCommands;
-    /// Which station the status is of.
-    const ROLE: teleop_api::status::Role;
     /// The loop's API side of this configuration around its `feed`.
     fn new(feed: ApiFeed, settings: &Self::File) -> Self;
     /// Session `session` (id `id`) begins, with a fresh core.

@@ -64,7 +64,7 @@ pub fn run<R: Role>(cli: &Cli<FlagsOf<R>>) -> anyhow::Result<()> {
         commands: Arc::clone(&commands),
     });
     let (loop_api, http_server) = teleop_api::launch::plan(settings.http(), api_control, || {
-        let (feed, server_feed) = ApiFeed::new(<ApiOf<R> as crate::role::RoleApi>::ROLE, &settings);
+        let (feed, server_feed) = ApiFeed::new(R::SPEC.api_role(), &settings);
         (
             <ApiOf<R> as crate::role::RoleApi>::new(feed, &settings),
             server_feed,

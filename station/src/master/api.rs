@@ -12,13 +12,10 @@ use super::console::Command;
 use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::publish::add_wire;
-use teleop_api::status::{
-    finite, LinkStatus, ModeState, Role, SafetyStatus, Sample, WatchdogState,
-};
+use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
 use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
-use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
+use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId};
 
 impl ApiCommands for Command {
     const SAFETY_DETAILS: [&'static str; 2] = [
@@ -38,14 +35,9 @@ impl RoleApi for LoopApi {
     type File = MasterFile;
     type Command = Command;
 
-    const ROLE: Role = Role::Master;
-
     fn new(feed: ApiFeed, settings: &MasterFile) -> LoopApi {
         LoopApi {
             feed,
-            session_id: None,
-            base: WireCounters::default(),
-            last: WireCounters::default(),
             stale: false,
             watchdog_trips: 0,
             limits_hit: 0,
@@ -58,12 +50,9 @@ impl RoleApi for LoopApi {
     }
 
     fn new_session(&mut self, session: u64, id: SessionId) {
-        self.base = add_wire(self.base, self.last);
-        self.last = WireCounters::default();
-        self.session_id = Some(id);
         self.slave_force_n = None;
         self.offset_us = None;
-        self.feed.new_session(session);
+        self.feed.new_session(session, Some(id.0));
     }
 
     /// An envelope received from the slave on the current session.
@@ -82,10 +71,6 @@ impl RoleApi for LoopApi {
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
     feed: ApiFeed,
-    session_id: Option<SessionId>,
-    /// Counters of the sessions before this one (each session has a fresh core).
-    base: WireCounters,
-    last: WireCounters,
     stale: bool,
     watchdog_trips: u64,
     limits_hit: u64,
@@ -113,7 +98,7 @@ impl LoopApi {
     ) {
         let now = tick.due_us;
         let due = self.feed.tick(tick);
-        self.last = s.counters.wire;
+        self.feed.count_wire(s.counters.wire);
         self.offset_us = s.clock_offset_us;
         if requested_n.is_some_and(|r| (r - felt_n).abs() > 1e-9) {
             self.limits_hit += 1;
@@ -133,8 +118,7 @@ impl LoopApi {
             return;
         }
         let status = self.status(now, s, core, link_up, stylus_mm, felt_n, exchange);
-        let session_id = self.session_id.map(|id| id.0);
-        self.feed.publish(now, session_id, status);
+        self.feed.publish(now, status);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -148,7 +132,7 @@ impl LoopApi {
         felt_n: f64,
         exchange: &Exchange,
     ) -> RoleStatus {
-        let wire = add_wire(self.base, self.last);
+        let wire = self.feed.wire_total();
         let params = core.params();
         let model = params.map(|p| match p.params {
             ContactParams::Kv { .. } => "kv".to_owned(),

@@ -34,6 +34,111 @@ pub struct MasterLoop {
     recorded: Recorded,
 }
 
+/// The tick's stylus reading and force.
+#[derive(Debug, Clone, Copy)]
+struct Rendered {
+    sample: DeviceSample,
+    /// The core's force this tick, if any.
+    force: Option<MasterForce>,
+    /// What the device exerts (the last force rendered), N.
+    felt_n: f64,
+}
+
+/// What the master last recorded beyond the e-stop ([`Tap`] keeps that), to record changes
+/// once.
+#[derive(Debug, Default)]
+struct Recorded {
+    mode: Option<(Mode, Mode)>,
+    stale: bool,
+    clock: Option<(i64, u64)>,
+}
+
+impl Recorded {
+    /// The tick's sample and whatever changed: the mode, the e-stop, the link's freshness,
+    /// and the clock sample when the control stream (heartbeats) spoke this tick.
+    fn tick(
+        &mut self,
+        now: u64,
+        tap: &mut Tap<MasterSample>,
+        l: &Rendered,
+        stale_after_ms: f64,
+        s: &MasterStatus,
+        heard_stream: bool,
+    ) {
+        tap.put(Entry::Sample(MasterSample {
+            motion: Motion {
+                t_us: now,
+                x_mm: l.sample.x_mm,
+                xdot_mm_s: l.sample.xdot_mm_s,
+            },
+            predicted_n: l.force.map_or(f64::NAN, |f| f.predicted_n),
+            rendered_n: l.felt_n,
+            mode: s.active_mode.to_string(),
+            blend_hc: s.blend_hc,
+            fade: s.fade,
+        }));
+        if self.mode != Some((s.active_mode, s.requested_mode)) {
+            self.mode = Some((s.active_mode, s.requested_mode));
+            let requested = (s.requested_mode != s.active_mode).then_some(s.requested_mode);
+            tap.mode(now, s.active_mode, requested);
+        }
+        tap.estop(now, s.estop);
+        let stale = s.connected && s.link_age_ms.is_none_or(|a| a > stale_after_ms);
+        if stale != self.stale {
+            self.stale = stale;
+            let detail = format!(
+                "link age {:.1} ms, fade {:.3}",
+                s.link_age_ms.unwrap_or(f64::NAN),
+                s.fade
+            );
+            let state = if stale { "fading" } else { "fresh" };
+            tap.safety(now, SafetyKind::Link, state, detail);
+        }
+        if let (Some(offset), Some(rtt)) = (s.clock_offset_us, s.rtt_us) {
+            if heard_stream || self.clock != Some((offset, rtt)) {
+                self.clock = Some((offset, rtt));
+                tap.put(Entry::Clock {
+                    t_us: now,
+                    clock_offset_us: offset,
+                    rtt_us: rtt,
+                });
+            }
+        }
+    }
+}
+
+/// Remembers what was last logged, to log changes once.
+#[derive(Debug, Default)]
+struct Watch {
+    seen: crate::watch::Watch,
+    stale: bool,
+}
+
+impl Watch {
+    fn log_changes(&mut self, s: &MasterStatus, core: &MasterCore) {
+        self.seen.hello(s.connected, "the slave");
+        self.seen.mode(s.active_mode, "rendering mode changed");
+        let stale = s.connected
+            && s.link_age_ms
+                .is_none_or(|a| a > core.config().stale_after_ms);
+        if stale != self.stale {
+            if stale {
+                warn!(
+                    link_age_ms = s.link_age_ms.unwrap_or(f64::NAN),
+                    "no word from the slave: fading the force out"
+                );
+            } else {
+                info!("the slave is heard again: force fades back in");
+            }
+            self.stale = stale;
+        }
+        self.seen.estop(s.estop, "E-STOP latched");
+        let invalid = s.counters.wire.invalid;
+        self.seen
+            .invalid(invalid, core.last_decode_error(), "the slave");
+    }
+}
+
 impl RoleLoop<Master> for MasterLoop {
     type Core = MasterCore;
     type Api = super::api::LoopApi;
@@ -177,110 +282,5 @@ impl RoleLoop<Master> for MasterLoop {
 
     fn stopped(&self, overruns: u64) {
         info!(overruns, "haptic loop stopped");
-    }
-}
-
-/// The tick's stylus reading and force.
-#[derive(Debug, Clone, Copy)]
-struct Rendered {
-    sample: DeviceSample,
-    /// The core's force this tick, if any.
-    force: Option<MasterForce>,
-    /// What the device exerts (the last force rendered), N.
-    felt_n: f64,
-}
-
-/// What the master last recorded beyond the e-stop ([`Tap`] keeps that), to record changes
-/// once.
-#[derive(Debug, Default)]
-struct Recorded {
-    mode: Option<(Mode, Mode)>,
-    stale: bool,
-    clock: Option<(i64, u64)>,
-}
-
-impl Recorded {
-    /// The tick's sample and whatever changed: the mode, the e-stop, the link's freshness,
-    /// and the clock sample when the control stream (heartbeats) spoke this tick.
-    fn tick(
-        &mut self,
-        now: u64,
-        tap: &mut Tap<MasterSample>,
-        l: &Rendered,
-        stale_after_ms: f64,
-        s: &MasterStatus,
-        heard_stream: bool,
-    ) {
-        tap.put(Entry::Sample(MasterSample {
-            motion: Motion {
-                t_us: now,
-                x_mm: l.sample.x_mm,
-                xdot_mm_s: l.sample.xdot_mm_s,
-            },
-            predicted_n: l.force.map_or(f64::NAN, |f| f.predicted_n),
-            rendered_n: l.felt_n,
-            mode: s.active_mode.to_string(),
-            blend_hc: s.blend_hc,
-            fade: s.fade,
-        }));
-        if self.mode != Some((s.active_mode, s.requested_mode)) {
-            self.mode = Some((s.active_mode, s.requested_mode));
-            let requested = (s.requested_mode != s.active_mode).then_some(s.requested_mode);
-            tap.mode(now, s.active_mode, requested);
-        }
-        tap.estop(now, s.estop);
-        let stale = s.connected && s.link_age_ms.is_none_or(|a| a > stale_after_ms);
-        if stale != self.stale {
-            self.stale = stale;
-            let detail = format!(
-                "link age {:.1} ms, fade {:.3}",
-                s.link_age_ms.unwrap_or(f64::NAN),
-                s.fade
-            );
-            let state = if stale { "fading" } else { "fresh" };
-            tap.safety(now, SafetyKind::Link, state, detail);
-        }
-        if let (Some(offset), Some(rtt)) = (s.clock_offset_us, s.rtt_us) {
-            if heard_stream || self.clock != Some((offset, rtt)) {
-                self.clock = Some((offset, rtt));
-                tap.put(Entry::Clock {
-                    t_us: now,
-                    clock_offset_us: offset,
-                    rtt_us: rtt,
-                });
-            }
-        }
-    }
-}
-
-/// Remembers what was last logged, to log changes once.
-#[derive(Debug, Default)]
-struct Watch {
-    seen: crate::watch::Watch,
-    stale: bool,
-}
-
-impl Watch {
-    fn log_changes(&mut self, s: &MasterStatus, core: &MasterCore) {
-        self.seen.hello(s.connected, "the slave");
-        self.seen.mode(s.active_mode, "rendering mode changed");
-        let stale = s.connected
-            && s.link_age_ms
-                .is_none_or(|a| a > core.config().stale_after_ms);
-        if stale != self.stale {
-            if stale {
-                warn!(
-                    link_age_ms = s.link_age_ms.unwrap_or(f64::NAN),
-                    "no word from the slave: fading the force out"
-                );
-            } else {
-                info!("the slave is heard again: force fades back in");
-            }
-            self.stale = stale;
-        }
-        self.seen.estop(s.estop, "E-STOP latched");
-        let invalid = s.counters.wire.invalid;
-        self.seen
-            .invalid(invalid, core.last_decode_error(), "the slave");
     }
 }

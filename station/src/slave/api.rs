@@ -16,15 +16,12 @@ use super::config_file::SlaveFile;
 use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus, SafetyCommand};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::publish::add_wire;
-use teleop_api::status::{
-    finite, LinkStatus, ModeState, Role, SafetyStatus, Sample, WatchdogState,
-};
+use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
 use teleop_api::ApiError;
 use teleop_control::model::Model;
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
-use teleop_slave_core::safety::{LimitHits, Watchdog};
-use teleop_wire::{EStopReason, Message, Mode, SessionId, WireCounters};
+use teleop_slave_core::safety::Watchdog;
+use teleop_wire::{EStopReason, Message, Mode, SessionId};
 
 /// A command for the slave's control loop: only the e-stop's (the mode is the master's).
 pub type Command = SafetyCommand;
@@ -43,41 +40,21 @@ impl ApiCommands for Command {
     }
 }
 
-fn add_limits(a: LimitHits, b: LimitHits) -> LimitHits {
-    LimitHits {
-        force: a.force + b.force,
-        workspace: a.workspace + b.workspace,
-        speed: a.speed + b.speed,
-        watchdog_trips: a.watchdog_trips + b.watchdog_trips,
-    }
-}
-
 impl RoleApi for LoopApi {
     type File = SlaveFile;
     type Command = Command;
 
-    const ROLE: Role = Role::Slave;
-
     fn new(feed: ApiFeed, _settings: &SlaveFile) -> LoopApi {
         LoopApi {
-            feed,
-            session_id: None,
-            base: Default::default(),
-            last: Default::default(),
             last_rx_us: None,
+            feed,
         }
     }
 
     /// The session id is learnt from the master's Hello (see [`RoleApi::received`]).
     fn new_session(&mut self, session: u64, _id: SessionId) {
-        self.base = (
-            add_wire(self.base.0, self.last.0),
-            add_limits(self.base.1, self.last.1),
-        );
-        self.last = Default::default();
-        self.session_id = None;
         self.last_rx_us = None;
-        self.feed.new_session(session);
+        self.feed.new_session(session, None);
     }
 
     /// An envelope received from the master on the current session; `stream` when it came
@@ -88,7 +65,7 @@ impl RoleApi for LoopApi {
         if stream {
             if let Ok(env) = teleop_wire::decode(bytes) {
                 if let Message::Hello(h) = env.body {
-                    self.session_id = Some(h.session_id.0);
+                    self.feed.session_id = Some(h.session_id.0);
                 }
             }
         }
@@ -98,10 +75,6 @@ impl RoleApi for LoopApi {
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
     feed: ApiFeed,
-    session_id: Option<u64>,
-    /// Counters of the sessions before this one (each session has a fresh core).
-    base: (WireCounters, LimitHits),
-    last: (WireCounters, LimitHits),
     last_rx_us: Option<u64>,
 }
 
@@ -118,12 +91,12 @@ impl LoopApi {
     ) {
         let now = tick.due_us;
         let due = self.feed.tick(tick);
-        self.last = (s.counters.wire, s.limits);
+        self.feed.count_wire(s.counters.wire);
         if !due {
             return;
         }
         let status = self.status(now, s, core, link_up, sample, exchange);
-        self.feed.publish(now, self.session_id, status);
+        self.feed.publish(now, status);
     }
 
     fn status(
@@ -135,8 +108,9 @@ impl LoopApi {
         sample: &SlaveSample,
         exchange: &Exchange,
     ) -> RoleStatus {
-        let wire = add_wire(self.base.0, self.last.0);
-        let limits = add_limits(self.base.1, self.last.1);
+        let wire = self.feed.wire_total();
+        // The core counts the limits for the station's life (one core across sessions).
+        let limits = s.limits;
         let model = match core.params().model {
             Model::Kv => "kv",
             Model::Hc => "hc",
