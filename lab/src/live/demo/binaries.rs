@@ -59,7 +59,10 @@ impl Binaries {
         // Inside a workspace's target folder, always let cargo bring the siblings up to date
         // (a no-op when they are): a stale station binary beside a fresh teleop-lab would run
         // yesterday's code. Elsewhere (an installed teleop-lab), use what is there.
-        let Some(build) = BuildPlan::for_profile_dir(&dir) else {
+        // `cargo run` tells the program where its package is (CARGO_MANIFEST_DIR): the way to
+        // the workspace when the target folder lies outside it (CARGO_TARGET_DIR).
+        let manifest_dir = std::env::var_os("CARGO_MANIFEST_DIR").map(PathBuf::from);
+        let Some(build) = BuildPlan::for_profile_dir(&dir, manifest_dir.as_deref()) else {
             if missing.is_empty() {
                 return Ok(Binaries::in_dir(&dir));
             }
@@ -150,20 +153,26 @@ pub struct BuildPlan {
 }
 
 impl BuildPlan {
-    /// The plan when `dir` is `<target>/<profile>` of a cargo workspace: `<target>`'s
-    /// parent, or a folder above it, holds a Cargo.toml with a `[workspace]` table that
-    /// lists the three packages.
-    pub fn for_profile_dir(dir: &Path) -> Option<BuildPlan> {
+    /// The plan when `dir` is `<target>/<profile>` of a cargo target folder and the teleop
+    /// workspace (a Cargo.toml with a `[workspace]` table that lists the three packages) is
+    /// found the way cargo knows it: above `manifest_dir` (the running package's folder,
+    /// which `cargo run` passes as CARGO_MANIFEST_DIR) — wherever the target folder is, as
+    /// with CARGO_TARGET_DIR — or else above `<target>` itself.
+    pub fn for_profile_dir(dir: &Path, manifest_dir: Option<&Path>) -> Option<BuildPlan> {
         let profile = dir.file_name()?.to_str()?.to_owned();
         let target_dir = dir.parent()?.to_path_buf();
         if !target_dir.join("CACHEDIR.TAG").is_file() && target_dir.file_name()? != "target" {
             return None;
         }
-        let workspace = target_dir
-            .ancestors()
-            .skip(1)
-            .find(|d| is_teleop_workspace(&d.join("Cargo.toml")))?
-            .to_path_buf();
+        let workspace_above = |start: &Path| {
+            start
+                .ancestors()
+                .find(|d| is_teleop_workspace(&d.join("Cargo.toml")))
+                .map(Path::to_path_buf)
+        };
+        let workspace = manifest_dir
+            .and_then(workspace_above)
+            .or_else(|| target_dir.parent().and_then(workspace_above))?;
         let cargo = std::env::var_os("CARGO").map_or_else(|| PathBuf::from("cargo"), PathBuf::from);
         Some(BuildPlan {
             cargo,
@@ -237,7 +246,7 @@ mod tests {
         .unwrap();
         let release = root.path().join("target/release");
         std::fs::create_dir_all(&release).unwrap();
-        let plan = BuildPlan::for_profile_dir(&release).unwrap();
+        let plan = BuildPlan::for_profile_dir(&release, None).unwrap();
         assert_eq!(plan.workspace, root.path());
         assert_eq!(
             plan.args().join(" "),
@@ -245,13 +254,47 @@ mod tests {
         );
         let debug = root.path().join("target/debug");
         assert_eq!(
-            BuildPlan::for_profile_dir(&debug).unwrap().args()[1..3],
+            BuildPlan::for_profile_dir(&debug, None).unwrap().args()[1..3],
             ["-p", "slave-station"]
         );
         // An installed teleop-lab (e.g. ~/.cargo/bin) is no build folder.
         let bin = root.path().join("bin");
         std::fs::create_dir_all(&bin).unwrap();
-        assert_eq!(BuildPlan::for_profile_dir(&bin), None);
+        assert_eq!(BuildPlan::for_profile_dir(&bin, None), None);
+    }
+
+    #[test]
+    fn a_target_folder_outside_the_workspace_is_found_through_the_manifest_dir() {
+        // CARGO_TARGET_DIR elsewhere: nothing above the target folder is the workspace, but
+        // `cargo run` passes the package's folder, and the workspace is above that.
+        let root = tempfile::tempdir().unwrap();
+        std::fs::write(
+            root.path().join("Cargo.toml"),
+            "[workspace]\nmembers = [\"netem\", \"master-station\", \"slave-station\", \"lab\"]\n",
+        )
+        .unwrap();
+        let lab = root.path().join("lab");
+        std::fs::create_dir_all(&lab).unwrap();
+        let elsewhere = tempfile::tempdir().unwrap();
+        let target = elsewhere.path().join("shared-target");
+        let release = target.join("release");
+        std::fs::create_dir_all(&release).unwrap();
+        std::fs::write(
+            target.join("CACHEDIR.TAG"),
+            "Signature: 8a477f597d28d172789f06886806bc55",
+        )
+        .unwrap();
+        assert_eq!(BuildPlan::for_profile_dir(&release, None), None);
+        let plan = BuildPlan::for_profile_dir(&release, Some(&lab)).unwrap();
+        assert_eq!(plan.workspace, root.path());
+        assert_eq!(plan.target_dir, target);
+        let cmd = plan.command();
+        let args: Vec<_> = cmd
+            .get_args()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect();
+        assert!(args.ends_with(&["--target-dir".into(), target.display().to_string()]));
+        assert_eq!(cmd.get_current_dir(), Some(root.path()));
     }
 
     #[test]
