@@ -30,17 +30,32 @@ pub const SILENCE_US: u64 = 50_000;
 /// The largest change of a haptic device's rendered force, N per ms of its own time.
 pub const DEVICE_RAMP_N_PER_MS: f64 = 0.5;
 
-/// Whether a packet last heard at `heard_us` (None: never) is older than [`SILENCE_US`] at
-/// `now_us`.
-fn silent(heard_us: Option<u64>, now_us: u64) -> bool {
-    heard_us.is_none_or(|t| now_us.saturating_sub(t) > SILENCE_US)
+/// The newest value a station sent, and when it arrived.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Newest {
+    heard_us: Option<u64>,
+    value: f64,
+}
+
+impl Newest {
+    fn heard(&mut self, now_us: u64, value: f64) {
+        *self = Newest {
+            heard_us: Some(now_us),
+            value,
+        };
+    }
+
+    /// The value, unless it is older than [`SILENCE_US`] at `now_us` (or none came yet).
+    fn fresh(&self, now_us: u64) -> Option<f64> {
+        let t = self.heard_us?;
+        (now_us.saturating_sub(t) <= SILENCE_US).then_some(self.value)
+    }
 }
 
 /// The force a haptic device renders from its station's `Force` packets: see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HapticOutput {
-    heard_us: Option<u64>,
-    goal_n: f64,
+    force_n: Newest,
     f_n: f64,
     at_us: Option<u64>,
 }
@@ -53,23 +68,18 @@ impl HapticOutput {
 
     /// A valid `Force` arrived at `now_us`.
     pub fn heard(&mut self, now_us: u64, force: Force) {
-        self.heard_us = Some(now_us);
-        self.goal_n = force.f_n;
+        self.force_n.heard(now_us, force.f_n);
     }
 
     /// Whether the station counts as silent at `now_us`.
     pub fn is_silent(&self, now_us: u64) -> bool {
-        silent(self.heard_us, now_us)
+        self.force_n.fresh(now_us).is_none()
     }
 
     /// The force to render at `now_us`, N: towards the newest `Force` (0 N once silent), by at
     /// most [`DEVICE_RAMP_N_PER_MS`] per ms since the last call (nothing at the first call).
     pub fn at(&mut self, now_us: u64) -> f64 {
-        let goal_n = if self.is_silent(now_us) {
-            0.0
-        } else {
-            self.goal_n
-        };
+        let goal_n = self.force_n.fresh(now_us).unwrap_or(0.0);
         let elapsed_us = self.at_us.map_or(0, |t| now_us.saturating_sub(t));
         let step_n = DEVICE_RAMP_N_PER_MS * elapsed_us as f64 / 1000.0;
         self.f_n += (goal_n - self.f_n).clamp(-step_n, step_n);
@@ -82,8 +92,7 @@ impl HapticOutput {
 /// packets: see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobotTarget {
-    heard_us: Option<u64>,
-    command_mm: f64,
+    command_mm: Newest,
     hold_mm: Option<f64>,
 }
 
@@ -95,23 +104,23 @@ impl RobotTarget {
 
     /// A valid `Command` arrived at `now_us`.
     pub fn heard(&mut self, now_us: u64, command: Command) {
-        self.heard_us = Some(now_us);
-        self.command_mm = command.x_cmd_mm;
+        self.command_mm.heard(now_us, command.x_cmd_mm);
     }
 
     /// Whether the station counts as silent at `now_us`.
     pub fn is_silent(&self, now_us: u64) -> bool {
-        silent(self.heard_us, now_us)
+        self.command_mm.fresh(now_us).is_none()
     }
 
     /// The position target at `now_us` with the tool measured at `x_mm`, mm: the newest
     /// `Command`; once silent, `x_mm` as it was at the first call of the silence, held.
     pub fn at(&mut self, now_us: u64, x_mm: f64) -> f64 {
-        if self.is_silent(now_us) {
-            *self.hold_mm.get_or_insert(x_mm)
-        } else {
-            self.hold_mm = None;
-            self.command_mm
+        match self.command_mm.fresh(now_us) {
+            Some(command_mm) => {
+                self.hold_mm = None;
+                command_mm
+            }
+            None => *self.hold_mm.get_or_insert(x_mm),
         }
     }
 }
