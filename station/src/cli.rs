@@ -59,7 +59,7 @@ pub struct Cli<F: RoleFlags> {
 
 impl<F: RoleFlags> Cli<F> {
     /// The clap command of role `R`: its name and help texts.
-    pub fn command_for<R: Role<File = F::File>>() -> clap::Command {
+    pub fn command_for<R: Role<Flags = F>>() -> clap::Command {
         let Help {
             about,
             long_about,
@@ -91,7 +91,7 @@ impl<F: RoleFlags> Cli<F> {
     }
 
     /// Parses the process's arguments for role `R` (exits on `--help` or an error).
-    pub fn parse_for<R: Role<File = F::File>>() -> Self {
+    pub fn parse_for<R: Role<Flags = F>>() -> Self {
         Self::parse_from_for::<R, _, _>(std::env::args_os())
     }
 
@@ -99,7 +99,7 @@ impl<F: RoleFlags> Cli<F> {
     /// error).
     pub fn parse_from_for<R, I, T>(args: I) -> Self
     where
-        R: Role<File = F::File>,
+        R: Role<Flags = F>,
         I: IntoIterator<Item = T>,
         T: Into<OsString> + Clone,
     {
@@ -109,7 +109,7 @@ impl<F: RoleFlags> Cli<F> {
     /// Parses `args` (the program name first) for role `R`.
     pub fn try_parse_from_for<R, I, T>(args: I) -> Result<Self, clap::Error>
     where
-        R: Role<File = F::File>,
+        R: Role<Flags = F>,
         I: IntoIterator<Item = T>,
         T: Into<OsString> + Clone,
     {

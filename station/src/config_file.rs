@@ -232,12 +232,9 @@ macro_rules! station_file {
 }
 pub(crate) use station_file;
 
-/// What a role's file adds to the shared ones: the flags that override it, its documented
-/// default text, the seed its recording names, and the checks of its own sections (which
+/// What a role's file adds to the shared ones: its documented default text, the seed its recording names, and the checks of its own sections (which
 /// `station_file!` calls).
 pub trait RoleSections {
-    /// The role's own flags.
-    type Flags: crate::role::RoleFlags<File = Self>;
     /// The documented default file (`--print-default-config`).
     const DEFAULT_TOML: &'static str;
     /// The seed the recording's manifest names: its name (`operator`, `sensor`) and value.

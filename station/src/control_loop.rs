@@ -13,7 +13,7 @@
 
 use crate::config_file::StationFile;
 use crate::role::{
-    ApiOf, CommandOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
+    ApiOf, CommandOf, FileOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
 };
 use crate::tap::Tap;
 use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
@@ -24,7 +24,7 @@ use teleop_wire::{Channel, SessionCore};
 /// What the loop needs.
 pub struct LoopContext<R: Role> {
     /// The station's configuration.
-    pub settings: R::File,
+    pub settings: FileOf<R>,
     /// The station clock.
     pub clock: StationClock,
     /// Bytes to and from the network.
@@ -45,7 +45,7 @@ pub fn spawn<R: Role>(
     ctx: LoopContext<R>,
 ) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>>
 where
-    R::File: Send,
+    FileOf<R>: Send,
     CommandOf<R>: Send,
 {
     ctx.shutdown

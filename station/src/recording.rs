@@ -4,7 +4,7 @@
 //! samples). `teleop-lab export` turns it into the record CSV.
 
 use crate::config_file::RoleSections;
-use crate::role::{Role, SampleOf};
+use crate::role::{FileOf, Role, SampleOf};
 use crate::StationClock;
 use std::path::Path;
 use teleop_record::{Manifest, RecordSink, Recorder};
@@ -13,7 +13,7 @@ use teleop_record::{Manifest, RecordSink, Recorder};
 /// ([`Role::recorded_seed`]) and the versions.
 pub fn start<R: Role>(
     path: &Path,
-    settings: &R::File,
+    settings: &FileOf<R>,
     clock: &StationClock,
 ) -> anyhow::Result<(Recorder, RecordSink<SampleOf<R>>)> {
     let (seed_name, seed) = settings.recorded_seed();

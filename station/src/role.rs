@@ -7,7 +7,7 @@
 //! start-up and shut-down (`run`). The implementations are `master::Master` and `slave::Slave`.
 
 use crate::api::{ApiCommands, ApiFeed};
-use crate::config_file::{RoleSections, StationFile};
+use crate::config_file::StationFile;
 use crate::tap::Tap;
 use crate::{Exchange, PeriodSummary, Ring, SessionEnd, Shutdown, Tick};
 use std::future::Future;
@@ -92,15 +92,15 @@ pub struct Master;
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Slave;
 
-/// One station role: the master or the slave. What else differs hangs off its file
-/// ([`StationFile`]: the flags that override it, the default text, the recorded seed) and
-/// off its loop half ([`RoleLoop`]: the core, the commands, the recorded sample, the API side).
+/// One station role: the master or the slave. What else differs hangs off its flags (the
+/// file they override: [`StationFile`], with its default text and recorded seed) and off its
+/// loop half ([`RoleLoop`]: the core, the recorded sample, the API side and its commands).
 pub trait Role: Sized + 'static {
     /// The role's names and certificate.
     const SPEC: RoleSpec;
 
-    /// The whole TOML file.
-    type File: StationFile;
+    /// The role's own flags, and through them ([`RoleFlags::File`]) the whole TOML file.
+    type Flags: RoleFlags;
     /// The role's half of the loop.
     type Loop: RoleLoop<Self>;
     /// What the network side is given to run (a target to connect to, a bound listener).
@@ -111,7 +111,7 @@ pub trait Role: Sized + 'static {
 
     /// Prepares the network side in the station's runtime (the slave binds and says where).
     fn open_network(
-        settings: &Self::File,
+        settings: &FileOf<Self>,
         identity: TlsIdentity,
         runtime: &tokio::runtime::Runtime,
     ) -> anyhow::Result<Self::Network>;
@@ -130,8 +130,10 @@ pub type CommandOf<R> = <ApiOf<R> as RoleApi>::Command;
 pub type SampleOf<R> = <<<R as Role>::Loop as RoleLoop<R>>::Core as SansIoCore>::Sample;
 /// A role's loop side of the HTTP API ([`RoleLoop::Api`]).
 pub type ApiOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Api;
-/// A role's own flags ([`RoleFlags`], through its file).
-pub type FlagsOf<R> = <<R as Role>::File as RoleSections>::Flags;
+/// A role's own flags ([`Role::Flags`]).
+pub type FlagsOf<R> = <R as Role>::Flags;
+/// A role's whole TOML file ([`RoleFlags::File`]).
+pub type FileOf<R> = <<R as Role>::Flags as RoleFlags>::File;
 
 /// What one tick's publishing needs from the loop's skeleton.
 pub struct Publish<'a, R: Role> {
@@ -152,7 +154,7 @@ pub struct Publish<'a, R: Role> {
 /// What a role's loop half is built from.
 pub struct LoopStart<'a, R: Role> {
     /// The station's configuration.
-    pub settings: &'a R::File,
+    pub settings: &'a FileOf<R>,
     /// Station time when the loop starts, µs.
     pub start_us: u64,
     /// The loop period, µs.
@@ -168,7 +170,7 @@ pub trait RoleLoop<R: Role>: Sized {
     /// The sans-IO core.
     type Core: SansIoCore;
     /// The loop's side of the HTTP API (and the commands it queues).
-    type Api: RoleApi<File = R::File> + Send + 'static;
+    type Api: RoleApi<File = FileOf<R>> + Send + 'static;
 
     /// Builds the core and the devices; logs that the loop runs.
     fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;

@@ -13,7 +13,7 @@ use crate::api::{ApiControl, ApiFeed, COMMAND_SLOTS};
 use crate::cli::Cli;
 use crate::config_file::StationFile;
 use crate::control_loop::{self, LoopContext};
-use crate::role::{ApiOf, FlagsOf, Role};
+use crate::role::{ApiOf, FileOf, FlagsOf, Role};
 use crate::{Exchange, Ring, Shutdown, StationClock};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -31,7 +31,7 @@ pub fn main<R: Role>() -> ExitCode {
     if cli.print_default_config {
         print!(
             "{}",
-            <R::File as crate::config_file::RoleSections>::DEFAULT_TOML
+            <FileOf<R> as crate::config_file::RoleSections>::DEFAULT_TOML
         );
         return ExitCode::SUCCESS;
     }

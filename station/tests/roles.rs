@@ -4,24 +4,24 @@
 use teleop_station::bridge::section::{ForceMax, UdpDefaults, UdpDeviceSection};
 use teleop_station::cli::Cli;
 use teleop_station::config_file::StationFile;
-use teleop_station::role::FlagsOf;
+use teleop_station::role::{FileOf, FlagsOf};
 use teleop_station::{Master, Role, Slave};
 use teleop_wire::bridge::DeviceKind;
 use teleop_wire::validate::{Bounds, FORCE_N};
 
 fn the_documented_default_parses_back_to_the_defaults_and_lists_every_key<R: Role>() {
-    let parsed = R::File::parse(
-        <R::File as teleop_station::config_file::RoleSections>::DEFAULT_TOML,
+    let parsed = <FileOf<R>>::parse(
+        <FileOf<R> as teleop_station::config_file::RoleSections>::DEFAULT_TOML,
         "default.toml",
     )
     .unwrap();
-    assert_eq!(parsed, R::File::default());
+    assert_eq!(parsed, <FileOf<R>>::default());
     // Every key the defaults serialise to is written out in the template (absent
     // optional keys such as filter_x_hz are commented there).
     let written: toml::Value =
-        toml::from_str(<R::File as teleop_station::config_file::RoleSections>::DEFAULT_TOML)
+        toml::from_str(<FileOf<R> as teleop_station::config_file::RoleSections>::DEFAULT_TOML)
             .unwrap();
-    let defaults = toml::Value::try_from(R::File::default()).unwrap();
+    let defaults = toml::Value::try_from(<FileOf<R>>::default()).unwrap();
     assert_eq!(written, defaults);
     parsed.validate().unwrap();
 }
@@ -56,12 +56,12 @@ fn the_device_flag_and_the_file_choose_the_bridge<R: Role>() {
     ])
     .is_err());
     let text = "[devices]\nkind = \"udp\"\n[devices.udp]\nbind = \"10.1.2.3:7000\"\n";
-    let mut file = R::File::parse(text, "x.toml").unwrap();
+    let mut file = <FileOf<R>>::parse(text, "x.toml").unwrap();
     assert_eq!(*file.shared_keys().device, DeviceKind::Udp);
     let e = file.validate().unwrap_err().to_string();
     assert!(e.contains("[devices.udp] bind = 10.1.2.3:7000"), "{e}");
     let typo = "[devices.udp]\ntimeout = 5.0\n";
-    let e = R::File::parse(typo, "x.toml").unwrap_err();
+    let e = <FileOf<R>>::parse(typo, "x.toml").unwrap_err();
     assert!(format!("{e:#}").contains("timeout"), "{e:#}");
 }
 

@@ -109,7 +109,6 @@ impl OperatorSection {
 }
 
 impl RoleSections for MasterFile {
-    type Flags = super::cli::MasterFlags;
     const DEFAULT_TOML: &'static str = DEFAULT_TOML;
 
     fn recorded_seed(&self) -> (&'static str, u64) {

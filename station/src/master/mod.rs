@@ -34,7 +34,7 @@ pub use crate::role::Master;
 impl Role for Master {
     const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Master, "haptic loop");
 
-    type File = MasterFile;
+    type Flags = cli::MasterFlags;
     type Loop = core_loop::MasterLoop;
     type Network = network::Target;
 

@@ -152,7 +152,6 @@ impl EnvironmentSection {
 }
 
 impl RoleSections for SlaveFile {
-    type Flags = super::cli::SlaveFlags;
     const DEFAULT_TOML: &'static str = DEFAULT_TOML;
 
     fn recorded_seed(&self) -> (&'static str, u64) {

@@ -32,7 +32,7 @@ pub use crate::role::Slave;
 impl Role for Slave {
     const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Slave, "control loop");
 
-    type File = SlaveFile;
+    type Flags = cli::SlaveFlags;
     type Loop = core_loop::SlaveLoop;
     type Network = Listener;
 
