@@ -19,7 +19,7 @@
 
 use crate::config_file::StationFile;
 use crate::role::{
-    ApiOf, CommandOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
+    ApiOf, CommandOf, FileOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
 };
 use crate::tap::Tap;
 use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
@@ -34,7 +34,7 @@ pub const STOP_BOUND_US: u64 = 60_000;
 /// What the loop needs.
 pub struct LoopContext<R: Role> {
     /// The station's configuration.
-    pub settings: R::File,
+    pub settings: FileOf<R>,
     /// The station clock.
     pub clock: StationClock,
     /// Bytes to and from the network.
@@ -55,7 +55,7 @@ pub fn spawn<R: Role>(
     ctx: LoopContext<R>,
 ) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>>
 where
-    R::File: Send,
+    FileOf<R>: Send,
     CommandOf<R>: Send,
 {
     ctx.shutdown
