@@ -2,15 +2,12 @@
 //!
 //! All fields have defaults (an ideal link: no delay, no loss, no limit but the queue), so a
 //! config file names only what it changes. Unknown keys are rejected. [`LinkConfig::validate`]
-//! checks every range and names the offending field.
+//! checks every range (the ranges are in `bounds.rs`) and names the offending field.
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{self, Bound};
 use crate::error::ConfigError;
-
-/// Largest accepted `delay_ms` and `jitter_ms`, in milliseconds (one hour). A packet's total
-/// delay (delay plus jitter) is also clamped to `[0, MAX_DELAY_MS]`.
-pub const MAX_DELAY_MS: f64 = 3_600_000.0;
 
 /// Default `queue_limit_packets`.
 ///
@@ -35,11 +32,12 @@ pub const DEFAULT_QUEUE_LIMIT_PACKETS: usize = 10_000;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LinkConfig {
-    /// Mean one-way delay, in ms. Default 0. Range `[0, 3_600_000]`.
+    /// Mean one-way delay, in ms. Default 0. Range `[0, 60_000]`
+    /// ([`MAX_DELAY_MS`](crate::MAX_DELAY_MS)).
     pub delay_ms: f64,
     /// Jitter scale, in ms: the standard deviation for `normal`, `pareto` and `pareto_normal`;
     /// the half-width for `uniform` (delay in `[delay − jitter, delay + jitter]`, σ =
-    /// jitter/√3, as tc-netem without a table). Default 0. Range `[0, 3_600_000]`.
+    /// jitter/√3, as tc-netem without a table). Default 0. Range `[0, 60_000]`.
     ///
     /// The jitter has zero mean, so `delay_ms` stays the mean delay, except where
     /// `delay + jitter` would go negative (clamped to 0) or the FIFO hold delays a packet
@@ -69,11 +67,13 @@ pub struct LinkConfig {
     /// Link rate limit, in kbit/s (1 kbit = 1000 bit). `None` (default): unlimited.
     ///
     /// A packet of L bytes occupies the link for L·8/rate; packets queue behind each other
-    /// (serialisation delay), then travel `delay_ms` + jitter. Must be finite and > 0.
+    /// (serialisation delay), then travel `delay_ms` + jitter. Range `[1, 100_000_000]`
+    /// ([`MIN_RATE_KBIT`](crate::MIN_RATE_KBIT), [`MAX_RATE_KBIT`](crate::MAX_RATE_KBIT)).
     pub rate_kbit: Option<f64>,
     /// Maximum number of packets the model holds at once (serialising or in flight), as
     /// tc-netem's `limit`. A copy arriving when full is dropped and counted in
-    /// `dropped_queue`. Default [`DEFAULT_QUEUE_LIMIT_PACKETS`]. At least 1.
+    /// `dropped_queue`. Default [`DEFAULT_QUEUE_LIMIT_PACKETS`]. Range `[1, 100_000]`
+    /// ([`MAX_QUEUE_LIMIT_PACKETS`](crate::MAX_QUEUE_LIMIT_PACKETS)).
     pub queue_limit_packets: usize,
 }
 
@@ -102,55 +102,19 @@ impl LinkConfig {
         }
     }
 
-    /// Check every field; the error names the first bad one.
+    /// Check every field against its [`Bound`](crate::Bound); the error names the first bad
+    /// one, its value and the range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        const DELAY: &str = "a finite number in [0, 3600000] ms";
-        const PROB: &str = "a probability in [0, 1]";
-        check(
-            "delay_ms",
-            self.delay_ms,
-            in_closed(0.0, MAX_DELAY_MS),
-            DELAY,
-        )?;
-        check(
-            "jitter_ms",
-            self.jitter_ms,
-            in_closed(0.0, MAX_DELAY_MS),
-            DELAY,
-        )?;
-        check(
-            "jitter_correlation",
-            self.jitter_correlation,
-            |v| (0.0..1.0).contains(&v),
-            "a number in [0, 1)",
-        )?;
+        bounds::DELAY_MS.check("delay_ms", self.delay_ms)?;
+        bounds::DELAY_MS.check("jitter_ms", self.jitter_ms)?;
+        bounds::CORRELATION.check("jitter_correlation", self.jitter_correlation)?;
         self.loss.validate()?;
-        check(
-            "duplicate_probability",
-            self.duplicate_probability,
-            in_closed(0.0, 1.0),
-            PROB,
-        )?;
-        check(
-            "reorder_probability",
-            self.reorder_probability,
-            in_closed(0.0, 1.0),
-            PROB,
-        )?;
+        bounds::PROBABILITY.check("duplicate_probability", self.duplicate_probability)?;
+        bounds::PROBABILITY.check("reorder_probability", self.reorder_probability)?;
         if let Some(rate) = self.rate_kbit {
-            check(
-                "rate_kbit",
-                rate,
-                |v| v.is_finite() && v > 0.0,
-                "a finite rate > 0 kbit/s, or none for unlimited",
-            )?;
+            bounds::RATE_KBIT.check("rate_kbit", rate)?;
         }
-        check(
-            "queue_limit_packets",
-            self.queue_limit_packets as f64,
-            |v| v >= 1.0,
-            "at least 1 packet",
-        )?;
+        bounds::check_queue_limit("queue_limit_packets", self.queue_limit_packets as u64)?;
         Ok(())
     }
 }
@@ -211,12 +175,9 @@ impl Loss {
     fn validate(&self) -> Result<(), ConfigError> {
         match self {
             Loss::None => Ok(()),
-            Loss::Random { probability } => check(
-                "loss.probability",
-                *probability,
-                in_closed(0.0, 1.0),
-                "a probability in [0, 1]",
-            ),
+            Loss::Random { probability } => bounds::PROBABILITY
+                .check("loss.probability", *probability)
+                .map(drop),
             Loss::GilbertElliott(ge) => ge.validate(),
         }
     }
@@ -278,45 +239,19 @@ impl GilbertElliott {
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
-        const PROB: &str = "a probability in [0, 1]";
-        check("loss.p", self.p, in_closed(0.0, 1.0), PROB)?;
-        check(
-            "loss.r",
-            self.r,
-            |v| v > 0.0 && v <= 1.0,
-            "a probability in (0, 1] (r = 0 would never leave the bad state)",
-        )?;
-        check("loss.loss_bad", self.loss_bad, in_closed(0.0, 1.0), PROB)?;
-        check("loss.loss_good", self.loss_good, in_closed(0.0, 1.0), PROB)?;
+        let p: Bound = bounds::PROBABILITY;
+        p.check("loss.p", self.p)?;
+        bounds::GE_R.check("loss.r", self.r)?;
+        p.check("loss.loss_bad", self.loss_bad)?;
+        p.check("loss.loss_good", self.loss_good)?;
         Ok(())
-    }
-}
-
-fn in_closed(lo: f64, hi: f64) -> impl Fn(f64) -> bool {
-    move |v| (lo..=hi).contains(&v)
-}
-
-/// `ok` must return false for NaN (range checks do).
-fn check(
-    field: &'static str,
-    value: f64,
-    ok: impl Fn(f64) -> bool,
-    expected: &'static str,
-) -> Result<(), ConfigError> {
-    if ok(value) {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            field,
-            value,
-            expected,
-        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bounds::MAX_DELAY_MS;
 
     fn field_of(cfg: LinkConfig) -> &'static str {
         cfg.validate()
@@ -457,6 +392,37 @@ mod tests {
                 "queue_limit_packets",
             ),
         ];
+        // The values of issue 11: a rate that wedged the queue, and a delay beyond a minute.
+        let cases = cases.into_iter().chain(
+            [1e-300, 0.0, -5.0, f64::NAN, 0.5, 1e9]
+                .map(|rate| {
+                    (
+                        LinkConfig {
+                            rate_kbit: Some(rate),
+                            ..d()
+                        },
+                        "rate_kbit",
+                    )
+                })
+                .into_iter()
+                .chain([
+                    (LinkConfig::with_delay_ms(60_000.001), "delay_ms"),
+                    (
+                        LinkConfig {
+                            jitter_ms: 61_000.0,
+                            ..d()
+                        },
+                        "jitter_ms",
+                    ),
+                    (
+                        LinkConfig {
+                            queue_limit_packets: 100_001,
+                            ..d()
+                        },
+                        "queue_limit_packets",
+                    ),
+                ]),
+        );
         for (cfg, field) in cases {
             assert_eq!(field_of(cfg), field);
         }
@@ -490,7 +456,7 @@ mod tests {
             }),
             duplicate_probability: 1.0,
             reorder_probability: 1.0,
-            rate_kbit: Some(1e-3),
+            rate_kbit: Some(1.0),
             queue_limit_packets: 1,
             ..LinkConfig::default()
         };

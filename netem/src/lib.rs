@@ -10,7 +10,8 @@
 //! [`Netem::new`]. Same seed, config and calls ⇒ the same packets at the same times.
 //!
 //! - [`LinkConfig`]: what one direction does (defaults: an ideal link), validated with
-//!   [`ConfigError`]s that name the field.
+//!   [`ConfigError`]s that name the field; each field's range is a [`Bound`] (`DELAY_MS`,
+//!   `RATE_KBIT`, …), which the relay's front ends check too.
 //! - [`Netem`]: one direction; `handle_packet(now, p)`, `poll_transmit(now)`,
 //!   `poll_timeout()`, `set_config(now, cfg)`, `stats()`.
 //! - [`Path`]: both directions (`down` master → slave, `up` slave → master), one seed.
@@ -29,6 +30,7 @@
 
 #![warn(missing_docs)]
 
+mod bounds;
 mod config;
 mod error;
 mod jitter;
@@ -40,8 +42,12 @@ mod queue;
 mod rng;
 mod stats;
 
+pub use bounds::{
+    check_queue_limit, Bound, CORRELATION, DELAY_MS, GE_R, MAX_DELAY_MS, MAX_QUEUE_LIMIT_PACKETS,
+    MAX_RATE_KBIT, MIN_RATE_KBIT, PROBABILITY, QUEUE_LIMIT_PACKETS, RATE_KBIT,
+};
 pub use config::{
-    GilbertElliott, JitterDistribution, LinkConfig, Loss, DEFAULT_QUEUE_LIMIT_PACKETS, MAX_DELAY_MS,
+    GilbertElliott, JitterDistribution, LinkConfig, Loss, DEFAULT_QUEUE_LIMIT_PACKETS,
 };
 pub use error::ConfigError;
 pub use jitter::PARETO_SHAPE;

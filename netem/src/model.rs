@@ -1,9 +1,12 @@
 //! The impairment model of one direction: packets in, impaired packets out, time passed in.
 
+use std::collections::VecDeque;
+
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{LinkConfig, MAX_DELAY_MS};
+use crate::bounds::MAX_DELAY_MS;
+use crate::config::LinkConfig;
 use crate::error::ConfigError;
 use crate::jitter::JitterProcess;
 use crate::loss::LossProcess;
@@ -44,6 +47,11 @@ pub struct Netem<T> {
     link_free_us: f64,
     /// Release time of the last in-order (not reordered) packet, µs: the FIFO hold.
     last_release_us: u64,
+    /// The copies the link has not finished serialising, in link order: what a change of
+    /// rate re-times ([`Netem::set_config`]).
+    backlog: VecDeque<InLink>,
+    /// The latest time handed to any call, µs.
+    latest_us: u64,
     stats: Stats,
 }
 
@@ -61,6 +69,8 @@ impl<T: Payload> Netem<T> {
             queue: ReleaseQueue::new(),
             link_free_us: 0.0,
             last_release_us: 0,
+            backlog: VecDeque::new(),
+            latest_us: 0,
             stats: Stats::default(),
         })
     }
@@ -74,6 +84,7 @@ impl<T: Payload> Netem<T> {
     /// and reorder draw.
     pub fn handle_packet(&mut self, now_us: u64, payload: T) {
         self.stats.received += 1;
+        self.see(now_us);
         let draws = self.draw_copy();
         let u_dup: f64 = self.duplicate_rng.random();
         if self.loss.is_lost(&self.config.loss) {
@@ -93,6 +104,7 @@ impl<T: Payload> Netem<T> {
 
     /// The next packet due at or before `now_us`, in release order (ties: arrival order).
     pub fn poll_transmit(&mut self, now_us: u64) -> Option<T> {
+        self.latest_us = self.latest_us.max(now_us);
         let (_, payload) = self.queue.pop_due(now_us)?;
         self.stats.delivered += 1;
         Some(payload)
@@ -105,16 +117,28 @@ impl<T: Payload> Netem<T> {
 
     /// Change the impairment from `now_us` on.
     ///
-    /// Packets already held keep their release times; packets handed in from now on use
-    /// `config`. The state carries over: the link finishes serialising what it accepted, the
-    /// FIFO hold still applies (so lowering the delay makes new packets wait behind old ones
-    /// rather than overtake them), and the jitter correlation and Gilbert-Elliott state
-    /// continue. A lower `queue_limit_packets` drops only new arrivals. On error the old
-    /// config stays.
+    /// Packets handed in from now on use `config`. Packets already on their way (serialised,
+    /// propagating) keep their release times. Packets still waiting for the link, or being
+    /// serialised, are re-serialised at the new rate from `now_us` (the one on the link keeps
+    /// the fraction of its bits already sent) and keep the delay and jitter they drew: so
+    /// lifting a rate limit releases a backlog at once, and no setting, once changed back,
+    /// leaves packets held behind it. The rest of the state carries over: the FIFO hold still
+    /// applies (so lowering the delay makes new packets wait behind old ones, at most
+    /// [`MAX_DELAY_MS`] plus their serialisation, rather than overtake them), and the jitter
+    /// correlation and Gilbert-Elliott state continue. A lower `queue_limit_packets` drops
+    /// only new arrivals. On error the old config stays.
+    ///
+    /// A `now_us` earlier than the latest time already handed to the model counts as that
+    /// latest time for the re-serialisation (what has left cannot be re-timed).
     pub fn set_config(&mut self, now_us: u64, config: LinkConfig) -> Result<(), ConfigError> {
         config.validate()?;
+        let rate_changed = config.rate_kbit != self.config.rate_kbit;
         self.config = config;
         self.config_since_us = now_us;
+        self.see(now_us);
+        if rate_changed {
+            self.reserialise();
+        }
         Ok(())
     }
 
@@ -161,28 +185,115 @@ impl<T: Payload> Netem<T> {
         }
 
         // Serialisation: the copy waits for the link, then occupies it for L·8/rate.
+        let bits = payload.wire_len() as f64 * 8.0;
         let start_us = self.link_free_us.max(now_us as f64);
-        let serialise_us = cfg
-            .rate_kbit
-            .map_or(0.0, |kbit| payload.wire_len() as f64 * 8_000.0 / kbit);
-        self.link_free_us = start_us + serialise_us;
+        self.link_free_us = start_us + serialise_us(cfg.rate_kbit, bits);
         let sent_us = (self.link_free_us.round() as u64).max(now_us);
 
-        let at_us = if draws.u_reorder < cfg.reorder_probability {
+        let hold_before_us = self.last_release_us;
+        let (delay_us, at_us) = if draws.u_reorder < cfg.reorder_probability {
             // tc-like reorder: skip the delay, the jitter and the FIFO hold.
             self.stats.reordered += 1;
-            sent_us
+            (None, sent_us)
         } else {
             let delay_us =
-                ((cfg.delay_ms + draws.jitter_ms).clamp(0.0, MAX_DELAY_MS) * 1000.0).round();
-            let at = sent_us
-                .saturating_add(delay_us as u64)
-                .max(self.last_release_us);
+                ((cfg.delay_ms + draws.jitter_ms).clamp(0.0, MAX_DELAY_MS) * 1000.0).round() as u64;
+            let at = sent_us.saturating_add(delay_us).max(self.last_release_us);
             self.last_release_us = at;
-            at
+            (Some(delay_us), at)
         };
-        self.queue.push(at_us, payload);
+        let seq = self.queue.push(at_us, payload);
+        if sent_us > now_us {
+            self.backlog.push_back(InLink {
+                seq,
+                arrival_us: now_us,
+                bits,
+                start_us,
+                done_us: self.link_free_us,
+                sent_us,
+                delay_us,
+                hold_before_us,
+            });
+        }
     }
+
+    /// Time moves to `now_us` (never back): forget the copies the link has finished with.
+    fn see(&mut self, now_us: u64) {
+        self.latest_us = self.latest_us.max(now_us);
+        while self
+            .backlog
+            .front()
+            .is_some_and(|c| c.sent_us <= self.latest_us)
+        {
+            self.backlog.pop_front();
+        }
+    }
+
+    /// Re-serialise the backlog at the rate now in force, from the latest time: the copy on
+    /// the link keeps the share of its bits already sent, the others follow back to back
+    /// (not before they arrived), each then takes the delay it drew, behind the FIFO hold.
+    ///
+    /// Every copy in the backlog is still held: it is sent after the latest time, and
+    /// released no earlier than sent.
+    fn reserialise(&mut self) {
+        let Some(first) = self.backlog.front() else {
+            return;
+        };
+        let now = self.latest_us as f64;
+        let rate = self.config.rate_kbit;
+        let mut hold_us = first.hold_before_us;
+        let mut link_free_us = now;
+        let mut new_times = Vec::with_capacity(self.backlog.len());
+        for c in &mut self.backlog {
+            if c.start_us < now && c.done_us > c.start_us {
+                // On the link now: what is left of it.
+                c.bits *= (c.done_us - now) / (c.done_us - c.start_us);
+            }
+            c.start_us = link_free_us.max(c.arrival_us as f64);
+            c.done_us = c.start_us + serialise_us(rate, c.bits);
+            c.sent_us = (c.done_us.round() as u64).max(c.arrival_us);
+            let at_us = match c.delay_us {
+                None => c.sent_us,
+                Some(delay_us) => {
+                    hold_us = c.sent_us.saturating_add(delay_us).max(hold_us);
+                    hold_us
+                }
+            };
+            new_times.push((c.seq, at_us));
+            link_free_us = c.done_us;
+        }
+        self.link_free_us = link_free_us;
+        self.last_release_us = hold_us;
+        self.queue.retime(&new_times);
+        let latest = self.latest_us;
+        self.see(latest);
+    }
+}
+
+/// How long `bits` occupy a link of `rate_kbit` (none: unlimited), µs.
+fn serialise_us(rate_kbit: Option<f64>, bits: f64) -> f64 {
+    rate_kbit.map_or(0.0, |kbit| bits * 1_000.0 / kbit)
+}
+
+/// A copy the link has not finished serialising (sent after the latest time seen): what
+/// [`Netem::set_config`] needs to re-time it when the rate changes.
+#[derive(Debug, Clone, Copy)]
+struct InLink {
+    /// Its arrival order in the release queue.
+    seq: u64,
+    /// When it was handed in, µs.
+    arrival_us: u64,
+    /// What is left to serialise of it, bits.
+    bits: f64,
+    /// When the link starts and finishes serialising those bits, µs (fractional).
+    start_us: f64,
+    done_us: f64,
+    /// When it has left the link, µs (`done_us` rounded, not before its arrival).
+    sent_us: u64,
+    /// The delay and jitter it drew, µs; `None`: it takes the reorder path.
+    delay_us: Option<u64>,
+    /// The FIFO hold before it: the release time of the previous in-order copy, µs.
+    hold_before_us: u64,
 }
 
 /// Random draws for one copy, made before the copy's fate is known.

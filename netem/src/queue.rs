@@ -59,7 +59,8 @@ impl<T> ReleaseQueue<T> {
         self.heap.len()
     }
 
-    pub(crate) fn push(&mut self, at_us: u64, payload: T) {
+    /// Schedule `payload` at `at_us`; returns its arrival order (for [`retime`](Self::retime)).
+    pub(crate) fn push(&mut self, at_us: u64, payload: T) -> u64 {
         let seq = self.next_seq;
         self.next_seq += 1;
         self.heap.push(Scheduled {
@@ -67,6 +68,22 @@ impl<T> ReleaseQueue<T> {
             seq,
             payload,
         });
+        seq
+    }
+
+    /// Give the packets named in `new_times` (arrival order, new release time; sorted by
+    /// arrival order) their new release times. Packets not held are skipped.
+    pub(crate) fn retime(&mut self, new_times: &[(u64, u64)]) {
+        if new_times.is_empty() {
+            return;
+        }
+        let mut all = std::mem::take(&mut self.heap).into_vec();
+        for s in &mut all {
+            if let Ok(i) = new_times.binary_search_by_key(&s.seq, |&(seq, _)| seq) {
+                s.at_us = new_times[i].1;
+            }
+        }
+        self.heap = BinaryHeap::from(all);
     }
 
     /// Earliest release time.
@@ -104,5 +121,16 @@ mod tests {
         assert_eq!(order, vec!['b', 'd', 'a', 'c']);
         assert_eq!(q.len(), 0);
         assert_eq!(q.next_at(), None);
+    }
+
+    #[test]
+    fn retime_moves_only_the_named_packets() {
+        let mut q = ReleaseQueue::new();
+        let a = q.push(100, 'a');
+        let b = q.push(200, 'b');
+        q.push(300, 'c');
+        q.retime(&[(a, 400), (b, 50), (99, 1)]);
+        let order: Vec<(u64, char)> = (0..3).filter_map(|_| q.pop_due(1_000)).collect();
+        assert_eq!(order, vec![(50, 'b'), (300, 'c'), (400, 'a')]);
     }
 }

@@ -5,7 +5,8 @@ use proptest::prelude::*;
 
 use super::test_packet::Pkt;
 use super::Netem;
-use crate::config::{GilbertElliott, JitterDistribution, LinkConfig, Loss, MAX_DELAY_MS};
+use crate::bounds::MAX_DELAY_MS;
+use crate::config::{GilbertElliott, JitterDistribution, LinkConfig, Loss};
 
 #[derive(Debug, Clone)]
 enum Event {
@@ -56,7 +57,7 @@ fn config() -> impl Strategy<Value = LinkConfig> {
         loss(),
         0.0..=1.0f64,
         prop_oneof![Just(0.0), 0.0..=1.0f64],
-        proptest::option::of(prop_oneof![0.001..10.0f64, 10.0..1e6f64]),
+        proptest::option::of(prop_oneof![1.0..10.0f64, 10.0..1e6f64]),
         1usize..200,
     )
         .prop_map(
@@ -116,6 +117,7 @@ proptest! {
         let mut net: Netem<Pkt> = Netem::new(initial.clone(), seed).unwrap();
         let mut ever_reorders = initial.reorder_probability > 0.0;
         let mut now = 0u64;
+        let mut latest = 0u64;
         let mut seq = 0u64;
         let mut released = Vec::new();
         for ev in events {
@@ -135,13 +137,21 @@ proptest! {
                     net.set_config(now, cfg).unwrap();
                 }
             }
+            latest = latest.max(now);
             prop_assert!(net.stats().is_balanced());
         }
+        // Whatever came before, back to an ideal link: nothing stays held longer than the
+        // longest delay past the latest time (issue 11: a tiny rate wedged the queue).
+        net.set_config(now, LinkConfig::default()).unwrap();
+        let wedge_bound_us = latest + (MAX_DELAY_MS * 1000.0) as u64 + 1;
         // Drain: jump to each release time.
         let bound = net.stats().in_queue + 1;
         for _ in 0..bound {
             match net.poll_timeout() {
-                Some(at) => release_due(&mut net, at, &mut released),
+                Some(at) => {
+                    prop_assert!(at <= wedge_bound_us, "held until {at} µs, latest {latest}");
+                    release_due(&mut net, at, &mut released);
+                }
                 None => break,
             }
         }

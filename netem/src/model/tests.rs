@@ -522,6 +522,70 @@ fn set_config_keeps_queued_schedules() {
 }
 
 #[test]
+fn a_rate_change_re_serialises_the_backlog() {
+    // 100 bytes = 800 bits: 800 ms each at 1 kbit/s, 100 ms at 8 kbit/s.
+    let slow = LinkConfig {
+        rate_kbit: Some(1.0),
+        ..LinkConfig::with_delay_ms(5.0)
+    };
+    let mut net = netem(slow.clone(), 21);
+    let pkt = |seq, t| Pkt {
+        seq,
+        sent_us: t,
+        len: 100,
+    };
+    net.handle_packet(0, pkt(0, 0));
+    net.handle_packet(0, pkt(1, 0));
+    assert_eq!(net.poll_timeout(), Some(805_000));
+    // Half of packet 0 is on the wire at 400 ms: the other 400 bits take 50 ms at 8 kbit/s,
+    // packet 1 then 100 ms; each keeps its 5 ms delay.
+    let fast = LinkConfig {
+        rate_kbit: Some(8.0),
+        ..slow
+    };
+    net.set_config(400_000, fast).unwrap();
+    let mut out = Vec::new();
+    drain(&mut net, u64::MAX, &mut out);
+    let got: Vec<(u64, u64)> = out.iter().map(|(at, p)| (*at, p.seq)).collect();
+    assert_eq!(got, vec![(455_000, 0), (555_000, 1)]);
+}
+
+#[test]
+fn a_tiny_rate_changed_back_leaves_nothing_wedged() {
+    // Issue 11: a tiny rate, then the old config again. At 1 kbit/s (the least accepted),
+    // 50 packets of 100 bytes handed in 1 ms apart would leave over 40 s; changed back to
+    // unlimited at 50 ms, every one is out by 50 ms + the 10 ms delay, and new packets
+    // flow as before.
+    let normal = LinkConfig::with_delay_ms(10.0);
+    let mut net = netem(normal.clone(), 22);
+    let pkt = |seq, t| Pkt {
+        seq,
+        sent_us: t,
+        len: 100,
+    };
+    net.set_config(
+        0,
+        LinkConfig {
+            rate_kbit: Some(1.0),
+            ..normal.clone()
+        },
+    )
+    .unwrap();
+    for i in 0..50 {
+        net.handle_packet(i * 1_000, pkt(i, i * 1_000));
+    }
+    assert!(net.poll_timeout().unwrap() >= 800_000);
+    net.set_config(50_000, normal).unwrap();
+    let mut out = Vec::new();
+    drain(&mut net, 60_000, &mut out);
+    assert_eq!(out.len(), 50, "{:?}", net.stats());
+    assert!(out.iter().all(|(at, _)| *at == 60_000), "{out:?}");
+    assert_eq!(seqs(&out), (0..50).collect::<Vec<_>>());
+    net.handle_packet(70_000, pkt(50, 70_000));
+    assert_eq!(net.poll_timeout(), Some(80_000));
+}
+
+#[test]
 fn set_config_rejects_bad_config_and_keeps_the_old() {
     let mut net = netem(LinkConfig::with_delay_ms(10.0), 18);
     let bad = LinkConfig {
