@@ -30,7 +30,7 @@ use teleop_api::{ApiToken, ThreadServer, TokenSource};
 use teleop_deadline::{sleep_until, Clock};
 use teleop_netem::{LinkConfig, PathConfig};
 use teleop_netem_relay::http::{self, NetemApi};
-use teleop_netem_relay::{Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
+use teleop_netem_relay::{ClientPolicy, Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
 
 const COMMAND: &str = "cargo bench -p teleop-netem-relay --bench relay";
 const DELAY_MS: f64 = 50.0;
@@ -206,6 +206,7 @@ fn start_relay(forward: SocketAddr, delay_ms: f64) -> RelayHandle {
     Relay::start(RelayConfig {
         listen: "127.0.0.1:0".parse().unwrap(),
         forward,
+        client: ClientPolicy::FirstSender,
         path: PathConfig::symmetric(LinkConfig::with_delay_ms(delay_ms)),
         seed: 1,
     })

@@ -19,9 +19,10 @@ use teleop_api::HttpListen;
 
 use teleop_netem::{GilbertElliott, JitterDistribution, LinkConfig, Loss, PathConfig};
 
+use crate::client::{ClientPolicy, CLIENT_EXPECTED};
+use crate::impairment::PathImpairmentPatch;
 use crate::options::{
     check_correlation, check_gemodel, check_ms, check_probability, check_queue_limit, check_rate,
-    EXPECTED_QUEUE_LIMIT,
 };
 use crate::relay::RelayConfig;
 
@@ -43,11 +44,19 @@ Directions: down = client → server (master → slave), up = server → client 
 An impairment option without a direction applies to each direction (one-way: --delay-ms 50 \
 makes a 100 ms round trip); its --down-* or --up-* form overrides it for one direction.
 
-One client at a time: the client is whoever sent to --listen last, and the up direction \
-delivers to that address (a client that changes port, or a second client, takes the replies \
-over). Up-direction packets released before any client has sent are dropped (`no_peer`).
+One client: anyone can send to --listen, but only the client's datagrams are relayed; the \
+others are dropped and counted (`foreign`). By default the client is the first peer that \
+completes a QUIC handshake with the server through the relay: the first to which the server \
+sends a 1-RTT packet on the connection ID that peer's Initial asked for (a flood of junk or \
+of QUIC look-alikes never gets one). Until then the server's packets go to the peer whose \
+connection ID they carry. A new peer takes over only after completing a handshake while \
+the client has been silent for 1 s (a master that reconnects does so from a new socket). \
+--client pins it instead (see --client). Up-direction packets with nowhere to go are dropped \
+(`no_peer`).
 
-Probabilities are fractions (0.01) or percentages (1%).
+Probabilities are fractions (0.01) or percentages (1%). Every value has a range, the same \
+on the command line, in --config and in the HTTP API: delays and jitter 0–60000 ms, rates \
+1–100000000 kbit/s, queue limits 1–100000 packets.
 
 The impairment can be changed while the relay runs, per direction, through the HTTP API \
 (--http, default 127.0.0.1:7082; see below). A change applies to packets that arrive after \
@@ -80,8 +89,19 @@ stderr every period; on SIGINT or SIGTERM the final counters as JSON on stdout, 
 
 Counters, per direction (`down`, `up`): received, delivered (released by the model), \
 dropped_loss, dropped_queue, duplicated, reordered, in_queue; sent, send_errors, unreachable \
-(ICMP port unreachable), no_peer, recv_errors; late_max_us and late_over_200us (how late the \
-timer released packets against their schedule). Also: elapsed_s, seed, client.
+(ICMP port unreachable), no_peer, foreign (datagrams from others than the client, dropped), \
+recv_errors; late_max_us and late_over_200us (how late the timer released packets against \
+their schedule). Also: elapsed_s, seed, client.
+
+Config file (--config FILE.toml): the HTTP API's fields (below) per direction, in TOML; the \
+options given on the command line override it.
+  [down]
+  delay_ms = 20
+  loss = 0.01
+  [up]
+  delay_ms = 80
+  rate_kbit = 2000
+  gemodel = { p = 0.01, r = 0.25 }
 
 HTTP API (--http ADDR, default 127.0.0.1:7082; port 0 picks a free port; --http off disables \
 it). Once bound it logs `http api listening on ADDR` on stderr. Bind it to 127.0.0.1 (the \
@@ -126,6 +146,18 @@ pub struct Cli {
     #[arg(long, value_name = "ADDR", value_parser = parse_addr)]
     pub forward: SocketAddr,
 
+    /// Who the client is: IP:PORT (only that address), IP (the first peer from that IP to
+    /// complete a QUIC handshake), `quic` (the first peer to complete a QUIC handshake
+    /// through the relay), or `first-sender` (plain UDP: the first address that sends
+    /// anything; only where no one else can reach --listen). [default: quic]
+    #[arg(long, value_name = "ADDR|IP|quic|first-sender", value_parser = parse_client)]
+    pub client: Option<ClientPolicy>,
+
+    /// Read the impairment from this TOML file (`[down]` and `[up]` tables with the HTTP
+    /// API's fields); the impairment options given here override it.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+
     /// The impairment options (generated per direction).
     #[command(flatten)]
     pub impairment: Impairment,
@@ -162,13 +194,24 @@ pub struct Cli {
 }
 
 impl Cli {
-    /// The relay to start: addresses, the merged per-direction impairment, the seed (drawn
-    /// from the clock when not given).
+    /// The relay to start: addresses, the client policy, the merged per-direction
+    /// impairment (the `--config` file, then the options), the seed (drawn from the clock
+    /// when not given).
     ///
-    /// The values were range-checked while parsing; the merged config is validated again,
-    /// and an error comes back as a clap error (exit status 2) naming the option.
+    /// The values were range-checked while parsing (the file's while reading it); the merged
+    /// config is validated again, and an error comes back as a clap error (exit status 2)
+    /// naming the option or the file and field.
     pub fn relay_config(&self) -> Result<RelayConfig, clap::Error> {
-        let path = self.impairment.path_config();
+        let base = match &self.config {
+            Some(file) => load_config_file(file).map_err(|err| {
+                Cli::command().error(
+                    ErrorKind::ValueValidation,
+                    format!("--config {}: {err}", file.display()),
+                )
+            })?,
+            None => PathConfig::default(),
+        };
+        let path = self.impairment.path_config_over(base);
         for (direction, link) in [("down", &path.down), ("up", &path.up)] {
             if let Err(err) = link.validate() {
                 let options = option_for_field(err.field())
@@ -186,10 +229,21 @@ impl Cli {
         Ok(RelayConfig {
             listen: self.listen,
             forward: self.forward,
+            client: self.client.unwrap_or_default(),
             path,
             seed: self.seed.unwrap_or_else(seed_from_clock),
         })
     }
+}
+
+/// The impairment in a `--config` file: TOML in the shape of `PUT /api/netem`'s body, applied
+/// to the ideal link and checked as the API checks it.
+pub fn load_config_file(path: &std::path::Path) -> Result<PathConfig, String> {
+    let text = std::fs::read_to_string(path).map_err(|err| format!("cannot be read: {err}"))?;
+    let patch: PathImpairmentPatch = toml::from_str(&text).map_err(|err| err.to_string())?;
+    patch
+        .apply(&PathConfig::default())
+        .map_err(|err| err.to_string())
 }
 
 /// A seed for runs that did not ask for one: the wall clock's nanoseconds mixed with the pid.
@@ -347,7 +401,12 @@ pub struct Impairment {
 impl Impairment {
     /// Defaults, then the general options, then each direction's own.
     pub fn path_config(&self) -> PathConfig {
-        let mut path = PathConfig::default();
+        self.path_config_over(PathConfig::default())
+    }
+
+    /// `base` (e.g. from a file), then the general options, then each direction's own.
+    pub fn path_config_over(&self, base: PathConfig) -> PathConfig {
+        let mut path = base;
         for (link, own) in [(&mut path.down, &self.down), (&mut path.up, &self.up)] {
             self.both.apply_to(link);
             own.apply_to(link);
@@ -613,13 +672,19 @@ fn parse_correlation(s: &str) -> Result<f64, String> {
 
 fn parse_rate(s: &str) -> Result<f64, String> {
     check_rate(parse_f64(s)?)
-        .map_err(|_| "expected a rate > 0 kbit/s (omit the option for unlimited)".to_owned())
 }
 
 fn parse_queue_limit(s: &str) -> Result<usize, String> {
-    let err = || format!("expected {EXPECTED_QUEUE_LIMIT}");
-    let n: u64 = s.trim().parse().map_err(|_| err())?;
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| check_queue_limit(0).unwrap_err())?;
     check_queue_limit(n)
+}
+
+fn parse_client(s: &str) -> Result<ClientPolicy, String> {
+    s.parse::<ClientPolicy>()
+        .map_err(|_| CLIENT_EXPECTED.to_owned())
 }
 
 fn parse_period(s: &str) -> Result<f64, String> {
@@ -777,6 +842,12 @@ mod tests {
             (vec!["--up-correlation", "1"], "--up-correlation", "1"),
             (vec!["--jitter-ms", "NaN"], "--jitter-ms", "NaN"),
             (vec!["--rate-kbit", "0"], "--rate-kbit", "0"),
+            (vec!["--rate-kbit", "1e-300"], "--rate-kbit", "1e-300"),
+            (vec!["--up-rate-kbit", "-5"], "--up-rate-kbit", "-5"),
+            (vec!["--rate-kbit", "NaN"], "--rate-kbit", "NaN"),
+            (vec!["--delay-ms", "60001"], "--delay-ms", "60001"),
+            (vec!["--queue-limit", "100001"], "--queue-limit", "100001"),
+            (vec!["--client", "somewhere"], "--client", "somewhere"),
             (vec!["--queue-limit", "0"], "--queue-limit", "0"),
             (vec!["--gemodel", "0.1"], "--gemodel", "0.1"),
             (vec!["--jitter-dist", "gamma"], "--jitter-dist", "gamma"),
@@ -813,6 +884,80 @@ mod tests {
         let msg = err.to_string();
         assert!(msg.contains("--up-delay-ms"), "{msg}");
         assert!(msg.contains("up direction"), "{msg}");
+    }
+
+    #[test]
+    fn the_config_file_is_the_api_body_in_toml_and_options_override_it() {
+        let dir = std::env::temp_dir().join(format!("netem-cli-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("good.toml");
+        std::fs::write(
+            &file,
+            "[down]\ndelay_ms = 20\nloss = 0.01\n[up]\ndelay_ms = 80\nrate_kbit = 2000\n\
+             gemodel = { p = 0.01, r = 0.25 }\n",
+        )
+        .unwrap();
+        let f = file.to_str().unwrap();
+        let p = path(&["--config", f, "--up-delay-ms", "5"]);
+        assert_eq!(p.down.delay_ms, 20.0);
+        assert_eq!(p.down.loss, Loss::random(0.01));
+        assert_eq!(p.up.delay_ms, 5.0, "the option overrides the file");
+        assert_eq!(p.up.rate_kbit, Some(2000.0));
+        assert_eq!(
+            p.up.loss,
+            Loss::GilbertElliott(GilbertElliott::simple(0.01, 0.25))
+        );
+        // Out of range in the file: refused like the option, naming the file and the field.
+        for (text, field, range) in [
+            (
+                "[down]\nrate_kbit = 1e-300\n",
+                "down.rate_kbit",
+                "[1, 100000000]",
+            ),
+            ("[up]\nrate_kbit = 0\n", "up.rate_kbit", "[1, 100000000]"),
+            ("[up]\nrate_kbit = -3\n", "up.rate_kbit", "[1, 100000000]"),
+            ("[up]\nrate_kbit = nan\n", "up.rate_kbit", "[1, 100000000]"),
+            ("[down]\ndelay_ms = 60001\n", "down.delay_ms", "[0, 60000]"),
+            ("[down]\ndelay = 5\n", "delay", "unknown field"),
+        ] {
+            let bad = dir.join("bad.toml");
+            std::fs::write(&bad, text).unwrap();
+            let err = parse(&["--config", bad.to_str().unwrap()])
+                .unwrap()
+                .relay_config()
+                .unwrap_err();
+            assert_eq!(err.exit_code(), 2);
+            let msg = err.to_string();
+            assert!(
+                msg.contains("bad.toml") && msg.contains(field) && msg.contains(range),
+                "{text}: {msg}"
+            );
+        }
+        let missing = parse(&["--config", "/nonexistent/netem.toml"])
+            .unwrap()
+            .relay_config()
+            .unwrap_err();
+        assert!(missing.to_string().contains("cannot be read"), "{missing}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_client_option_picks_the_policy() {
+        let cfg = parse(&[]).unwrap().relay_config().unwrap();
+        assert_eq!(cfg.client, ClientPolicy::default());
+        let cfg = parse(&["--client", "127.0.0.1:5001"])
+            .unwrap()
+            .relay_config()
+            .unwrap();
+        assert_eq!(
+            cfg.client,
+            ClientPolicy::Pinned("127.0.0.1:5001".parse().unwrap())
+        );
+        let cfg = parse(&["--client", "first-sender"])
+            .unwrap()
+            .relay_config()
+            .unwrap();
+        assert_eq!(cfg.client, ClientPolicy::FirstSender);
     }
 
     #[test]

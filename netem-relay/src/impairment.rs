@@ -7,9 +7,10 @@
 //!   same shape, every field optional; a field left out stays as it is. What GET returns,
 //!   PUT accepts (and changes nothing with).
 //!
-//! Values are checked by the same functions as the command line's (`options.rs`), and the
-//! result by [`LinkConfig::validate`]; an error names the field (`down.loss`), the value and
-//! the range expected.
+//! Values are checked by the same functions as the command line's (`options.rs`, over the
+//! model's own bounds), and the result by [`LinkConfig::validate`]; an error names the field
+//! (`down.loss`), the value and the range expected. The `--config` file is this patch in TOML,
+//! checked the same way.
 //!
 //! The loss model is one of two, as on the command line, where `--loss` and `--gemodel`
 //! conflict: `loss` is the probability of independent loss, `gemodel` the Gilbert-Elliott
@@ -40,9 +41,9 @@ pub struct PathImpairment {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct LinkImpairment {
-    /// One-way delay, ms, in [0, 3600000] (`--delay-ms`).
+    /// One-way delay, ms, in [0, 60000] (`--delay-ms`).
     pub delay_ms: f64,
-    /// Jitter, ms, in [0, 3600000]: σ, or the half-width for `uniform` (`--jitter-ms`).
+    /// Jitter, ms, in [0, 60000]: σ, or the half-width for `uniform` (`--jitter-ms`).
     pub jitter_ms: f64,
     /// Jitter distribution (`--jitter-dist`).
     pub jitter_dist: JitterDist,
@@ -58,9 +59,9 @@ pub struct LinkImpairment {
     pub reorder: f64,
     /// Probability that a packet is delivered twice, in [0, 1] (`--duplicate`).
     pub duplicate: f64,
-    /// Link rate, kbit/s, > 0; null: unlimited (`--rate-kbit`).
+    /// Link rate, kbit/s, in [1, 100000000]; null: unlimited (`--rate-kbit`).
     pub rate_kbit: Option<f64>,
-    /// Most packets held at once, ≥ 1 (`--queue-limit`).
+    /// Most packets held at once, in [1, 100000] (`--queue-limit`).
     pub queue_limit: u64,
 }
 
@@ -155,10 +156,10 @@ pub struct PathImpairmentPatch {
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct LinkImpairmentPatch {
-    /// One-way delay, ms, in [0, 3600000].
+    /// One-way delay, ms, in [0, 60000].
     #[serde(default, deserialize_with = "present")]
     pub delay_ms: Option<f64>,
-    /// Jitter, ms, in [0, 3600000].
+    /// Jitter, ms, in [0, 60000].
     #[serde(default, deserialize_with = "present")]
     pub jitter_ms: Option<f64>,
     /// Jitter distribution.
@@ -180,11 +181,11 @@ pub struct LinkImpairmentPatch {
     /// Duplication probability, in [0, 1].
     #[serde(default, deserialize_with = "present")]
     pub duplicate: Option<f64>,
-    /// Link rate, kbit/s, > 0; null: unlimited.
+    /// Link rate, kbit/s, in [1, 100000000]; null: unlimited.
     #[serde(default, deserialize_with = "present")]
     #[schema(value_type = Option<f64>)]
     pub rate_kbit: Option<Option<f64>>,
-    /// Most packets held at once, ≥ 1.
+    /// Most packets held at once, in [1, 100000].
     #[serde(default, deserialize_with = "present")]
     pub queue_limit: Option<u64>,
 }
@@ -523,14 +524,47 @@ mod tests {
         let current = PathConfig::default();
         for (json, field, range) in [
             (r#"{"down": {"loss": 1.5}}"#, "down.loss", "[0, 1]"),
-            (r#"{"up": {"delay_ms": -3}}"#, "up.delay_ms", "[0, 3600000]"),
+            (r#"{"up": {"delay_ms": -3}}"#, "up.delay_ms", "[0, 60000]"),
+            (
+                r#"{"up": {"delay_ms": 60001}}"#,
+                "up.delay_ms",
+                "[0, 60000]",
+            ),
+            (
+                r#"{"up": {"jitter_ms": 1e6}}"#,
+                "up.jitter_ms",
+                "[0, 60000]",
+            ),
+            (
+                r#"{"down": {"rate_kbit": 1e-300}}"#,
+                "down.rate_kbit",
+                "[1, 100000000] kbit/s",
+            ),
+            (
+                r#"{"up": {"rate_kbit": -5}}"#,
+                "up.rate_kbit",
+                "[1, 100000000]",
+            ),
+            (
+                r#"{"down": {"queue_limit": 100001}}"#,
+                "down.queue_limit",
+                "[1, 100000]",
+            ),
             (r#"{"up": {"correlation": 1}}"#, "up.correlation", "[0, 1)"),
-            (r#"{"down": {"rate_kbit": 0}}"#, "down.rate_kbit", "> 0"),
-            (r#"{"down": {"queue_limit": 0}}"#, "down.queue_limit", "≥ 1"),
+            (
+                r#"{"down": {"rate_kbit": 0}}"#,
+                "down.rate_kbit",
+                "[1, 100000000]",
+            ),
+            (
+                r#"{"down": {"queue_limit": 0}}"#,
+                "down.queue_limit",
+                "[1, 100000]",
+            ),
             (
                 r#"{"up": {"gemodel": {"p": 0.1, "r": 0}}}"#,
                 "up.gemodel.r",
-                "r > 0",
+                "(0, 1]",
             ),
             (
                 r#"{"up": {"gemodel": {"p": 1.1, "r": 0.5}}}"#,

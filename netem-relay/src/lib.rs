@@ -3,7 +3,7 @@
 //! [`Relay::start`] binds a listen socket for the client (the master station) and a socket
 //! connected to the server (the slave station), and relays datagrams both ways through a
 //! [`Path`](teleop_netem::Path): client packets go **down** to the server, the server's replies go
-//! **up** to the client (the address that last sent to the listen socket). The returned
+//! **up** to the client (see below). The returned
 //! [`RelayHandle`] reads the counters, changes the impairment live and stops the relay.
 //!
 //! # Threads
@@ -21,16 +21,21 @@
 //! [`RelayControl::update_config`] (a cloneable handle from [`RelayHandle::control`]) changes
 //! either direction's impairment while the relay runs. A change applies to the packets that
 //! arrive (by their kernel timestamp) after it; packets already held keep the release times
-//! they were given. The relay's threads see a change with one atomic load per packet and never
+//! they were given, except that a change of rate re-serialises those still waiting for the
+//! link (so no setting, changed back, leaves packets wedged). The relay's threads see a change with one atomic load per packet and never
 //! wait for the writer (see `live.rs`).
 //!
 //! # One client
 //!
-//! The relay serves one client at a time: the client is the source address of the latest
-//! datagram at the listen socket, and the up direction delivers there (a client that
-//! rebinds, or a second client, takes the replies over). Server datagrams released before
-//! any client has sent are counted in `no_peer` and dropped. The forward socket is connected,
-//! so only the server's datagrams enter the up direction.
+//! Anyone who can reach the listen port can send to it; the relay relays one client
+//! ([`ClientPolicy`], `client.rs`). By default that is the first peer that completes a QUIC
+//! handshake with the server through the relay — the first to which the server sends a 1-RTT
+//! packet on the connection ID the peer's Initial asked for, which a flood of junk or of QUIC
+//! look-alikes never gets — or the address given. Datagrams from anyone else are dropped
+//! before the model and counted in `foreign`; the server's go to the client, or to the peer
+//! still in a handshake whose connection ID they carry. Server datagrams with nowhere to go
+//! are counted in `no_peer` and dropped. The forward socket is connected, so only the
+//! server's datagrams enter the up direction.
 //!
 //! ```text
 //!  client ──▶ listen ──[netem-rx-listen]──▶ down ──[netem-timer]──▶ forward ──▶ server
@@ -38,12 +43,13 @@
 //! ```
 //!
 //! ```no_run
-//! use teleop_netem_relay::{Relay, RelayConfig};
+//! use teleop_netem_relay::{ClientPolicy, Relay, RelayConfig};
 //! use teleop_netem::{LinkConfig, PathConfig};
 //!
 //! let relay = Relay::start(RelayConfig {
 //!     listen: "127.0.0.1:0".parse()?,
 //!     forward: "127.0.0.1:4433".parse()?,
+//!     client: ClientPolicy::default(),
 //!     path: PathConfig::symmetric(LinkConfig::with_delay_ms(20.0)),
 //!     seed: 1,
 //! })?;
@@ -55,16 +61,19 @@
 //! ```
 
 pub mod cli;
+pub mod client;
 mod direction;
 pub mod http;
 pub mod impairment;
 mod live;
 mod options;
+mod quic;
 // The engine lives in `relay/relay.rs`, named after what it is; the parent re-exports it.
 #[allow(clippy::module_inception)]
 mod relay;
 mod rx;
 mod stats;
 
+pub use client::ClientPolicy;
 pub use relay::{Relay, RelayConfig, RelayControl, RelayError, RelayHandle, RECV_TIMEOUT};
 pub use stats::{DirectionStats, RelayStats, LATE_THRESHOLD_US};

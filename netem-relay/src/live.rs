@@ -6,7 +6,8 @@
 //! [`Follower`] that compares that version with the one it applied — one atomic load per
 //! packet — and only when they differ takes the slot's lock and hands the new config to its
 //! direction of the model, for the first packet that *arrived* (kernel timestamp) at or after
-//! the change. Packets already held keep the release times they were given. The timer
+//! the change. Packets already held keep the release times they were given (a rate change
+//! re-serialises those still waiting for the link: `Netem::set_config`). The timer
 //! thread never looks at the config: a release time is fixed when a packet is scheduled.
 //!
 //! Lock order: a receiver holds the model's lock and then takes the slot's; a writer takes

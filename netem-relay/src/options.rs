@@ -1,97 +1,63 @@
-//! The value ranges of the impairment options, checked in one place for both front ends: the
-//! command line ([`cli`](crate::cli)) and the HTTP API ([`impairment`](crate::impairment)).
+//! The value checks of the impairment options, for every front end: the command line
+//! ([`cli`](crate::cli)), the `--config` file and the HTTP API
+//! ([`impairment`](crate::impairment)). The ranges themselves are the model's
+//! ([`teleop_netem::Bound`]s, which [`LinkConfig::validate`](teleop_netem::LinkConfig::validate)
+//! checks too), so all of them accept and refuse the same values in the same words.
 //!
 //! Each check takes an already-parsed value and returns it, or says what was expected (the
 //! caller adds the option's or field's name and the value). The CLI parses text first (and
-//! accepts percentages); the API gets JSON numbers. Both then run the merged config through
-//! [`LinkConfig::validate`](teleop_netem::LinkConfig::validate).
+//! accepts percentages); the file and the API get numbers. All then run the merged config
+//! through [`LinkConfig::validate`](teleop_netem::LinkConfig::validate).
 
-use teleop_netem::{GilbertElliott, MAX_DELAY_MS};
+use teleop_netem::{
+    Bound, GilbertElliott, CORRELATION, DELAY_MS, GE_R, PROBABILITY, QUEUE_LIMIT_PACKETS, RATE_KBIT,
+};
 
-/// What `delay_ms` and `jitter_ms` accept.
-pub(crate) const EXPECTED_MS: &str = "milliseconds in [0, 3600000]";
-/// What a probability (`loss`, `reorder`, `duplicate`, a `gemodel` parameter) accepts.
-pub(crate) const EXPECTED_PROBABILITY: &str = "a probability in [0, 1]";
-/// What `correlation` accepts.
-pub(crate) const EXPECTED_CORRELATION: &str = "a correlation in [0, 1)";
-/// What `rate_kbit` accepts.
-pub(crate) const EXPECTED_RATE: &str = "a rate > 0 kbit/s (none for unlimited)";
-/// What `queue_limit` accepts.
-pub(crate) const EXPECTED_QUEUE_LIMIT: &str = "a whole number of packets ≥ 1";
-
-/// A finite number, else what was expected.
-fn finite(v: f64, expected: &str) -> Result<f64, String> {
-    if v.is_finite() {
+/// `v` if `bound` holds it, else `expected …` in the bound's words.
+fn within(bound: Bound, v: f64) -> Result<f64, String> {
+    if bound.contains(v) {
         Ok(v)
     } else {
-        Err(format!("expected a finite number: {expected}"))
+        Err(format!("expected {}", bound.expected()))
     }
 }
 
 /// `delay_ms`, `jitter_ms`: milliseconds in `[0, MAX_DELAY_MS]`.
 pub(crate) fn check_ms(v: f64) -> Result<f64, String> {
-    let v = finite(v, EXPECTED_MS)?;
-    if (0.0..=MAX_DELAY_MS).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("expected {EXPECTED_MS}"))
-    }
+    within(DELAY_MS, v)
 }
 
 /// `loss`, `reorder`, `duplicate`: a probability in `[0, 1]`.
 pub(crate) fn check_probability(v: f64) -> Result<f64, String> {
-    let v = finite(v, EXPECTED_PROBABILITY)?;
-    if (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("expected {EXPECTED_PROBABILITY}"))
-    }
+    within(PROBABILITY, v)
 }
 
 /// `correlation`: in `[0, 1)`.
 pub(crate) fn check_correlation(v: f64) -> Result<f64, String> {
-    let v = finite(v, EXPECTED_CORRELATION)?;
-    if (0.0..1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("expected {EXPECTED_CORRELATION}"))
-    }
+    within(CORRELATION, v)
 }
 
-/// `rate_kbit`: finite and > 0.
+/// `rate_kbit`: in `[MIN_RATE_KBIT, MAX_RATE_KBIT]`.
 pub(crate) fn check_rate(v: f64) -> Result<f64, String> {
-    let v = finite(v, EXPECTED_RATE)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("expected {EXPECTED_RATE}"))
-    }
+    within(RATE_KBIT, v)
 }
 
-/// `queue_limit`: at least one packet.
+/// `queue_limit`: a whole number of packets in `[1, MAX_QUEUE_LIMIT_PACKETS]`.
 pub(crate) fn check_queue_limit(n: u64) -> Result<usize, String> {
-    match usize::try_from(n) {
-        Ok(n) if n >= 1 => Ok(n),
-        _ => Err(format!("expected {EXPECTED_QUEUE_LIMIT}")),
-    }
+    teleop_netem::check_queue_limit("queue_limit", n)
+        .map_err(|_| format!("expected {}", QUEUE_LIMIT_PACKETS.expected()))
 }
 
 /// `gemodel`: each parameter a probability, and `r` > 0; the error names the parameter
 /// (`p`, `r`, `loss_bad`, `loss_good`).
 pub(crate) fn check_gemodel(ge: GilbertElliott) -> Result<GilbertElliott, (&'static str, String)> {
-    for (name, value) in [
-        ("p", ge.p),
-        ("r", ge.r),
-        ("loss_bad", ge.loss_bad),
-        ("loss_good", ge.loss_good),
+    for (name, bound, value) in [
+        ("p", PROBABILITY, ge.p),
+        ("r", GE_R, ge.r),
+        ("loss_bad", PROBABILITY, ge.loss_bad),
+        ("loss_good", PROBABILITY, ge.loss_good),
     ] {
-        check_probability(value).map_err(|err| (name, err))?;
-    }
-    if ge.r == 0.0 {
-        return Err((
-            "r",
-            "expected r > 0 (r = 0 never leaves the bad state)".to_owned(),
-        ));
+        within(bound, value).map_err(|err| (name, err))?;
     }
     Ok(ge)
 }
@@ -102,19 +68,32 @@ mod tests {
 
     #[test]
     fn ranges_accept_their_bounds_and_refuse_beyond() {
+        use teleop_netem::{MAX_DELAY_MS, MAX_QUEUE_LIMIT_PACKETS, MAX_RATE_KBIT};
         assert_eq!(check_ms(0.0), Ok(0.0));
         assert_eq!(check_ms(MAX_DELAY_MS), Ok(MAX_DELAY_MS));
-        assert!(check_ms(-0.1).unwrap_err().contains("[0, 3600000]"));
+        assert!(check_ms(-0.1).unwrap_err().contains("[0, 60000]"));
+        assert!(check_ms(60_001.0).unwrap_err().contains("[0, 60000]"));
         assert!(check_ms(f64::NAN).is_err());
         assert_eq!(check_probability(1.0), Ok(1.0));
         assert!(check_probability(1.5).unwrap_err().contains("[0, 1]"));
         assert!(check_probability(f64::INFINITY).is_err());
         assert!(check_correlation(1.0).unwrap_err().contains("[0, 1)"));
         assert_eq!(check_correlation(0.99), Ok(0.99));
-        assert!(check_rate(0.0).is_err());
-        assert_eq!(check_rate(0.5), Ok(0.5));
+        for bad in [1e-300, 0.0, -1.0, 0.5, f64::NAN, 1e9] {
+            let err = check_rate(bad).unwrap_err();
+            assert!(err.contains("[1, 100000000] kbit/s"), "{bad}: {err}");
+        }
+        assert_eq!(check_rate(1.0), Ok(1.0));
+        assert_eq!(check_rate(MAX_RATE_KBIT), Ok(MAX_RATE_KBIT));
         assert!(check_queue_limit(0).is_err());
         assert_eq!(check_queue_limit(1), Ok(1));
+        assert_eq!(
+            check_queue_limit(MAX_QUEUE_LIMIT_PACKETS as u64),
+            Ok(MAX_QUEUE_LIMIT_PACKETS)
+        );
+        assert!(check_queue_limit(MAX_QUEUE_LIMIT_PACKETS as u64 + 1)
+            .unwrap_err()
+            .contains("[1, 100000]"));
     }
 
     #[test]

@@ -16,6 +16,10 @@
 //!   and waits for that absolute deadline: on a condition variable until
 //!   [`SPIN_MARGIN`](teleop_deadline::SPIN_MARGIN) before it (so that a receiver can wake it
 //!   early), then spinning on [`Instant`]. No tokio timer is involved: they round to 1 ms.
+//! - The listen socket's receiver asks the client state (`client.rs`, under the same lock)
+//!   about each datagram: only the client's (or a peer's still in a QUIC handshake) enter
+//!   the model; the rest are counted in `foreign` and dropped. The timer asks it where each
+//!   server datagram goes.
 //! - The model bounds what is held (its `queue_limit_packets`, per direction); the sockets'
 //!   kernel buffers bound what waits for a receiver thread.
 //! - The impairment can change while all this runs ([`RelayControl::update_config`]): the
@@ -33,6 +37,7 @@ use std::time::{Duration, Instant};
 use teleop_deadline::{spin_until, Clock, SPIN_MARGIN};
 use teleop_netem::{ConfigError, Netem, Path, PathConfig, Payload};
 
+use crate::client::{ClientPolicy, Peers, Verdict};
 use crate::direction::Direction;
 use crate::live::{Follower, LiveConfig};
 use crate::rx::{self, Received};
@@ -45,7 +50,8 @@ pub const RECV_TIMEOUT: Duration = Duration::from_millis(20);
 /// Receive buffer size: the largest UDP payload, so that no datagram is truncated.
 const MAX_DATAGRAM: usize = 65_536;
 
-/// What to start: where to listen, where to forward, the impairment and its seed.
+/// What to start: where to listen, where to forward, who the client is, the impairment and
+/// its seed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RelayConfig {
     /// Address the client (the master) sends to. Port 0 picks a free port; read it back
@@ -53,6 +59,8 @@ pub struct RelayConfig {
     pub listen: SocketAddr,
     /// Address of the server (the slave) that client packets go to.
     pub forward: SocketAddr,
+    /// Who the client is: only its datagrams are relayed (see [`ClientPolicy`]).
+    pub client: ClientPolicy,
     /// Impairment per direction: `down` client → server, `up` server → client.
     pub path: PathConfig,
     /// Seed of all impairment draws (see [`Path::new`]).
@@ -60,11 +68,13 @@ pub struct RelayConfig {
 }
 
 impl RelayConfig {
-    /// An ideal (unimpaired) relay from `listen` to `forward`, seed 0.
+    /// An ideal (unimpaired) relay from `listen` to `forward`, for a QUIC client (the first
+    /// to complete a handshake), seed 0.
     pub fn new(listen: SocketAddr, forward: SocketAddr) -> Self {
         Self {
             listen,
             forward,
+            client: ClientPolicy::default(),
             path: PathConfig::default(),
             seed: 0,
         }
@@ -178,7 +188,7 @@ impl Relay {
             seed: config.seed,
             state: Mutex::new(State {
                 path,
-                client: None,
+                peers: Peers::new(config.client),
                 timer_wake_us: None,
             }),
             wake: Condvar::new(),
@@ -219,6 +229,7 @@ impl Relay {
             listen = %local_addr,
             forward = %config.forward,
             via = %forward_local_addr,
+            client = %config.client,
             seed = config.seed,
             "netem relay started"
         );
@@ -457,8 +468,8 @@ struct Shared {
 #[derive(Debug)]
 struct State {
     path: Path<Datagram>,
-    /// The client's address, from the latest packet at the listen socket.
-    client: Option<SocketAddr>,
+    /// Who the client is, and the peers on their way through a handshake.
+    peers: Peers,
     /// The release time the timer thread is waiting for, µs (`None`: for a new packet).
     timer_wake_us: Option<u64>,
 }
@@ -481,7 +492,7 @@ impl Shared {
         let (down, up, client) = {
             let state = self.lock();
             let (down, up) = state.path.stats();
-            (down, up, state.client)
+            (down, up, state.peers.client())
         };
         RelayStats {
             elapsed_s: self.clock.epoch().elapsed().as_secs_f64(),
@@ -522,7 +533,6 @@ fn run_receiver(shared: &Shared, sockets: &Sockets, direction: Direction) {
     };
     let mut buf = vec![0u8; MAX_DATAGRAM];
     let mut last_arrival_us = 0;
-    let mut client_changes = 0u64;
     let mut follower = Follower::new(direction);
     while !shared.stop.load(Ordering::Relaxed) {
         let Received { len, from, age } = match rx::recv(socket, &mut buf) {
@@ -551,25 +561,30 @@ fn run_receiver(shared: &Shared, sockets: &Sockets, direction: Direction) {
         let age_us = age.map_or(0, |age| u64::try_from(age.as_micros()).unwrap_or(u64::MAX));
         let arrival_us = now_us.saturating_sub(age_us).max(last_arrival_us);
         last_arrival_us = arrival_us;
-        let datagram = Datagram {
-            bytes: buf[..len].into(),
-            header_len,
-        };
+        let bytes = &buf[..len];
 
         let mut state = shared.lock();
-        if direction == Direction::Down && state.client != Some(from) {
-            client_changes += 1;
-            // Two clients taking turns would change it on every packet: log sparingly.
-            if client_changes <= 8 || client_changes.is_power_of_two() {
-                tracing::info!(
-                    client = %from,
-                    previous = ?state.client,
-                    changes = client_changes,
-                    "netem client address"
-                );
+        if direction == Direction::Down {
+            let before = state.peers.client();
+            let verdict = state.peers.on_down(arrival_us, from, bytes);
+            log_new_client(before, state.peers.client());
+            if verdict == Verdict::Foreign {
+                drop(state);
+                let n = shared.down_io.count(IoEvent::Foreign);
+                if n.is_power_of_two() {
+                    tracing::warn!(
+                        from = %from,
+                        count = n,
+                        "netem relay: dropped a datagram from a sender that is not the client"
+                    );
+                }
+                continue;
             }
-            state.client = Some(from);
         }
+        let datagram = Datagram {
+            bytes: bytes.into(),
+            header_len,
+        };
         let link: &mut Netem<Datagram> = match direction {
             Direction::Down => &mut state.path.down,
             Direction::Up => &mut state.path.up,
@@ -586,28 +601,42 @@ fn run_receiver(shared: &Shared, sockets: &Sockets, direction: Direction) {
     }
 }
 
+/// Log a change of client (from `before` to `after`).
+fn log_new_client(before: Option<SocketAddr>, after: Option<SocketAddr>) {
+    if let (Some(client), true) = (after, before != after) {
+        tracing::info!(client = %client, previous = ?before, "netem client bound");
+    }
+}
+
 /// Timer thread: model → sockets, at the release times.
 fn run_timer(shared: &Shared, sockets: &Sockets) {
     let mut down: Vec<Datagram> = Vec::new();
     let mut up: Vec<Datagram> = Vec::new();
+    let mut up_to: Vec<Option<SocketAddr>> = Vec::new();
     loop {
-        let (next, client) = {
+        let next = {
             let mut state = shared.lock();
             let now_us = shared.clock.now_us();
             take_due(&mut state.path.down, now_us, &mut down, &shared.down_io);
             take_due(&mut state.path.up, now_us, &mut up, &shared.up_io);
+            let before = state.peers.client();
+            up_to.extend(
+                up.iter()
+                    .map(|datagram| state.peers.route_up(now_us, &datagram.bytes)),
+            );
+            log_new_client(before, state.peers.client());
             let next = state.path.poll_timeout();
             state.timer_wake_us = next;
             shared.kicked.store(false, Ordering::Relaxed);
-            (next, state.client)
+            next
         };
 
         for datagram in down.drain(..) {
             let result = sockets.forward.send(&datagram.bytes).map(drop);
             count_send(&shared.down_io, result);
         }
-        for datagram in up.drain(..) {
-            match client {
+        for (datagram, to) in up.drain(..).zip(up_to.drain(..)) {
+            match to {
                 Some(client) => {
                     let result = sockets.listen.send_to(&datagram.bytes, client).map(drop);
                     count_send(&shared.up_io, result);

@@ -19,8 +19,8 @@ pub struct RelayStats {
     pub elapsed_s: f64,
     /// The seed the impairment draws come from.
     pub seed: u64,
-    /// The client's address as last learned from a packet at the listen socket, if any:
-    /// where the up direction delivers.
+    /// The client, once known (see [`ClientPolicy`](crate::ClientPolicy)): the only sender
+    /// whose datagrams go down, and where the up direction delivers.
     pub client: Option<SocketAddr>,
     /// Client → server (master → slave).
     pub down: DirectionStats,
@@ -33,7 +33,8 @@ pub struct RelayStats {
 /// The model's counters (flattened in JSON) balance as [`Stats::is_balanced`] says; the
 /// socket counters split `delivered` (released by the model) further:
 /// `delivered = sent + send_errors + unreachable + no_peer`, except for the few packets of a
-/// batch still being sent when the snapshot is taken.
+/// batch still being sent when the snapshot is taken. `foreign` counts datagrams that never
+/// entered the model.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DirectionStats {
     /// What the impairment model did (received, delivered, dropped_loss, dropped_queue,
@@ -47,8 +48,13 @@ pub struct DirectionStats {
     /// ICMP "port unreachable" reports for this direction's destination: the peer's port was
     /// closed (counted on the failing send or the receive that reported it).
     pub unreachable: u64,
-    /// Released packets with nowhere to go: up-direction packets before any client has sent.
+    /// Released packets with nowhere to go: up-direction packets before there is a client
+    /// (or a peer they are addressed to).
     pub no_peer: u64,
+    /// Datagrams from a sender that is not the client, dropped at the listen socket before
+    /// the model (down only; the forward socket takes nothing but the server's).
+    #[serde(default)]
+    pub foreign: u64,
     /// Failed receives on this direction's inbound socket (other than timeouts).
     pub recv_errors: u64,
     /// Largest lateness of a release, µs: the time the relay took it out of the model minus
@@ -80,6 +86,9 @@ impl fmt::Display for DirectionStats {
                 self.send_errors, self.unreachable, self.no_peer, self.recv_errors
             )?;
         }
+        if self.foreign > 0 {
+            write!(f, " foreign {}", self.foreign)?;
+        }
         write!(f, " late_max {}us", self.late_max_us)
     }
 }
@@ -102,6 +111,7 @@ pub(crate) struct IoCounters {
     send_errors: AtomicU64,
     unreachable: AtomicU64,
     no_peer: AtomicU64,
+    foreign: AtomicU64,
     recv_errors: AtomicU64,
     late_max_us: AtomicU64,
     late_over: AtomicU64,
@@ -114,6 +124,7 @@ pub(crate) enum IoEvent {
     SendError,
     Unreachable,
     NoPeer,
+    Foreign,
     RecvError,
 }
 
@@ -125,6 +136,7 @@ impl IoCounters {
             IoEvent::SendError => &self.send_errors,
             IoEvent::Unreachable => &self.unreachable,
             IoEvent::NoPeer => &self.no_peer,
+            IoEvent::Foreign => &self.foreign,
             IoEvent::RecvError => &self.recv_errors,
         };
         counter.fetch_add(1, Ordering::Relaxed) + 1
@@ -147,6 +159,7 @@ impl IoCounters {
             send_errors: get(&self.send_errors),
             unreachable: get(&self.unreachable),
             no_peer: get(&self.no_peer),
+            foreign: get(&self.foreign),
             recv_errors: get(&self.recv_errors),
             late_max_us: get(&self.late_max_us),
             late_over_200us: get(&self.late_over),

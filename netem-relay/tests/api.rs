@@ -14,7 +14,7 @@ use serde_json::{json, Value};
 use teleop_api::{ApiToken, ThreadServer, TokenSource};
 use teleop_netem::{LinkConfig, PathConfig};
 use teleop_netem_relay::http::{self, NetemApi};
-use teleop_netem_relay::{Relay, RelayConfig, RelayHandle};
+use teleop_netem_relay::{ClientPolicy, Relay, RelayConfig, RelayHandle};
 
 const TOKEN: &str = "test-token-0123456789abcdef";
 /// Longest any test waits for a condition.
@@ -39,6 +39,7 @@ impl Rig {
         let relay = Relay::start(RelayConfig {
             listen: "127.0.0.1:0".parse().unwrap(),
             forward: server.local_addr().unwrap(),
+            client: ClientPolicy::FirstSender,
             path,
             seed: 5,
         })
@@ -280,6 +281,13 @@ fn put_needs_the_token_and_refuses_bad_values_naming_them() {
 
     for (bad, needle) in [
         (r#"{"up":{"delay_ms":-1}}"#, "up.delay_ms"),
+        // Issue 11: a rate that wedged the queue, and its kin; a delay beyond a minute.
+        (r#"{"down":{"rate_kbit":1e-300}}"#, "[1, 100000000] kbit/s"),
+        (r#"{"down":{"rate_kbit":0}}"#, "down.rate_kbit"),
+        (r#"{"up":{"rate_kbit":-2}}"#, "up.rate_kbit"),
+        (r#"{"up":{"rate_kbit":NaN}}"#, "not JSON"),
+        (r#"{"down":{"delay_ms":60001}}"#, "[0, 60000] ms"),
+        (r#"{"down":{"queue_limit":100001}}"#, "down.queue_limit"),
         (r#"{"down":{"bogus":1}}"#, "bogus"),
         (r#"{"down":{"delay_ms":"80"}}"#, "down.delay_ms"),
         ("{", "not JSON"),
@@ -430,6 +438,25 @@ fn stats_and_metrics_count_the_traffic() {
     assert_eq!(value("netem_received_total", "up"), 0.0);
     assert_eq!(value("netem_dropped_loss_total", "down"), 0.0);
     assert_eq!(value("netem_delay_ms", "down"), 0.0);
+    assert_eq!(value("netem_foreign_dropped_total", "down"), 0.0);
+
+    // A sender that is not the client: dropped, counted in the stats and the metrics.
+    let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for _ in 0..7 {
+        stranger.send_to(&[0], rig.relay.local_addr()).unwrap();
+    }
+    wait_for("the stranger's datagrams counted", || {
+        rig.relay.stats().down.foreign == 7
+    });
+    assert_eq!(rig.get_json("/api/netem/stats")["down"]["foreign"], 7);
+    let text = rig.call("GET", "/metrics", None, None).body;
+    let samples = teleop_api::check_exposition(&text).unwrap();
+    assert!(samples
+        .iter()
+        .any(|s| s.name == "netem_foreign_dropped_total"
+            && s.labels == vec![("direction".to_owned(), "down".to_owned())]
+            && s.value == 7.0));
+    assert_eq!(rig.relay.stats().down.model.received, u64::from(N));
 
     // A change shows in the metrics too.
     assert_eq!(rig.put_netem(r#"{"up":{"delay_ms":33}}"#).status, 200);

@@ -83,7 +83,8 @@ fn relays_and_prints_final_counters_on_sigterm() {
             .args(["--listen", "127.0.0.1:0"])
             .args(["--forward", &server.local_addr().unwrap().to_string()])
             .args(["--delay-ms", "5", "--seed", "42", "--stats-every-s", "0.05"])
-            .args(["--http", "off"])
+            // Plain UDP: no QUIC handshake to learn the client from.
+            .args(["--http", "off", "--client", "first-sender"])
             .env("RUST_LOG", "info")
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

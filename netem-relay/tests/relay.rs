@@ -11,7 +11,7 @@ use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
 use teleop_netem::{LinkConfig, Loss, PathConfig};
-use teleop_netem_relay::{Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
+use teleop_netem_relay::{ClientPolicy, Relay, RelayConfig, RelayError, RelayHandle, RelayStats};
 
 const LOCALHOST: &str = "127.0.0.1:0";
 /// Longest any test waits for a condition.
@@ -87,10 +87,12 @@ impl Drop for Server {
     }
 }
 
+/// A relay in front of `server` for plain UDP: the first socket to send is its client.
 fn relay(server: &Server, path: PathConfig, seed: u64) -> RelayHandle {
     Relay::start(RelayConfig {
         listen: LOCALHOST.parse().unwrap(),
         forward: server.addr,
+        client: ClientPolicy::FirstSender,
         path,
         seed,
     })
@@ -421,7 +423,7 @@ fn queue_limit_drops_the_excess() {
 }
 
 #[test]
-fn replies_go_to_the_latest_client() {
+fn replies_stay_with_the_client_and_other_senders_are_dropped_and_counted() {
     let server = Server::start(true);
     let relay = relay(&server, PathConfig::default(), 10);
 
@@ -436,11 +438,69 @@ fn replies_go_to_the_latest_client() {
 
     let (a, b) = (client(&relay), client(&relay));
     assert!(ping(&a, 1) < PATIENCE);
-    assert!(ping(&b, 2) < PATIENCE);
-    assert_eq!(relay.stats().client, Some(b.local_addr().unwrap()));
-    // A speaks again: the replies follow it.
-    assert!(ping(&a, 3) < PATIENCE);
     assert_eq!(relay.stats().client, Some(a.local_addr().unwrap()));
+    // Another sender (issue 11: it used to take the replies over) gets nothing through
+    // either way: its datagrams are dropped at the listen socket and counted.
+    for i in 0..20u32 {
+        b.send(&seq_payload(i)).unwrap();
+    }
+    wait_for("the foreign datagrams to be counted", || {
+        relay.stats().down.foreign == 20
+    });
+    b.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+    assert!(
+        b.recv(&mut [0u8; 64]).is_err(),
+        "the other sender got a reply"
+    );
+    assert!(ping(&a, 3) < PATIENCE);
+    let stats = relay.stats();
+    assert_eq!(stats.client, Some(a.local_addr().unwrap()));
+    assert_eq!(stats.down.model.received, 2, "only the client's went in");
+}
+
+#[test]
+fn a_tiny_rate_changed_back_leaves_nothing_wedged() {
+    // Issue 11: `rate_kbit: 1e-300` wedged the queue for good, even after it was reverted.
+    // Such a rate is now refused; at the least accepted, 1 kbit/s, 20 packets of 128 bytes
+    // on the wire queue up for 20 s. Changed back to unlimited, they are all through at once
+    // (PATIENCE is 5 s), and new packets flow.
+    let server = Server::start(false);
+    let relay = relay(&server, PathConfig::default(), 11);
+    let tiny = down_only(LinkConfig {
+        rate_kbit: Some(1e-300),
+        ..LinkConfig::default()
+    });
+    assert_eq!(relay.set_config(tiny).unwrap_err().field(), "rate_kbit");
+    relay
+        .set_config(down_only(LinkConfig {
+            rate_kbit: Some(1.0),
+            ..LinkConfig::default()
+        }))
+        .unwrap();
+    let client = client(&relay);
+    for i in 0..20u32 {
+        client.send(&[i as u8; 100]).unwrap();
+    }
+    wait_for("the backlog to build", || {
+        relay.stats().down.model.received == 20
+    });
+    thread::sleep(Duration::from_millis(50));
+    assert!(
+        server.count() <= 1,
+        "{} through at 1 kbit/s",
+        server.count()
+    );
+    relay.set_config(PathConfig::default()).unwrap();
+    // The change reaches the model with the next packet that arrives after it.
+    client.send(&[99; 100]).unwrap();
+    wait_for("the backlog and the new packet at the server", || {
+        server.count() == 21
+    });
+    for i in 0..10u32 {
+        client.send(&seq_payload(i)).unwrap();
+    }
+    wait_for("new packets to flow", || server.count() == 31);
+    assert_eq!(relay.stats().down.model.in_queue, 0);
 }
 
 #[test]
@@ -504,6 +564,7 @@ fn relays_over_ipv6() {
         .unwrap();
     let relay = Relay::start(RelayConfig {
         path: down_only(LinkConfig::with_delay_ms(5.0)),
+        client: ClientPolicy::FirstSender,
         ..RelayConfig::new("[::1]:0".parse().unwrap(), server.local_addr().unwrap())
     })
     .unwrap();

@@ -63,7 +63,8 @@ pub struct NetemStats {
     pub elapsed_s: f64,
     /// The seed of the impairment draws.
     pub seed: u64,
-    /// The client's address as last seen, or null.
+    /// The client's address once known (the first peer to complete a QUIC handshake
+    /// through the relay, or the `--client` given), or null.
     pub client: Option<String>,
     /// Master → slave.
     pub down: DirectionCounters,
@@ -97,8 +98,11 @@ pub struct DirectionCounters {
     pub send_errors: u64,
     /// ICMP port-unreachable reports from this direction's destination.
     pub unreachable: u64,
-    /// Up-direction packets released before any client had sent (nowhere to go).
+    /// Up-direction packets released with no client to deliver them to.
     pub no_peer: u64,
+    /// Datagrams from senders other than the client, dropped at the listen socket before
+    /// the model (down only).
+    pub foreign: u64,
     /// Failed receives on this direction's inbound socket.
     pub recv_errors: u64,
     /// Largest lateness of a release against its schedule, µs.
@@ -124,6 +128,7 @@ impl DirectionCounters {
             send_errors: d.send_errors,
             unreachable: d.unreachable,
             no_peer: d.no_peer,
+            foreign: d.foreign,
             recv_errors: d.recv_errors,
             late_max_us: d.late_max_us,
             late_over_200us: d.late_over_200us,

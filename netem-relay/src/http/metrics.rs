@@ -20,7 +20,7 @@ pub(super) fn render(stats: &RelayStats, changes: (u64, u64), config: &PathConfi
     let mut out = Exposition::new();
 
     type Counter = (&'static str, &'static str, fn(&DirectionStats) -> u64);
-    let counters: [Counter; 12] = [
+    let counters: [Counter; 13] = [
         (
             "netem_received_total",
             "Datagrams that entered the impairment model.",
@@ -68,8 +68,14 @@ pub(super) fn render(stats: &RelayStats, changes: (u64, u64), config: &PathConfi
         ),
         (
             "netem_no_peer_total",
-            "Up-direction datagrams released before any client had sent.",
+            "Up-direction datagrams released with no client to deliver them to.",
             |d| d.no_peer,
+        ),
+        (
+            "netem_foreign_dropped_total",
+            "Datagrams from senders other than the client, dropped at the listen socket \
+             (down only).",
+            |d| d.foreign,
         ),
         (
             "netem_recv_errors_total",
