@@ -54,14 +54,14 @@ mod tests {
 
     #[test]
     fn only_the_right_bearer_token_passes() {
-        let t = ApiToken::new("abc123", TokenSource::Env).unwrap();
-        assert!(check_bearer(&headers(Some("Bearer abc123")), &t).is_ok());
+        let t = ApiToken::new("abc123-long-enough-token", TokenSource::Env).unwrap();
+        assert!(check_bearer(&headers(Some("Bearer abc123-long-enough-token")), &t).is_ok());
         for bad in [
             None,
-            Some("Bearer abc124"),
-            Some("Bearer abc12"),
-            Some("abc123"),
-            Some("Basic abc123"),
+            Some("Bearer abc124-long-enough-token"),
+            Some("Bearer abc123-long-enough-toke"),
+            Some("abc123-long-enough-token"),
+            Some("Basic abc123-long-enough-token"),
         ] {
             let e = check_bearer(&headers(bad), &t).unwrap_err();
             assert_eq!(e.status(), 401, "{bad:?}");

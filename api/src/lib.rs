@@ -50,8 +50,10 @@ pub use cors::cors_layer;
 pub use error::{ApiError, ErrorBody};
 pub use metrics::{check_exposition, Exposition, Histogram};
 pub use openapi::{mismatches, BearerAuth, DocumentedRouter, RouteEntry};
-pub use server::{serve, serve_in_thread, HttpListen, ServeError, Server, ThreadServer};
-pub use token::{ApiToken, TokenError, TokenSource, TOKEN_ENV};
+pub use server::{
+    exposure_warning, serve, serve_in_thread, HttpListen, ServeError, Server, ThreadServer,
+};
+pub use token::{ApiToken, TokenError, TokenSource, MIN_TOKEN_BITS, TOKEN_ENV};
 
 /// This crate's version, reported as `version` in every status.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -79,8 +79,23 @@ pub struct Server {
     pub task: JoinHandle<()>,
 }
 
-/// Binds `addr`, logs `http api listening on ADDR` and serves `router` on a spawned task
-/// until `shutdown` completes. Must be called inside a tokio runtime.
+/// What to warn about an API bound to `addr`: nothing on a loopback address; on any other
+/// (0.0.0.0 and [::] included), that it is reachable from other hosts without TLS.
+pub fn exposure_warning(addr: SocketAddr) -> Option<String> {
+    if addr.ip().to_canonical().is_loopback() {
+        return None;
+    }
+    Some(format!(
+        "THE HTTP API AT {addr} IS REACHABLE FROM OTHER HOSTS, WITHOUT TLS: anyone who can reach \
+         it reads the status and metrics, and the bearer token of every command crosses the \
+         network in clear text; bind 127.0.0.1 and reach it through an SSH tunnel or a TLS \
+         reverse proxy (docs/DEPLOY.md)"
+    ))
+}
+
+/// Binds `addr`, logs `http api listening on ADDR` (and [`exposure_warning`]'s warning when
+/// the address is not a loopback one) and serves `router` on a spawned task until `shutdown`
+/// completes. Must be called inside a tokio runtime.
 pub async fn serve(
     addr: SocketAddr,
     router: Router,
@@ -93,6 +108,9 @@ pub async fn serve(
         .local_addr()
         .map_err(|source| ServeError::Bind { addr, source })?;
     info!("http api listening on {bound}");
+    if let Some(warning) = exposure_warning(bound) {
+        warn!("{warning}");
+    }
     let task = tokio::spawn(async move {
         if let Err(e) = axum::serve(listener, router)
             .with_graceful_shutdown(shutdown)
@@ -192,6 +210,30 @@ mod tests {
         );
         for d in [MASTER_DEFAULT, SLAVE_DEFAULT, NETEM_DEFAULT] {
             assert!(matches!(d.parse::<HttpListen>(), Ok(HttpListen::At(_))));
+        }
+    }
+
+    #[test]
+    fn only_a_loopback_bind_goes_without_a_warning() {
+        for quiet in [
+            "127.0.0.1:7080",
+            "127.1.2.3:1",
+            "[::1]:7080",
+            "[::ffff:127.0.0.1]:1",
+        ] {
+            assert_eq!(exposure_warning(quiet.parse().unwrap()), None, "{quiet}");
+        }
+        for loud in [
+            "0.0.0.0:7080",
+            "[::]:7081",
+            "192.168.1.5:7082",
+            "[fe80::1]:1",
+        ] {
+            let w = exposure_warning(loud.parse().unwrap()).unwrap_or_default();
+            assert!(
+                w.contains(loud) && w.contains("WITHOUT TLS") && w.contains("127.0.0.1"),
+                "{loud}: {w}"
+            );
         }
     }
 

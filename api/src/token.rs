@@ -5,12 +5,25 @@
 //! variable [`TOKEN_ENV`], else the configuration's `token_file`, else 32 random hex
 //! characters from the OS, which the caller prints once on stdout with
 //! [`ApiToken::announce_if_generated`] (never through `tracing`).
+//!
+//! A token must carry at least [`MIN_TOKEN_BITS`] (128) bits, as 16 random bytes do: a token
+//! of hex digits only needs at least 32 of them (4 bits each), any other at least 22
+//! characters (base64's 6 bits each). A shorter one is refused, naming where it came from.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// The environment variable holding the token.
 pub const TOKEN_ENV: &str = "TELEOP_API_TOKEN";
+
+/// The least entropy a token must be able to carry, bits (16 random bytes).
+pub const MIN_TOKEN_BITS: usize = 128;
+
+/// The shortest token of hex digits only: [`MIN_TOKEN_BITS`] at 4 bits a character.
+pub const MIN_HEX_TOKEN_CHARS: usize = MIN_TOKEN_BITS / 4;
+
+/// The shortest other token: [`MIN_TOKEN_BITS`] at base64's 6 bits a character, rounded up.
+pub const MIN_TOKEN_CHARS: usize = MIN_TOKEN_BITS.div_ceil(6);
 
 /// Where the token came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -40,6 +53,18 @@ pub enum TokenError {
         /// Where it came from.
         origin: String,
     },
+    /// The token is too short to carry [`MIN_TOKEN_BITS`] bits.
+    #[error(
+        "the API token from {origin} is too short ({chars} characters): a token must carry at \
+         least 128 bits, that is at least 32 hex characters or 22 base64 characters (16 random \
+         bytes; e.g. `openssl rand -hex 16`)"
+    )]
+    TooShort {
+        /// Where it came from.
+        origin: String,
+        /// How many characters it has.
+        chars: usize,
+    },
     /// The OS gave no randomness.
     #[error("cannot generate an API token: no OS randomness ({0})")]
     Random(String),
@@ -68,17 +93,35 @@ fn valid(secret: &str) -> bool {
     (1..=256).contains(&secret.len()) && secret.bytes().all(|b| b.is_ascii_graphic())
 }
 
+/// Whether `secret` is long enough to carry [`MIN_TOKEN_BITS`]: [`MIN_HEX_TOKEN_CHARS`] if it
+/// is all hex digits, else [`MIN_TOKEN_CHARS`].
+fn long_enough(secret: &str) -> bool {
+    let least = if secret.bytes().all(|b| b.is_ascii_hexdigit()) {
+        MIN_HEX_TOKEN_CHARS
+    } else {
+        MIN_TOKEN_CHARS
+    };
+    secret.len() >= least
+}
+
 impl ApiToken {
-    /// A token from a known string (trimmed); an error if empty or not header-safe.
+    /// A token from a known string (trimmed); an error if empty, not header-safe or too
+    /// short to carry [`MIN_TOKEN_BITS`] bits.
     pub fn new(secret: &str, source: TokenSource) -> Result<Self, TokenError> {
         let secret = secret.trim();
+        let origin = || match &source {
+            TokenSource::File(p) => p.display().to_string(),
+            TokenSource::Env => format!("${TOKEN_ENV}"),
+            TokenSource::Generated => "the generator".into(),
+        };
         if !valid(secret) {
-            let origin = match &source {
-                TokenSource::File(p) => p.display().to_string(),
-                TokenSource::Env => format!("${TOKEN_ENV}"),
-                TokenSource::Generated => "the generator".into(),
-            };
-            return Err(TokenError::Invalid { origin });
+            return Err(TokenError::Invalid { origin: origin() });
+        }
+        if !long_enough(secret) {
+            return Err(TokenError::TooShort {
+                origin: origin(),
+                chars: secret.len(),
+            });
         }
         Ok(ApiToken {
             secret: secret.to_owned(),
@@ -174,14 +217,18 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let flag = dir.path().join("flag");
         let conf = dir.path().join("conf");
-        std::fs::write(&flag, "from-flag\n").unwrap();
-        std::fs::write(&conf, "  from-config  ").unwrap();
-        let t = ApiToken::resolve(Some(&flag), Some("from-env"), Some(&conf)).unwrap();
-        assert_eq!(t.expose(), "from-flag");
-        let t = ApiToken::resolve(None, Some("from-env"), Some(&conf)).unwrap();
-        assert_eq!((t.expose(), t.source()), ("from-env", &TokenSource::Env));
+        std::fs::write(&flag, "from-flag-0123456789abcdef\n").unwrap();
+        std::fs::write(&conf, "  from-config-0123456789abcdef  ").unwrap();
+        let env = Some("from-env-0123456789abcdef");
+        let t = ApiToken::resolve(Some(&flag), env, Some(&conf)).unwrap();
+        assert_eq!(t.expose(), "from-flag-0123456789abcdef");
+        let t = ApiToken::resolve(None, env, Some(&conf)).unwrap();
+        assert_eq!(
+            (t.expose(), t.source()),
+            ("from-env-0123456789abcdef", &TokenSource::Env)
+        );
         let t = ApiToken::resolve(None, None, Some(&conf)).unwrap();
-        assert_eq!(t.expose(), "from-config");
+        assert_eq!(t.expose(), "from-config-0123456789abcdef");
         let t = ApiToken::resolve(None, None, None).unwrap();
         assert_eq!(t.source(), &TokenSource::Generated);
     }
@@ -201,8 +248,42 @@ mod tests {
     }
 
     #[test]
+    fn a_token_must_carry_128_bits() {
+        // Issue 11: a one-character token was accepted.
+        for short in [
+            "x",
+            "0123456789abcdef0123456789abcde",
+            "short-but-not-hex-012",
+        ] {
+            let e = ApiToken::new(short, TokenSource::Env).unwrap_err();
+            let msg = e.to_string();
+            assert!(
+                matches!(e, TokenError::TooShort { chars, .. } if chars == short.len()),
+                "{short}: {msg}"
+            );
+            assert!(
+                msg.contains("128 bits") && msg.contains(TOKEN_ENV) && msg.contains("32 hex"),
+                "{msg}"
+            );
+        }
+        for enough in [
+            "0123456789abcdef0123456789abcdef",
+            "ABCDEFabcdef0123456789ABCDEFabcd",
+            "q83vEjRWeJq83vEjRWeJqw",
+            "not-hex-but-twenty-two",
+        ] {
+            assert!(ApiToken::new(enough, TokenSource::Env).is_ok(), "{enough}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("short");
+        std::fs::write(&file, "abc123\n").unwrap();
+        let e = ApiToken::from_file(&file).unwrap_err().to_string();
+        assert!(e.contains("short") && e.contains("6 characters"), "{e}");
+    }
+
+    #[test]
     fn debug_and_display_hide_the_secret() {
-        let t = ApiToken::new("s3cret-value", TokenSource::Env).unwrap();
+        let t = ApiToken::new("s3cret-value-0123456789abcdef", TokenSource::Env).unwrap();
         assert!(!format!("{t:?}").contains("s3cret"));
         assert!(!format!("{t}").contains("s3cret"));
     }

@@ -15,7 +15,7 @@ use teleop_api::status::{Role, Status};
 use teleop_api::{check_exposition, ApiError, ApiToken, TokenSource};
 use teleop_wire::Mode;
 
-const TOKEN: &str = "test-token-0123456789";
+const TOKEN: &str = "test-token-0123456789abcdef";
 
 /// A control that records what it was asked, or refuses the mode (as the slave does).
 #[derive(Default)]

@@ -424,6 +424,14 @@ fn write_file(path: &Path, contents: &[u8], secret: bool) -> Result<(), TlsError
     #[cfg(not(unix))]
     let _ = secret;
     let mut file = options.open(path).map_err(io_err)?;
+    // `mode` applies only to a new file: a key written over an old one gets 0600 too, before
+    // a byte of it is written.
+    #[cfg(unix)]
+    if secret {
+        use std::os::unix::fs::PermissionsExt;
+        file.set_permissions(std::fs::Permissions::from_mode(0o600))
+            .map_err(io_err)?;
+    }
     file.write_all(contents).map_err(io_err)?;
     file.sync_all().map_err(io_err)
 }

@@ -42,7 +42,7 @@ const RT_PRIORITY: u8 = 10;
 /// How often the live-change row changes the impairment through the HTTP API.
 const CHURN_PERIOD: Duration = Duration::from_millis(10);
 /// The API token of the live-change row.
-const TOKEN: &str = "bench-token";
+const TOKEN: &str = "bench-token-0123456789abcdef";
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

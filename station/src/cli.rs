@@ -33,6 +33,10 @@ pub struct Cli<F: RoleFlags> {
     /// Certificate directory. Overrides [network] cert_dir (default ./certs).
     #[arg(long, value_name = "DIR")]
     pub certs: Option<PathBuf>,
+    /// Use the private key even if other users can read it (mode 0644); without it such a
+    /// key is refused at start-up. Sets [network] allow_readable_keys.
+    #[arg(long)]
+    pub allow_readable_keys: bool,
     /// Mode at start-up. Overrides [station] mode (default hc).
     #[arg(long, value_name = "MODE")]
     pub mode: Option<Mode>,
@@ -127,6 +131,9 @@ impl<F: RoleFlags> Cli<F> {
         let keys = file.shared_keys();
         if let Some(dir) = &self.certs {
             *keys.cert_dir = dir.clone();
+        }
+        if self.allow_readable_keys {
+            *keys.allow_readable_keys = true;
         }
         if let Some(mode) = self.mode {
             *keys.mode = mode;

@@ -65,6 +65,8 @@ impl LogSection {
 pub struct SharedKeys<'a> {
     /// `[network] cert_dir`.
     pub cert_dir: &'a mut PathBuf,
+    /// `[network] allow_readable_keys`.
+    pub allow_readable_keys: &'a mut bool,
     /// `[station] mode`.
     pub mode: &'a mut Mode,
     /// `[devices] kind`.
@@ -85,6 +87,8 @@ pub trait StationFile:
     type Http: StationDefaults;
     /// `[network] cert_dir`.
     fn cert_dir(&self) -> &Path;
+    /// `[network] allow_readable_keys`: use a private key other users can read.
+    fn allow_readable_keys(&self) -> bool;
     /// `[station] rate_hz`: the loop rate, Hz.
     fn rate_hz(&self) -> f64;
     /// `[station] mode`: the mode at start-up.
@@ -166,6 +170,10 @@ macro_rules! station_file {
                 &self.network.cert_dir
             }
 
+            fn allow_readable_keys(&self) -> bool {
+                self.network.allow_readable_keys
+            }
+
             fn rate_hz(&self) -> f64 {
                 self.station.rate_hz
             }
@@ -189,6 +197,7 @@ macro_rules! station_file {
             fn shared_keys(&mut self) -> $crate::config_file::SharedKeys<'_> {
                 $crate::config_file::SharedKeys {
                     cert_dir: &mut self.network.cert_dir,
+                    allow_readable_keys: &mut self.network.allow_readable_keys,
                     mode: &mut self.station.mode,
                     device: &mut self.devices.kind,
                     record: &mut self.record.path,

@@ -47,6 +47,7 @@ pub mod cli;
 pub mod config_file;
 pub mod control_loop;
 pub mod exchange;
+pub mod key_file;
 pub mod logging;
 pub mod master;
 pub mod recording;

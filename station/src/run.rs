@@ -46,6 +46,12 @@ pub fn main<R: Role>() -> ExitCode {
 /// retrying cannot fix.
 pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let settings = cli.settings()?;
+    crate::key_file::check_private_key(
+        &settings
+            .cert_dir()
+            .join(teleop_link::key_file_name(R::SPEC.wire)),
+        settings.allow_readable_keys(),
+    )?;
     let identity = TlsIdentity::load_dir(settings.cert_dir(), R::SPEC.wire)?;
     let clock = StationClock::start();
     let recording = match &settings.record().path {

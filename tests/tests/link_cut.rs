@@ -22,6 +22,8 @@ use teleop_tests::{
 };
 
 const WAIT: Duration = Duration::from_secs(40);
+/// The relay's API token (128 bits, as the relay requires).
+const TOKEN: &str = "link-cut-test-token-0123456789";
 /// The relay's one-way delay, ms.
 const DELAY_MS: f64 = 20.0;
 /// What a loaded two-core machine may add to a wall-clock figure, ms.
@@ -69,7 +71,7 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
     let d = dir.path();
-    std::fs::write(d.join("token"), "link-cut-test-token\n").unwrap();
+    std::fs::write(d.join("token"), format!("{TOKEN}\n")).unwrap();
     // The master's status every 10 ms, to time the fade.
     let out = std::process::Command::new(master_exe())
         .arg("--print-default-config")
@@ -133,10 +135,10 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     let cut = "{\"down\": {\"loss\": 1.0}, \"up\": {\"loss\": 1.0}}";
     let restore = "{\"down\": {\"loss\": 0.0}, \"up\": {\"loss\": 0.0}}";
     let before = Instant::now();
-    put_netem(http, "link-cut-test-token", cut);
+    put_netem(http, TOKEN, cut);
     let cut_s = now_s() - before.elapsed().as_secs_f64() / 2.0;
     std::thread::sleep(Duration::from_secs(2));
-    put_netem(http, "link-cut-test-token", restore);
+    put_netem(http, TOKEN, restore);
     let restored_s = now_s();
     let heard = master.stderr_line(WAIT, |l| l.contains("the slave is heard again"));
     assert!(heard.is_some(), "{}", master.stderr().join("\n"));

@@ -40,6 +40,8 @@ pub struct NetworkSection {
     pub server_name: String,
     /// Directory with `ca.pem`, `master.pem`, `master.key`.
     pub cert_dir: PathBuf,
+    /// Use `master.key` even if other users can read it (else refused at start-up).
+    pub allow_readable_keys: bool,
 }
 
 impl Default for NetworkSection {
@@ -48,6 +50,7 @@ impl Default for NetworkSection {
             connect: "127.0.0.1:4433".into(),
             server_name: "slave".into(),
             cert_dir: "certs".into(),
+            allow_readable_keys: false,
         }
     }
 }

@@ -39,6 +39,8 @@ pub struct NetworkSection {
     pub listen: SocketAddr,
     /// Directory with `ca.pem`, `slave.pem`, `slave.key`.
     pub cert_dir: PathBuf,
+    /// Use `slave.key` even if other users can read it (else refused at start-up).
+    pub allow_readable_keys: bool,
 }
 
 impl Default for NetworkSection {
@@ -46,6 +48,7 @@ impl Default for NetworkSection {
         NetworkSection {
             listen: SocketAddr::from(([127, 0, 0, 1], 4433)),
             cert_dir: "certs".into(),
+            allow_readable_keys: false,
         }
     }
 }

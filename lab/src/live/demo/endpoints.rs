@@ -16,7 +16,8 @@
 //! ```
 //!
 //! `record` is null when the station cannot record (it has no `--record` option); the HTTP
-//! fields are null when a child serves no HTTP API (see the demo's start-up notes).
+//! fields are null when a child serves no HTTP API (see the demo's start-up notes). The file
+//! holds the token, so it is written with mode 0600, like the token file.
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -102,19 +103,47 @@ pub struct HttpEndpoints {
 }
 
 impl Endpoints {
-    /// Writes `path` (pretty JSON, then a newline), via a temporary file so a reader never
-    /// sees half of it.
+    /// Writes `path` (pretty JSON, then a newline, mode 0600: it holds the token), via a
+    /// temporary file so a reader never sees half of it.
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
-        write_json(path, &serde_json::to_value(self)?)
+        write_json_as(path, &serde_json::to_value(self)?, Access::OwnerOnly)
     }
+}
+
+/// Who may read a file the demo writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Access {
+    /// As the umask allows.
+    Default,
+    /// The owner only (mode 0600): files that hold the token.
+    OwnerOnly,
 }
 
 /// Writes `value` to `path` as pretty JSON plus a newline, atomically (temporary + rename).
 pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+    write_json_as(path, value, Access::Default)
+}
+
+fn write_json_as(path: &Path, value: &serde_json::Value, access: Access) -> anyhow::Result<()> {
+    use std::io::Write;
     let tmp = path.with_extension("json.tmp");
     let mut text = serde_json::to_string_pretty(value)?;
     text.push('\n');
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    // A fresh file, so the mode below is the one it gets (an old one may have been 0644).
+    let _ = std::fs::remove_file(&tmp);
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    if access == Access::OwnerOnly {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(0o600);
+    }
+    #[cfg(not(unix))]
+    let _ = access;
+    let cannot = || format!("cannot write {}", tmp.display());
+    let mut file = options.open(&tmp).with_context(cannot)?;
+    file.write_all(text.as_bytes()).with_context(cannot)?;
+    drop(file);
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
@@ -184,7 +213,20 @@ mod tests {
             },
         };
         let path = dir.path().join("endpoints.json");
+        // An old, world-readable one is replaced by a private one (issue 11: it was 0644).
+        std::fs::write(&path, "{}").unwrap();
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        }
         e.write(&path).unwrap();
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, 0o600, "endpoints.json mode {mode:o}");
+        }
         let text = std::fs::read_to_string(&path).unwrap();
         let back: Endpoints = serde_json::from_str(&text).unwrap();
         assert_eq!(back, e);
