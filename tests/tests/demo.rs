@@ -151,8 +151,15 @@ fn dechunk(mut body: &str) -> String {
     out
 }
 
+/// The permission bits of `path`.
+fn mode_of(path: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).unwrap().permissions().mode() & 0o777
+}
+
 /// endpoints.json's HTTP side: the three APIs on loopback, the dashboard with both other
-/// APIs and the token (the one in DIR/api-token, mode 0600), and the master's status.
+/// APIs and the token (the one in DIR/api-token, mode 0600, and endpoints.json itself, which
+/// holds it, 0600 too: issue 11), and the master's status.
 fn check_http(e: &Value, out: &Path) {
     let token = e["token"]
         .as_str()
@@ -161,10 +168,12 @@ fn check_http(e: &Value, out: &Path) {
     assert!(token.bytes().all(|b| b.is_ascii_hexdigit()), "{e}");
     let file = out.join("api-token");
     assert_eq!(std::fs::read_to_string(&file).unwrap().trim(), token);
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let mode = std::fs::metadata(&file).unwrap().permissions().mode();
-        assert_eq!(mode & 0o777, 0o600, "{}", file.display());
+    assert_eq!(mode_of(&file), 0o600, "{}", file.display());
+    let endpoints = out.join("endpoints.json");
+    assert_eq!(mode_of(&endpoints), 0o600, "{}", endpoints.display());
+    // The keys the demo generated are its stations' own.
+    for key in ["certs/master.key", "certs/slave.key"] {
+        assert_eq!(mode_of(&out.join(key)), 0o600, "{key}");
     }
     let mut urls = Vec::new();
     for key in ["master_http", "slave_http", "netem_http"] {

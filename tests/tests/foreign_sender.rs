@@ -221,3 +221,73 @@ fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
     // The session flowed under the flood (200 Hz upstream for over 3 s; a margin for load).
     assert!(stats["up"]["forwarded"].as_u64().unwrap() > 300, "{stats}");
 }
+
+/// Starts the relay in `dir` in front of `slave_addr` and returns it with its listen address.
+fn start_relay(dir: &std::path::Path, slave_addr: &str) -> (Process, SocketAddr) {
+    let netem = Process::start(
+        &binary("teleop-netem-relay", "netem"),
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--forward",
+            slave_addr,
+            "--delay-ms",
+            "5",
+            "--http",
+            "off",
+        ],
+        dir,
+    );
+    let started = netem
+        .stderr_line(WAIT, |l| l.contains("netem relay started"))
+        .unwrap_or_else(|| panic!("{}", netem.stderr().join("\n")));
+    let listen = log_field(&started, "listen").unwrap().parse().unwrap();
+    (netem, listen)
+}
+
+#[test]
+fn a_new_master_from_a_new_socket_takes_over_once_the_old_one_is_gone() {
+    // The relay binds its client, but a master that restarts (or reconnects: every attempt
+    // opens a new socket) must still get through: it completes its own handshake, and the
+    // old client has gone silent.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    keygen(&d.join("certs")).unwrap();
+    let (_slave, slave_addr) = start_slave(d, "127.0.0.1:0", &[], WAIT);
+    let (netem, listen) = start_relay(d, &slave_addr.to_string());
+    let mut first = start_master(d, &listen.to_string(), &["--duration-s", "60"]);
+    let hello = first.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    assert!(hello.is_some(), "{}", first.stderr().join("\n"));
+    std::thread::sleep(Duration::from_secs(1));
+    first.kill();
+    // The slave takes a new master once it has given up the old one (its idle timeout).
+    let mut second = start_master(d, &listen.to_string(), &["--duration-s", "60"]);
+    let hello = second.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    assert!(
+        hello.is_some(),
+        "the new master never got through:\n{}\nrelay:\n{}",
+        second.stderr().join("\n"),
+        netem.stderr().join("\n")
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    interrupt(&second);
+    assert!(second.wait(WAIT).success(), "{}", second.stderr().join("\n"));
+    let stale = second
+        .stderr()
+        .iter()
+        .filter(|l| l.contains("no word from the slave"))
+        .count();
+    assert_eq!(stale, 0, "{}", second.stderr().join("\n"));
+    // The relay's client moved from the first master to the second (through the second's
+    // earlier attempts, which the slave refused while it still held the first session).
+    let binds: Vec<String> = netem
+        .stderr()
+        .into_iter()
+        .filter(|l| l.contains("netem client bound"))
+        .collect();
+    assert!(binds.len() >= 2, "{binds:?}");
+    assert_ne!(
+        log_field(&binds[0], "client"),
+        log_field(binds.last().unwrap(), "client")
+    );
+}
