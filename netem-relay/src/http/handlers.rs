@@ -46,7 +46,8 @@ pub struct NetemStatus {
     pub listen: String,
     /// The server (the slave) the relay forwards to, `ip:port`.
     pub forward: String,
-    /// The client's address as last seen, or null before any client has sent.
+    /// The client's address once known (the first peer to complete a QUIC handshake through
+    /// the relay, or the `--client` given), or null.
     pub client: Option<String>,
     /// The seed of the impairment draws.
     pub seed: u64,
