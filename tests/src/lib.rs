@@ -12,10 +12,11 @@
 //!   its stdout and stderr line by line, waits for a line or an exit with a deadline, and
 //!   kills the child when dropped, so a failing test leaves no process behind;
 //! - [`start_slave`] and [`start_master`] start the stations the way most tests do (certificates
-//!   in `certs`, no HTTP API unless asked), [`listening_addr`] and [`http_addr`] read the
+//!   in `certs`, no HTTP API unless asked), [`start_netem`] the relay in front of a slave, [`listening_addr`] and [`http_addr`] read the
 //!   addresses they bound from their start-up lines;
 //! - [`assert_slave_refused`] checks a slave's verdict on a master's certificate;
-//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line.
+//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line;
+//! - [`interrupt`] sends a child SIGINT, the orderly stop.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -159,6 +160,15 @@ impl Process {
     }
 }
 
+/// Sends SIGINT to `p` (an orderly stop, as Ctrl-C); panics if `kill` fails.
+pub fn interrupt(p: &Process) {
+    let ok = Command::new("kill")
+        .args(["-INT", &p.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(ok.success(), "kill -INT {}", p.id());
+}
+
 /// The `slave-station` binary, built first (see [`binary`]).
 pub fn slave_exe() -> PathBuf {
     binary("slave-station", "slave-station")
@@ -201,6 +211,33 @@ pub fn start_slave(
     );
     let addr = listening_addr(&slave, within);
     (slave, addr)
+}
+
+/// The `netem` relay binary, built first (see [`binary`]).
+pub fn netem_exe() -> PathBuf {
+    binary("teleop-netem-relay", "netem")
+}
+
+/// Starts `netem --listen 127.0.0.1:0 --forward FORWARD EXTRA` in `dir` and waits up to
+/// `within` for its `netem relay started` line; returns it with the address it listens on
+/// (where a master connects). Panics with its stderr if the line does not come.
+pub fn start_netem(
+    dir: &Path,
+    forward: SocketAddr,
+    extra: &[&str],
+    within: Duration,
+) -> (Process, SocketAddr) {
+    let forward = forward.to_string();
+    let mut args = vec!["--listen", "127.0.0.1:0", "--forward", &forward];
+    args.extend_from_slice(extra);
+    let netem = Process::start(&netem_exe(), &args, dir);
+    let started = netem
+        .stderr_line(within, |l| l.contains("netem relay started"))
+        .unwrap_or_else(|| panic!("no `netem relay started`:\n{}", netem.stderr().join("\n")));
+    let listen = log_field(&started, "listen")
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no listen= address: {started}"));
+    (netem, listen)
 }
 
 /// Starts `master-station --connect CONNECT --certs certs --http off EXTRA` in `dir`

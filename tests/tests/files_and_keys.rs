@@ -14,7 +14,7 @@ use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::time::Duration;
 use teleop_link::{keygen, keygen_with, KeygenOptions};
-use teleop_tests::{binary, slave_exe, start_master, Process};
+use teleop_tests::{netem_exe, slave_exe, start_master, Process};
 
 const WAIT: Duration = Duration::from_secs(40);
 /// What the exposure warning says.
@@ -65,7 +65,11 @@ fn a_station_refuses_a_key_others_can_read_unless_told() {
     chmod(&paths.slave_key, 0o644);
     chmod(&paths.master_key, 0o640);
 
-    let slave = Process::start(&slave_exe(), &["--listen", "127.0.0.1:0", "--http", "off"], d);
+    let slave = Process::start(
+        &slave_exe(),
+        &["--listen", "127.0.0.1:0", "--http", "off"],
+        d,
+    );
     let err = failed_stderr(slave);
     assert!(
         err.contains("slave.key")
@@ -76,7 +80,10 @@ fn a_station_refuses_a_key_others_can_read_unless_told() {
     );
     let master = start_master(d, "127.0.0.1:9", &["--duration-s", "5"]);
     let err = failed_stderr(master);
-    assert!(err.contains("master.key") && err.contains("mode 0640"), "{err}");
+    assert!(
+        err.contains("master.key") && err.contains("mode 0640"),
+        "{err}"
+    );
 
     // Told: it starts, and says what it is doing.
     let slave = Process::start(
@@ -101,7 +108,11 @@ fn a_station_refuses_a_key_others_can_read_unless_told() {
         slave.stderr().join("\n")
     );
     // The same from the file.
-    std::fs::write(d.join("slave.toml"), "[network]\nallow_readable_keys = true\n").unwrap();
+    std::fs::write(
+        d.join("slave.toml"),
+        "[network]\nallow_readable_keys = true\n",
+    )
+    .unwrap();
     let slave = Process::start(
         &slave_exe(),
         &[
@@ -144,7 +155,7 @@ fn a_short_token_is_refused_by_a_station_and_by_the_relay() {
             "{short}: {err}"
         );
         let netem = Process::start(
-            &binary("teleop-netem-relay", "netem"),
+            &netem_exe(),
             &[
                 "--listen",
                 "127.0.0.1:0",
@@ -158,7 +169,10 @@ fn a_short_token_is_refused_by_a_station_and_by_the_relay() {
             d,
         );
         let err = failed_stderr(netem);
-        assert!(err.contains("too short") && err.contains("128 bits"), "{err}");
+        assert!(
+            err.contains("too short") && err.contains("128 bits"),
+            "{err}"
+        );
     }
 }
 
@@ -178,7 +192,7 @@ fn an_http_api_reachable_from_other_hosts_warns_that_it_has_no_tls() {
     let d = dir.path();
     keygen(&d.join("certs")).unwrap();
     std::fs::write(d.join("token"), "0123456789abcdef0123456789abcdef\n").unwrap();
-    let netem = binary("teleop-netem-relay", "netem");
+    let netem = netem_exe();
     for (bind, warns) in [("0.0.0.0:0", true), ("127.0.0.1:0", false)] {
         let slave = http_start_up_lines(
             &slave_exe(),

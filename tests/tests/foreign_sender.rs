@@ -15,12 +15,12 @@
 //!
 //! The figures are printed for docs/RELIABILITY.md.
 
-use std::net::{SocketAddr, UdpSocket};
+use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use teleop_link::keygen;
-use teleop_tests::{binary, http_addr, log_field, start_master, start_slave, Process};
+use teleop_tests::{http_addr, interrupt, log_field, start_master, start_netem, start_slave};
 
 const WAIT: Duration = Duration::from_secs(40);
 /// A token of 128 bits, as the relay requires.
@@ -74,15 +74,6 @@ fn flood_datagram(i: u64, noise: &mut Noise) -> Vec<u8> {
     }
 }
 
-/// SIGINT: an orderly stop.
-fn interrupt(p: &Process) {
-    let ok = std::process::Command::new("kill")
-        .args(["-INT", &p.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-}
-
 #[test]
 fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
     let dir = tempfile::tempdir().unwrap();
@@ -91,14 +82,10 @@ fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
     std::fs::write(d.join("token"), format!("{TOKEN}\n")).unwrap();
 
     let (slave, slave_addr) = start_slave(d, "127.0.0.1:0", &[], WAIT);
-    let slave_addr = slave_addr.to_string();
-    let netem = Process::start(
-        &binary("teleop-netem-relay", "netem"),
+    let (netem, listen) = start_netem(
+        d,
+        slave_addr,
         &[
-            "--listen",
-            "127.0.0.1:0",
-            "--forward",
-            &slave_addr,
             "--delay-ms",
             "5",
             "--http",
@@ -106,12 +93,8 @@ fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
             "--api-token-file",
             "token",
         ],
-        d,
+        WAIT,
     );
-    let started = netem
-        .stderr_line(WAIT, |l| l.contains("netem relay started"))
-        .unwrap_or_else(|| panic!("{}", netem.stderr().join("\n")));
-    let listen: SocketAddr = log_field(&started, "listen").unwrap().parse().unwrap();
     let http = http_addr(&netem, WAIT);
 
     // The foreign socket: one thread floods, another counts what comes back.
@@ -222,29 +205,6 @@ fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
     assert!(stats["up"]["forwarded"].as_u64().unwrap() > 300, "{stats}");
 }
 
-/// Starts the relay in `dir` in front of `slave_addr` and returns it with its listen address.
-fn start_relay(dir: &std::path::Path, slave_addr: &str) -> (Process, SocketAddr) {
-    let netem = Process::start(
-        &binary("teleop-netem-relay", "netem"),
-        &[
-            "--listen",
-            "127.0.0.1:0",
-            "--forward",
-            slave_addr,
-            "--delay-ms",
-            "5",
-            "--http",
-            "off",
-        ],
-        dir,
-    );
-    let started = netem
-        .stderr_line(WAIT, |l| l.contains("netem relay started"))
-        .unwrap_or_else(|| panic!("{}", netem.stderr().join("\n")));
-    let listen = log_field(&started, "listen").unwrap().parse().unwrap();
-    (netem, listen)
-}
-
 #[test]
 fn a_new_master_from_a_new_socket_takes_over_once_the_old_one_is_gone() {
     // The relay binds its client, but a master that restarts (or reconnects: every attempt
@@ -254,7 +214,7 @@ fn a_new_master_from_a_new_socket_takes_over_once_the_old_one_is_gone() {
     let d = dir.path();
     keygen(&d.join("certs")).unwrap();
     let (_slave, slave_addr) = start_slave(d, "127.0.0.1:0", &[], WAIT);
-    let (netem, listen) = start_relay(d, &slave_addr.to_string());
+    let (netem, listen) = start_netem(d, slave_addr, &["--delay-ms", "5", "--http", "off"], WAIT);
     let mut first = start_master(d, &listen.to_string(), &["--duration-s", "60"]);
     let hello = first.stderr_line(WAIT, |l| l.contains("the slave said hello"));
     assert!(hello.is_some(), "{}", first.stderr().join("\n"));
@@ -271,7 +231,11 @@ fn a_new_master_from_a_new_socket_takes_over_once_the_old_one_is_gone() {
     );
     std::thread::sleep(Duration::from_secs(1));
     interrupt(&second);
-    assert!(second.wait(WAIT).success(), "{}", second.stderr().join("\n"));
+    assert!(
+        second.wait(WAIT).success(),
+        "{}",
+        second.stderr().join("\n")
+    );
     let stale = second
         .stderr()
         .iter()

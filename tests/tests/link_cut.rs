@@ -18,7 +18,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use teleop_link::keygen;
 use teleop_tests::{
-    binary, http_addr, log_field, log_time_s, master_exe, start_master, start_slave, Process,
+    http_addr, interrupt, log_field, log_time_s, master_exe, start_master, start_netem, start_slave,
 };
 
 const WAIT: Duration = Duration::from_secs(40);
@@ -57,15 +57,6 @@ fn put_netem(http: SocketAddr, token: &str, body: &str) {
     }
 }
 
-/// SIGINT: an orderly stop.
-fn interrupt(p: &Process) {
-    let ok = std::process::Command::new("kill")
-        .args(["-INT", &p.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-}
-
 #[test]
 fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_without_a_jump() {
     let dir = tempfile::tempdir().unwrap();
@@ -91,27 +82,21 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
         &["--mode", "auto", "--record", "slave.mcap"],
         WAIT,
     );
-    let slave_addr = slave_addr.to_string();
-    let netem = Process::start(
-        &binary("teleop-netem-relay", "netem"),
+    let delay = DELAY_MS.to_string();
+    let (netem, relay) = start_netem(
+        d,
+        slave_addr,
         &[
-            "--listen",
-            "127.0.0.1:0",
-            "--forward",
-            &slave_addr,
             "--delay-ms",
-            &DELAY_MS.to_string(),
+            &delay,
             "--http",
             "127.0.0.1:0",
             "--api-token-file",
             "token",
         ],
-        d,
+        WAIT,
     );
-    let started = netem
-        .stderr_line(WAIT, |l| l.contains("netem relay started"))
-        .unwrap_or_else(|| panic!("{}", netem.stderr().join("\n")));
-    let relay = log_field(&started, "listen").unwrap().to_owned();
+    let relay = relay.to_string();
     let http = http_addr(&netem, WAIT);
     let mut master = start_master(
         d,
