@@ -12,7 +12,9 @@
 //! when full.
 
 use crate::config_file::StationFile;
-use crate::role::{LoopStart, Publish, Role, RoleApi, RoleLoop, SansIoCore};
+use crate::role::{
+    ApiOf, CommandOf, FileOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
+};
 use crate::tap::Tap;
 use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
@@ -22,19 +24,19 @@ use teleop_wire::{Channel, SessionCore};
 /// What the loop needs.
 pub struct LoopContext<R: Role> {
     /// The station's configuration.
-    pub settings: R::File,
+    pub settings: FileOf<R>,
     /// The station clock.
     pub clock: StationClock,
     /// Bytes to and from the network.
     pub exchange: Arc<Exchange>,
     /// Commands from the console and the HTTP API.
-    pub commands: Arc<Ring<R::Command>>,
+    pub commands: Arc<Ring<CommandOf<R>>>,
     /// The stop flag.
     pub shutdown: Shutdown,
     /// Where to record, with `--record`.
-    pub record: Option<RecordSink<R::Sample>>,
+    pub record: Option<RecordSink<SampleOf<R>>>,
     /// The HTTP API's publisher (absent with `--http off`).
-    pub api: Option<R::Api>,
+    pub api: Option<ApiOf<R>>,
 }
 
 /// Starts the loop thread. It runs until the stop flag is set; an error (a core or a device
@@ -43,12 +45,12 @@ pub fn spawn<R: Role>(
     ctx: LoopContext<R>,
 ) -> std::io::Result<std::thread::JoinHandle<anyhow::Result<()>>>
 where
-    R::File: Send,
-    R::Command: Send,
+    FileOf<R>: Send,
+    CommandOf<R>: Send,
 {
     ctx.shutdown
         .clone()
-        .spawn_loop(R::SPEC.loop_thread, move || run::<R>(ctx))
+        .spawn_loop(&R::SPEC.loop_thread(), move || run::<R>(ctx))
 }
 
 fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {

@@ -21,6 +21,8 @@ use teleop_wire::{SessionCore, SessionId};
 pub trait RoleFlags: clap::Args + std::fmt::Debug {
     /// The file they override.
     type File: StationFile;
+    /// The program's `--help`.
+    const HELP: Help;
     /// Applies them, and `--seed` (whose key is the role's), to `file`.
     fn apply(&self, seed: Option<u64>, file: &mut Self::File);
 }
@@ -39,22 +41,22 @@ pub struct Help {
     pub flags: &'static [(&'static str, &'static str)],
 }
 
-/// A role's facts, as data: which station, its loop's names, default file and `--help`.
+/// A role's facts, as data: which station and its loop's name.
 #[derive(Debug, Clone, Copy)]
 pub struct RoleSpec {
     /// Which station: the certificate it presents, its name and program.
     pub wire: teleop_wire::Role,
-    /// The loop, for log lines (`haptic loop`, `control loop`).
+    /// The loop, for log lines (`haptic loop`, `control loop`); its thread is named the same
+    /// with a dash.
     pub loop_name: &'static str,
-    /// The loop thread's name.
-    pub loop_thread: &'static str,
-    /// The documented default file (`--print-default-config`).
-    pub default_toml: &'static str,
-    /// `--help`.
-    pub help: Help,
 }
 
 impl RoleSpec {
+    /// The facts of station `wire`, whose loop is called `loop_name`.
+    pub const fn new(wire: teleop_wire::Role, loop_name: &'static str) -> Self {
+        RoleSpec { wire, loop_name }
+    }
+
     /// `master` or `slave`: log lines, thread names.
     pub const fn name(&self) -> &'static str {
         self.wire.as_str()
@@ -67,37 +69,49 @@ impl RoleSpec {
             teleop_wire::Role::Slave => "slave-station",
         }
     }
+
+    /// Which station the HTTP API's status is of.
+    pub const fn api_role(&self) -> teleop_api::status::Role {
+        match self.wire {
+            teleop_wire::Role::Master => teleop_api::status::Role::Master,
+            teleop_wire::Role::Slave => teleop_api::status::Role::Slave,
+        }
+    }
+
+    /// The loop thread's name (`haptic-loop`, `control-loop`).
+    pub fn loop_thread(&self) -> String {
+        self.loop_name.replace(' ', "-")
+    }
 }
 
-/// One station role: the master or the slave.
+/// The master station: the surgeon's side (its role is in `crate::master`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Master;
+
+/// The slave station: the robot's side (its role is in `crate::slave`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Slave;
+
+/// One station role: the master or the slave. What else differs hangs off its flags (the
+/// file they override: [`StationFile`], with its default text and recorded seed) and off its
+/// loop half ([`RoleLoop`]: the core, the recorded sample, the API side and its commands).
 pub trait Role: Sized + 'static {
-    /// The role's names, certificate, default file and `--help`.
+    /// The role's names and certificate.
     const SPEC: RoleSpec;
 
-    /// The whole TOML file.
-    type File: StationFile;
-    /// The role's own flags.
-    type Flags: RoleFlags<File = Self::File>;
-    /// A command for the loop (from the console or the HTTP API).
-    type Command: ApiCommands;
-    /// One loop tick, as recorded.
-    type Sample: Sample;
-    /// The loop's side of the HTTP API.
-    type Api: RoleApi<File = Self::File> + Send + 'static;
+    /// The role's own flags, and through them ([`RoleFlags::File`]) the whole TOML file.
+    type Flags: RoleFlags;
     /// The role's half of the loop.
     type Loop: RoleLoop<Self>;
     /// What the network side is given to run (a target to connect to, a bound listener).
     type Network: Send + 'static;
 
-    /// The seed the recording's manifest names: its name (`operator`, `sensor`) and value.
-    fn recorded_seed(settings: &Self::File) -> (&'static str, u64);
-
     /// Starts what else queues commands (the master's stdin console).
-    fn start_console(commands: &Arc<Ring<Self::Command>>);
+    fn start_console(commands: &Arc<Ring<CommandOf<Self>>>);
 
     /// Prepares the network side in the station's runtime (the slave binds and says where).
     fn open_network(
-        settings: &Self::File,
+        settings: &FileOf<Self>,
         identity: TlsIdentity,
         runtime: &tokio::runtime::Runtime,
     ) -> anyhow::Result<Self::Network>;
@@ -110,6 +124,17 @@ pub trait Role: Sized + 'static {
     ) -> impl Future<Output = anyhow::Result<()>> + Send + 'static;
 }
 
+/// A role's loop command ([`RoleApi::Command`]).
+pub type CommandOf<R> = <ApiOf<R> as RoleApi>::Command;
+/// A role's recorded tick ([`SansIoCore::Sample`]).
+pub type SampleOf<R> = <<<R as Role>::Loop as RoleLoop<R>>::Core as SansIoCore>::Sample;
+/// A role's loop side of the HTTP API ([`RoleLoop::Api`]).
+pub type ApiOf<R> = <<R as Role>::Loop as RoleLoop<R>>::Api;
+/// A role's own flags ([`Role::Flags`]).
+pub type FlagsOf<R> = <R as Role>::Flags;
+/// A role's whole TOML file ([`RoleFlags::File`]).
+pub type FileOf<R> = <<R as Role>::Flags as RoleFlags>::File;
+
 /// What one tick's publishing needs from the loop's skeleton.
 pub struct Publish<'a, R: Role> {
     /// The tick.
@@ -121,15 +146,15 @@ pub struct Publish<'a, R: Role> {
     /// The exchange (its counters).
     pub exchange: &'a Exchange,
     /// The recording.
-    pub tap: &'a mut Tap<R::Sample>,
+    pub tap: &'a mut Tap<SampleOf<R>>,
     /// The HTTP API's side (absent with `--http off`).
-    pub api: Option<&'a mut R::Api>,
+    pub api: Option<&'a mut ApiOf<R>>,
 }
 
 /// What a role's loop half is built from.
 pub struct LoopStart<'a, R: Role> {
     /// The station's configuration.
-    pub settings: &'a R::File,
+    pub settings: &'a FileOf<R>,
     /// Station time when the loop starts, µs.
     pub start_us: u64,
     /// The loop period, µs.
@@ -144,6 +169,8 @@ pub struct LoopStart<'a, R: Role> {
 pub trait RoleLoop<R: Role>: Sized {
     /// The sans-IO core.
     type Core: SansIoCore;
+    /// The loop's side of the HTTP API (and the commands it queues).
+    type Api: RoleApi<File = FileOf<R>> + Send + 'static;
 
     /// Builds the core and the devices; logs that the loop runs.
     fn new(start: LoopStart<'_, R>) -> anyhow::Result<Self>;
@@ -164,7 +191,7 @@ pub trait RoleLoop<R: Role>: Sized {
     fn session_down(&mut self, session: u64, end: &SessionEnd);
 
     /// A command from the console or the HTTP API.
-    fn handle_command(&mut self, now_us: u64, command: R::Command);
+    fn handle_command(&mut self, now_us: u64, command: CommandOf<R>);
 
     /// The devices and the core for this tick.
     fn step(&mut self, now_us: u64, tick: &Tick);
@@ -185,6 +212,8 @@ pub trait RoleLoop<R: Role>: Sized {
 /// The calls both sans-IO cores take alike: encoded envelopes in, transmits out (what
 /// passes straight to the session, and the receiving path: [`SessionCore`]).
 pub trait SansIoCore: SessionCore<Event: std::fmt::Debug> {
+    /// One loop tick of a station around this core, as recorded.
+    type Sample: Sample;
     /// Session `session` is up (the core keeps what must outlive a session).
     fn handle_connected(&mut self, now_us: u64, session: SessionId);
     /// The current session's link ended.
@@ -202,8 +231,9 @@ pub trait SansIoCore: SessionCore<Event: std::fmt::Debug> {
 }
 
 macro_rules! sans_io_core {
-    ($($core:ty),*) => {$(
+    ($($core:ty => $sample:ty),*) => {$(
         impl SansIoCore for $core {
+            type Sample = $sample;
             fn handle_connected(&mut self, now_us: u64, session: SessionId) {
                 <$core>::handle_connected(self, now_us, session)
             }
@@ -220,16 +250,16 @@ macro_rules! sans_io_core {
     )*};
 }
 sans_io_core!(
-    teleop_master_core::core::MasterCore,
-    teleop_slave_core::core::SlaveCore
+    teleop_master_core::core::MasterCore => teleop_record::MasterSample,
+    teleop_slave_core::core::SlaveCore => teleop_record::SlaveSample
 );
 
 /// The loop's side of a role's HTTP API.
 pub trait RoleApi: Sized {
     /// The whole file.
     type File;
-    /// Which station the status is of.
-    const ROLE: teleop_api::status::Role;
+    /// A command for the loop (from the HTTP API, and the master's console).
+    type Command: ApiCommands;
     /// The loop's API side of this configuration around its `feed`.
     fn new(feed: ApiFeed, settings: &Self::File) -> Self;
     /// Session `session` (id `id`) begins, with a fresh core.
