@@ -9,6 +9,7 @@
 //!
 //! - [`message`]: the messages, their fields and units ([`Message`]);
 //! - [`mode`]: the feedback [`Mode`];
+//! - [`safety`]: the e-stop [`Latches`] by origin and the slave's [`SafetyState`];
 //! - [`envelope`]: the [`Envelope`] and [`PROTOCOL_VERSION`];
 //! - [`codec`]: [`encode`] and [`decode`], the only code that knows the byte format;
 //! - [`bounds`]: an interval of accepted values with its unit ([`Bounds`]);
@@ -41,6 +42,7 @@ pub mod envelope;
 pub mod error;
 pub mod message;
 pub mod mode;
+pub mod safety;
 pub mod sequence;
 pub mod session;
 pub mod session_core;
@@ -57,6 +59,7 @@ pub use message::{
     SessionId, WaveDirection, WaveVariable, TOOL_AXIS,
 };
 pub use mode::Mode;
+pub use safety::{Alignment, Latches, SafetyState};
 pub use sequence::{NewestWins, SeqCounter};
 pub use session::{EventQueue, Session, SessionEvent, EVENTS_MAX};
 pub use session_core::SessionCore;

@@ -2,8 +2,8 @@
 //!
 //! Real-time messages ([`PositionCommand`] downstream; [`ParameterUpdate`], [`ForceSample`]
 //! upstream; [`WaveVariable`] both ways) travel as QUIC datagrams, latest wins. Control
-//! messages ([`Hello`], [`ModeSwitch`], [`ModeAck`], [`EStop`], `Reset`, [`Heartbeat`]) travel
-//! on the reliable control stream. [`Message::channel`] says which is which.
+//! messages ([`Hello`], [`ModeSwitch`], [`ModeAck`], [`EStop`], `Reset`, [`Heartbeat`],
+//! [`SafetyState`]) travel on the reliable control stream. [`Message::channel`] says which is which.
 //!
 //! # Coordinates and units
 //!
@@ -23,6 +23,7 @@
 //! [`PROTOCOL_VERSION`]: crate::PROTOCOL_VERSION
 
 use crate::mode::Mode;
+pub use crate::safety::SafetyState;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -290,7 +291,8 @@ impl fmt::Display for EStopReason {
     }
 }
 
-/// Emergency stop, from either station; latched until [`Message::Reset`].
+/// Emergency stop, from either station: the sender's own latch holds. Latched until a reset:
+/// [`Message::Reset`] from the master, or (a slave's own latch only) the slave's reset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EStop {
     /// Why.
@@ -380,17 +382,21 @@ pub enum Message {
     ModeAck(ModeAck),
     /// Wire index 7. Emergency stop.
     EStop(EStop),
-    /// Wire index 8. Clears a latched e-stop.
+    /// Wire index 8. Downstream only: the master's operator reset the e-stop; clears every
+    /// latch at the slave (the master's and the slave's own).
     Reset,
     /// Wire index 9. Liveness and clock synchronisation.
     Heartbeat(Heartbeat),
+    /// Wire index 10. Upstream only: the slave's latches and alignment, whenever they change
+    /// and with every new session.
+    SafetyState(SafetyState),
 }
 
 impl Message {
     /// How many kinds of message there are.
-    pub const KINDS: usize = 10;
+    pub const KINDS: usize = 11;
 
-    /// The kind's index in wire order (0 = `PositionCommand` … 9 = `Heartbeat`).
+    /// The kind's index in wire order (0 = `PositionCommand` … 10 = `SafetyState`).
     pub const fn kind_index(&self) -> usize {
         match self {
             Message::PositionCommand(_) => 0,
@@ -403,6 +409,7 @@ impl Message {
             Message::EStop(_) => 7,
             Message::Reset => 8,
             Message::Heartbeat(_) => 9,
+            Message::SafetyState(_) => 10,
         }
     }
 
@@ -419,6 +426,7 @@ impl Message {
             Message::EStop(_) => "EStop",
             Message::Reset => "Reset",
             Message::Heartbeat(_) => "Heartbeat",
+            Message::SafetyState(_) => "SafetyState",
         }
     }
 
@@ -434,7 +442,8 @@ impl Message {
             | Message::ModeAck(_)
             | Message::EStop(_)
             | Message::Reset
-            | Message::Heartbeat(_) => Channel::Stream,
+            | Message::Heartbeat(_)
+            | Message::SafetyState(_) => Channel::Stream,
         }
     }
 }

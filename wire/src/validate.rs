@@ -14,7 +14,7 @@ use crate::envelope::Envelope;
 use crate::error::ValidationError;
 use crate::message::{
     ContactParams, EStop, ForceSample, Heartbeat, Hello, Message, ModeAck, ModeSwitch,
-    ParameterUpdate, PositionCommand, WaveVariable,
+    ParameterUpdate, PositionCommand, SafetyState, WaveVariable,
 };
 /// Positions, 3-D components and tool-axis coordinates: |x| ≤ 1000 mm (a 2 m cube around
 /// the master origin, far beyond any surgical workspace).
@@ -60,6 +60,9 @@ pub const WAVE_VALUE: Bounds = Bounds::symmetric(1e5, "sqrt(N*mm/s)");
 /// Wave integral: |U|, |V| ≤ 1e9 √(N·mm·s). It grows with the impulse ∫F dt; 100 N held
 /// for 12 h at the smallest impedance gives ≈ 1e8, so the bound leaves 10× headroom.
 pub const WAVE_INTEGRAL: Bounds = Bounds::symmetric(1e9, "sqrt(N*mm*s)");
+
+/// Re-engagement distance: 0 < d ≤ 100 mm (the slave's default is 1 mm).
+pub const ALIGN_MM: Bounds = Bounds::open_closed(0.0, 100.0, "mm");
 
 /// Checks that a received value is what it claims to be.
 pub trait Validate {
@@ -205,6 +208,16 @@ impl Validate for EStop {
     }
 }
 
+/// Every reason code, even an unknown one, holds the robot; the positions must be sane.
+impl Validate for SafetyState {
+    fn validate(&self) -> Result<(), ValidationError> {
+        if let Some(hold) = self.hold_mm {
+            check("SafetyState.hold_mm", hold, POSITION_MM)?;
+        }
+        check("SafetyState.align_mm", self.align_mm, ALIGN_MM)
+    }
+}
+
 impl Validate for Message {
     fn validate(&self) -> Result<(), ValidationError> {
         match self {
@@ -218,6 +231,7 @@ impl Validate for Message {
             Message::EStop(m) => m.validate(),
             Message::Reset => Ok(()),
             Message::Heartbeat(m) => m.validate(),
+            Message::SafetyState(m) => m.validate(),
         }
     }
 }

@@ -134,6 +134,20 @@ fn message(sent_us: u64) -> impl Strategy<Value = Message> {
         })),
         Just(Message::Reset),
         heartbeat().prop_map(Message::Heartbeat),
+        (
+            proptest::option::of(any::<u16>()),
+            proptest::option::of(any::<u16>()),
+            proptest::option::of(-1000.0..=1000.0f64),
+            0.001..=100.0f64,
+        )
+            .prop_map(|(master, slave, hold_mm, align_mm)| Message::SafetyState(SafetyState {
+                latches: Latches {
+                    master: master.map(EStopReason::from),
+                    slave: slave.map(EStopReason::from),
+                },
+                hold_mm,
+                align_mm,
+            })),
     ]
 }
 
@@ -163,6 +177,14 @@ fn encoded_len(m: &Message) -> usize {
             Message::EStop(_) => 2,
             Message::Reset => 0,
             Message::Heartbeat(h) => 8 + 1 + if h.echo.is_some() { 16 } else { 0 },
+            Message::SafetyState(s) => {
+                let latch = |l: Option<EStopReason>| 1 + if l.is_some() { 2 } else { 0 };
+                latch(s.latches.master)
+                    + latch(s.latches.slave)
+                    + 1
+                    + if s.hold_mm.is_some() { 8 } else { 0 }
+                    + 8
+            }
         }
 }
 
@@ -190,7 +212,7 @@ proptest! {
 
     #[test]
     fn decoding_random_bodies_never_panics(
-        tag in 0u32..12,
+        tag in 0u32..13,
         body in proptest::collection::vec(any::<u8>(), 0..120),
     ) {
         // A right version and a plausible message tag, so the body parser is exercised.

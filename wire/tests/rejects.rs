@@ -14,7 +14,7 @@ fn with_version(mut bytes: Vec<u8>, version: u16) -> Vec<u8> {
 #[test]
 fn another_version_is_refused_naming_both_versions() {
     for g in goldens() {
-        for v in [0u16, 2, 0x0100, u16::MAX] {
+        for v in [0u16, 1, 3, 0x0100, u16::MAX] {
             let err = decode(&with_version(g.bytes(), v)).unwrap_err();
             assert_eq!(
                 err,
@@ -38,21 +38,21 @@ fn another_version_is_refused_naming_both_versions() {
 
 #[test]
 fn the_version_is_checked_before_the_body_is_read() {
-    // A version-2 header followed by bytes that are no version-1 body at all.
-    let bytes = from_hex("0200ffffffffffffffffffff");
+    // A version-3 header followed by bytes that are no version-2 body at all.
+    let bytes = from_hex("0300ffffffffffffffffffff");
     assert_eq!(
         decode(&bytes),
         Err(DecodeError::UnsupportedVersion {
-            got: 2,
-            expected: 1
+            got: 3,
+            expected: 2
         })
     );
-    // Envelope.version = 2 can be encoded, but is not accepted back.
+    // Envelope.version = 1 (before SafetyState) can be encoded, but is not accepted back.
     let mut e = envelope(Message::Reset);
-    e.version = 2;
+    e.version = 1;
     assert!(matches!(
         decode(&encode(&e)),
-        Err(DecodeError::UnsupportedVersion { got: 2, .. })
+        Err(DecodeError::UnsupportedVersion { got: 1, .. })
     ));
 }
 
@@ -150,7 +150,7 @@ fn assert_malformed(bytes: &[u8], what: &str, found: u32) {
 #[test]
 fn malformed_bytes_are_refused() {
     const BODY: usize = 18; // first byte after the header
-    assert_malformed(&patched("Reset", BODY, "0a000000"), "message index 10", 10);
+    assert_malformed(&patched("Reset", BODY, "0b000000"), "message index 11", 11);
     assert_malformed(
         &patched("Reset", BODY, "ffffffff"),
         "message index 2^32-1",
@@ -243,6 +243,12 @@ fn wv(f: impl FnOnce(&mut WaveVariable)) -> Envelope {
     let mut m = wave_variable();
     f(&mut m);
     envelope(Message::WaveVariable(m))
+}
+
+fn ss(f: impl FnOnce(&mut SafetyState)) -> Envelope {
+    let mut m = safety_state();
+    f(&mut m);
+    envelope(Message::SafetyState(m))
 }
 
 const POS: &[f64] = &[-1000.0, 0.0, 1000.0];
@@ -395,14 +401,28 @@ fn field_cases() -> Vec<FieldCase> {
             accepted: &[1e-3, 0.5, 10.0],
             rejected: &[0.0, -0.5, 9e-4, 10.5],
         },
+        FieldCase {
+            field: "SafetyState.hold_mm",
+            with: |v| ss(|m| m.hold_mm = Some(v)),
+            bounds: POSITION_MM,
+            accepted: POS,
+            rejected: POS_BAD,
+        },
+        FieldCase {
+            field: "SafetyState.align_mm",
+            with: |v| ss(|m| m.align_mm = v),
+            bounds: ALIGN_MM,
+            accepted: &[1e-6, 1.0, 100.0],
+            rejected: &[0.0, -1.0, 100.5],
+        },
     ]);
     cases
 }
 
 #[test]
 fn every_f64_field_is_checked() {
-    // Every f64 in every message: 6 + 2 + 3 + 4 + 3 + 4.
-    assert_eq!(field_cases().len(), 22);
+    // Every f64 in every message: 6 + 2 + 3 + 4 + 3 + 4 + 2.
+    assert_eq!(field_cases().len(), 24);
 }
 
 #[test]
@@ -528,7 +548,7 @@ fn hello_must_state_its_envelopes_version() {
     );
     assert_eq!(
         err.to_string(),
-        "invalid message: Hello.protocol_version is 7, but its envelope's version is 1"
+        "invalid message: Hello.protocol_version is 7, but its envelope's version is 2"
     );
 }
 

@@ -18,6 +18,7 @@ pub fn floats(m: &Message) -> Vec<f64> {
         }
         Message::ForceSample(f) => vec![f.force_n, f.x_s_mm, f.xdot_s_mm_s],
         Message::WaveVariable(w) => vec![w.value, w.integral, w.x_mm, w.b_n_s_mm],
+        Message::SafetyState(s) => s.hold_mm.into_iter().chain([s.align_mm]).collect(),
         Message::Hello(_)
         | Message::ModeSwitch(_)
         | Message::ModeAck(_)

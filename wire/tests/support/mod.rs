@@ -7,8 +7,8 @@ pub mod floats;
 use teleop_wire::*;
 
 /// The 18-byte header every sample uses unless it says otherwise:
-/// version 1, seq 0x0102030405060708 (shows the byte order), sent_us 1 000 000.
-pub const HEADER: [&str; 3] = ["0100", "0807060504030201", "40420f0000000000"];
+/// version 2, seq 0x0102030405060708 (shows the byte order), sent_us 1 000 000.
+pub const HEADER: [&str; 3] = ["0200", "0807060504030201", "40420f0000000000"];
 pub const SEQ: u64 = 0x0102_0304_0506_0708;
 pub const SENT_US: u64 = 1_000_000;
 
@@ -84,6 +84,17 @@ pub fn wave_variable() -> WaveVariable {
         integral: -1.5,
         x_mm: 20.0,
         b_n_s_mm: 0.5,
+    }
+}
+
+pub fn safety_state() -> SafetyState {
+    SafetyState {
+        latches: Latches {
+            master: Some(EStopReason::Operator),
+            slave: None,
+        },
+        hold_mm: Some(1.8),
+        align_mm: 1.0,
     }
 }
 
@@ -171,13 +182,13 @@ pub fn goldens() -> Vec<Golden> {
         Golden {
             name: "Hello",
             envelope: envelope(Message::Hello(Hello {
-                protocol_version: 1,
+                protocol_version: 2,
                 session_id: SessionId(0x1122_3344_5566_7788),
                 role: Role::Slave,
             })),
             body_hex: &[
                 "04000000",         // Message::Hello
-                "0100",             // protocol_version = 1
+                "0200",             // protocol_version = 2
                 "8877665544332211", // session_id
                 "01000000",         // Role::Slave
             ],
@@ -254,6 +265,19 @@ pub fn goldens() -> Vec<Golden> {
                 "09000000",         // Message::Heartbeat
                 "8813000000000000", // t_send_us = 5000
                 "00",               // None
+            ],
+        },
+        Golden {
+            name: "SafetyState",
+            envelope: envelope(Message::SafetyState(safety_state())),
+            body_hex: &[
+                "0a000000",         // Message::SafetyState
+                "01",               // latches.master: Some
+                "0100",             // reason code 1 (operator)
+                "00",               // latches.slave: None
+                "01",               // hold_mm: Some
+                "cdccccccccccfc3f", // 1.8
+                "000000000000f03f", // align_mm = 1.0
             ],
         },
     ]
