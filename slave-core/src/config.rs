@@ -7,7 +7,7 @@ use teleop_control::forgetting::{AdaptiveLambda, Forgetting};
 use teleop_control::model::Model;
 use teleop_control::robust::{PassivityProjection, RobustOptions};
 use teleop_control::ConfigError;
-use teleop_wire::validate::WAVE_IMPEDANCE_N_S_MM;
+use teleop_wire::validate::{ALIGN_MM, WAVE_IMPEDANCE_N_S_MM};
 use teleop_wire::Mode;
 
 /// How often parameters go upstream.
@@ -142,6 +142,9 @@ pub struct SafetyConfig {
     pub force_max_n: f64,
     /// Above this measured force the e-stop latches, N.
     pub force_estop_n: f64,
+    /// After an e-stop reset, a watchdog hold or a new session the robot holds until the
+    /// stylus comes within this distance of its position, mm (then it follows again).
+    pub align_mm: f64,
 }
 
 impl Default for SafetyConfig {
@@ -154,6 +157,7 @@ impl Default for SafetyConfig {
             workspace_mm: [-50.0, 50.0],
             force_max_n: 8.0,
             force_estop_n: 12.0,
+            align_mm: 1.0,
         }
     }
 }
@@ -279,6 +283,7 @@ impl SlaveConfig {
             ("safety.workspace_mm[1]", s.workspace_mm[1], s.workspace_mm[1] > s.workspace_mm[0], "> workspace_mm[0]"),
             ("safety.force_max_n", s.force_max_n, s.force_max_n > 0.0, "> 0 N"),
             ("safety.force_estop_n", s.force_estop_n, s.force_estop_n >= s.force_max_n, ">= force_max_n"),
+            ("safety.align_mm", s.align_mm, ALIGN_MM.contains(s.align_mm), "(0, 100] mm"),
         ];
         first_invalid(rest)
     }

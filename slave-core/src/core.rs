@@ -16,12 +16,22 @@
 //! calls [`SlaveCore::handle_connected`] / [`SlaveCore::handle_disconnected`]: only the
 //! session's wire state restarts (sequence numbers, newest-wins, the commands and a pending mode
 //! switch of the old session, the publisher); the robot side (filters, contact, estimator,
-//! target, the watchdog's clock, the e-stop latch) carries on, and a latched e-stop is re-sent.
+//! target, the watchdog's clock, the e-stop latches) carries on, and the safety state (the
+//! latches, the alignment) is re-sent.
+//!
+//! E-stop and re-engagement (docs/ARCHITECTURE.md#e-stop-and-re-engagement): the slave keeps
+//! each latch with its origin ([`Latches`]): the master's (its `EStop`), and its own
+//! ([`SlaveCore::estop`], the force limit). While any holds, no command moves the robot. A
+//! `Reset` from the master clears every latch; the slave's own [`SlaveCore::reset`] clears
+//! only its own, never the master's. After any reset, a watchdog hold or a new session the
+//! robot holds until the stylus is within `align_mm` of it ([`Engagement`]), then follows at
+//! the speed limit. Every change goes upstream as a [`SafetyState`].
 
 use crate::config::SlaveConfig;
+use crate::engage::Engagement;
 use crate::event::{LimitKind, SlaveEvent};
 use crate::publish::Publisher;
-use crate::safety::{limit_target, EStopLatch, LimitHits, Watchdog};
+use crate::safety::{limit_target, LimitHits, Watchdog};
 use serde::Serialize;
 use teleop_control::contact::ContactDetector;
 use teleop_control::estimator::{Estimate, Estimator, Sample};
@@ -30,10 +40,11 @@ use teleop_control::model::{Model, Params};
 use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
+use teleop_wire::validate::POSITION_MM;
 use teleop_wire::{
-    Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat, HeartbeatEcho,
-    Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, Session, SessionId, WaveDirection,
-    WaveVariable, WireCounters, TOOL_AXIS,
+    Alignment, Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
+    HeartbeatEcho, Latches, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role,
+    SafetyState, Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -96,8 +107,15 @@ pub struct SlaveStatus {
     pub updates: u64,
     /// Watchdog state.
     pub watchdog: Watchdog,
-    /// E-stop reason while latched.
+    /// E-stop reason while latched (the master's latch first, then the slave's own).
     pub estop: Option<u16>,
+    /// Every latch that holds, by origin.
+    pub latches: Latches,
+    /// Whether the commands move the robot, or it waits for alignment.
+    pub engagement: Engagement,
+    /// While waiting for alignment: how far the newest fresh command is from the held
+    /// target, and the distance that re-engages.
+    pub alignment: Option<Alignment>,
     /// The robot's position target, mm.
     pub x_target_mm: f64,
     /// Limit events.
@@ -115,7 +133,10 @@ pub struct SlaveCore {
     actuation: Option<SlaveActuation>,
     counters: SlaveCounters,
     // Commands.
-    last_command_us: Option<u64>,
+    /// When the watchdog's age counts from, µs: the newest valid command's arrival — or, when
+    /// the last latch clears long after it, the moment that starts the watchdog over at its
+    /// hold (see `released`).
+    watch_from_us: Option<u64>,
     command_x_mm: Option<f64>,
     wave_u: Option<(f64, f64)>,
     latest_down_seq: u64,
@@ -135,7 +156,10 @@ pub struct SlaveCore {
     // Safety.
     target_mm: Option<f64>,
     watchdog: Watchdog,
-    estop: EStopLatch,
+    latches: Latches,
+    engagement: Engagement,
+    /// The safety state last sent upstream this session.
+    reported: Option<SafetyState>,
     limits: LimitHits,
     retract_goal_mm: Option<f64>,
     // Lifecycle.
@@ -161,7 +185,7 @@ impl SlaveCore {
             dt_s,
             actuation: None,
             counters: SlaveCounters::default(),
-            last_command_us: None,
+            watch_from_us: None,
             command_x_mm: None,
             wave_u: None,
             latest_down_seq: 0,
@@ -171,7 +195,9 @@ impl SlaveCore {
             wave_x_mm: 0.0,
             target_mm: None,
             watchdog: Watchdog::Waiting,
-            estop: EStopLatch::default(),
+            latches: Latches::NONE,
+            engagement: Engagement::Following,
+            reported: None,
             limits: LimitHits::default(),
             retract_goal_mm: None,
             commanded: false,
@@ -184,8 +210,9 @@ impl SlaveCore {
     /// A new session with the master is up: restarts the wire (sequence numbers, newest-wins,
     /// counters), forgets the old session's commands, wave variable and pending mode switch
     /// (their sequence numbers mean nothing now) and restarts the publisher (the first
-    /// parameters go out at once); re-sends a latched e-stop. The watchdog keeps its clock: it
-    /// holds or retracts until the new session's first command.
+    /// parameters go out at once); re-sends its own latched e-stop and the safety state. The
+    /// watchdog keeps its clock: it holds or retracts until the new session's first command;
+    /// a robot that has followed commands before waits for alignment.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
         self.command_x_mm = None;
         self.wave_u = None;
@@ -194,10 +221,15 @@ impl SlaveCore {
         self.pending = None;
         self.publisher = Publisher::new(self.cfg.uplink);
         self.session.connect(session);
-        if let Some(reason) = self.estop.reason() {
+        if self.watchdog != Watchdog::Waiting {
+            self.disengage();
+        }
+        if let Some(reason) = self.latches.slave {
             self.session
                 .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
+        self.reported = None;
+        self.announce(now_us);
     }
 
     /// The session ended: queued messages are dropped and nothing is sent until the next
@@ -212,13 +244,14 @@ impl SlaveCore {
         self.step_watchdog(now_us);
     }
 
-    /// The watchdog state at `now_us`, counting trips and announcing changes.
+    /// The watchdog state at `now_us`, counting trips (not while a latch holds: the master
+    /// sends no commands then) and announcing changes; a hold disengages the robot.
     fn step_watchdog(&mut self, now_us: u64) -> Watchdog {
-        let age_ms = self
-            .last_command_us
-            .map(|t| now_us.saturating_sub(t) as f64 / 1000.0);
-        let watchdog = Watchdog::from_age(&self.cfg.safety, age_ms);
-        if self.watchdog == Watchdog::Tracking && watchdog != Watchdog::Tracking {
+        let watchdog = self.watchdog_at(now_us);
+        if self.watchdog == Watchdog::Tracking
+            && watchdog != Watchdog::Tracking
+            && !self.latches.any()
+        {
             self.limits.watchdog_trips += 1;
         }
         if watchdog != Watchdog::Retracting {
@@ -231,7 +264,17 @@ impl SlaveCore {
             });
         }
         self.watchdog = watchdog;
+        if matches!(watchdog, Watchdog::Holding | Watchdog::Retracting) {
+            self.disengage();
+        }
         watchdog
+    }
+
+    fn watchdog_at(&self, now_us: u64) -> Watchdog {
+        let age_ms = self
+            .watch_from_us
+            .map(|t| now_us.saturating_sub(t) as f64 / 1000.0);
+        Watchdog::from_age(&self.cfg.safety, age_ms)
     }
 
     fn estimator(cfg: &SlaveConfig, model: Model) -> Result<Estimator, ConfigError> {
@@ -264,8 +307,8 @@ impl SlaveCore {
                     at_seq: ms.at_seq,
                 });
             }
-            Message::EStop(e) => self.latch(e.reason, EStopOrigin::Peer),
-            Message::Reset => self.reset(),
+            Message::EStop(e) => self.latch(now_us, Role::Master, e.reason),
+            Message::Reset => self.clear(now_us, &[Role::Master, Role::Slave]),
             Message::Heartbeat(hb) => self.session.send(
                 now_us,
                 Channel::Stream,
@@ -282,34 +325,109 @@ impl SlaveCore {
     }
 
     fn command_arrived(&mut self, now_us: u64, seq: u64) {
-        self.last_command_us = Some(now_us);
+        self.watch_from_us = Some(now_us);
         self.commanded = true;
         self.latest_down_seq = self.latest_down_seq.max(seq);
     }
 
-    /// Latches the e-stop locally (HTTP or a hardware button) and tells the master.
+    /// Latches the slave's own e-stop (HTTP, a hardware button, the force limit) and tells
+    /// the master.
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
-        if self.estop.reason().is_none() {
+        if self.latches.slave.is_none() {
             self.session
                 .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
-        self.latch(reason, EStopOrigin::Local);
+        self.latch(now_us, Role::Slave, reason);
     }
 
-    fn latch(&mut self, reason: EStopReason, origin: EStopOrigin) {
-        if self.estop.reason().is_none() {
-            self.session
-                .event(SlaveEvent::EStopLatched { reason, origin });
+    /// The slave's own reset (HTTP, the station's console): clears the slave's own latch
+    /// only. A master's latch holds until the master's operator resets it there.
+    pub fn reset(&mut self, now_us: u64) {
+        self.clear(now_us, &[Role::Slave]);
+    }
+
+    /// Where a latch raised by `role` comes from, as this station says it.
+    fn origin(role: Role) -> EStopOrigin {
+        match role {
+            Role::Slave => EStopOrigin::Local,
+            Role::Master => EStopOrigin::Peer,
         }
-        self.estop.latch(reason);
     }
 
-    /// Clears a latched e-stop. The target then moves from where it is, speed-limited.
-    pub fn reset(&mut self) {
-        if self.estop.reason().is_some() {
+    fn latch(&mut self, now_us: u64, origin: Role, reason: EStopReason) {
+        if self.latches.latch(origin, reason) {
+            self.session.event(SlaveEvent::EStopLatched {
+                reason,
+                origin: Self::origin(origin),
+            });
+        }
+        self.disengage();
+        self.announce(now_us);
+    }
+
+    /// Clears the latches of `origins`; once none holds, the watchdog starts over
+    /// ([`SlaveCore::released`]) and the robot waits for alignment.
+    fn clear(&mut self, now_us: u64, origins: &[Role]) {
+        let was = self.latches.any();
+        for &origin in origins {
+            if self.latches.clear(origin) {
+                self.session.event(SlaveEvent::EStopCleared {
+                    origin: Self::origin(origin),
+                });
+            }
+        }
+        if was && !self.latches.any() {
             self.session.event(SlaveEvent::EStopReset);
+            self.released(now_us);
         }
-        self.estop.reset();
+        self.announce(now_us);
+    }
+
+    /// The last latch cleared at `now_us`. The master sent no commands while it held, so the
+    /// watchdog, if the commands are stale, starts over at its hold: the robot holds until a
+    /// command comes, and retracts if none comes within `retract_after_ms − hold_after_ms`
+    /// (not at once, as the silence since the latch would say).
+    fn released(&mut self, now_us: u64) {
+        let Some(t) = self.watch_from_us else { return };
+        if self.watchdog_at(now_us) != Watchdog::Tracking {
+            let hold_us = (self.cfg.safety.hold_after_ms * 1000.0).ceil() as u64;
+            self.watch_from_us = Some(t.max(now_us.saturating_sub(hold_us + 1)));
+        }
+    }
+
+    /// Stops following: the target holds until the stylus is aligned with it again.
+    fn disengage(&mut self) {
+        if let (Engagement::Following, Some(hold_mm)) = (self.engagement, self.target_mm) {
+            self.engagement = Engagement::Aligning;
+            self.session.event(SlaveEvent::Aligning { hold_mm });
+        }
+    }
+
+    /// Sends the safety state upstream when it changed since it was last sent this session
+    /// (the held position by more than 0.05 mm: it moves only while retracting).
+    fn announce(&mut self, now_us: u64) {
+        let state = SafetyState {
+            latches: self.latches,
+            hold_mm: match self.engagement {
+                Engagement::Aligning => self
+                    .target_mm
+                    .map(|t| t.clamp(POSITION_MM.min, POSITION_MM.max)),
+                Engagement::Following => None,
+            },
+            align_mm: self.cfg.safety.align_mm,
+        };
+        let same = self.reported.is_some_and(|r| {
+            r.latches == state.latches
+                && match (r.hold_mm, state.hold_mm) {
+                    (Some(a), Some(b)) => (a - b).abs() <= 0.05,
+                    (a, b) => a.is_none() && b.is_none(),
+                }
+        });
+        if !same {
+            self.reported = Some(state);
+            self.session
+                .send(now_us, Channel::Stream, Message::SafetyState(state));
+        }
     }
 
     /// One sensor sample: filter, detect contact, estimate, publish, and choose the target.
@@ -472,7 +590,25 @@ impl SlaveCore {
         if s.force_n > self.cfg.safety.force_estop_n {
             self.estop(now_us, EStopReason::ForceLimit);
         }
-        let goal = if self.estop.reason().is_some() {
+        let latched = self.latches.any();
+        let distance_mm = self.command_distance_mm(watchdog, target);
+        let engagement = self.engagement.step(
+            latched || matches!(watchdog, Watchdog::Holding | Watchdog::Retracting),
+            distance_mm,
+            self.cfg.safety.align_mm,
+        );
+        match (self.engagement, engagement) {
+            (Engagement::Following, Engagement::Aligning) => self.disengage(),
+            (Engagement::Aligning, Engagement::Following) => {
+                self.engagement = engagement;
+                self.session.event(SlaveEvent::Engaged {
+                    distance_mm: distance_mm.unwrap_or(0.0),
+                });
+            }
+            _ => {}
+        }
+        let following = self.engagement.following();
+        let goal = if latched {
             target
         } else {
             match watchdog {
@@ -484,11 +620,12 @@ impl SlaveCore {
                         None => target,
                     })
                 }
+                Watchdog::Tracking if !following => target,
                 Watchdog::Tracking if self.mode == Mode::Wave => self.wave_goal(s),
                 Watchdog::Tracking => self.command_x_mm.unwrap_or(target),
             }
         };
-        if self.mode != Mode::Wave || watchdog != Watchdog::Tracking {
+        if self.mode != Mode::Wave || watchdog != Watchdog::Tracking || !following {
             self.wave_x_mm = target;
         }
         let before = self.limits;
@@ -505,6 +642,13 @@ impl SlaveCore {
         self.actuation = Some(SlaveActuation {
             x_target_mm: new_target,
         });
+        self.announce(now_us);
+    }
+
+    /// How far the newest command is from `target_mm`, while the commands are fresh.
+    fn command_distance_mm(&self, watchdog: Watchdog, target_mm: f64) -> Option<f64> {
+        let x = self.command_x_mm.filter(|_| watchdog == Watchdog::Tracking)?;
+        Some((x - target_mm).abs())
     }
 
     /// Wave mode: integrate the velocity the wave commands, pulled towards the master's position
@@ -557,7 +701,7 @@ impl SlaveCore {
     /// transition (hold, then retract) if no command arrives. `None`: nothing until an input
     /// arrives. The sensor samples are not timeouts: the shell runs them on its own clock.
     pub fn poll_timeout(&self) -> Option<u64> {
-        let t = self.last_command_us?;
+        let t = self.watch_from_us?;
         let after = |ms: f64| t + (ms * 1000.0).floor() as u64 + 1;
         match self.watchdog {
             Watchdog::Tracking => Some(after(self.cfg.safety.hold_after_ms)),
@@ -596,7 +740,16 @@ impl SlaveCore {
             confidence: self.confidence(self.contact.surface_mm()),
             updates: self.estimator.updates(),
             watchdog: self.watchdog,
-            estop: self.estop.reason().map(|r| r.code()),
+            estop: self.latches.first().map(|r| r.code()),
+            latches: self.latches,
+            engagement: self.engagement,
+            alignment: match (self.engagement, self.target_mm) {
+                (Engagement::Aligning, Some(target)) => Some(Alignment {
+                    distance_mm: self.command_distance_mm(self.watchdog, target),
+                    align_mm: self.cfg.safety.align_mm,
+                }),
+                _ => None,
+            },
             x_target_mm: self.target_mm.unwrap_or(f64::NAN),
             limits: self.limits,
             counters: self.counters_now(),
@@ -608,9 +761,19 @@ impl SlaveCore {
         self.watchdog
     }
 
-    /// The e-stop reason while latched.
+    /// The e-stop reason while latched (the master's latch first).
     pub fn estop_reason(&self) -> Option<EStopReason> {
-        self.estop.reason()
+        self.latches.first()
+    }
+
+    /// Every latch that holds, by origin.
+    pub fn latches(&self) -> Latches {
+        self.latches
+    }
+
+    /// Whether the commands move the robot, or it waits for alignment.
+    pub fn engagement(&self) -> Engagement {
+        self.engagement
     }
 
     /// Whether the tool is in contact; a cheap getter for per-sample records.

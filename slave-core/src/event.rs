@@ -68,8 +68,25 @@ teleop_wire::session_events! {
             /// This station, or the master.
             origin: EStopOrigin,
         },
-        /// The e-stop was cleared.
+        /// One origin's latch was cleared (by a reset on the master, or — the slave's own
+        /// only — by the slave's reset).
+        EStopCleared {
+            /// This station's latch, or the master's.
+            origin: EStopOrigin,
+        },
+        /// No latch holds any more: the robot waits for alignment.
         EStopReset,
+        /// The robot stopped following the commands (a latch, a watchdog hold, a new
+        /// session): it holds at `hold_mm` until the stylus is within `align_mm` of it.
+        Aligning {
+            /// The held position target, mm.
+            hold_mm: f64,
+        },
+        /// The stylus came within `align_mm` of the held position: following again.
+        Engaged {
+            /// How far the command was from the target when it re-engaged, mm.
+            distance_mm: f64,
+        },
         /// A target limit started (`active`) or stopped holding the target back.
         Limit {
             /// Which limit.

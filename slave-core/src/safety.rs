@@ -1,9 +1,9 @@
-//! Safety inside the slave core: the command watchdog, the e-stop latch and the target
-//! limits (docs/ARCHITECTURE.md#safety-in-one-place-each). Pure: time is handed in.
+//! Safety inside the slave core: the command watchdog and the target limits
+//! (docs/ARCHITECTURE.md#safety-in-one-place-each); the e-stop latches are
+//! [`teleop_wire::Latches`], re-engagement is [`crate::engage`]. Pure: time is handed in.
 
 use crate::config::SafetyConfig;
 use serde::Serialize;
-use teleop_wire::EStopReason;
 
 /// What the watchdog says about the command stream.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -73,34 +73,6 @@ pub fn limit_target(
     target_mm + step.clamp(-max_step, max_step)
 }
 
-/// The e-stop latch: once set, only an explicit reset clears it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-pub struct EStopLatch {
-    reason: Option<EStopReason>,
-    /// How many times it has latched.
-    pub count: u64,
-}
-
-impl EStopLatch {
-    /// Latches (keeps the first reason if already latched).
-    pub fn latch(&mut self, reason: EStopReason) {
-        if self.reason.is_none() {
-            self.reason = Some(reason);
-            self.count += 1;
-        }
-    }
-
-    /// Clears the latch.
-    pub fn reset(&mut self) {
-        self.reason = None;
-    }
-
-    /// The reason, while latched.
-    pub fn reason(&self) -> Option<EStopReason> {
-        self.reason
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -128,12 +100,5 @@ mod tests {
         // Workspace.
         assert_eq!(limit_target(&c, 49.9, 70.0, 0.0, 0.005, &mut h), 50.0);
         assert_eq!(h.workspace, 1);
-        let mut l = EStopLatch::default();
-        l.latch(EStopReason::Operator);
-        l.latch(EStopReason::ForceLimit);
-        assert_eq!(l.reason(), Some(EStopReason::Operator));
-        l.reset();
-        assert_eq!(l.reason(), None);
-        assert_eq!(l.count, 1);
     }
 }

@@ -6,10 +6,10 @@
 mod common;
 
 use common::{master_hello as hello, Rig};
-use teleop_slave_core::{EStopOrigin, SlaveConfig, SlaveCore, SlaveEvent, Watchdog};
+use teleop_slave_core::{Engagement, EStopOrigin, SlaveConfig, SlaveCore, SlaveEvent, Watchdog};
 use teleop_wire::{
-    decode, EStop, EStopReason, Hello, Message, Mode, ModeSwitch, Role, SeqCounter, SessionCore,
-    SessionId,
+    decode, EStop, EStopReason, Hello, Latches, Message, Mode, ModeSwitch, Role, SeqCounter,
+    SessionCore, SessionId,
 };
 
 #[test]
@@ -34,11 +34,15 @@ fn the_watchdog_holds_then_retracts_on_time_alone_at_the_deadlines_poll_timeout_
     r.core.handle_timeout(hold_at);
     assert_eq!(
         r.events(),
-        vec![SlaveEvent::Watchdog {
-            from: Watchdog::Tracking,
-            to: Watchdog::Holding
-        }]
+        vec![
+            SlaveEvent::Watchdog {
+                from: Watchdog::Tracking,
+                to: Watchdog::Holding
+            },
+            SlaveEvent::Aligning { hold_mm: 3.0 }
+        ]
     );
+    assert_eq!(r.core.engagement(), Engagement::Aligning);
     let retract_at = r.core.poll_timeout().unwrap();
     assert_eq!(retract_at, last_cmd + 1_000_001);
     r.core.handle_timeout(retract_at);
@@ -93,12 +97,22 @@ fn a_new_session_tracks_its_own_commands_and_forgets_the_old_sessions_mode_point
     // Still holding until the new session's first command.
     assert_eq!(r.sample(1_200_000), held);
     assert_eq!(r.core.watchdog(), Watchdog::Holding);
-    // The new master numbers from 0: its commands are tracked (the old newest-wins would
-    // have refused them as stale).
+    // The new master numbers from 0: its commands are accepted (the old newest-wins would
+    // have refused them as stale), but the robot waits for alignment: 3 mm away, it holds.
     r.seq = SeqCounter::default();
     r.stream(1_205_000, hello());
-    let last = r.track(1_205_000, 100, 4.0);
+    assert_eq!(r.track(1_205_000, 20, 4.0), held);
     assert_eq!(r.core.watchdog(), Watchdog::Tracking);
+    assert_eq!(r.core.engagement(), Engagement::Aligning);
+    let a = r.core.status().alignment.expect("waiting for alignment");
+    assert!((a.distance_mm.unwrap() - 3.0).abs() < 1e-9 && a.align_mm == 1.0);
+    // Within 1 mm it follows again, then at the speed limit to 4 mm.
+    r.track(1_305_000, 1, held + 0.9);
+    assert_eq!(r.core.engagement(), Engagement::Following);
+    assert!(r.events().iter().any(
+        |e| matches!(e, SlaveEvent::Engaged { distance_mm } if (distance_mm - 0.9).abs() < 1e-9)
+    ));
+    let last = r.track(1_310_000, 100, 4.0);
     assert!(
         (last - 4.0).abs() < 1e-9,
         "tracking the new session: {last}"
@@ -136,9 +150,13 @@ fn a_latched_estop_survives_a_reconnect_is_re_sent_and_no_command_moves_the_robo
     let held = r.x_mm;
     r.core.handle_disconnected(255_000);
     r.core.handle_connected(300_000, SessionId(9));
+    // The master's latch goes back up as the master's (not as an e-stop of the slave's own).
     let sent = r.sent();
     assert!(
-        matches!(sent[..], [Message::EStop(e)] if e.reason == EStopReason::Operator),
+        matches!(sent[..], [Message::SafetyState(s)] if s.latches == Latches {
+            master: Some(EStopReason::Operator),
+            slave: None,
+        } && s.hold_mm == Some(held)),
         "the latch is re-sent first: {sent:?}"
     );
     r.seq = SeqCounter::default();
@@ -151,7 +169,10 @@ fn a_latched_estop_survives_a_reconnect_is_re_sent_and_no_command_moves_the_robo
     assert_eq!(r.core.estop_reason(), Some(EStopReason::Operator));
     r.stream(800_000, Message::Reset);
     assert!(r.events().contains(&SlaveEvent::EStopReset));
-    r.track(800_000, 100, 10.0);
+    // After the reset it waits for the stylus (8 mm away), then follows.
+    assert_eq!(r.track(800_000, 10, 10.0), held);
+    r.track(850_000, 1, held + 0.5);
+    r.track(855_000, 100, 10.0);
     assert!(
         (r.x_mm - 10.0).abs() < 1e-9,
         "tracking after the reset: {}",

@@ -64,12 +64,18 @@ fn watchdog_holds_after_100_ms_and_retracts_after_1_s() {
         r.x_mm
     );
     assert_eq!(r.core.status().limits.watchdog_trips, 1);
-    // Commands again: tracking resumes, speed-limited (no jump).
+    // Commands again: the watchdog tracks, but the robot waits for the stylus to come within
+    // 1 mm of where it holds; then it follows, speed-limited (no jump).
     let before = r.x_mm;
     r.command(t, 3.0);
-    let after = r.step(t + 1000);
+    assert_eq!(r.step(t + 1000), before, "3 mm command while not aligned");
     assert_eq!(r.core.status().watchdog, Watchdog::Tracking);
-    assert!(after > before && after - before <= 0.46 + 1e-9);
+    r.command(t + 5_000, before + 0.8);
+    let aligned = r.step(t + 6_000);
+    assert!((aligned - (before + 0.46)).abs() < 1e-9, "{aligned}");
+    r.command(t + 10_000, 3.0);
+    let after = r.step(t + 11_000);
+    assert!(after > aligned && after - aligned <= 0.46 + 1e-9);
 }
 
 #[test]
@@ -91,8 +97,10 @@ fn estop_latches_until_reset() {
     assert_eq!(r.core.status().estop, Some(EStopReason::Operator.code()));
     r.stream(500_000, Message::Reset);
     r.command(501_000, 10.0);
-    assert!(r.step(505_000) > held);
+    assert_eq!(r.step(505_000), held, "reset, but the stylus is 9 mm away");
     assert_eq!(r.core.status().estop, None);
+    r.command(506_000, held + 1.0);
+    assert!(r.step(510_000) > held, "aligned within 1 mm: following");
 }
 
 #[test]
