@@ -18,6 +18,14 @@
 //! force path (filters, fade, slew limiter, passivity, the rendered surface and model) carries
 //! on, so the force never jumps; the requested mode and a latched e-stop are re-sent.
 //!
+//! E-stop (docs/ARCHITECTURE.md#e-stop-and-re-engagement): the master's own latch
+//! ([`MasterCore::estop`]) and what the slave reports ([`SafetyState`]: its own latch, and the
+//! master's as the slave holds it) together are the latches in force. While any holds the
+//! force fades out and no motion command (position, wave variable) is sent. A reset is the
+//! master operator's deliberate act ([`MasterCore::reset`]): it clears every latch, at the
+//! slave too; the slave then waits for the stylus to come within its `align_mm` before it
+//! follows, and the status says how far it is.
+//!
 //! Per tick: filter the stylus (Table 6.2), compute every mode's force (direct eq. 5.1, spring
 //! eq. 5.2–5.3, KV eq. 5.4, HC eq. 4.6/5.5 on the rendered surface, wave variables), blend
 //! (`auto`: HC weighted by the model's confidence, wave variables for the rest; a cross-fade
@@ -38,9 +46,9 @@ use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionId,
-    WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Alignment, Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample,
+    Heartbeat, Latches, Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role,
+    SafetyState, Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -111,8 +119,13 @@ pub struct MasterStatus {
     pub energy_mj: f64,
     /// Energy the rendering created and has not yet repaid by damping, mJ.
     pub energy_debt_mj: f64,
-    /// The e-stop reason while latched (either side).
+    /// The e-stop reason while latched (either side; the master's latch first).
     pub estop: Option<u16>,
+    /// Every latch in force, by origin: the master's own, and what the slave reports.
+    pub latches: Latches,
+    /// While the slave waits for alignment: how far the stylus is from the position it holds,
+    /// and the distance at which it follows again.
+    pub alignment: Option<Alignment>,
     /// Link counters.
     pub counters: MasterCounters,
 }
@@ -155,7 +168,18 @@ pub struct MasterCore {
     passivity: PassivityController,
     energy_debt_mj: f64,
     last_x_mm: Option<f64>,
+    // E-stop and alignment.
+    /// The master's own latch.
     estop: Option<EStopReason>,
+    /// The latches the slave last reported (its own, and the master's as it holds it).
+    reported: Latches,
+    /// A reset was sent this session: the slave's reports of the master's latch are stale
+    /// until one without it arrives.
+    reset_sent: bool,
+    /// The slave waits for alignment at this position, with this tolerance (mm, mm).
+    slave_hold: Option<(f64, f64)>,
+    /// The newest stylus position sent (or that would have been), mm.
+    stylus_mm: Option<f64>,
     // Time and lifecycle.
     fade_at_us: Option<u64>,
     ever_heard: bool,
@@ -205,6 +229,10 @@ impl MasterCore {
             energy_debt_mj: 0.0,
             last_x_mm: None,
             estop: None,
+            reported: Latches::NONE,
+            reset_sent: false,
+            slave_hold: None,
+            stylus_mm: None,
             fade_at_us: None,
             ever_heard: false,
             stale: false,
@@ -222,6 +250,7 @@ impl MasterCore {
         self.last_heartbeat_us = None;
         self.awaiting_ack = None;
         self.pending_render = None;
+        self.reset_sent = false;
         self.session.connect(session);
         self.send_hello(now_us);
         self.request_mode(now_us, self.requested);
@@ -319,9 +348,60 @@ impl MasterCore {
         }
     }
 
-    /// Whether the force fades out at `now_us`: the slave is silent or the e-stop latched.
+    /// Whether the force fades out at `now_us`: the slave is silent or a latch holds.
     fn fading_out(&self, now_us: u64) -> bool {
-        self.silent(now_us) || self.estop.is_some()
+        self.silent(now_us) || self.latches().any()
+    }
+
+    /// Every latch in force: the master's own, then what the slave reports.
+    pub fn latches(&self) -> Latches {
+        Latches {
+            master: self.estop,
+            slave: None,
+        }
+        .or(self.reported)
+    }
+
+    /// Applies `change` to the latches, announcing each origin that latched and the moment
+    /// none holds any more.
+    fn change_latches(&mut self, change: impl FnOnce(&mut Self)) {
+        let before = self.latches();
+        change(self);
+        let after = self.latches();
+        for (role, reason) in after.iter() {
+            if before.get(role).is_none() {
+                let origin = match role {
+                    Role::Master => EStopOrigin::Local,
+                    Role::Slave => EStopOrigin::Peer,
+                };
+                self.session
+                    .event(MasterEvent::EStopLatched { reason, origin });
+            }
+        }
+        if before.any() && !after.any() {
+            self.session.event(MasterEvent::EStopReset);
+        }
+    }
+
+    /// The slave's safety state: its latches (the master's as it holds it is ignored after a
+    /// reset, until the slave confirms it cleared) and whether it waits for alignment.
+    fn slave_safety(&mut self, s: SafetyState) {
+        if s.latches.master.is_none() {
+            self.reset_sent = false;
+        }
+        self.change_latches(|c| {
+            c.reported = Latches {
+                master: s.latches.master.filter(|_| !c.reset_sent),
+                ..s.latches
+            };
+        });
+        let hold = s.hold_mm.map(|h| (h, s.align_mm));
+        match (self.slave_hold, hold) {
+            (None, Some((hold_mm, _))) => self.session.event(MasterEvent::Aligning { hold_mm }),
+            (Some(_), None) => self.session.event(MasterEvent::Engaged),
+            _ => {}
+        }
+        self.slave_hold = hold;
     }
 
     fn fade_by(&mut self, elapsed_ms: f64, down: bool) {
@@ -381,15 +461,10 @@ impl MasterCore {
                     at_seq: a.at_seq,
                 });
             }
-            Message::EStop(e) => {
-                if self.estop.is_none() {
-                    self.estop = Some(e.reason);
-                    self.session.event(MasterEvent::EStopLatched {
-                        reason: e.reason,
-                        origin: EStopOrigin::Peer,
-                    });
-                }
-            }
+            Message::EStop(e) => self.change_latches(|c| {
+                c.reported.latch(Role::Slave, e.reason);
+            }),
+            Message::SafetyState(s) => self.slave_safety(s),
             Message::Heartbeat(hb) => {
                 if let Some(c) = hb.clock_sample(now_us) {
                     self.clock = Some(c);
@@ -415,24 +490,24 @@ impl MasterCore {
         );
     }
 
-    /// Latches the e-stop on both sides (the force fades to zero; the slave holds).
+    /// Latches the master's e-stop, at the slave too: the force fades to zero, no motion
+    /// command is sent, the slave holds.
     pub fn estop(&mut self, now_us: u64, reason: EStopReason) {
         if self.estop.is_none() {
-            self.estop = Some(reason);
-            self.session.event(MasterEvent::EStopLatched {
-                reason,
-                origin: EStopOrigin::Local,
-            });
+            self.change_latches(|c| c.estop = Some(reason));
             self.session
                 .send(now_us, Channel::Stream, Message::EStop(EStop { reason }));
         }
     }
 
-    /// Clears the e-stop on both sides.
+    /// The operator's reset: clears every latch, the master's and (with the `Reset` it sends)
+    /// the slave's. The slave then waits for alignment before it follows.
     pub fn reset(&mut self, now_us: u64) {
-        if self.estop.take().is_some() {
-            self.session.event(MasterEvent::EStopReset);
-        }
+        self.change_latches(|c| {
+            c.estop = None;
+            c.reported = Latches::NONE;
+            c.reset_sent = true;
+        });
         self.session.send(now_us, Channel::Stream, Message::Reset);
     }
 
@@ -542,9 +617,11 @@ impl MasterCore {
             predicted_n,
         });
 
-        // Downstream: the position command, and the wave u where the slave needs it.
+        // Downstream: the position command, and the wave u where the slave needs it — no
+        // motion command at all while a latch holds.
         self.ticks += 1;
-        if self.ticks % u64::from(self.cfg.command_every) == 0 {
+        self.stylus_mm = Some(d.x_mm);
+        if self.ticks % u64::from(self.cfg.command_every) == 0 && !self.latches().any() {
             let mut pos = [0.0; 3];
             let mut vel = [0.0; 3];
             pos[TOOL_AXIS] = d.x_mm.clamp(-1000.0, 1000.0);
@@ -768,7 +845,12 @@ impl MasterCore {
             surface_mm: self.surface.get(),
             energy_mj: self.passivity.energy_mj(),
             energy_debt_mj: self.energy_debt_mj,
-            estop: self.estop.map(|r| r.code()),
+            estop: self.latches().first().map(|r| r.code()),
+            latches: self.latches(),
+            alignment: self.slave_hold.map(|(hold_mm, align_mm)| Alignment {
+                distance_mm: self.stylus_mm.map(|x| (x - hold_mm).abs()),
+                align_mm,
+            }),
             counters: self.counters_now(),
         }
     }

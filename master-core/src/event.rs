@@ -36,8 +36,17 @@ teleop_wire::session_events! {
             /// This station, or the slave.
             origin: EStopOrigin,
         },
-        /// The e-stop was cleared ([`MasterCore::reset`](crate::MasterCore::reset)).
+        /// No latch holds any more ([`MasterCore::reset`](crate::MasterCore::reset), or the
+        /// slave's report that its own latch cleared).
         EStopReset,
+        /// The slave reports that it waits for alignment: it holds at `hold_mm` until the
+        /// stylus is close enough.
+        Aligning {
+            /// The slave's held position, mm.
+            hold_mm: f64,
+        },
+        /// The slave reports that it follows the commands again.
+        Engaged,
         /// No real-time message from the slave for `stale_after_ms` (after first contact): the
         /// force fades out.
         LinkStale {
