@@ -4,20 +4,25 @@
 //! (`teleop_lab::trial::run_scenario`).
 //!
 //! - A cut longer than the watchdog: the slave holds, then retracts; the master's force fades
-//!   out, never stepping more than the slew limit; a new session resumes tracking and the force
-//!   without a jump, with the mode requested while down announced to the slave.
+//!   out, never stepping more than the slew limit; in the new session the slave waits (still)
+//!   until the operator brings the stylus within 1 mm of it, then follows and the force comes
+//!   back without a jump, with the mode requested while down announced to the slave.
 //! - A quick reconnect: the force does not even fade, and never jumps.
 //! - An e-stop latched on the master stays latched across a reconnect, no motion command is
-//!   executed while it is, and a reset resumes; one latched while the session is down reaches
-//!   the slave with the new session.
+//!   sent or executed while it is, and after a reset the slave waits for alignment; one
+//!   latched while the session is down reaches the slave with the new session.
+//! - The master's e-stop holds through the slave's own reset: no motion, latched on both.
+//! - A reset with the stylus 18 mm from the slave: the slave waits for alignment (no motion,
+//!   no force above its level before the e-stop + 0.5 N, no force-limit hit), re-engages when
+//!   the stylus is within 1 mm and then follows at the speed limit.
 
 use teleop_lab::trial::{
     run_scenario, Action, EnvChoice, MasterTick, Scenario, ScenarioOutput, SlaveTick, TrialConfig,
 };
 use teleop_master_core::MasterEvent;
 use teleop_sim::operator::OperatorKind;
-use teleop_slave_core::{EStopOrigin, SlaveEvent, Watchdog};
-use teleop_wire::Mode;
+use teleop_slave_core::{EStopOrigin, Engagement, SlaveEvent, Watchdog};
+use teleop_wire::{EStopReason, Latches, Mode};
 
 fn scenario(seconds: f64, actions: Vec<(f64, Action)>) -> (Scenario, ScenarioOutput) {
     let mut trial = TrialConfig::new(
@@ -74,6 +79,52 @@ fn slave_in(out: &ScenarioOutput, from_s: f64, to_s: f64) -> impl Iterator<Item 
         .filter(move |s| s.t_us >= us(from_s) && s.t_us < us(to_s))
 }
 
+/// The operator takes the stylus back to the slave at `at_s` (10 mm/s), then presses
+/// `press_mm` deeper from there 3 s later (2 mm/s).
+fn realign_then_press(at_s: f64, press_mm: f64) -> [(f64, Action); 2] {
+    [
+        (
+            at_s,
+            Action::HandToSlave {
+                offset_mm: 0.0,
+                speed_mm_s: 10.0,
+            },
+        ),
+        (
+            at_s + 3.0,
+            Action::HandToSlave {
+                offset_mm: press_mm,
+                speed_mm_s: 2.0,
+            },
+        ),
+    ]
+}
+
+/// When the slave re-engaged after `from_s` (s), checking on the way that it did not move
+/// from `from_s` until then and that the stylus was then within `align_mm` of it.
+fn engaged_after(sc: &Scenario, out: &ScenarioOutput, from_s: f64) -> f64 {
+    let engaged = slave_event(out, from_s, |e| matches!(e, SlaveEvent::Engaged { .. }))
+        .expect("the slave never re-engaged");
+    let waiting: Vec<&SlaveTick> = slave_in(out, from_s, engaged).collect();
+    assert!(
+        waiting.iter().all(|s| s.target_mm == waiting[0].target_mm),
+        "the slave moved while waiting for alignment"
+    );
+    let align = sc.trial.slave.safety.align_mm;
+    let (_, SlaveEvent::Engaged { distance_mm }) = out
+        .slave_events
+        .iter()
+        .find(|(t, _)| *t == us(engaged))
+        .copied()
+        .filter(|(_, e)| matches!(e, SlaveEvent::Engaged { .. }))
+        .unwrap()
+    else {
+        unreachable!()
+    };
+    assert!(distance_mm <= align, "engaged {distance_mm} mm away");
+    engaged
+}
+
 fn max_force(out: &ScenarioOutput, from_s: f64, to_s: f64) -> f64 {
     master_in(out, from_s, to_s)
         .map(|m| m.rendered_n)
@@ -102,15 +153,14 @@ fn slave_event(out: &ScenarioOutput, from_s: f64, f: impl Fn(&SlaveEvent) -> boo
 #[test]
 fn a_cut_longer_than_the_watchdog_holds_retracts_fades_and_a_new_session_resumes_without_a_jump() {
     let (cut, down, up) = (12.0, 13.0, 14.5);
-    let (sc, out) = scenario(
-        22.0,
-        vec![
-            (cut, Action::Cut),
-            (down, Action::Down),
-            (13.2, Action::Mode(Mode::Kv)),
-            (up, Action::Up),
-        ],
-    );
+    let mut actions = vec![
+        (cut, Action::Cut),
+        (down, Action::Down),
+        (13.2, Action::Mode(Mode::Kv)),
+        (up, Action::Up),
+    ];
+    actions.extend(realign_then_press(up + 0.5, 6.0));
+    let (sc, out) = scenario(22.0, actions);
     let (pa, pb) = out.palpation_s.expect("no palpation");
     assert!(pa < cut - 2.0 && pb > up + 4.0, "palpation {pa}..{pb}");
     no_jumps(&sc, &out);
@@ -219,10 +269,16 @@ fn a_cut_longer_than_the_watchdog_holds_retracts_fades_and_a_new_session_resumes
     })
     .expect("never tracking again");
     assert!(tracking < up + 0.1, "tracking again at {tracking}");
+    // … but the robot holds until the operator brings the stylus back to it.
+    let engaged = engaged_after(&sc, &out, up);
+    assert!(
+        engaged > up + 0.5,
+        "engaged at {engaged}, before the hand came back"
+    );
     assert!(master_event(&out, up, |e| *e == MasterEvent::LinkFresh).is_some_and(|t| t < up + 0.1));
     assert!(master_in(&out, up + 1.0, 22.0).all(|m| m.fade == 1.0 && m.active == Mode::Kv));
     assert!(
-        max_force(&out, up + 1.0, pb) > 0.2,
+        max_force(&out, up + 4.0, pb) > 0.2,
         "the force did not come back"
     );
 }
@@ -276,21 +332,20 @@ fn held_while_latched(out: &ScenarioOutput, from_s: f64, to_s: f64) {
 #[test]
 fn an_estop_stays_latched_across_a_reconnect_holds_the_robot_and_a_reset_resumes() {
     let (estop, cut, down, up, reset) = (11.0, 11.5, 12.0, 13.0, 16.0);
-    let (sc, out) = scenario(
-        20.0,
-        vec![
-            (estop, Action::EStop),
-            (cut, Action::Cut),
-            (down, Action::Down),
-            (up, Action::Up),
-            (reset, Action::Reset),
-        ],
-    );
+    let mut actions = vec![
+        (estop, Action::EStop),
+        (cut, Action::Cut),
+        (down, Action::Down),
+        (up, Action::Up),
+        (reset, Action::Reset),
+    ];
+    actions.extend(realign_then_press(reset + 0.5, -2.0));
+    let (sc, out) = scenario(22.0, actions);
     no_jumps(&sc, &out);
     assert!(max_force(&out, estop - 1.0, estop) > 0.2, "no force before");
     // Latched at the master from the e-stop to the reset, across the new session.
     assert!(master_in(&out, estop, reset).all(|m| m.estop));
-    assert!(master_in(&out, reset, 20.0).all(|m| !m.estop));
+    assert!(master_in(&out, reset, 22.0).all(|m| !m.estop));
     let fade_s = sc.trial.master.fade_ms / 1000.0;
     assert!(master_in(&out, estop + fade_s + 0.002, reset).all(|m| m.rendered_n == 0.0));
     // Latched at the slave within a one-way delay, until the reset arrives; the robot holds.
@@ -304,31 +359,33 @@ fn an_estop_stays_latched_across_a_reconnect_holds_the_robot_and_a_reset_resumes
     assert!(cleared < reset + 0.03);
     assert!(slave_in(&out, latched, cleared).all(|s| s.estop));
     held_while_latched(&out, latched, cleared);
-    // The new session tracked commands (watchdog back to tracking) while still latched.
-    assert!(slave_in(&out, up + 0.2, reset).all(|s| s.watchdog == Watchdog::Tracking));
-    // After the reset: moving and feeling again.
-    let moved = slave_in(&out, cleared + 0.5, 20.0)
+    // No motion command crossed while latched: the new session's watchdog never tracked, and
+    // the silence the latch asked for counted no trip.
+    assert!(slave_in(&out, up, cleared).all(|s| s.watchdog != Watchdog::Tracking));
+    assert!(slave_in(&out, estop + 0.05, cleared).all(|s| s.latches.master.is_some()));
+    // After the reset: still until the stylus is back, then moving and feeling again.
+    let engaged = engaged_after(&sc, &out, cleared);
+    let moved = slave_in(&out, engaged, 22.0)
         .map(|s| s.target_mm)
         .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
     assert!(
         moved.1 - moved.0 > 1.0,
         "the robot did not resume: {moved:?}"
     );
-    assert!(master_in(&out, reset + 0.5, 20.0).all(|m| m.fade == 1.0));
+    assert!(master_in(&out, reset + 0.5, 22.0).all(|m| m.fade == 1.0));
 }
 
 #[test]
 fn an_estop_latched_while_the_session_is_down_reaches_the_slave_with_the_next_one() {
     let (down, estop, up, reset) = (11.0, 11.5, 12.5, 15.0);
-    let (sc, out) = scenario(
-        18.0,
-        vec![
-            (down, Action::Down),
-            (estop, Action::EStop),
-            (up, Action::Up),
-            (reset, Action::Reset),
-        ],
-    );
+    let mut actions = vec![
+        (down, Action::Down),
+        (estop, Action::EStop),
+        (up, Action::Up),
+        (reset, Action::Reset),
+    ];
+    actions.extend(realign_then_press(reset + 0.5, 6.0));
+    let (sc, out) = scenario(21.0, actions);
     no_jumps(&sc, &out);
     assert!(slave_in(&out, 0.0, up).all(|s| !s.estop));
     let latched = slave_event(&out, 0.0, |e| {
@@ -347,11 +404,131 @@ fn an_estop_latched_while_the_session_is_down_reaches_the_slave_with_the_next_on
     assert!(slave_in(&out, latched, cleared).all(|s| s.estop));
     assert!(master_in(&out, estop, reset)
         .all(|m| m.estop && m.rendered_n == 0.0 || m.t_us < us(estop + 0.06)));
-    let moved = slave_in(&out, cleared + 0.5, 18.0)
+    let engaged = engaged_after(&sc, &out, cleared);
+    let moved = slave_in(&out, engaged, 21.0)
         .map(|s| s.target_mm)
         .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
     assert!(
         moved.1 - moved.0 > 1.0,
         "the robot did not resume: {moved:?}"
+    );
+}
+
+#[test]
+fn the_masters_estop_holds_through_the_slaves_own_reset_with_no_motion_and_latched_on_both() {
+    let (estop, slave_reset, end) = (11.0, 11.5, 17.0);
+    let (sc, out) = scenario(
+        end,
+        vec![(estop, Action::EStop), (slave_reset, Action::SlaveReset)],
+    );
+    no_jumps(&sc, &out);
+    let latched = slave_event(&out, estop, |e| {
+        matches!(
+            e,
+            SlaveEvent::EStopLatched {
+                origin: EStopOrigin::Peer,
+                ..
+            }
+        )
+    })
+    .expect("the slave never latched");
+    // The slave's reset let nothing go: latched on both (the master's latch, as the master's)
+    // to the end, and the robot did not move at all.
+    assert!(
+        slave_event(&out, estop, |e| matches!(
+            e,
+            SlaveEvent::EStopCleared { .. } | SlaveEvent::EStopReset
+        ))
+        .is_none(),
+        "the slave's reset cleared a latch"
+    );
+    let master_latch = Latches {
+        master: Some(EStopReason::Operator),
+        slave: None,
+    };
+    assert!(slave_in(&out, latched, end).all(|s| s.estop && s.latches == master_latch));
+    assert!(master_in(&out, estop, end).all(|m| m.estop && m.latches == master_latch));
+    held_while_latched(&out, latched, end);
+    let fade_s = sc.trial.master.fade_ms / 1000.0;
+    assert!(master_in(&out, estop + fade_s + 0.002, end).all(|m| m.rendered_n == 0.0));
+    // Meanwhile the hand, feeling nothing, drifted deep: what the robot would have followed.
+    let at = |t: f64| master_in(&out, t, end).next().unwrap().x_mm;
+    let drift = master_in(&out, estop, end)
+        .map(|m| m.x_mm)
+        .fold(f64::MIN, f64::max)
+        - at(estop);
+    let motion = slave_in(&out, latched, end)
+        .map(|s| (s.target_mm - slave_in(&out, latched, end).next().unwrap().target_mm).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "master e-stop + slave reset: stylus drifted {drift:.1} mm deeper, slave moved {motion:.3} mm"
+    );
+    assert!(drift > 5.0, "the hand did not drift: {drift} mm");
+    assert_eq!(motion, 0.0);
+}
+
+#[test]
+fn a_reset_with_the_stylus_18_mm_away_waits_for_alignment_then_follows_at_the_speed_limit() {
+    let (estop, reset, back, out_at, end) = (11.0, 16.0, 19.0, 24.0, 27.0);
+    let to_slave = |offset_mm: f64, speed_mm_s: f64| Action::HandToSlave {
+        offset_mm,
+        speed_mm_s,
+    };
+    // The operator stops in the foam (a second to settle), the e-stop, the hand drifts 18 mm
+    // deeper, the reset there; then the operator comes back to the slave and draws out 3 mm.
+    let (sc, out) = scenario(
+        end,
+        vec![
+            (estop - 1.0, to_slave(0.0, 10.0)),
+            (estop, Action::EStop),
+            (estop + 0.1, to_slave(18.0, 5.0)),
+            (reset, Action::Reset),
+            (back, to_slave(0.0, 5.0)),
+            (out_at, to_slave(-3.0, 10.0)),
+        ],
+    );
+    no_jumps(&sc, &out);
+    let before = slave_in(&out, 0.0, estop).last().unwrap();
+    let (f_before, held, hits_before) = (before.force_n, before.target_mm, before.force_limited);
+    // At the reset the stylus is 18 mm from the slave, and the master says so.
+    let at_reset = master_in(&out, reset, end).next().unwrap();
+    let away = at_reset.stylus_mm - held;
+    assert!((away - 18.0).abs() < 0.05, "{away} mm away at the reset");
+    assert!(at_reset
+        .alignment_mm
+        .is_some_and(|d| (d - 18.0).abs() < 0.05));
+    let cleared = slave_event(&out, reset, |e| *e == SlaveEvent::EStopReset)
+        .expect("the reset never reached the slave");
+    // Waiting for alignment: no motion, no force above its level before the e-stop + 0.5 N,
+    // no force-limit hit; re-engaged only within 1 mm.
+    let engaged = engaged_after(&sc, &out, cleared);
+    assert!(engaged > back, "engaged at {engaged} s");
+    assert!(slave_in(&out, cleared, engaged).all(|s| s.engagement == Engagement::Aligning));
+    let f_max = slave_in(&out, estop, engaged)
+        .map(|s| s.force_n)
+        .fold(f64::MIN, f64::max);
+    assert!(
+        f_max <= f_before + 0.5,
+        "force {f_max} N while waiting; {f_before} N before the e-stop"
+    );
+    let hits = out.slave.last().unwrap().force_limited - hits_before;
+    assert_eq!(hits, 0, "force-limit hits");
+    // Then it follows the stylus out, at the speed limit at most (no_jumps), to where it is.
+    let last = out.slave.last().unwrap();
+    assert_eq!(last.engagement, Engagement::Following);
+    assert!(
+        (last.target_mm - (held - 3.0)).abs() < 0.05,
+        "followed to {} (held at {held})",
+        last.target_mm
+    );
+    let speed = out
+        .slave
+        .windows(2)
+        .filter(|w| w[1].t_us >= us(engaged))
+        .map(|w| (w[1].target_mm - w[0].target_mm).abs() * sc.trial.slave.rate_hz)
+        .fold(0.0, f64::max);
+    println!(
+        "reset 18 mm away: {f_before:.2} N before the e-stop, at most {f_max:.2} N until \
+         re-engaged at {engaged:.2} s, {hits} force-limit hits, then at most {speed:.1} mm/s"
     );
 }

@@ -96,7 +96,11 @@ fn no_motion_command_leaves_while_the_masters_latch_holds_and_the_reset_resumes_
     c.reset(1_100_000);
     let after = run(&mut c, &mut s, 1100, 100, 17.6);
     assert!(after.contains(&Message::Reset));
-    assert_eq!(motion(&after), 200, "a command and a wave variable per tick");
+    assert_eq!(
+        motion(&after),
+        200,
+        "a command and a wave variable per tick"
+    );
 }
 
 #[test]

@@ -39,12 +39,12 @@ use teleop_control::filter::FilterBank;
 use teleop_control::model::{Model, Params};
 use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
-pub use teleop_wire::Transmit;
 use teleop_wire::validate::POSITION_MM;
+pub use teleop_wire::Transmit;
 use teleop_wire::{
     Alignment, Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    HeartbeatEcho, Latches, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role,
-    SafetyState, Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    HeartbeatEcho, Latches, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, SafetyState,
+    Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -647,7 +647,9 @@ impl SlaveCore {
 
     /// How far the newest command is from `target_mm`, while the commands are fresh.
     fn command_distance_mm(&self, watchdog: Watchdog, target_mm: f64) -> Option<f64> {
-        let x = self.command_x_mm.filter(|_| watchdog == Watchdog::Tracking)?;
+        let x = self
+            .command_x_mm
+            .filter(|_| watchdog == Watchdog::Tracking)?;
         Some((x - target_mm).abs())
     }
 

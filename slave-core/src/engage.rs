@@ -45,7 +45,11 @@ mod tests {
     #[test]
     fn an_interruption_disengages_and_only_a_close_enough_command_re_engages() {
         let f = Engagement::Following;
-        assert_eq!(f.step(false, Some(30.0), 1.0), f, "following stays following");
+        assert_eq!(
+            f.step(false, Some(30.0), 1.0),
+            f,
+            "following stays following"
+        );
         let a = f.step(true, Some(0.0), 1.0);
         assert_eq!(a, Engagement::Aligning);
         assert_eq!(a.step(true, Some(0.0), 1.0), a, "not while interrupted");

@@ -8,7 +8,7 @@
 mod common;
 
 use common::{master_hello, Rig};
-use teleop_slave_core::{Engagement, EStopOrigin, SlaveEvent, Watchdog};
+use teleop_slave_core::{EStopOrigin, Engagement, SlaveEvent, Watchdog};
 use teleop_wire::{EStop, EStopReason, Latches, Message, SafetyState};
 
 const DT_US: u64 = 5_000;
@@ -89,10 +89,9 @@ fn a_masters_latch_holds_through_the_slaves_own_reset_and_no_command_moves_the_r
         reason: EStopReason::Operator,
         origin: EStopOrigin::Peer
     }));
-    assert!(!e.iter().any(|e| matches!(
-        e,
-        SlaveEvent::EStopCleared { .. } | SlaveEvent::EStopReset
-    )));
+    assert!(!e
+        .iter()
+        .any(|e| matches!(e, SlaveEvent::EStopCleared { .. } | SlaveEvent::EStopReset)));
     // Upstream: the master's latch, reported as the master's; no e-stop of the slave's own.
     let sent = r.sent();
     assert!(!sent.iter().any(|m| matches!(m, Message::EStop(_))));
@@ -198,7 +197,11 @@ fn after_a_reset_with_the_stylus_18_mm_away_the_robot_holds_until_aligned_then_f
     assert!(targets
         .windows(2)
         .all(|w| (w[1] - w[0]).abs() <= STEP_MM + 1e-9));
-    assert!((r.x_mm - (held - 3.0)).abs() < 1e-9, "followed to {}", r.x_mm);
+    assert!(
+        (r.x_mm - (held - 3.0)).abs() < 1e-9,
+        "followed to {}",
+        r.x_mm
+    );
 }
 
 #[test]
@@ -212,7 +215,11 @@ fn a_reset_after_a_long_latch_restarts_the_watchdog_at_its_hold_instead_of_retra
         t += DT_US;
         tick(&mut r, t, None);
     }
-    assert_eq!(r.core.watchdog(), Watchdog::Retracting, "2 s without commands");
+    assert_eq!(
+        r.core.watchdog(),
+        Watchdog::Retracting,
+        "2 s without commands"
+    );
     r.stream(t, Message::Reset);
     let reset_at = t;
     // Still no command: it holds for retract − hold = 0.9 s, then retracts.

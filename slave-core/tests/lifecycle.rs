@@ -6,7 +6,7 @@
 mod common;
 
 use common::{master_hello as hello, Rig};
-use teleop_slave_core::{Engagement, EStopOrigin, SlaveConfig, SlaveCore, SlaveEvent, Watchdog};
+use teleop_slave_core::{EStopOrigin, Engagement, SlaveConfig, SlaveCore, SlaveEvent, Watchdog};
 use teleop_wire::{
     decode, EStop, EStopReason, Hello, Latches, Message, Mode, ModeSwitch, Role, SeqCounter,
     SessionCore, SessionId,

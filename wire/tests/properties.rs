@@ -140,14 +140,16 @@ fn message(sent_us: u64) -> impl Strategy<Value = Message> {
             proptest::option::of(-1000.0..=1000.0f64),
             0.001..=100.0f64,
         )
-            .prop_map(|(master, slave, hold_mm, align_mm)| Message::SafetyState(SafetyState {
-                latches: Latches {
-                    master: master.map(EStopReason::from),
-                    slave: slave.map(EStopReason::from),
-                },
-                hold_mm,
-                align_mm,
-            })),
+            .prop_map(|(master, slave, hold_mm, align_mm)| Message::SafetyState(
+                SafetyState {
+                    latches: Latches {
+                        master: master.map(EStopReason::from),
+                        slave: slave.map(EStopReason::from),
+                    },
+                    hold_mm,
+                    align_mm,
+                }
+            )),
     ]
 }
 

@@ -1,7 +1,9 @@
 //! Session-lifecycle scenarios in virtual time: the real cores, the simulated world and the
 //! impairment model as in [`run`](super::run), plus what a live link does to a session — the
-//! path going dark, the session ending (both shells told), a new session coming up — and the
-//! operator's e-stop, reset and mode requests, each at a scripted time.
+//! path going dark, the session ending (both shells told), a new session coming up — the
+//! operator's e-stop, reset and mode requests, the slave's own e-stop and reset, and a hand
+//! that leaves the operator model to move the stylus to a scripted place, each at a scripted
+//! time.
 //!
 //! The driver makes exactly the core calls a live shell makes (see the core modules' docs):
 //! per wake-up `handle_timeout` when `poll_timeout` is due, the received bytes of the current
@@ -14,14 +16,14 @@ use super::config::TrialConfig;
 use teleop_master_core::{DeviceSample, MasterConfig, MasterCore, MasterEvent};
 use teleop_netem::{derive_seed, Netem, Payload};
 use teleop_sim::device::{DeviceConfig, HapticDevice};
-use teleop_sim::operator::{Operator, OperatorKind, OperatorParams, Phase};
+use teleop_sim::operator::{HandOutput, Operator, OperatorKind, OperatorParams, Phase};
 use teleop_sim::robot::{RobotConfig, SlaveRobot};
 use teleop_sim::sensor::{ForceSensor, SensorConfig};
-use teleop_slave_core::{SlaveConfig, SlaveCore, SlaveEvent, SlaveSample, Watchdog};
-use teleop_wire::{Channel, EStopReason, Mode, SessionCore, SessionId};
+use teleop_slave_core::{Engagement, SlaveConfig, SlaveCore, SlaveEvent, SlaveSample, Watchdog};
+use teleop_wire::{Channel, EStopReason, Latches, Mode, SessionCore, SessionId};
 
-/// What happens to the link or at the master's console.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What happens to the link, at the master's console, at the slave, or to the hand.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action {
     /// The path goes dark both ways; neither shell notices (datagrams are lost, the reliable
     /// stream holds its messages).
@@ -39,6 +41,18 @@ pub enum Action {
     Reset,
     /// The operator asks the master for a mode.
     Mode(Mode),
+    /// An e-stop latched at the slave (its HTTP API or button).
+    SlaveEStop,
+    /// The slave's own reset (its HTTP API): clears the slave's own latch only.
+    SlaveReset,
+    /// From now on the hand leaves the operator model: the stylus moves at `speed_mm_s` to
+    /// `offset_mm` from where the slave's target is at this moment, and stays there.
+    HandToSlave {
+        /// Where to, relative to the slave's target now, mm (positive: deeper).
+        offset_mm: f64,
+        /// How fast, mm/s.
+        speed_mm_s: f64,
+    },
 }
 
 /// A trial and what happens during it: (time s, action).
@@ -61,10 +75,17 @@ pub struct MasterTick {
     pub fade: f64,
     /// The e-stop is latched at the master.
     pub estop: bool,
+    /// The latches in force at the master (its own, and what the slave reports).
+    pub latches: Latches,
+    /// While the slave waits for alignment, the stylus's distance from it as the master
+    /// sees it, mm.
+    pub alignment_mm: Option<f64>,
     /// The mode rendered.
     pub active: Mode,
     /// The hand's position relative to the true surface, mm.
     pub x_mm: f64,
+    /// The stylus reading (absolute, the frame of the commands), mm.
+    pub stylus_mm: f64,
 }
 
 /// One slave tick.
@@ -78,6 +99,14 @@ pub struct SlaveTick {
     pub target_mm: f64,
     /// The e-stop is latched at the slave.
     pub estop: bool,
+    /// The latches the slave holds, by origin.
+    pub latches: Latches,
+    /// Whether the slave follows the commands or waits for alignment.
+    pub engagement: Engagement,
+    /// The force the slave's sensor measured this sample, N.
+    pub force_n: f64,
+    /// Samples the force limit has held the target back, so far.
+    pub force_limited: u64,
     /// The slave's mode.
     pub mode: Mode,
     /// Commands and wave variables the slave accepted so far this session.
@@ -181,6 +210,14 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
     let mut sensor =
         ForceSensor::new(SensorConfig::default(), derive_seed(cfg.seed, 5)).map_err(|x| e(&x))?;
     let (mut felt_n, mut target_mm) = (0.0, x0);
+    let mut hand = Hand {
+        last: HandOutput {
+            x_mm: x0,
+            xdot_mm_s: 0.0,
+            x_intent_mm: x0,
+        },
+        script: None,
+    };
 
     let master_dt_us = (1e6 / cfg.master.rate_hz).round() as u64;
     let slave_dt_us = (1e6 / cfg.slave.rate_hz).round() as u64;
@@ -250,12 +287,13 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
                 physics_us += sub_us;
             }
             let st = robot.state();
+            let force_n = reading.unwrap_or(0.0);
             slave.handle_sample(
                 t,
                 SlaveSample {
                     x_mm: st.x_mm,
                     xdot_mm_s: st.xdot_mm_s,
-                    force_n: reading.unwrap_or(0.0),
+                    force_n,
                 },
             );
             if let Some(a) = slave.poll_actuation() {
@@ -267,6 +305,10 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
                 watchdog: s.watchdog,
                 target_mm,
                 estop: s.estop.is_some(),
+                latches: s.latches,
+                engagement: s.engagement,
+                force_n,
+                force_limited: s.limits.force,
                 mode: s.mode,
                 received: s.counters.wire.received,
             });
@@ -276,13 +318,19 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
             let ts = t as f64 * 1e-6;
             while actions.last().is_some_and(|a| a.0 <= t) {
                 let (_, a) = actions.pop().expect("checked");
-                act(a, t, &mut link, &mut p, &mut master, &mut slave);
+                match a {
+                    Action::HandToSlave {
+                        offset_mm,
+                        speed_mm_s,
+                    } => hand.script = Some((target_mm + offset_mm, speed_mm_s)),
+                    a => act(a, t, &mut link, &mut p, &mut master, &mut slave),
+                }
             }
             let dt = master_dt_us as f64 * 1e-6;
-            let hand = if t == 0 {
-                operator.step(0.0, 0.0, 0.0)
-            } else {
-                operator.step(ts - dt, dt, felt_n)
+            let hand = match hand.script {
+                Some((goal, speed)) => hand.scripted(goal, speed, dt),
+                None if t == 0 => hand.set(operator.step(0.0, 0.0, 0.0)),
+                None => hand.set(operator.step(ts - dt, dt, felt_n)),
             };
             match operator.phase() {
                 Phase::Palpation if palpation.0.is_none() => palpation.0 = Some(ts),
@@ -309,8 +357,11 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
                 rendered_n: felt_n,
                 fade: s.fade,
                 estop: s.estop.is_some(),
+                latches: s.latches,
+                alignment_mm: s.alignment.and_then(|a| a.distance_mm),
                 active: s.active_mode,
                 x_mm: hand.x_mm - env.surface_mm(ts),
+                stylus_mm: reading.x_mm,
             });
             next_master += master_dt_us;
         }
@@ -346,7 +397,32 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
     Ok(out)
 }
 
-/// Applies one scripted action at `t_us`.
+/// The hand on the stylus: the operator model's, or, once scripted, moved to a goal at a
+/// speed (mm, mm/s).
+struct Hand {
+    last: HandOutput,
+    script: Option<(f64, f64)>,
+}
+
+impl Hand {
+    fn set(&mut self, h: HandOutput) -> HandOutput {
+        self.last = h;
+        h
+    }
+
+    /// One tick of `dt_s` towards `goal_mm` at `speed_mm_s`.
+    fn scripted(&mut self, goal_mm: f64, speed_mm_s: f64, dt_s: f64) -> HandOutput {
+        let step = (goal_mm - self.last.x_mm).clamp(-speed_mm_s * dt_s, speed_mm_s * dt_s);
+        let x_mm = self.last.x_mm + step;
+        self.set(HandOutput {
+            x_mm,
+            xdot_mm_s: step / dt_s,
+            x_intent_mm: x_mm,
+        })
+    }
+}
+
+/// Applies one scripted action at `t_us` (the hand's are the driver's own).
 fn act(
     a: Action,
     t_us: u64,
@@ -383,5 +459,8 @@ fn act(
         Action::EStop => master.estop(t_us, EStopReason::Operator),
         Action::Reset => master.reset(t_us),
         Action::Mode(m) => master.request_mode(t_us, m),
+        Action::SlaveEStop => slave.estop(t_us, EStopReason::Operator),
+        Action::SlaveReset => slave.reset(t_us),
+        Action::HandToSlave { .. } => {}
     }
 }

@@ -95,7 +95,7 @@ impl RoleLoop<Slave> for SlaveLoop {
             }
             Command::Reset => {
                 info!("e-stop reset requested over HTTP (the slave's latch)");
-                self.core.reset();
+                self.core.reset(now_us);
             }
         }
     }
