@@ -12,8 +12,9 @@ use crate::metrics::Exposition;
 use crate::openapi::{BearerAuth, DocumentedRouter};
 use crate::publish::Feed;
 use crate::status::{
-    CommandAccepted, EstimatorStatus, HistoryResponse, LinkStatus, LiveFrame, LoopStatus, ModeName,
-    ModeRequest, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status, WatchdogState,
+    CommandAccepted, Engagement, EstimatorStatus, HistoryResponse, LatchStatus, LinkStatus,
+    LiveFrame, LoopStatus, ModeName, ModeRequest, ModeState, Role, SafetyStatus, Sample,
+    SessionInfo, Status, WatchdogState,
 };
 use crate::token::ApiToken;
 use axum::body::Bytes;
@@ -67,7 +68,8 @@ pub struct StationState {
         crate::dashboard::asset
     ),
     components(schemas(
-        Status, SessionInfo, ModeState, LinkStatus, EstimatorStatus, SafetyStatus, LoopStatus,
+        Status, SessionInfo, ModeState, LinkStatus, EstimatorStatus, SafetyStatus, LatchStatus,
+        Engagement, LoopStatus,
         Sample, ModeName, Role, WatchdogState, HistoryResponse, LiveFrame, ModeRequest,
         CommandAccepted, ErrorBody
     )),

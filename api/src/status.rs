@@ -2,7 +2,7 @@
 //! history, live frames, commands. Numbers are `null` when unknown.
 
 use serde::{Deserialize, Serialize};
-use teleop_wire::Mode;
+use teleop_wire::{Alignment, Latches, Mode};
 use utoipa::ToSchema;
 
 /// A feedback mode, as the API writes it (`teleop_wire::Mode` in lower case).
@@ -178,20 +178,96 @@ pub enum WatchdogState {
     Retract,
 }
 
+/// One e-stop latch in force.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct LatchStatus {
+    /// The station that raised it. Only a reset on the master clears a master's latch; the
+    /// slave's own reset clears the slave's only.
+    pub origin: Role,
+    /// Why (`operator`, `force limit`, …).
+    pub reason: String,
+    /// The reason's wire code.
+    pub code: u16,
+}
+
+impl From<teleop_wire::Role> for Role {
+    fn from(r: teleop_wire::Role) -> Self {
+        match r {
+            teleop_wire::Role::Master => Role::Master,
+            teleop_wire::Role::Slave => Role::Slave,
+        }
+    }
+}
+
+/// Whether the slave follows the master's commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub enum Engagement {
+    /// The commands move the robot.
+    #[serde(rename = "following")]
+    Following,
+    /// After an e-stop, a reset, a watchdog hold or a new session: the robot holds until the
+    /// stylus is within `align_mm` of it.
+    #[serde(rename = "waiting for alignment")]
+    WaitingForAlignment,
+}
+
 /// Safety.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SafetyStatus {
     /// The watchdog.
     pub watchdog: WatchdogState,
-    /// The e-stop is latched.
+    /// Some e-stop latch holds (either station's).
     pub estop_latched: bool,
-    /// Why, while latched.
+    /// Why, while latched (the master's latch first).
     pub estop_reason: Option<String>,
+    /// Every latch in force, by origin, the master's first; empty when clear.
+    pub estop_latches: Vec<LatchStatus>,
+    /// `following`, or `waiting for alignment`.
+    pub engagement: Engagement,
+    /// While waiting for alignment: how far the stylus is from the slave's held position, mm
+    /// (`null` when unknown, e.g. no fresh command at the slave while a latch holds).
+    pub alignment_distance_mm: Option<f64>,
+    /// The distance at which the slave follows again, mm (`null` while following).
+    pub align_mm: Option<f64>,
     /// Samples a safety limit acted on (slave: force, workspace, speed; master: device force
     /// saturation).
     pub limits_hit: u64,
     /// Watchdog trips (slave: into hold; master: into fading).
     pub watchdog_trips: u64,
+}
+
+impl SafetyStatus {
+    /// The status of `watchdog`, the `latches` in force and the slave's `alignment` (`None`:
+    /// following), with the limit and trip counts.
+    pub fn new(
+        watchdog: WatchdogState,
+        latches: Latches,
+        alignment: Option<Alignment>,
+        limits_hit: u64,
+        watchdog_trips: u64,
+    ) -> SafetyStatus {
+        SafetyStatus {
+            watchdog,
+            estop_latched: latches.any(),
+            estop_reason: latches.first().map(|r| r.to_string()),
+            estop_latches: latches
+                .iter()
+                .map(|(origin, reason)| LatchStatus {
+                    origin: origin.into(),
+                    reason: reason.to_string(),
+                    code: reason.code(),
+                })
+                .collect(),
+            engagement: match alignment {
+                Some(_) => Engagement::WaitingForAlignment,
+                None => Engagement::Following,
+            },
+            alignment_distance_mm: alignment.and_then(|a| a.distance_mm).and_then(finite),
+            align_mm: alignment.map(|a| a.align_mm),
+            limits_hit,
+            watchdog_trips,
+        }
+    }
 }
 
 /// Loop timing over the last second.
@@ -345,13 +421,7 @@ impl Status {
                 in_contact: false,
                 updates: 0,
             },
-            safety: SafetyStatus {
-                watchdog: WatchdogState::Ok,
-                estop_latched: false,
-                estop_reason: None,
-                limits_hit: 0,
-                watchdog_trips: 0,
-            },
+            safety: SafetyStatus::new(WatchdogState::Ok, Latches::NONE, None, 0, 0),
             loop_timing: LoopStatus {
                 rate_hz,
                 period_p50_us: None,
@@ -360,5 +430,48 @@ impl Status {
             },
             sample: Sample::empty(0.0, mode),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+    use teleop_wire::EStopReason;
+
+    #[test]
+    fn the_safety_status_names_each_latch_by_origin_and_says_waiting_for_alignment() {
+        let latches = Latches {
+            master: Some(EStopReason::Operator),
+            slave: Some(EStopReason::ForceLimit),
+        };
+        let waiting = Alignment {
+            distance_mm: Some(17.5),
+            align_mm: 1.0,
+        };
+        let s = SafetyStatus::new(WatchdogState::Hold, latches, Some(waiting), 3, 1);
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(
+            v,
+            json!({
+                "watchdog": "hold",
+                "estop_latched": true,
+                "estop_reason": "operator",
+                "estop_latches": [
+                    {"origin": "master", "reason": "operator", "code": 1},
+                    {"origin": "slave", "reason": "force limit", "code": 3}
+                ],
+                "engagement": "waiting for alignment",
+                "alignment_distance_mm": 17.5,
+                "align_mm": 1.0,
+                "limits_hit": 3,
+                "watchdog_trips": 1
+            })
+        );
+        let clear = SafetyStatus::new(WatchdogState::Ok, Latches::NONE, None, 0, 0);
+        let v = serde_json::to_value(&clear).unwrap();
+        assert_eq!(v["estop_latches"], json!([]));
+        assert_eq!(v["engagement"], "following");
+        assert!(v["alignment_distance_mm"].is_null() && v["align_mm"].is_null());
     }
 }

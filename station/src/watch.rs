@@ -1,9 +1,10 @@
 //! The log lines both stations write on a change of what their core reports — the peer's
-//! hello, the mode, the e-stop, invalid messages — each once per change ([`Watch`]). What
+//! hello, the mode, the e-stop latches, waiting for alignment, invalid messages — each once per
+//! change ([`Watch`]). What
 //! else a role logs on a change (the master's fade, the slave's contact and watchdog) stays
 //! in the role.
 
-use teleop_wire::{DecodeError, EStopReason, Mode};
+use teleop_wire::{Alignment, DecodeError, Latches, Mode};
 use tracing::{info, warn};
 
 /// Remembers what was last logged, to log changes once; reset for a new session.
@@ -11,7 +12,8 @@ use tracing::{info, warn};
 pub struct Watch {
     hello: bool,
     mode: Option<Mode>,
-    estop: Option<u16>,
+    latches: Latches,
+    aligning: bool,
     invalid: u64,
 }
 
@@ -34,14 +36,34 @@ impl Watch {
         }
     }
 
-    /// The e-stop latch (its reason code); `latched` is the line when it latches.
-    pub fn estop(&mut self, estop: Option<u16>, latched: &str) {
-        if estop != self.estop {
-            match estop {
-                Some(code) => warn!(reason = %EStopReason::from(code), "{latched}"),
-                None => info!("e-stop cleared"),
+    /// The e-stop latches in force; `latched` is the line when one latches.
+    pub fn estop(&mut self, latches: Latches, latched: &str) {
+        if latches != self.latches {
+            if latches.any() {
+                let by: Vec<String> = latches
+                    .iter()
+                    .map(|(origin, reason)| format!("{origin} ({reason})"))
+                    .collect();
+                warn!(latches = %by.join(", "), "{latched}");
+            } else {
+                info!("e-stop cleared");
             }
-            self.estop = estop;
+            self.latches = latches;
+        }
+    }
+
+    /// Whether the slave waits for alignment (and how far the stylus is when it starts).
+    pub fn alignment(&mut self, alignment: Option<Alignment>) {
+        if alignment.is_some() != self.aligning {
+            match alignment {
+                Some(a) => warn!(
+                    distance_mm = a.distance_mm.unwrap_or(f64::NAN),
+                    align_mm = a.align_mm,
+                    "waiting for alignment: the slave holds until the stylus is within align_mm"
+                ),
+                None => info!("aligned: the slave follows again"),
+            }
+            self.aligning = alignment.is_some();
         }
     }
 

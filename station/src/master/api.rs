@@ -5,7 +5,8 @@
 //! What the master reports: its own link view (RTT, clock offset, the slave→master loss
 //! `loss_up` from sequence gaps; `loss_down` is the slave's to measure), the model it renders
 //! as last received from the slave, the force fade as its watchdog (`hold` while the slave is
-//! silent), device force saturations as `limits_hit`.
+//! silent), device force saturations as `limits_hit`, every e-stop latch in force (its own and
+//! what the slave reports) and, while the slave waits for alignment, the stylus's distance.
 
 use super::config_file::MasterFile;
 use super::console::Command;
@@ -18,7 +19,7 @@ use teleop_api::status::{
 };
 use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
-use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
+use teleop_wire::{ContactParams, Message, Mode, SessionId, WireCounters};
 
 impl ApiCommands for Command {
     const ESTOP: (Self, &'static str) = (
@@ -27,7 +28,7 @@ impl ApiCommands for Command {
     );
     const RESET: (Self, &'static str) = (
         Command::Reset,
-        "e-stop cleared on the master and on the slave",
+        "every e-stop latch cleared, on the master and on the slave; the slave waits for the stylus to come within its align_mm, then follows",
     );
 
     fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
@@ -191,17 +192,17 @@ impl LoopApi {
                 params.is_some_and(|p| p.valid),
                 self.updates,
             ),
-            safety: SafetyStatus {
-                watchdog: if self.stale {
+            safety: SafetyStatus::new(
+                if self.stale {
                     WatchdogState::Hold
                 } else {
                     WatchdogState::Ok
                 },
-                estop_latched: s.estop.is_some(),
-                estop_reason: s.estop.map(|c| EStopReason::from(c).to_string()),
-                limits_hit: self.limits_hit,
-                watchdog_trips: self.watchdog_trips,
-            },
+                s.latches,
+                s.alignment,
+                self.limits_hit,
+                self.watchdog_trips,
+            ),
             sample,
         }
     }

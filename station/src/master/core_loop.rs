@@ -275,7 +275,8 @@ impl Watch {
             }
             self.stale = stale;
         }
-        self.seen.estop(s.estop, "E-STOP latched");
+        self.seen.estop(s.latches, "E-STOP latched");
+        self.seen.alignment(s.alignment);
         let invalid = s.counters.wire.invalid;
         self.seen
             .invalid(invalid, core.last_decode_error(), "the slave");

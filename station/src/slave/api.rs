@@ -5,8 +5,8 @@
 //!
 //! The mode is the master's to choose (it sends `ModeSwitch`; the slave follows at the
 //! agreed sequence point), so `POST /api/mode` answers 409 and says to ask the master. An
-//! e-stop here latches the slave and tells the master; a reset here clears the slave's
-//! latch only (the protocol has no slave→master reset): reset on the master to clear both.
+//! e-stop here latches the slave and tells the master; a reset here clears the slave's own
+//! latch only, never a master's: reset on the master to clear every latch.
 //!
 //! What the slave reports: the master→slave loss `loss_down` from sequence gaps (RTT, clock
 //! offset and `loss_up` are the master's to measure: `null` here), its estimator, watchdog
@@ -24,7 +24,7 @@ use teleop_api::ApiError;
 use teleop_control::model::Model;
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
-use teleop_wire::{EStopReason, Message, Mode, SessionId, WireCounters};
+use teleop_wire::{Message, Mode, SessionId, WireCounters};
 
 /// A command for the slave's control loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,7 +42,7 @@ impl ApiCommands for Command {
     );
     const RESET: (Self, &'static str) = (
         Command::Reset,
-        "the slave's e-stop latch cleared; reset on the master to clear both",
+        "the slave's own e-stop latch cleared (a master's latch holds until reset on the master); then the robot waits for alignment",
     );
 
     /// The mode is the master's to choose: 409, saying to ask the master.
@@ -181,17 +181,17 @@ impl LoopApi {
                 s.in_contact,
                 s.updates,
             ),
-            safety: SafetyStatus {
-                watchdog: match s.watchdog {
+            safety: SafetyStatus::new(
+                match s.watchdog {
                     Watchdog::Waiting | Watchdog::Tracking => WatchdogState::Ok,
                     Watchdog::Holding => WatchdogState::Hold,
                     Watchdog::Retracting => WatchdogState::Retract,
                 },
-                estop_latched: s.estop.is_some(),
-                estop_reason: s.estop.map(|c| EStopReason::from(c).to_string()),
-                limits_hit: limits.force + limits.workspace + limits.speed,
-                watchdog_trips: limits.watchdog_trips,
-            },
+                s.latches,
+                s.alignment,
+                limits.force + limits.workspace + limits.speed,
+                limits.watchdog_trips,
+            ),
             sample,
         }
     }

@@ -272,7 +272,8 @@ impl Watch {
             }
             self.watchdog = Some(s.watchdog);
         }
-        self.seen.estop(s.estop, "E-STOP latched: holding");
+        self.seen.estop(s.latches, "E-STOP latched: holding");
+        self.seen.alignment(s.alignment);
         if s.limits.force > self.force_limit {
             if self.force_limit == 0 {
                 warn!("force limit reached: the target may not go deeper");
