@@ -412,6 +412,7 @@
     ["estimate", "k, b, n"],
     ["lambda", "λ, e_est, confidence"],
     ["safety", "safety"],
+    ["engagement", "engagement"],
     ["loop", "loop"],
     ["sample", "latest sample"],
     ["feed", "snapshots, reconnects"],
@@ -504,16 +505,31 @@
     setField(c, "lambda", `${fmt(est.lambda, 4)}, ${fmt(est.e_est_n)} N, ${fmt(est.confidence, 2)}`);
     const latched = !!safety.estop_latched;
     const watchdog = safety.watchdog || "–";
+    const by = latchText(safety);
     setField(
       c,
       "safety",
-      `e-stop ${latched ? "LATCHED" : "clear"}${safety.estop_reason ? ` (${safety.estop_reason})` : ""}, watchdog ${watchdog}, limits hit ${safety.limits_hit ?? "–"}, trips ${safety.watchdog_trips ?? "–"}`,
+      `e-stop ${latched ? `LATCHED by ${by || "?"}` : "clear"}, watchdog ${watchdog}, limits hit ${safety.limits_hit ?? "–"}, trips ${safety.watchdog_trips ?? "–"}`,
       latched ? "flag-bad" : watchdog !== "ok" ? "flag-warn" : "flag-ok"
     );
+    setField(c, "engagement", engagementText(safety), safety.engagement === "following" ? "flag-ok" : "flag-warn");
     setField(c, "loop", `${fmt(loop.rate_hz, 0)} Hz, p50 ${fmt(loop.period_p50_us, 0)} µs, p99 ${fmt(loop.period_p99_us, 0)} µs, overruns ${loop.overruns ?? "–"}`);
     const x = s.role === "slave" ? sample.x_s_mm : sample.x_m_mm;
     const f = s.role === "slave" ? sample.f_s_n : sample.f_m_n;
     setField(c, "sample", `t ${fmt(sample.t_s, 2)} s, x ${fmt(x, 2)} mm, F ${fmt(f, 3)} N`);
+  }
+
+  /** "master (operator), slave (force limit)": the latches in force, by origin. */
+  function latchText(safety) {
+    const latches = Array.isArray(safety.estop_latches) ? safety.estop_latches : [];
+    return latches.map((l) => `${l.origin} (${l.reason})`).join(", ");
+  }
+
+  /** "following", or "waiting for alignment: 17.6 mm away (follows within 1.0 mm)". */
+  function engagementText(safety) {
+    if (safety.engagement !== "waiting for alignment") return safety.engagement || "–";
+    const away = num(safety.alignment_distance_mm) === null ? "distance unknown" : `${fmt(safety.alignment_distance_mm, 1)} mm away`;
+    return `waiting for alignment: ${away} (follows within ${fmt(safety.align_mm, 1)} mm)`;
   }
 
   function renderControls() {
@@ -527,12 +543,28 @@
     $("mode-state").textContent = mode
       ? `requested ${mode.requested || "–"}, active ${mode.active || "–"}`
       : "mode: unknown (no master connected)";
-    const latched = stations
-      .filter((st) => st.status && st.status.safety && st.status.safety.estop_latched)
-      .map((st) => `${st.role || st.label}${st.status.safety.estop_reason ? ` (${st.status.safety.estop_reason})` : ""}`);
+    // Every latch in force, by origin, and the stations that show it.
+    const origins = new Map();
+    for (const st of stations) {
+      const safety = st.status && st.status.safety;
+      if (!safety || !safety.estop_latched) continue;
+      for (const l of Array.isArray(safety.estop_latches) ? safety.estop_latches : []) {
+        const key = `${l.origin} (${l.reason})`;
+        if (!origins.has(key)) origins.set(key, []);
+        origins.get(key).push(st.role || st.label);
+      }
+    }
     const banner = $("safety-banner");
-    banner.hidden = latched.length === 0;
-    banner.textContent = latched.length ? `E-STOP LATCHED: ${latched.join(", ")}` : "";
+    banner.hidden = origins.size === 0;
+    banner.textContent = origins.size
+      ? `E-STOP LATCHED by ${Array.from(origins.entries()).map(([k, on]) => `${k}, shown on ${on.join(" and ")}`).join("; ")} — reset on the master`
+      : "";
+    // The master's distance is its own stylus's, live: prefer it.
+    const aligning = stations.filter((st) => st.status && st.status.safety && st.status.safety.engagement === "waiting for alignment");
+    const waiting = aligning.find((st) => st.role === "master") || aligning[0];
+    const align = $("alignment-banner");
+    align.hidden = !waiting;
+    align.textContent = waiting ? `${waiting.role || waiting.label}: ${engagementText(waiting.status.safety)}` : "";
     const cost = drawMsAvg === null ? "" : ` · one redraw: ${drawMsAvg.toFixed(1)} ms`;
     $("counts").textContent = `snapshots: ${snapshotTotal} · charts drawn: ${chartsDrawn}${cost}`;
   }

@@ -3,8 +3,9 @@
 //! endpoints.json, and the test checks what a user would see and do: snapshots from both
 //! stations keep arriving, the charts are drawn with data (pixels of the series' colours on
 //! their canvases), the mode button switches the master to kv (requested, then active), the
-//! netem controls change the relay's delay, and the e-stop button latches both stations and
-//! reset clears them.
+//! netem controls change the relay's delay, and the e-stop button latches both stations (each
+//! card and status naming both latches by origin, the slave waiting for alignment) and reset
+//! clears them.
 //!
 //! Without /usr/bin/chromium or /usr/bin/chromedriver the test fails when `CI` is set (.ci/run
 //! installs them) and is skipped with a message otherwise. Every wait has a deadline; the
@@ -560,6 +561,60 @@ fn the_dashboard_shows_both_stations_live_and_its_buttons_reach_them() {
             Err(v.to_string())
         }
     });
+    // The button latched both stations' own e-stops: each status names both latches by
+    // origin, each card says so, and the slave (holding) waits for alignment.
+    for base in [master, slave] {
+        wait_until(
+            &format!("{base} to name both latches"),
+            STEP,
+            overall,
+            || {
+                let s = status(&api, base)?;
+                let origins: Vec<&str> = s["safety"]["estop_latches"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|l| l["origin"].as_str()).collect())
+                    .unwrap_or_default();
+                if origins == ["master", "slave"] {
+                    Ok(())
+                } else {
+                    Err(s["safety"].to_string())
+                }
+            },
+        );
+    }
+    for role in ["master", "slave"] {
+        wait_until(
+            &format!("the {role} card to show both latches and the alignment"),
+            STEP,
+            overall,
+            || {
+                let field = |name: &str| {
+                    browser
+                        .eval(&format!(
+                            "const e = document.querySelector('article.station[data-role=\"{role}\"] [data-field=\"{name}\"]'); return e ? e.textContent : '';"
+                        ))
+                        .as_str()
+                        .unwrap_or_default()
+                        .to_string()
+                };
+                let (safety, engagement) = (field("safety"), field("engagement"));
+                if safety.contains("LATCHED by master (operator), slave (operator)")
+                    && engagement.starts_with("waiting for alignment")
+                {
+                    Ok(())
+                } else {
+                    Err(format!("{safety} | {engagement}"))
+                }
+            },
+        );
+    }
+    let shown = browser.eval(
+        "const b = document.getElementById('alignment-banner'); return b.hidden ? '' : b.textContent;",
+    );
+    assert!(
+        shown.as_str().unwrap_or_default().contains("waiting for alignment"),
+        "{shown}"
+    );
     browser.click("#estop-reset");
     for base in [master, slave] {
         wait_until(
