@@ -612,7 +612,10 @@ fn the_dashboard_shows_both_stations_live_and_its_buttons_reach_them() {
         "const b = document.getElementById('alignment-banner'); return b.hidden ? '' : b.textContent;",
     );
     assert!(
-        shown.as_str().unwrap_or_default().contains("waiting for alignment"),
+        shown
+            .as_str()
+            .unwrap_or_default()
+            .contains("waiting for alignment"),
         "{shown}"
     );
     browser.click("#estop-reset");

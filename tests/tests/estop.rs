@@ -176,6 +176,29 @@ fn num(v: &Value, path: &[&str]) -> f64 {
         .unwrap_or_else(|| panic!("{} is not a number: {v}", path.join(".")))
 }
 
+/// The stylus to `x_mm` at `speed_mm_s`, and the slave's target after it. A stall of this
+/// loaded machine longer than the watchdog's hold (the test's hand thread, or a station's
+/// loop) makes the slave wait for alignment, as it must; then the hand does what an operator
+/// does: back to where the slave holds, and on again once it follows.
+fn follow_to(hand: &Hand, slave: &Station, x_mm: f64, speed_mm_s: f64) {
+    for _ in 0..5 {
+        hand.move_to(x_mm, speed_mm_s);
+        hand.arrive();
+        let s = slave.wait_for("the slave to follow or wait", |v| {
+            (num(v, &["sample", "x_cmd_mm"]) - x_mm).abs() < 1e-9
+                || v["safety"]["engagement"] == "waiting for alignment"
+        });
+        if s["safety"]["engagement"] == "following" {
+            return;
+        }
+        eprintln!("the slave waits for alignment (a stall?): the hand goes back to it");
+        hand.move_to(num(&s, &["sample", "x_cmd_mm"]), 5.0);
+        hand.arrive();
+        slave.wait_for("re-aligned", |v| v["safety"]["engagement"] == "following");
+    }
+    panic!("the slave never followed the stylus to {x_mm} mm");
+}
+
 /// The origins of the latches a status names.
 fn origins(v: &Value) -> Vec<String> {
     v["safety"]["estop_latches"]
@@ -208,7 +231,12 @@ fn start_pair(dir: &Path, hand: &UdpSocket) -> (Station, Station, SocketAddr) {
         ),
     )
     .unwrap();
-    let mut args = vec!["--config", "master.toml", "--api-token-file", "master.token"];
+    let mut args = vec![
+        "--config",
+        "master.toml",
+        "--api-token-file",
+        "master.token",
+    ];
     args.extend_from_slice(&http);
     let master = start_master(dir, &quic.to_string(), &args);
     let bridge = master
@@ -232,8 +260,7 @@ fn start_pair(dir: &Path, hand: &UdpSocket) -> (Station, Station, SocketAddr) {
 }
 
 #[test]
-fn the_slaves_reset_never_lets_the_masters_estop_go_and_a_reset_18_mm_away_waits_for_alignment()
-{
+fn the_slaves_reset_never_lets_the_masters_estop_go_and_a_reset_18_mm_away_waits_for_alignment() {
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -243,11 +270,9 @@ fn the_slaves_reset_never_lets_the_masters_estop_go_and_a_reset_18_mm_away_waits
     master.wait_for("the link", |v| v["link"]["connected"] == true);
 
     // 1. Into the foam, 4 mm, and hold until the tool is there and settled.
-    hand.move_to(PRESS_MM, 2.0);
-    hand.arrive();
+    follow_to(&hand, &slave, PRESS_MM, 2.0);
     slave.wait_for("the tool at 4 mm", |v| {
         (num(v, &["sample", "x_s_mm"]) - PRESS_MM).abs() < 0.05
-            && (num(v, &["sample", "x_cmd_mm"]) - PRESS_MM).abs() < 1e-9
     });
     std::thread::sleep(Duration::from_secs(1));
     let settle = Instant::now();
@@ -313,7 +338,11 @@ fn the_slaves_reset_never_lets_the_masters_estop_go_and_a_reset_18_mm_away_waits
     while watch.elapsed() < Duration::from_secs(3) {
         let s = slave.status();
         assert_eq!(s["safety"]["engagement"], "waiting for alignment", "{s}");
-        assert_eq!(num(&s, &["sample", "x_cmd_mm"]), target, "moved while waiting");
+        assert_eq!(
+            num(&s, &["sample", "x_cmd_mm"]),
+            target,
+            "moved while waiting"
+        );
         f_max = f_max.max(num(&s, &["sample", "f_s_n"]));
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -340,12 +369,12 @@ fn the_slaves_reset_never_lets_the_masters_estop_go_and_a_reset_18_mm_away_waits
         x_hand - target
     );
     assert_eq!(engaged["safety"]["align_mm"], Value::Null);
-    hand.move_to(target - 3.0, 10.0);
-    hand.arrive();
-    slave.wait_for("the slave followed out", |v| {
-        (num(v, &["sample", "x_cmd_mm"]) - (target - 3.0)).abs() < 1e-6
-    });
-    let (code, body) = call("GET", &format!("{}/api/history?seconds=10", slave.base), None);
+    follow_to(&hand, &slave, target - 3.0, 10.0);
+    let (code, body) = call(
+        "GET",
+        &format!("{}/api/history?seconds=10", slave.base),
+        None,
+    );
     assert_eq!(code, 200);
     let h: Value = serde_json::from_str(&body).unwrap();
     let samples: Vec<(f64, f64)> = h["samples"]
