@@ -143,11 +143,11 @@ proptest! {
 
     #[test]
     fn stacked_mutations_of_valid_envelopes_are_refused_or_valid_and_canonical(
-        start in 0usize..13,
-        mutations in prop::collection::vec(mutation(13), 1..6),
+        start in 0usize..14,
+        mutations in prop::collection::vec(mutation(14), 1..6),
     ) {
         let goldens = golden_bytes();
-        prop_assert_eq!(goldens.len(), 13);
+        prop_assert_eq!(goldens.len(), 14);
         let mut bytes = goldens[start].clone();
         for m in &mutations {
             apply(&mut bytes, m, &goldens);
@@ -160,7 +160,7 @@ proptest! {
     #[test]
     fn a_wire_counts_every_datagram_once_and_keeps_every_newer_valid_command(
         junk in prop::collection::vec(
-            (0usize..13, prop::collection::vec(mutation(13), 1..4)),
+            (0usize..14, prop::collection::vec(mutation(14), 1..4)),
             1..40,
         ),
         replay_every in 2usize..6,
@@ -213,7 +213,7 @@ proptest! {
 
     #[test]
     fn control_frames_cut_anywhere_are_reassembled_or_refused(
-        frames in prop::collection::vec((0usize..13, prop::collection::vec(mutation(13), 0..3)), 1..12),
+        frames in prop::collection::vec((0usize..14, prop::collection::vec(mutation(14), 0..3)), 1..12),
         piece in 1usize..64,
         bogus_len in prop_oneof![Just(0u16), (MAX_ENCODED_LEN as u16 + 1)..=u16::MAX],
         bogus_at in any::<prop::sample::Index>(),
@@ -293,8 +293,8 @@ fn corpus(target: &str) -> Vec<(String, Vec<u8>)> {
 #[test]
 fn the_libfuzzer_decode_corpus_keeps_the_contract() {
     let files = corpus("decode");
-    // The 13 golden seeds at least, plus whatever the fuzzer kept.
-    assert!(files.len() >= 13, "only {} corpus files", files.len());
+    // The 14 golden seeds at least, plus whatever the fuzzer kept.
+    assert!(files.len() >= 14, "only {} corpus files", files.len());
     let mut accepted_n = 0;
     for (name, bytes) in &files {
         match check_decode(bytes) {
@@ -309,7 +309,7 @@ fn the_libfuzzer_decode_corpus_keeps_the_contract() {
     }
     // The golden seeds are valid envelopes, so some inputs are accepted: the check above is
     // not vacuous.
-    assert!(accepted_n >= 13, "{accepted_n} accepted");
+    assert!(accepted_n >= 14, "{accepted_n} accepted");
 }
 
 #[test]

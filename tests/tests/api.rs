@@ -225,19 +225,21 @@ fn the_api_reports_both_stations_and_its_commands_reach_both_cores() {
     assert_eq!(code, 200, "{body}");
     wait_both(both, "kv active on both", |v| v["mode"]["active"] == "kv");
 
-    // E-stop from the master latches both; reset from the master clears both.
+    // E-stop from the master latches both, each naming it the master's; reset from the
+    // master clears both.
+    let origin = |v: &Value, i: usize| v["safety"]["estop_latches"][i]["origin"].clone();
     post_ok(&master.base, "estop", &master_token);
     wait_both(both, "e-stop latched on both", |v| {
-        v["safety"]["estop_latched"] == true
+        v["safety"]["estop_latched"] == true && origin(v, 0) == "master"
     });
     post_ok(&master.base, "estop/reset", &master_token);
     wait_both(both, "e-stop cleared on both", |v| {
         v["safety"]["estop_latched"] == false
     });
-    // E-stop from the slave reaches the master too.
+    // E-stop from the slave reaches the master too, as the slave's.
     post_ok(&slave.base, "estop", &slave_token);
     wait_both(both, "slave e-stop latched on both", |v| {
-        v["safety"]["estop_latched"] == true
+        v["safety"]["estop_latched"] == true && origin(v, 0) == "slave"
     });
     post_ok(&master.base, "estop/reset", &master_token);
     wait_both(both, "cleared again", |v| {
