@@ -42,9 +42,10 @@ use teleop_control::ConfigError;
 use teleop_wire::validate::POSITION_MM;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
-    Alignment, Channel, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
-    HeartbeatEcho, Latches, Message, Mode, ModeAck, ModeSwitch, ParameterUpdate, Role, SafetyState,
-    Session, SessionId, WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
+    Alignment, Channel, ContactParams, EStop, EStopOrigin, EStopReason, EstimateStatus,
+    ForceSample, Heartbeat, HeartbeatEcho, Latches, Message, Mode, ModeAck, ModeSwitch,
+    ParameterUpdate, Role, SafetyState, Session, SessionId, WaveDirection, WaveVariable,
+    WireCounters, TOOL_AXIS,
 };
 
 /// One sensor sample of the robot along the tool axis.
@@ -91,18 +92,10 @@ pub struct SlaveStatus {
     pub in_contact: bool,
     /// The detected surface, mm.
     pub surface_mm: Option<f64>,
-    /// Estimated (published) K.
-    pub k: f64,
-    /// Estimated (published) B.
-    pub b: f64,
-    /// Estimated (published) n (NaN for KV).
-    pub n: f64,
-    /// λ of the last estimator sample.
-    pub lambda: f64,
-    /// e_est of the last estimator sample, N.
-    pub e_est_n: f64,
-    /// Model confidence in [0, 1].
-    pub confidence: f64,
+    /// The estimate (the estimator's parameters, λ and e_est of its last sample, the
+    /// model confidence in [0, 1]).
+    #[serde(flatten)]
+    pub estimate: EstimateStatus,
     /// Estimator updates so far.
     pub updates: u64,
     /// Watchdog state.
@@ -734,12 +727,14 @@ impl SlaveCore {
             connected: self.session.connected(),
             in_contact: self.contact.in_contact(),
             surface_mm: self.contact.surface_mm(),
-            k: p.k,
-            b: p.b,
-            n: p.n,
-            lambda,
-            e_est_n,
-            confidence: self.confidence(self.contact.surface_mm()),
+            estimate: EstimateStatus {
+                k: p.k,
+                b: p.b,
+                n: p.n,
+                lambda,
+                e_est_n,
+                confidence: self.confidence(self.contact.surface_mm()),
+            },
             updates: self.estimator.updates(),
             watchdog: self.watchdog,
             estop: self.latches.first().map(|r| r.code()),

@@ -11,27 +11,10 @@
 
 use super::Slave;
 use crate::bridge::endpoint::BridgeCounters;
-use crate::bridge::section::{ForceMax, UdpDefaults};
-use crate::bridge::station::{Device, StationLink};
+use crate::bridge::section::UdpDeviceSection;
+use crate::bridge::station::StationLink;
 use teleop_slave_core::core::SlaveSample;
-use teleop_wire::bridge::{Command, Kind, Payload};
-
-/// `[devices.udp]`: the bridge to an external robot controller.
-pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
-
-impl UdpDefaults for Slave {
-    /// The robot controller, for the bridge's log lines.
-    const DEVICE: Device = Device {
-        name: "robot controller",
-        sends: Kind::RobotState,
-        when_silent: "holding the target, nothing goes to the master",
-        when_heard: "sampling it",
-    };
-    const BIND_PORT: u16 = 7092;
-    const PEER_PORT: u16 = 7093;
-    const X_RANGE_MM: [f64; 2] = [-100.0, 100.0];
-    type Force = ForceMax;
-}
+use teleop_wire::bridge::{Command, Payload};
 
 /// The external robot controller.
 #[derive(Debug)]
@@ -42,7 +25,7 @@ pub struct UdpRobot {
 
 impl UdpRobot {
     /// Binds the bridge at station time `now_us`.
-    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
+    pub fn open(section: &UdpDeviceSection<Slave>, now_us: u64) -> anyhow::Result<Self> {
         let link = section.open_link(now_us)?;
         Ok(UdpRobot {
             link,
@@ -99,7 +82,7 @@ impl UdpRobot {
 mod tests {
     use super::*;
     use crate::bridge::fake_device::{poll_until, FakeDevice};
-    use teleop_wire::bridge::RobotState;
+    use teleop_wire::bridge::{Kind, RobotState};
 
     #[test]
     fn samples_skip_quiet_ticks_fail_when_silent_and_commands_repeat() {

@@ -17,7 +17,7 @@ use crate::tap::Tap;
 use crate::{PeriodSummary, SessionEnd, Tick};
 use std::net::SocketAddr;
 use teleop_record::SlaveSample as SampleRecord;
-use teleop_record::{Entry, SafetyKind};
+use teleop_record::{Entry, Motion, SafetyKind};
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
 use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
@@ -25,21 +25,20 @@ use tracing::{info, warn};
 
 /// The slave's core, world and bookkeeping.
 pub struct SlaveLoop {
+    watch: Watch,
+    recorded: Recorded,
     core: SlaveCore,
     world: Devices,
     /// The last sample the core was given.
     last: SlaveSample,
-    watch: Watch,
-    recorded: Recorded,
 }
 
 impl RoleLoop<Slave> for SlaveLoop {
     type Core = SlaveCore;
+    type Api = super::api::LoopApi;
 
     fn new(start: LoopStart<'_, Slave>) -> anyhow::Result<Self> {
-        let LoopStart {
-            settings, start_us, ..
-        } = start;
+        let (settings, start_us) = (start.settings, start.start_us);
         let cfg = settings.station;
         let (env_name, env) = settings.environment.load()?;
         let world = Devices::new(&settings.devices, env, start_us)?;
@@ -143,12 +142,12 @@ impl RoleLoop<Slave> for SlaveLoop {
             force_n = format_args!("{:.3}", sample.force_n),
             depth_mm = format_args!("{:.2}", sample.x_mm - surface_mm),
             target_mm = format_args!("{:.2}", s.x_target_mm),
-            k = format_args!("{:.4}", s.k),
-            b = format_args!("{:.2e}", s.b),
-            n = format_args!("{:.2}", s.n),
-            lambda = format_args!("{:.4}", s.lambda),
-            e_est_n = format_args!("{:.3}", s.e_est_n),
-            confidence = format_args!("{:.2}", s.confidence),
+            k = format_args!("{:.4}", s.estimate.k),
+            b = format_args!("{:.2e}", s.estimate.b),
+            n = format_args!("{:.2}", s.estimate.n),
+            lambda = format_args!("{:.4}", s.estimate.lambda),
+            e_est_n = format_args!("{:.3}", s.estimate.e_est_n),
+            confidence = format_args!("{:.2}", s.estimate.confidence),
         );
     }
 
@@ -184,19 +183,21 @@ impl Recorded {
         s: &SlaveStatus,
     ) {
         tap.put(Entry::Sample(SampleRecord {
-            t_us: now,
-            x_mm: sample.x_mm - surface_mm,
-            xdot_mm_s: sample.xdot_mm_s,
+            motion: Motion {
+                t_us: now,
+                x_mm: sample.x_mm - surface_mm,
+                xdot_mm_s: sample.xdot_mm_s,
+            },
             force_n: sample.force_n,
             target_mm: s.x_target_mm - surface_mm,
             surface_mm,
             in_contact: s.in_contact,
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-            confidence: s.confidence,
+            k: s.estimate.k,
+            b: s.estimate.b,
+            n: s.estimate.n,
+            lambda: s.estimate.lambda,
+            e_est_n: s.estimate.e_est_n,
+            confidence: s.estimate.confidence,
         }));
         if self.mode != Some(s.mode) {
             self.mode = Some(s.mode);
