@@ -6,22 +6,12 @@
 
 mod common;
 
-use common::{hc_core, slave_hello, still_at, update};
+use common::{events, sent, slave_hello, still_at, update};
 use teleop_master_core::{EStopOrigin, MasterConfig, MasterCore, MasterEvent};
 use teleop_wire::{
-    decode, encode, EStop, EStopReason, Latches, Message, Mode, SafetyState, SeqCounter,
-    SessionCore, SessionId,
+    encode, EStop, EStopReason, Latches, Message, Mode, SafetyState, SeqCounter, SessionCore,
+    SessionId,
 };
-
-fn sent(core: &mut MasterCore) -> Vec<Message> {
-    std::iter::from_fn(|| core.poll_transmit())
-        .map(|t| decode(&t.bytes).unwrap().body)
-        .collect()
-}
-
-fn events(core: &mut MasterCore) -> Vec<MasterEvent> {
-    std::iter::from_fn(|| core.poll_event()).collect()
-}
 
 /// Motion commands among `messages`: position commands and wave variables.
 fn motion(messages: &[Message]) -> usize {
@@ -105,7 +95,7 @@ fn no_motion_command_leaves_while_the_masters_latch_holds_and_the_reset_resumes_
 
 #[test]
 fn the_slaves_own_latch_stops_the_commands_too_until_the_slave_reports_it_cleared() {
-    let (mut c, mut s) = hc_core_linked();
+    let (mut c, mut s) = linked(Mode::Hc);
     s.stream(
         &mut c,
         100_000,
@@ -137,20 +127,11 @@ fn the_slaves_own_latch_stops_the_commands_too_until_the_slave_reports_it_cleare
     assert!((a.distance_mm.unwrap() - 2.0).abs() < 1e-9 && a.align_mm == 1.0);
 }
 
-fn hc_core_linked() -> (MasterCore, Slave) {
-    let mut c = hc_core();
-    let mut s = Slave(SeqCounter::default());
-    s.stream(&mut c, 0, slave_hello());
-    run(&mut c, &mut s, 0, 100, 2.0);
-    events(&mut c);
-    (c, s)
-}
-
 #[test]
 fn a_master_latch_the_slave_still_holds_shows_and_stops_the_commands_until_a_reset_here() {
     // A master that came back without its latch (restarted, or reset while the link was down)
     // hears from the slave that the master's latch still holds there.
-    let (mut c, mut s) = hc_core_linked();
+    let (mut c, mut s) = linked(Mode::Hc);
     let held = Latches {
         master: Some(EStopReason::Operator),
         slave: None,

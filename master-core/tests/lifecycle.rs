@@ -4,22 +4,9 @@
 
 mod common;
 
-use common::{hc_core as core, slave_hello, still_at, update};
+use common::{events, hc_core as core, sent, slave_hello, still_at, update};
 use teleop_master_core::{EStopOrigin, MasterConfig, MasterCore, MasterEvent};
-use teleop_wire::{
-    decode, encode, EStopReason, Message, Mode, Role, SeqCounter, SessionCore, SessionId,
-};
-
-/// The messages queued for the slave, decoded.
-fn sent(core: &mut MasterCore) -> Vec<Message> {
-    std::iter::from_fn(|| core.poll_transmit())
-        .map(|t| decode(&t.bytes).unwrap().body)
-        .collect()
-}
-
-fn events(core: &mut MasterCore) -> Vec<MasterEvent> {
-    std::iter::from_fn(|| core.poll_event()).collect()
-}
+use teleop_wire::{encode, EStopReason, Message, Mode, Role, SeqCounter, SessionCore, SessionId};
 
 /// One 1 ms tick at `ms` with the stylus at `x`, an update every 5 ms while `fresh`; the force.
 fn tick(core: &mut MasterCore, seq: &mut SeqCounter, ms: u64, x: f64, fresh: bool) -> f64 {

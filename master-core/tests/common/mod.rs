@@ -2,11 +2,23 @@
 //! stylus.
 #![allow(dead_code)] // each test binary uses its own subset
 
-use teleop_master_core::{DeviceSample, MasterConfig, MasterCore};
+use teleop_master_core::{DeviceSample, MasterConfig, MasterCore, MasterEvent};
 use teleop_wire::{
-    ContactParams, Hello, Message, Mode, ParameterUpdate, Role, SessionCore, SessionId,
+    decode, ContactParams, Hello, Message, Mode, ParameterUpdate, Role, SessionCore, SessionId,
     PROTOCOL_VERSION,
 };
+
+/// The messages the core queued for the slave, decoded.
+pub fn sent(core: &mut MasterCore) -> Vec<Message> {
+    std::iter::from_fn(|| core.poll_transmit())
+        .map(|t| decode(&t.bytes).unwrap().body)
+        .collect()
+}
+
+/// The events the core queued.
+pub fn events(core: &mut MasterCore) -> Vec<MasterEvent> {
+    std::iter::from_fn(|| core.poll_event()).collect()
+}
 
 /// A rendering HC core for session 1, otherwise the default configuration.
 pub fn hc_core() -> MasterCore {
