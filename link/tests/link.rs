@@ -378,7 +378,9 @@ fn bad_datagrams_are_dropped_and_garbage_on_the_control_stream_closes_the_connec
             recv.read_exact(&mut preface).await.unwrap();
             assert_eq!(&preface, b"teleop/1");
             // Bad datagrams are dropped and counted, and the connection stays up.
-            conn.send_datagram(vec![1u8, 0, 9].into()).unwrap(); // version 1, then nothing
+            let mut truncated = teleop_wire::PROTOCOL_VERSION.to_le_bytes().to_vec();
+            truncated.push(9); // the version, then nothing
+            conn.send_datagram(truncated.into()).unwrap();
             let reset = teleop_wire::encode(&Envelope::new(0, 0, Message::Reset));
             conn.send_datagram(reset.into()).unwrap();
             conn.send_datagram(teleop_wire::encode(&command(1)).into())

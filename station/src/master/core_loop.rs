@@ -195,7 +195,7 @@ impl RoleLoop<Master> for MasterLoop {
         self.watch = Watch::default();
         let mode = self.core.requested_mode();
         info!(%peer, session, "connected to the slave: new session, {mode} mode");
-        if let Some(reason) = self.core.status(now_us).estop.map(EStopReason::from) {
+        if let Some(reason) = self.core.status(now_us).latches.master {
             warn!(%reason, "the e-stop is still latched: telling the slave");
         }
     }
