@@ -134,7 +134,8 @@ impl Watch {
             }
             self.stale = stale;
         }
-        self.seen.estop(s.estop, "E-STOP latched");
+        self.seen.estop(s.latches, "E-STOP latched");
+        self.seen.alignment(s.alignment);
         let invalid = s.counters.wire.invalid;
         self.seen
             .invalid(invalid, core.last_decode_error(), "the slave");
@@ -197,7 +198,7 @@ impl RoleLoop<Master> for MasterLoop {
         self.watch = Watch::default();
         let mode = self.core.requested_mode();
         info!(%peer, session, "connected to the slave: new session, {mode} mode");
-        if let Some(reason) = self.core.status(now_us).estop.map(EStopReason::from) {
+        if let Some(reason) = self.core.status(now_us).latches.master {
             warn!(%reason, "the e-stop is still latched: telling the slave");
         }
     }

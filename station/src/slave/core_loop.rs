@@ -94,7 +94,7 @@ impl RoleLoop<Slave> for SlaveLoop {
             }
             Command::Reset => {
                 info!("e-stop reset requested over HTTP (the slave's latch)");
-                self.core.reset();
+                self.core.reset(now_us);
             }
         }
     }
@@ -282,7 +282,8 @@ impl Watch {
             }
             self.watchdog = Some(s.watchdog);
         }
-        self.seen.estop(s.estop, "E-STOP latched: holding");
+        self.seen.estop(s.latches, "E-STOP latched: holding");
+        self.seen.alignment(s.alignment);
         if s.limits.force > self.force_limit {
             if self.force_limit == 0 {
                 warn!("force limit reached: the target may not go deeper");
