@@ -1,17 +1,22 @@
 //! The link itself: QUIC endpoints, the connection, its datagrams and its control stream.
 //!
-//! The slave [`Link::listen`]s and [`Listener::accept`]s; the master [`Link::connect`]s. Both
-//! get a [`Link`], a cheap-to-clone handle that several tokio tasks can use at once (one
-//! receiving datagrams, one receiving control messages, any number sending). A link is
-//! *established* only when both the QUIC/TLS handshake and the control-stream preface
-//! exchange are done (see [`control_stream`](crate::control_stream)), so a master whose
-//! certificate the slave refuses gets the refusal from `connect` itself.
+//! The slave [`Link::listen`]s and [`Listener::accept`]s (handshakes side by side, bounded,
+//! with address validation under load: [`accept`](crate::accept)); the master
+//! [`Link::connect`]s, or keeps a [`Connector`] to reconnect from one endpoint
+//! ([`connector`](crate::connector)). Both get a [`Link`], a cheap-to-clone handle that
+//! several tokio tasks can use at once (one receiving datagrams, one receiving control
+//! messages, any number sending). A link is *established* only when both the QUIC/TLS
+//! handshake and the control-stream preface exchange are done (see
+//! [`control_stream`](crate::control_stream)), so a master whose certificate the slave
+//! refuses gets the refusal from `connect` itself.
 //!
 //! Tokio is used for the network only (docs/ARCHITECTURE.md#threads-of-a-station): real-time loops exchange values with the
 //! tasks that own the link through watch channels. [`Link::send_datagram`] does not block and
 //! may be called from any thread.
 
+use crate::accept::Listener;
 use crate::congestion::CongestionControl;
+use crate::connector::Connector;
 use crate::control_stream::{encode_frame, FrameDecoder, FrameError, PREFACE};
 use crate::datagrams::{buffer_bytes, log_this_one, DatagramFilter, DatagramRejection};
 use crate::tls::{TlsError, TlsIdentity, ALPN};
@@ -20,8 +25,9 @@ use quinn::{
     Connection, ConnectionError, Endpoint, IdleTimeout, RecvStream, SendStream, TransportConfig,
     VarInt,
 };
+use rustls::pki_types::CertificateDer;
 use std::fmt;
-use std::net::{Ipv4Addr, Ipv6Addr, SocketAddr};
+use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -43,10 +49,21 @@ pub struct LinkConfig {
     /// smaller of the two): default 10 s. The slave's watchdog (100 ms, docs/ARCHITECTURE.md#safety-in-one-place-each) acts
     /// long before; this only bounds how long a dead peer holds the session.
     pub idle_timeout: Duration,
-    /// Bound on connecting: the QUIC/TLS handshake plus the control-stream preface exchange.
-    /// Default 5 s. Also bounds how long one silent client can hold up
-    /// [`Listener::accept`].
+    /// Bound on the master's connecting: the QUIC/TLS handshake plus the control-stream
+    /// preface exchange. Default 5 s.
     pub handshake_timeout: Duration,
+    /// Bound on the slave's side of one handshake (the same two steps), default 3 s: a
+    /// client that stops answering frees its slot after this long. Several handshakes run at
+    /// once ([`accept`](crate::accept)), so a silent client delays nobody else.
+    pub accept_timeout: Duration,
+    /// Handshakes the slave runs at once, at most: default 16. Attempts beyond are refused
+    /// (QUIC `CONNECTION_REFUSED`; a master retries).
+    pub max_handshakes_in_flight: usize,
+    /// From this many handshakes in flight ("under load"), a client whose address is not
+    /// validated is first sent a QUIC Retry, which it must answer from its address: default
+    /// 1, so a master arriving alone pays nothing and one arriving during a flood of spoofed
+    /// or silent attempts pays one round trip.
+    pub validate_address_from: usize,
     /// The round-trip time QUIC assumes before it has measured one: default 100 ms
     /// (quinn's own is 333 ms). It sets how soon an unanswered Initial packet is sent
     /// again, so a master retrying a slave that is just coming back gets in within a few
@@ -72,6 +89,9 @@ impl Default for LinkConfig {
             keep_alive_interval: Duration::from_secs(1),
             idle_timeout: Duration::from_secs(10),
             handshake_timeout: Duration::from_secs(5),
+            accept_timeout: Duration::from_secs(3),
+            max_handshakes_in_flight: 16,
+            validate_address_from: 1,
             initial_rtt: Duration::from_millis(100),
             datagram_send_slots: 4,
             datagram_receive_slots: 64,
@@ -104,7 +124,10 @@ impl LinkConfig {
         Ok(t)
     }
 
-    fn server_config(&self, identity: &TlsIdentity) -> Result<quinn::ServerConfig, LinkError> {
+    pub(crate) fn server_config(
+        &self,
+        identity: &TlsIdentity,
+    ) -> Result<quinn::ServerConfig, LinkError> {
         let tls = QuicServerConfig::try_from(identity.server_config()?).map_err(|e| {
             LinkError::Tls(TlsError::Config {
                 side: "server (slave)",
@@ -112,11 +135,18 @@ impl LinkConfig {
             })
         })?;
         let mut config = quinn::ServerConfig::with_crypto(Arc::new(tls));
-        config.transport_config(Arc::new(self.transport_config(Role::Slave)?));
+        config
+            .transport_config(Arc::new(self.transport_config(Role::Slave)?))
+            // Attempts waiting for the admitting task, which takes each at once: a few
+            // times the handshakes it may run, rather than quinn's 65,536.
+            .max_incoming(self.max_handshakes_in_flight.saturating_mul(4).max(16));
         Ok(config)
     }
 
-    fn client_config(&self, identity: &TlsIdentity) -> Result<quinn::ClientConfig, LinkError> {
+    pub(crate) fn client_config(
+        &self,
+        identity: &TlsIdentity,
+    ) -> Result<quinn::ClientConfig, LinkError> {
         let tls = QuicClientConfig::try_from(identity.client_config()?).map_err(|e| {
             LinkError::Tls(TlsError::Config {
                 side: "client (master)",
@@ -170,7 +200,8 @@ pub enum LinkError {
         /// What is wrong.
         detail: String,
     },
-    /// The UDP socket could not be bound (address in use, no runtime, …).
+    /// The UDP socket could not be bound (address in use, no runtime, out of file
+    /// descriptors, …).
     #[error("cannot bind a QUIC endpoint on {addr}: {source}")]
     Bind {
         /// The local address.
@@ -258,19 +289,43 @@ pub enum LinkError {
 }
 
 impl LinkError {
-    /// Whether a new connection attempt may succeed without anyone changing anything: true
-    /// for timeouts, lost connections and an unreachable or restarting peer; false for local
-    /// configuration errors and for a TLS refusal (a certificate does not become valid by
-    /// retrying). [`connect_with_retry`](crate::connect_with_retry) stops on the latter and
-    /// reports it; a station that must keep trying (an operator may fix the certificates)
-    /// can still retry at its backoff ceiling.
-    pub fn is_transient(&self) -> bool {
+    /// Whether this is a local configuration error, found before connecting: the identity,
+    /// a value of [`LinkConfig`], the server name or address, or a message the station should
+    /// never have sent. Retrying cannot fix it; it is the one kind of error that should end a
+    /// station.
+    pub fn is_config_error(&self) -> bool {
+        use quinn::ConnectError as C;
         match self {
-            LinkError::HandshakeTimeout { .. }
-            | LinkError::ConnectionLost(_)
-            | LinkError::ControlStreamFinished
-            | LinkError::ControlStream { .. } => true,
-            LinkError::Handshake { source, .. } => !is_tls_refusal(source),
+            LinkError::Tls(_)
+            | LinkError::Config { .. }
+            | LinkError::WrongChannel { .. }
+            | LinkError::InvalidOutgoing(_) => true,
+            LinkError::Connect { source, .. } => matches!(
+                source,
+                C::InvalidServerName(_)
+                    | C::InvalidRemoteAddress(_)
+                    | C::UnsupportedVersion
+                    | C::NoDefaultClientConfig
+            ),
+            _ => false,
+        }
+    }
+
+    /// Whether a new connection attempt may succeed: everything but a configuration error
+    /// ([`LinkError::is_config_error`]) and a closed listener. That includes a TLS refusal:
+    /// the CONNECTION_CLOSE that carries it is not authenticated (an on-path host can forge
+    /// one in an Initial packet), and an operator may fix the certificates meanwhile; and it
+    /// includes the OS running out of sockets or buffers
+    /// ([`LinkError::is_resource_exhaustion`]).
+    pub fn is_transient(&self) -> bool {
+        !self.is_config_error() && !matches!(self, LinkError::EndpointClosed)
+    }
+
+    /// Whether the OS ran out of a resource: file descriptors (`EMFILE`, `ENFILE`), buffer
+    /// space (`ENOBUFS`) or memory (`ENOMEM`), while binding a socket.
+    pub fn is_resource_exhaustion(&self) -> bool {
+        match self {
+            LinkError::Bind { source, .. } => is_resource_exhaustion(source),
             _ => false,
         }
     }
@@ -278,6 +333,20 @@ impl LinkError {
     /// Whether this is a TLS refusal: a certificate refused by either side.
     pub fn is_tls_refusal(&self) -> bool {
         matches!(self, LinkError::Handshake { source, .. } if is_tls_refusal(source))
+    }
+}
+
+fn is_resource_exhaustion(e: &std::io::Error) -> bool {
+    #[cfg(unix)]
+    {
+        matches!(
+            e.raw_os_error(),
+            Some(libc::EMFILE | libc::ENFILE | libc::ENOBUFS | libc::ENOMEM)
+        )
+    }
+    #[cfg(not(unix))]
+    {
+        e.kind() == std::io::ErrorKind::OutOfMemory
     }
 }
 
@@ -387,39 +456,6 @@ impl fmt::Debug for Link {
     }
 }
 
-/// The slave's endpoint on `addr`, its stateless resets and its connection-ID check keyed by
-/// secrets derived from its private key ([`TlsIdentity::derived_secret`]) rather than random
-/// ones: the same after a restart, so when a crashed slave comes back it recognises the
-/// master's packets on the dead connection as its own (quinn drops packets whose CID fails
-/// the keyed check without a word) and answers them with a reset the master believes; the
-/// master then reconnects at once (RFC 9000 §10.3) instead of after the idle timeout.
-fn server_endpoint(
-    server_config: quinn::ServerConfig,
-    addr: SocketAddr,
-    identity: &TlsIdentity,
-) -> std::io::Result<Endpoint> {
-    let socket = std::net::UdpSocket::bind(addr)?;
-    let runtime = quinn::default_runtime()
-        .ok_or_else(|| std::io::Error::other("no tokio runtime to run the QUIC endpoint on"))?;
-    let secret = identity.derived_secret(b"quic stateless reset");
-    let reset_key = ring::hmac::Key::new(ring::hmac::HMAC_SHA256, &secret);
-    let cid_secret = identity.derived_secret(b"quic connection id");
-    let cid_key = u64::from_le_bytes(cid_secret[..8].try_into().expect("8 of 32 bytes"));
-    let mut endpoint_config = quinn::EndpointConfig::new(Arc::new(reset_key));
-    endpoint_config.cid_generator(move || {
-        Box::new(quinn_proto::HashedConnectionIdGenerator::from_key(cid_key))
-            as Box<dyn quinn::ConnectionIdGenerator>
-    });
-    Endpoint::new(endpoint_config, Some(server_config), socket, runtime)
-}
-
-/// The slave's listening endpoint.
-#[derive(Debug)]
-pub struct Listener {
-    endpoint: Endpoint,
-    config: LinkConfig,
-}
-
 impl Link {
     /// Listens for a master on `addr` (the slave), with [`LinkConfig::default`]. Must be
     /// called within a tokio runtime.
@@ -433,17 +469,7 @@ impl Link {
         identity: &TlsIdentity,
         config: &LinkConfig,
     ) -> Result<Listener, LinkError> {
-        let server_config = config.server_config(identity)?;
-        let endpoint = server_endpoint(server_config, addr, identity)
-            .map_err(|source| LinkError::Bind { addr, source })?;
-        info!(
-            addr = %endpoint.local_addr().unwrap_or(addr),
-            "slave listening (QUIC, ALPN teleop/1)"
-        );
-        Ok(Listener {
-            endpoint,
-            config: config.clone(),
-        })
+        Listener::bind(addr, identity, config)
     }
 
     /// Connects to the slave at `addr` (the master), with [`LinkConfig::default`]; the slave's
@@ -464,54 +490,12 @@ impl Link {
         server_name: &str,
         config: &LinkConfig,
     ) -> Result<Link, LinkError> {
-        let client_config = config.client_config(identity)?;
-        let bind: SocketAddr = if addr.is_ipv4() {
-            (Ipv4Addr::UNSPECIFIED, 0).into()
-        } else {
-            (Ipv6Addr::UNSPECIFIED, 0).into()
-        };
-        let endpoint =
-            Endpoint::client(bind).map_err(|source| LinkError::Bind { addr: bind, source })?;
-        let attempt = async {
-            let connecting = endpoint
-                .connect_with(client_config, addr, server_name)
-                .map_err(|source| LinkError::Connect {
-                    peer: addr,
-                    server_name: server_name.to_owned(),
-                    source,
-                })?;
-            let conn = connecting
-                .await
-                .map_err(|source| LinkError::Handshake { peer: addr, source })?;
-            check_alpn(&conn)?;
-            let (mut send, mut recv) = conn
-                .open_bi()
-                .await
-                .map_err(|source| LinkError::Handshake { peer: addr, source })?;
-            send.write_all(PREFACE)
-                .await
-                .map_err(|e| write_error(e, Some(addr)))?;
-            read_preface(&conn, &mut recv).await?;
-            Ok((conn, send, recv))
-        };
-        let result = match tokio::time::timeout(config.handshake_timeout, attempt).await {
-            Ok(result) => result,
-            Err(_) => Err(LinkError::HandshakeTimeout {
-                peer: addr,
-                timeout: config.handshake_timeout,
-            }),
-        };
-        match result {
-            Ok((conn, send, recv)) => Ok(Link::new(conn, endpoint, Role::Master, send, recv)),
-            Err(e) => {
-                log_handshake_failure(Role::Master, addr, &e);
-                endpoint.close(CloseCode::Normal.into(), b"handshake failed");
-                Err(e)
-            }
-        }
+        Connector::new(addr, identity, server_name, config)?
+            .connect(config.handshake_timeout)
+            .await
     }
 
-    fn new(
+    pub(crate) fn new(
         conn: Connection,
         endpoint: Endpoint,
         role: Role,
@@ -547,6 +531,34 @@ impl Link {
     /// The peer's UDP address.
     pub fn remote_address(&self) -> SocketAddr {
         self.inner.conn.remote_address()
+    }
+
+    /// The peer's leaf certificate, DER (verified in the handshake).
+    pub fn peer_certificate(&self) -> Option<CertificateDer<'static>> {
+        let chain = self
+            .inner
+            .conn
+            .peer_identity()?
+            .downcast::<Vec<CertificateDer<'static>>>()
+            .ok()?;
+        chain.first().cloned()
+    }
+
+    /// Whether `other`'s peer presented the same certificate as this link's: the same
+    /// station (same key), on another connection.
+    pub fn same_peer(&self, other: &Link) -> bool {
+        match (self.peer_certificate(), other.peer_certificate()) {
+            (Some(a), Some(b)) => a == b,
+            _ => false,
+        }
+    }
+
+    /// Frames received and authenticated on this connection so far (acknowledgements,
+    /// pings, datagrams, stream data): a count that stops when the peer falls silent, and
+    /// that nobody without the connection's keys can move.
+    pub fn frames_heard(&self) -> u64 {
+        let f = self.inner.conn.stats().frame_rx;
+        f.acks + f.ping + f.datagram + f.stream
     }
 
     /// The negotiated ALPN protocol (always [`ALPN`] on an established link).
@@ -773,66 +785,6 @@ impl Link {
     }
 }
 
-impl Listener {
-    /// The address actually bound (useful after binding port 0).
-    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
-        self.endpoint.local_addr()
-    }
-
-    /// Waits for the next master and establishes its link: handshake (the master's
-    /// certificate must be signed by the CA), then the control-stream preface exchange, all
-    /// within [`LinkConfig::handshake_timeout`]. A failed attempt is logged (a refused
-    /// certificate with rustls' reason) and returned as an error; the listener stays usable,
-    /// so call `accept` again. Attempts are handled one after the other.
-    pub async fn accept(&self) -> Result<Link, LinkError> {
-        let incoming = self
-            .endpoint
-            .accept()
-            .await
-            .ok_or(LinkError::EndpointClosed)?;
-        let peer = incoming.remote_address();
-        let attempt = async {
-            let conn = incoming
-                .await
-                .map_err(|source| LinkError::Handshake { peer, source })?;
-            check_alpn(&conn)?;
-            let (mut send, mut recv) = conn
-                .accept_bi()
-                .await
-                .map_err(|source| LinkError::Handshake { peer, source })?;
-            read_preface(&conn, &mut recv).await?;
-            send.write_all(PREFACE)
-                .await
-                .map_err(|e| write_error(e, Some(peer)))?;
-            Ok((conn, send, recv))
-        };
-        let timeout = self.config.handshake_timeout;
-        let result = match tokio::time::timeout(timeout, attempt).await {
-            Ok(result) => result,
-            Err(_) => Err(LinkError::HandshakeTimeout { peer, timeout }),
-        };
-        match result {
-            Ok((conn, send, recv)) => Ok(Link::new(
-                conn,
-                self.endpoint.clone(),
-                Role::Slave,
-                send,
-                recv,
-            )),
-            Err(e) => {
-                log_handshake_failure(Role::Slave, peer, &e);
-                Err(e)
-            }
-        }
-    }
-
-    /// Stops listening and closes every connection of this endpoint.
-    pub fn close(&self) {
-        self.endpoint
-            .close(CloseCode::Normal.into(), b"slave shutting down");
-    }
-}
-
 /// Closes the connection if dropped while armed: a control frame was interrupted.
 struct CloseIfInterrupted<'a> {
     conn: &'a Connection,
@@ -877,7 +829,7 @@ fn negotiated_alpn(conn: &Connection) -> Option<Vec<u8>> {
         .protocol
 }
 
-fn check_alpn(conn: &Connection) -> Result<(), LinkError> {
+pub(crate) fn check_alpn(conn: &Connection) -> Result<(), LinkError> {
     match negotiated_alpn(conn) {
         Some(p) if p == ALPN => Ok(()),
         other => {
@@ -891,7 +843,10 @@ fn check_alpn(conn: &Connection) -> Result<(), LinkError> {
     }
 }
 
-async fn read_preface(conn: &Connection, recv: &mut RecvStream) -> Result<(), LinkError> {
+pub(crate) async fn read_preface(
+    conn: &Connection,
+    recv: &mut RecvStream,
+) -> Result<(), LinkError> {
     let mut got = [0u8; PREFACE.len()];
     let peer = conn.remote_address();
     let bad = |got: &[u8]| {
@@ -919,7 +874,7 @@ fn read_error(e: quinn::ReadError) -> LinkError {
 }
 
 /// `during_handshake`: the peer, when the write is part of establishing the link.
-fn write_error(e: quinn::WriteError, during_handshake: Option<SocketAddr>) -> LinkError {
+pub(crate) fn write_error(e: quinn::WriteError, during_handshake: Option<SocketAddr>) -> LinkError {
     match (e, during_handshake) {
         (quinn::WriteError::ConnectionLost(source), Some(peer)) => {
             LinkError::Handshake { peer, source }
@@ -932,7 +887,7 @@ fn write_error(e: quinn::WriteError, during_handshake: Option<SocketAddr>) -> Li
 }
 
 /// One line on the side that refused (with rustls' reason), or that was refused.
-fn log_handshake_failure(local: Role, peer: SocketAddr, e: &LinkError) {
+pub(crate) fn log_handshake_failure(local: Role, peer: SocketAddr, e: &LinkError) {
     let peer_role = match local {
         Role::Master => Role::Slave,
         Role::Slave => Role::Master,

@@ -9,7 +9,11 @@
 //! - **control messages** (hello, mode switch, e-stop, reset, heartbeat) on one bidirectional
 //!   stream, length-prefixed frames of encoded envelopes ([`control_stream`]);
 //! - **mutual TLS** from a private CA: each side accepts only a peer whose certificate that CA
-//!   signed ([`tls`]);
+//!   signed for its role's purpose ([`tls`], [`purpose`]);
+//! - **admission** on the slave: handshakes side by side, a bounded number in flight, a QUIC
+//!   Retry under load, a short handshake bound, so no outsider can hold the door shut
+//!   ([`accept`]); on the master, one endpoint for every attempt and every error of an
+//!   attempt a reason to try again ([`connector`]);
 //! - a congestion window that does not throttle the small, rate-bounded datagrams under
 //!   random loss ([`congestion`]);
 //! - heartbeat-based clock offset and RTT estimation ([`clock`]) and a reconnect backoff
@@ -43,19 +47,26 @@
 //! # Ok(()) }
 //! ```
 
+pub mod accept;
 pub mod clock;
 pub mod congestion;
+pub mod connector;
 pub mod control_stream;
 pub mod datagrams;
 pub mod endpoint;
+pub mod purpose;
 pub mod reconnect;
 pub mod tls;
 
+pub use accept::{AcceptStats, Listener};
+
 pub use clock::{ClockEstimate, ClockEstimator};
 pub use congestion::{CongestionControl, FixedWindow, FixedWindowConfig};
+pub use connector::{ConnectStats, Connector};
 pub use control_stream::FrameError;
 pub use datagrams::DatagramRejection;
-pub use endpoint::{CloseCode, Link, LinkConfig, LinkError, LinkStats, Listener};
+pub use endpoint::{CloseCode, Link, LinkConfig, LinkError, LinkStats};
+pub use purpose::PurposeError;
 pub use reconnect::{connect_with_retry, Backoff, BackoffConfig, RetryError, RetryLimit};
 pub use tls::{
     cert_file_name, key_file_name, keygen, keygen_with, KeygenOptions, KeygenPaths, LeafPem, Pki,

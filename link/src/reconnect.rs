@@ -7,11 +7,10 @@
 //! do not fall into lockstep with anything periodic. The jitter comes from a seed, so a lab
 //! run or a test replays exactly.
 
-use crate::endpoint::{Link, LinkConfig, LinkError};
-use crate::tls::TlsIdentity;
-use std::net::SocketAddr;
+use crate::connector::Connector;
+use crate::endpoint::{Link, LinkError};
 use std::time::Duration;
-use tracing::info;
+use tracing::{info, warn};
 
 /// The shape of a [`Backoff`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,23 +114,22 @@ pub struct RetryError {
     pub last: LinkError,
 }
 
-/// Connects like [`Link::connect_with`], retrying transient failures
-/// ([`LinkError::is_transient`]) after the backoff's delays until `limit`. A permanent failure
-/// (a configuration error, a refused certificate) is returned at once: retrying cannot fix
-/// it. On success the backoff is reset.
+/// Connects with [`Connector::connect`] (each attempt bounded by `handshake_timeout`),
+/// retrying every transient failure ([`LinkError::is_transient`]: all but configuration
+/// errors, a TLS refusal and the OS running out of descriptors included) after the
+/// backoff's delays, until `limit`. On success the backoff is reset.
 pub async fn connect_with_retry(
-    addr: SocketAddr,
-    identity: &TlsIdentity,
-    server_name: &str,
-    config: &LinkConfig,
+    connector: &Connector,
+    handshake_timeout: Duration,
     backoff: &mut Backoff,
     limit: RetryLimit,
 ) -> Result<Link, RetryError> {
     let start = tokio::time::Instant::now();
+    let addr = connector.addr();
     let mut attempts = 0u32;
     loop {
         attempts += 1;
-        let error = match Link::connect_with(addr, identity, server_name, config).await {
+        let error = match connector.connect(handshake_timeout).await {
             Ok(link) => {
                 backoff.reset();
                 return Ok(link);
@@ -150,7 +148,13 @@ pub async fn connect_with_retry(
                 last: error,
             });
         }
-        info!(%addr, attempt = attempts, delay_ms = delay.as_millis() as u64, "connect failed, retrying: {error}");
+        let delay_ms = delay.as_millis() as u64;
+        if error.is_resource_exhaustion() {
+            let resource_errors = connector.stats().resource_errors;
+            warn!(%addr, attempt = attempts, delay_ms, resource_errors, "the OS is out of a resource, retrying: {error}");
+        } else {
+            info!(%addr, attempt = attempts, delay_ms, "connect failed, retrying: {error}");
+        }
         tokio::time::sleep(delay).await;
     }
 }

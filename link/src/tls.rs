@@ -12,6 +12,10 @@
 //! - the **master** connects and verifies the slave's leaf against the CA and against the
 //!   server name it dialled (`serverAuth` extended key usage, a SAN matching the name).
 //!
+//! The extended key usage is *required*, not merely checked when present (webpki's rule):
+//! a leaf without one is refused for either role, and a station whose own leaf lacks its
+//! role's purpose does not start ([`purpose`](crate::purpose)).
+//!
 //! So a stolen master key cannot impersonate the slave, and a certificate from another CA, a
 //! self-signed one or an expired one is refused during the handshake. The CA's own key is
 //! never written to disk: adding or replacing a station means running [`keygen`] again and
@@ -27,10 +31,12 @@
 //! `slave.pem` / `slave.key` (leaf certificate; PKCS#8 ECDSA P-256 private key, mode 0600 on
 //! Unix). [`TlsIdentity::load`] reads them back.
 
+use crate::purpose::{check_role, PurposeError, RoleClientVerifier, RoleServerVerifier};
 use rcgen::{
     BasicConstraints, CertificateParams, DistinguishedName, DnType, ExtendedKeyUsagePurpose, IsCa,
     Issuer, KeyPair, KeyUsagePurpose,
 };
+use rustls::client::WebPkiServerVerifier;
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer};
 use rustls::server::WebPkiClientVerifier;
@@ -105,6 +111,16 @@ pub enum TlsError {
         /// webpki's reason.
         #[source]
         source: rustls::Error,
+    },
+    /// The station's own leaf cannot serve its role: no extended key usage, or not the
+    /// role's (`clientAuth` for the master, `serverAuth` for the slave).
+    #[error("{path}: {source}")]
+    Purpose {
+        /// The certificate file (or `<memory>`).
+        path: PathBuf,
+        /// What is missing.
+        #[source]
+        source: PurposeError,
     },
     /// rustls refused the configuration: the key does not match the certificate, or a
     /// verifier could not be built from the CA.
@@ -464,6 +480,8 @@ pub struct TlsIdentity {
     cert_chain: Vec<CertificateDer<'static>>,
     key: PrivateKeyDer<'static>,
     roots: Arc<RootCertStore>,
+    /// Where the certificate came from, for errors.
+    origin: PathBuf,
 }
 
 impl fmt::Debug for TlsIdentity {
@@ -482,6 +500,7 @@ impl Clone for TlsIdentity {
             cert_chain: self.cert_chain.clone(),
             key: self.key.clone_key(),
             roots: Arc::clone(&self.roots),
+            origin: self.origin.clone(),
         }
     }
 }
@@ -551,6 +570,7 @@ impl TlsIdentity {
             cert_chain,
             key,
             roots: Arc::new(roots(ca_certs.iter().cloned(), memory)?),
+            origin: memory.to_owned(),
         })
     }
 
@@ -569,6 +589,7 @@ impl TlsIdentity {
             cert_chain,
             key,
             roots: Arc::new(roots(certificates(ca, ca_path)?, ca_path)?),
+            origin: cert_path.to_owned(),
         })
     }
 
@@ -577,14 +598,24 @@ impl TlsIdentity {
         &self.cert_chain[0]
     }
 
+    /// Checks that this identity's leaf carries the extended key usage of `role`.
+    pub fn check_role(&self, role: Role) -> Result<(), TlsError> {
+        check_role(self.certificate(), role).map_err(|source| TlsError::Purpose {
+            path: self.origin.clone(),
+            source,
+        })
+    }
+
     /// The rustls server config of a slave: TLS 1.3 only (QUIC), ring, ALPN `teleop/1`, and
-    /// a client certificate signed by the CA required.
+    /// a client certificate signed by the CA, with the `clientAuth` extended key usage,
+    /// required. This identity's own leaf must carry `serverAuth`.
     pub fn server_config(&self) -> Result<ServerConfig, TlsError> {
         let side = "server (slave)";
         let config_err = |e: &dyn fmt::Display| TlsError::Config {
             side,
             detail: e.to_string(),
         };
+        self.check_role(Role::Slave)?;
         let provider = provider();
         let verifier =
             WebPkiClientVerifier::builder_with_provider(Arc::clone(&self.roots), provider.clone())
@@ -593,7 +624,7 @@ impl TlsIdentity {
         let mut config = ServerConfig::builder_with_provider(provider)
             .with_protocol_versions(&[&rustls::version::TLS13])
             .map_err(|e| config_err(&e))?
-            .with_client_cert_verifier(verifier)
+            .with_client_cert_verifier(Arc::new(RoleClientVerifier::new(verifier)))
             .with_single_cert(self.cert_chain.clone(), self.key.clone_key())
             .map_err(|e| config_err(&e))?;
         config.alpn_protocols = vec![ALPN.to_vec()];
@@ -601,17 +632,25 @@ impl TlsIdentity {
     }
 
     /// The rustls client config of a master: TLS 1.3 only, ring, ALPN `teleop/1`, the server
-    /// verified against the CA, and this identity presented as the client certificate.
+    /// verified against the CA (with the `serverAuth` extended key usage required), and this
+    /// identity presented as the client certificate; its leaf must carry `clientAuth`.
     pub fn client_config(&self) -> Result<ClientConfig, TlsError> {
         let side = "client (master)";
         let config_err = |e: &dyn fmt::Display| TlsError::Config {
             side,
             detail: e.to_string(),
         };
-        let mut config = ClientConfig::builder_with_provider(provider())
+        self.check_role(Role::Master)?;
+        let provider = provider();
+        let verifier =
+            WebPkiServerVerifier::builder_with_provider(Arc::clone(&self.roots), provider.clone())
+                .build()
+                .map_err(|e| config_err(&e))?;
+        let mut config = ClientConfig::builder_with_provider(provider)
             .with_protocol_versions(&[&rustls::version::TLS13])
             .map_err(|e| config_err(&e))?
-            .with_root_certificates(Arc::clone(&self.roots))
+            .dangerous()
+            .with_custom_certificate_verifier(Arc::new(RoleServerVerifier::new(verifier)))
             .with_client_auth_cert(self.cert_chain.clone(), self.key.clone_key())
             .map_err(|e| config_err(&e))?;
         config.alpn_protocols = vec![ALPN.to_vec()];
@@ -700,12 +739,27 @@ mod tests {
     #[test]
     fn generated_pem_parses_back() {
         let pki = Pki::generate(&KeygenOptions::default()).unwrap();
+        pki.identity(Role::Slave).unwrap().server_config().unwrap();
+        pki.identity(Role::Master).unwrap().client_config().unwrap();
         for role in [Role::Master, Role::Slave] {
-            let id = pki.identity(role).unwrap();
-            assert_eq!(id.cert_chain.len(), 1);
-            id.server_config().unwrap();
-            id.client_config().unwrap();
+            assert_eq!(pki.identity(role).unwrap().cert_chain.len(), 1);
         }
+        // Each leaf is for its role only.
+        let err = pki
+            .identity(Role::Master)
+            .unwrap()
+            .server_config()
+            .unwrap_err();
+        assert!(
+            matches!(err, TlsError::Purpose { .. }) && err.to_string().contains("serverAuth"),
+            "{err}"
+        );
+        let err = pki
+            .identity(Role::Slave)
+            .unwrap()
+            .client_config()
+            .unwrap_err();
+        assert!(err.to_string().contains("clientAuth"), "{err}");
     }
 
     #[test]

@@ -14,10 +14,12 @@ use std::time::{Duration, Instant};
 
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer};
+use teleop_link::control_stream::PREFACE;
+use teleop_link::tls::pem_encode;
 use teleop_link::{
-    connect_with_retry, keygen, Backoff, BackoffConfig, CloseCode, CongestionControl, FrameError,
-    KeygenOptions, Link, LinkConfig, LinkError, Pki, RetryLimit, TlsError, TlsIdentity, Validity,
-    ALPN,
+    connect_with_retry, keygen, Backoff, BackoffConfig, CloseCode, CongestionControl, Connector,
+    FrameError, KeygenOptions, Link, LinkConfig, LinkError, Pki, RetryLimit, TlsError, TlsIdentity,
+    Validity, ALPN,
 };
 use teleop_wire::{
     EStop, EStopReason, Envelope, ForceSample, Heartbeat, HeartbeatEcho, Hello, Message, Mode,
@@ -438,7 +440,8 @@ fn a_master_from_another_ca_is_refused_by_the_slave() {
         let (m, s) = attempt(&intruder, &slave).await;
         let (m, s) = (m.unwrap_err(), s.unwrap_err());
         assert!(m.is_tls_refusal() && s.is_tls_refusal(), "{m} / {s}");
-        assert!(!m.is_transient());
+        // Retried all the same: the close that says so is not authenticated.
+        assert!(m.is_transient() && !m.is_config_error());
         assert!(s.to_string().contains("UnknownIssuer"), "{s}");
         let logs = logs();
         assert!(
@@ -534,12 +537,19 @@ fn expired_certificates_are_refused_both_ways() {
 #[test]
 fn a_master_certificate_cannot_serve_as_the_slave() {
     // The master's leaf is for clientAuth only: a stolen master key cannot impersonate the
-    // slave.
+    // slave. Our own slave will not even start with it…
     let pki = pki();
     let master = pki.identity(Role::Master).unwrap();
+    let err = Link::listen(localhost(), &master).unwrap_err();
+    assert!(err.is_config_error(), "{err}");
+    assert!(err.to_string().contains("is not for serverAuth"), "{err}");
+    // …and a server of the thief's own making, presenting it, is refused by the master.
     run(Duration::from_secs(20), async {
-        let (m, _s) = attempt(&master, &master).await;
-        let m = m.unwrap_err();
+        let leaf = &pki.master;
+        let impostor = RawSlave::start(&leaf.cert_pem, &leaf.key_pem);
+        let m = Link::connect(impostor.addr, &master, "slave")
+            .await
+            .unwrap_err();
         assert!(m.is_tls_refusal(), "{m}");
     });
 }
@@ -580,7 +590,7 @@ fn keep_alive_holds_an_idle_connection_open() {
 }
 
 #[test]
-fn connect_with_retry_waits_for_a_late_slave_and_stops_on_refusal() {
+fn connect_with_retry_waits_for_a_late_slave_and_retries_a_refusal() {
     let pki = pki();
     let (master, slave) = (
         pki.identity(Role::Master).unwrap(),
@@ -603,16 +613,21 @@ fn connect_with_retry_waits_for_a_late_slave_and_stops_on_refusal() {
             })
         };
         let mut backoff = Backoff::new(BackoffConfig::default(), 1);
+        let connector = Connector::new(addr, &master, "slave", &quick).unwrap();
         let link = connect_with_retry(
-            addr,
-            &master,
-            "slave",
-            &quick,
+            &connector,
+            quick.handshake_timeout,
             &mut backoff,
             RetryLimit::Within(Duration::from_secs(8)),
         )
         .await
         .unwrap();
+        let stats = connector.stats();
+        assert!(
+            stats.attempts >= 2 && stats.failures == stats.attempts - 1,
+            "{stats:?}"
+        );
+        assert_eq!(stats.established, 1);
         assert_eq!(backoff.failures(), 0, "reset on success");
         let (_listener, s) = late_slave.await.unwrap();
         link.send_datagram(&command(1)).unwrap();
@@ -621,10 +636,8 @@ fn connect_with_retry_waits_for_a_late_slave_and_stops_on_refusal() {
         // Nobody there: gives up after the given number of attempts.
         let nobody = UdpSocket::bind(LOCALHOST).unwrap().local_addr().unwrap();
         let err = connect_with_retry(
-            nobody,
-            &master,
-            "slave",
-            &quick,
+            &Connector::new(nobody, &master, "slave", &quick).unwrap(),
+            quick.handshake_timeout,
             &mut backoff,
             RetryLimit::Attempts(2),
         )
@@ -633,26 +646,31 @@ fn connect_with_retry_waits_for_a_late_slave_and_stops_on_refusal() {
         assert_eq!(err.attempts, 2);
         assert!(err.last.is_transient(), "{}", err.last);
 
-        // A refused certificate is permanent: one attempt.
+        // A refused certificate is retried like any failure of an attempt (its close is not
+        // authenticated), and counted as a refusal each time.
         // (Default timeouts here, so that a slow machine cannot turn it into a timeout.)
         let stranger = pki_stranger_master(&pki);
         let patient = LinkConfig::default();
         let listener = Link::listen(localhost(), &slave).unwrap();
-        let addr = listener.local_addr().unwrap();
-        let (result, _) = tokio::join!(
-            connect_with_retry(
-                addr,
-                &stranger,
-                "slave",
-                &patient,
-                &mut backoff,
-                RetryLimit::Attempts(5),
-            ),
-            listener.accept()
-        );
-        let err = result.unwrap_err();
-        assert_eq!(err.attempts, 1);
-        assert!(err.last.is_tls_refusal());
+        let connector =
+            Connector::new(listener.local_addr().unwrap(), &stranger, "slave", &patient).unwrap();
+        let err = connect_with_retry(
+            &connector,
+            patient.handshake_timeout,
+            &mut backoff,
+            RetryLimit::Attempts(3),
+        )
+        .await
+        .unwrap_err();
+        assert_eq!(err.attempts, 3);
+        assert!(err.last.is_tls_refusal(), "{}", err.last);
+        assert_eq!(connector.stats().tls_refusals, 3);
+        eventually(|| listener.stats().failed == 3).await;
+
+        // A configuration error is found before connecting, and not retried.
+        let bad = Connector::new(addr, &master, "not a name!", &quick).unwrap_err();
+        assert!(bad.is_config_error(), "{bad}");
+        assert!(bad.to_string().contains("expected a DNS name"), "{bad}");
     });
 }
 
@@ -861,5 +879,506 @@ fn a_peer_without_alpn_teleop_1_is_refused() {
         let err = accepted.unwrap_err();
         assert!(err.is_tls_refusal(), "{err}");
         assert!(err.to_string().contains("any known protocol"), "{err}");
+    });
+}
+
+/// Waits up to 5 s for `cond` (another task's counter catching up).
+async fn eventually(cond: impl Fn() -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !cond() {
+        assert!(Instant::now() < deadline, "condition not met within 5 s");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+/// ring, TLS 1.3: the protocol the link speaks, for the raw peers below (ring is deprecated
+/// for want of post-quantum key exchange; the link chooses it: link/src/tls.rs `provider`).
+#[allow(deprecated)]
+fn ring() -> Arc<rustls::crypto::CryptoProvider> {
+    Arc::new(rustls::crypto::ring::default_provider())
+}
+
+fn roots_of(ca_pem: &str) -> Arc<rustls::RootCertStore> {
+    let mut roots = rustls::RootCertStore::empty();
+    for ca in certs(ca_pem) {
+        roots.add(ca).unwrap();
+    }
+    Arc::new(roots)
+}
+
+/// A slave of someone else's making on loopback: rustls and quinn directly, presenting
+/// `cert_pem`, asking no client certificate, and answering the control-stream preface — so
+/// that only the master's check of the certificate can stop a link.
+struct RawSlave {
+    addr: SocketAddr,
+    _endpoint: quinn::Endpoint,
+}
+
+impl RawSlave {
+    fn start(cert_pem: &str, key_pem: &str) -> RawSlave {
+        let mut tls = rustls::ServerConfig::builder_with_provider(ring())
+            .with_protocol_versions(&[&rustls::version::TLS13])
+            .unwrap()
+            .with_no_client_auth()
+            .with_single_cert(
+                certs(cert_pem),
+                PrivateKeyDer::from_pem_slice(key_pem.as_bytes()).unwrap(),
+            )
+            .unwrap();
+        tls.alpn_protocols = vec![ALPN.to_vec()];
+        let tls = quinn::crypto::rustls::QuicServerConfig::try_from(tls).unwrap();
+        let config = quinn::ServerConfig::with_crypto(Arc::new(tls));
+        let endpoint = quinn::Endpoint::server(config, localhost()).unwrap();
+        let accepting = endpoint.clone();
+        tokio::spawn(async move {
+            while let Some(incoming) = accepting.accept().await {
+                tokio::spawn(async move {
+                    let conn = incoming.await?;
+                    let (mut send, mut recv) = conn.accept_bi().await?;
+                    let mut preface = [0u8; PREFACE.len()];
+                    recv.read_exact(&mut preface).await?;
+                    send.write_all(PREFACE).await?;
+                    conn.closed().await;
+                    Ok::<_, Box<dyn std::error::Error + Send + Sync>>(())
+                });
+            }
+        });
+        RawSlave {
+            addr: endpoint.local_addr().unwrap(),
+            _endpoint: endpoint,
+        }
+    }
+}
+
+/// A master of someone else's making: rustls and quinn directly, presenting `cert_pem`,
+/// trusting `ca_pem`; it completes the handshake and sends the control-stream preface, so
+/// that only the slave's check of the certificate can stop a link. Returns the slave's
+/// preface (or the error that prevented it).
+async fn raw_master(
+    addr: SocketAddr,
+    cert_pem: &str,
+    key_pem: &str,
+    ca_pem: &str,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut tls = rustls::ClientConfig::builder_with_provider(ring())
+        .with_protocol_versions(&[&rustls::version::TLS13])?
+        .with_root_certificates(roots_of(ca_pem))
+        .with_client_auth_cert(
+            certs(cert_pem),
+            PrivateKeyDer::from_pem_slice(key_pem.as_bytes())?,
+        )?;
+    tls.alpn_protocols = vec![ALPN.to_vec()];
+    let tls = quinn::crypto::rustls::QuicClientConfig::try_from(tls)?;
+    let endpoint = quinn::Endpoint::client(localhost())?;
+    let conn = endpoint
+        .connect_with(quinn::ClientConfig::new(Arc::new(tls)), addr, "slave")?
+        .await?;
+    let (mut send, mut recv) = conn.open_bi().await?;
+    send.write_all(PREFACE).await?;
+    let mut preface = [0u8; PREFACE.len()];
+    recv.read_exact(&mut preface).await?;
+    Ok(())
+}
+
+/// A CA of the test's own (its key kept, unlike keygen's) and leaves it signs with exactly
+/// the given extended key usages.
+struct TestCa {
+    ca_pem: String,
+    issuer: rcgen::Issuer<'static, rcgen::KeyPair>,
+}
+
+impl TestCa {
+    fn new() -> TestCa {
+        let key = rcgen::KeyPair::generate_for(&rcgen::PKCS_ECDSA_P256_SHA256).unwrap();
+        let mut params = rcgen::CertificateParams::default();
+        params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Constrained(0));
+        params.key_usages = vec![
+            rcgen::KeyUsagePurpose::KeyCertSign,
+            rcgen::KeyUsagePurpose::DigitalSignature,
+        ];
+        let cert = params.self_signed(&key).unwrap();
+        TestCa {
+            ca_pem: pem_encode("CERTIFICATE", cert.der()),
+            issuer: rcgen::Issuer::new(params, key),
+        }
+    }
+
+    /// A leaf for `name` (and localhost) with `ekus`: (certificate PEM, key PEM).
+    fn leaf(&self, name: &str, ekus: Vec<rcgen::ExtendedKeyUsagePurpose>) -> (String, String) {
+        let key = rcgen::KeyPair::generate_for(&rcgen::PKCS_ECDSA_P256_SHA256).unwrap();
+        let mut params =
+            rcgen::CertificateParams::new(vec![name.to_owned(), "localhost".to_owned()]).unwrap();
+        params.extended_key_usages = ekus;
+        let cert = params.signed_by(&key, &self.issuer).unwrap();
+        (
+            pem_encode("CERTIFICATE", cert.der()),
+            pem_encode("PRIVATE KEY", &key.serialize_der()),
+        )
+    }
+}
+
+#[test]
+fn a_leaf_without_the_roles_extended_key_usage_is_refused_for_that_role() {
+    use rcgen::ExtendedKeyUsagePurpose::{ClientAuth, ServerAuth};
+    let ca = TestCa::new();
+    let (master_pem, master_key) = ca.leaf("master", vec![ClientAuth]);
+    let (slave_pem, slave_key) = ca.leaf("slave", vec![ServerAuth]);
+    let master = TlsIdentity::from_pem(&master_pem, &master_key, &ca.ca_pem).unwrap();
+    let slave = TlsIdentity::from_pem(&slave_pem, &slave_key, &ca.ca_pem).unwrap();
+    let (bare_master_pem, bare_master_key) = ca.leaf("master", vec![]);
+    let (bare_slave_pem, bare_slave_key) = ca.leaf("slave", vec![]);
+
+    // A station whose own leaf has no EKU does not start, and says what is missing.
+    let bare = TlsIdentity::from_pem(&bare_master_pem, &bare_master_key, &ca.ca_pem).unwrap();
+    let err = Connector::new(
+        "127.0.0.1:4433".parse().unwrap(),
+        &bare,
+        "slave",
+        &LinkConfig::default(),
+    )
+    .unwrap_err();
+    assert!(err.is_config_error(), "{err}");
+    assert_eq!(
+        err.to_string(),
+        "<memory>: the master's certificate carries no extended key usage; a master \
+         certificate must carry clientAuth (1.3.6.1.5.5.7.3.2)"
+    );
+    let bare = TlsIdentity::from_pem(&bare_slave_pem, &bare_slave_key, &ca.ca_pem).unwrap();
+    let err = Link::listen(localhost(), &bare).unwrap_err();
+    assert!(err.to_string().contains("must carry serverAuth"), "{err}");
+
+    run(Duration::from_secs(20), async {
+        // The CA's control: the proper leaves make a link.
+        let (m, s) = attempt(&master, &slave).await;
+        m.unwrap();
+        s.unwrap();
+
+        // The slave refuses a master whose leaf has no EKU (webpki alone lets it pass).
+        let listener = Link::listen(localhost(), &slave).unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (client, accepted) = tokio::join!(
+            raw_master(addr, &bare_master_pem, &bare_master_key, &ca.ca_pem),
+            listener.accept()
+        );
+        let err = accepted.unwrap_err();
+        assert!(err.is_tls_refusal(), "{err}");
+        assert!(
+            err.to_string().contains(
+                "the master's certificate carries no extended key usage; a master certificate \
+                 must carry clientAuth"
+            ),
+            "{err}"
+        );
+        assert!(client.is_err(), "the bare master got a link");
+        // A server-only leaf cannot be a master either (webpki's own check, kept).
+        let (client, accepted) = tokio::join!(
+            raw_master(addr, &slave_pem, &slave_key, &ca.ca_pem),
+            listener.accept()
+        );
+        assert!(accepted.unwrap_err().is_tls_refusal());
+        assert!(client.is_err());
+
+        // The master refuses a slave whose leaf has no EKU.
+        let impostor = RawSlave::start(&bare_slave_pem, &bare_slave_key);
+        let err = Link::connect(impostor.addr, &master, "slave")
+            .await
+            .unwrap_err();
+        assert!(err.is_tls_refusal(), "{err}");
+        assert!(
+            err.to_string()
+                .contains("the slave's certificate carries no extended key usage"),
+            "{err}"
+        );
+    });
+}
+
+/// A relay that carries packets from clients to `server` and nothing back: every client
+/// behind it sends its ClientHello and then falls silent, as a stalled (or address-spoofing)
+/// client does. Runs until dropped.
+struct OneWayRelay {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl OneWayRelay {
+    fn start(server: SocketAddr) -> OneWayRelay {
+        let front = UdpSocket::bind(LOCALHOST).unwrap();
+        front
+            .set_read_timeout(Some(Duration::from_millis(20)))
+            .unwrap();
+        let back = UdpSocket::bind(LOCALHOST).unwrap();
+        let addr = front.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopped = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let mut buf = [0u8; 2048];
+            let end = Instant::now() + Duration::from_secs(60);
+            while !stopped.load(Ordering::Relaxed) && Instant::now() < end {
+                if let Ok((n, _)) = front.recv_from(&mut buf) {
+                    let _ = back.send_to(&buf[..n], server);
+                }
+            }
+        });
+        OneWayRelay {
+            addr,
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for OneWayRelay {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// `n` clients that each send a ClientHello to `server` through a [`OneWayRelay`] and never
+/// answer; kept alive (a dropped quinn connection would send a close) until the endpoint is
+/// dropped.
+fn stalled_clients(
+    server: SocketAddr,
+    n: usize,
+    ca_pem: &str,
+) -> (OneWayRelay, quinn::Endpoint, Vec<quinn::Connecting>) {
+    let relay = OneWayRelay::start(server);
+    let mut tls = rustls::ClientConfig::builder_with_provider(ring())
+        .with_protocol_versions(&[&rustls::version::TLS13])
+        .unwrap()
+        .with_root_certificates(roots_of(ca_pem))
+        .with_no_client_auth();
+    tls.alpn_protocols = vec![ALPN.to_vec()];
+    let tls = quinn::crypto::rustls::QuicClientConfig::try_from(tls).unwrap();
+    let config = quinn::ClientConfig::new(Arc::new(tls));
+    let endpoint = quinn::Endpoint::client(localhost()).unwrap();
+    let stalled = (0..n)
+        .map(|_| {
+            endpoint
+                .connect_with(config.clone(), relay.addr, "slave")
+                .unwrap()
+        })
+        .collect();
+    (relay, endpoint, stalled)
+}
+
+#[test]
+fn silent_clients_hold_up_no_master() {
+    let pki = pki();
+    let (master, slave) = (
+        pki.identity(Role::Master).unwrap(),
+        pki.identity(Role::Slave).unwrap(),
+    );
+    run(Duration::from_secs(30), async {
+        let listener = Link::listen(localhost(), &slave).unwrap();
+        let addr = listener.local_addr().unwrap();
+        // 20 ClientHellos that will never be answered, then a master. (One handshake at a
+        // time, each allowed 5 s, kept this master out for 100 s.)
+        let (_relay, _endpoint, _stalled) = stalled_clients(addr, 20, &pki.ca_pem);
+        eventually(|| listener.stats().admitted + listener.stats().retried >= 20).await;
+        let started = Instant::now();
+        let (m, s) = tokio::join!(Link::connect(addr, &master, "slave"), listener.accept());
+        let took = started.elapsed();
+        m.unwrap();
+        s.unwrap();
+        let stats = listener.stats();
+        eprintln!("master connected {took:?} after 20 stalled ClientHellos: {stats:?}");
+        assert!(took < Duration::from_secs(1), "took {took:?}");
+        // The first silent client was admitted; under that load, every later one (and the
+        // master) was asked for a Retry, which only the master answered.
+        assert!(stats.retried >= 20, "{stats:?}");
+        assert_eq!(stats.established, 1);
+        assert!(stats.in_flight <= 1, "{stats:?}");
+    });
+}
+
+#[test]
+fn handshakes_in_flight_are_bounded_and_a_silent_one_frees_its_slot() {
+    let pki = pki();
+    let (master, slave) = (
+        pki.identity(Role::Master).unwrap(),
+        pki.identity(Role::Slave).unwrap(),
+    );
+    // No Retry (an attacker that answers it from its own address): the bound alone.
+    let config = LinkConfig {
+        max_handshakes_in_flight: 3,
+        validate_address_from: usize::MAX,
+        accept_timeout: Duration::from_millis(1500),
+        ..LinkConfig::default()
+    };
+    run(Duration::from_secs(30), async {
+        let listener = Link::listen_with(localhost(), &slave, &config).unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (_relay, _endpoint, _stalled) = stalled_clients(addr, 3, &pki.ca_pem);
+        eventually(|| listener.stats().in_flight == 3).await;
+        // Full: the master is refused at once (a QUIC CONNECTION_REFUSED, transient).
+        let quick = LinkConfig {
+            handshake_timeout: Duration::from_millis(500),
+            ..LinkConfig::default()
+        };
+        let err = Link::connect_with(addr, &master, "slave", &quick)
+            .await
+            .unwrap_err();
+        assert!(err.is_transient(), "{err}");
+        assert!(
+            err.to_string().contains("refused"),
+            "{err}: {:?}",
+            listener.stats()
+        );
+        eventually(|| listener.stats().refused_full >= 1).await;
+        // The silent ones time out, and the master gets in.
+        let connector = Connector::new(addr, &master, "slave", &quick).unwrap();
+        let mut backoff = Backoff::new(BackoffConfig::default(), 3);
+        let within = RetryLimit::Within(Duration::from_secs(10));
+        let (m, s) = tokio::join!(
+            connect_with_retry(&connector, quick.handshake_timeout, &mut backoff, within),
+            listener.accept()
+        );
+        // The first attempt to finish may be a silent one's timeout.
+        let s = match s {
+            Ok(link) => link,
+            Err(e) => {
+                assert!(matches!(e, LinkError::HandshakeTimeout { .. }), "{e}");
+                loop {
+                    match listener.accept().await {
+                        Ok(link) => break link,
+                        Err(e) => assert!(matches!(e, LinkError::HandshakeTimeout { .. }), "{e}"),
+                    }
+                }
+            }
+        };
+        let m = m.unwrap();
+        assert!(m.same_peer(&m) && s.peer_certificate().is_some());
+        let stats = listener.stats();
+        assert_eq!(stats.timed_out, 3, "{stats:?}");
+        assert_eq!(stats.retried, 0, "{stats:?}");
+    });
+}
+
+/// Set in the child process that [`out_of_file_descriptors_…`] runs itself in.
+const CHILD_ENV: &str = "TELEOP_LINK_TEST_CHILD";
+
+/// This process's open-file limit lowered so that no new descriptor can be opened (the
+/// soft limit at the lowest free descriptor number), and put back.
+struct NoDescriptorsLeft {
+    before: libc::rlimit,
+}
+
+impl NoDescriptorsLeft {
+    fn now() -> NoDescriptorsLeft {
+        let mut before = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: plain syscalls on this process with valid pointers.
+        unsafe {
+            assert_eq!(libc::getrlimit(libc::RLIMIT_NOFILE, &mut before), 0);
+            let lowest_free = libc::dup(0);
+            assert!(lowest_free >= 0);
+            libc::close(lowest_free);
+            let low = libc::rlimit {
+                rlim_cur: lowest_free as libc::rlim_t,
+                rlim_max: before.rlim_max,
+            };
+            assert_eq!(libc::setrlimit(libc::RLIMIT_NOFILE, &low), 0);
+        }
+        let e = UdpSocket::bind(LOCALHOST).unwrap_err();
+        assert_eq!(e.raw_os_error(), Some(libc::EMFILE), "{e}");
+        NoDescriptorsLeft { before }
+    }
+
+    fn restore(&self) {
+        // SAFETY: as above.
+        unsafe {
+            assert_eq!(libc::setrlimit(libc::RLIMIT_NOFILE, &self.before), 0);
+        }
+    }
+}
+
+#[test]
+fn out_of_file_descriptors_a_master_reconnects_and_a_bind_is_retried_and_counted() {
+    const NAME: &str =
+        "out_of_file_descriptors_a_master_reconnects_and_a_bind_is_retried_and_counted";
+    if std::env::var_os(CHILD_ENV).is_none() {
+        // RLIMIT_NOFILE is per process: the test runs in a child of its own.
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", NAME, "--nocapture", "--test-threads=1"])
+            .env(CHILD_ENV, "1")
+            .output()
+            .unwrap();
+        let (stdout, stderr) = (
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr),
+        );
+        assert!(
+            out.status.success(),
+            "the child failed:\n{stdout}\n{stderr}"
+        );
+        assert!(stderr.contains("child: done"), "{stdout}\n{stderr}");
+        eprintln!("{}", stderr.lines().find(|l| l.contains("child:")).unwrap());
+        return;
+    }
+    let pki = pki();
+    let (master, slave) = (
+        pki.identity(Role::Master).unwrap(),
+        pki.identity(Role::Slave).unwrap(),
+    );
+    let quick = LinkConfig {
+        handshake_timeout: Duration::from_secs(2),
+        ..LinkConfig::default()
+    };
+    run(Duration::from_secs(30), async {
+        let listener = Link::listen(localhost(), &slave).unwrap();
+        let addr = listener.local_addr().unwrap();
+        let connector = Connector::new(addr, &master, "slave", &quick).unwrap();
+        let (m, s) = tokio::join!(
+            connector.connect(quick.handshake_timeout),
+            listener.accept()
+        );
+        let (m, s) = (m.unwrap(), s.unwrap());
+        m.close();
+        s.closed().await;
+
+        // No descriptor left: the reconnect needs none (the connector keeps its endpoint).
+        let exhausted = NoDescriptorsLeft::now();
+        let (m, s) = tokio::join!(
+            connector.connect(quick.handshake_timeout),
+            listener.accept()
+        );
+        m.unwrap();
+        s.unwrap();
+        assert_eq!(connector.stats().resource_errors, 0);
+
+        // A connector that has no endpoint yet cannot bind one: EMFILE, a transient error,
+        // retried with backoff, logged and counted, until descriptors are back.
+        let fresh = Connector::new(addr, &master, "slave", &quick).unwrap();
+        let err = fresh.connect(quick.handshake_timeout).await.unwrap_err();
+        assert!(err.is_resource_exhaustion() && err.is_transient(), "{err}");
+        let restore = async {
+            tokio::time::sleep(Duration::from_millis(300)).await;
+            exhausted.restore();
+        };
+        let mut backoff = Backoff::new(BackoffConfig::default(), 5);
+        let within = RetryLimit::Within(Duration::from_secs(10));
+        let (m, (), s) = tokio::join!(
+            connect_with_retry(&fresh, quick.handshake_timeout, &mut backoff, within),
+            restore,
+            listener.accept()
+        );
+        m.unwrap();
+        s.unwrap();
+        let stats = fresh.stats();
+        assert!(stats.resource_errors >= 2, "{stats:?}");
+        assert_eq!(stats.failures, stats.resource_errors, "{stats:?}");
+        assert_eq!(stats.established, 1, "{stats:?}");
+        assert!(
+            logs().contains("the OS is out of a resource, retrying"),
+            "{}",
+            logs()
+        );
+        eprintln!("child: done: {stats:?}");
     });
 }
