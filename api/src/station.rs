@@ -267,6 +267,10 @@ pub const METRIC_NAMES: &[&str] = &[
     "teleop_datagrams_received_total",
     "teleop_datagrams_dropped_total",
     "teleop_datagrams_invalid_total",
+    "teleop_handshakes_refused_total",
+    "teleop_handshakes_retried_total",
+    "teleop_takeovers_total",
+    "teleop_resource_errors_total",
     "teleop_watchdog_trips_total",
     "teleop_limits_hit_total",
     "teleop_loop_overruns_total",
@@ -335,6 +339,26 @@ pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
             "teleop_datagrams_invalid_total",
             "Envelopes that failed to decode or validate.",
             s.link.invalid,
+        )
+        .counter(
+            "teleop_handshakes_refused_total",
+            "Connection attempts refused (slave: full, failed, timed out or turned away; master: refused by TLS).",
+            s.link.handshakes_refused,
+        )
+        .counter(
+            "teleop_handshakes_retried_total",
+            "Master: failed connection attempts, retried; slave: QUIC Retries sent (address validation under load).",
+            s.link.handshakes_retried,
+        )
+        .counter(
+            "teleop_takeovers_total",
+            "Slave: sessions taken over by a new connection of the same master.",
+            s.link.takeovers,
+        )
+        .counter(
+            "teleop_resource_errors_total",
+            "Master: connection attempts that failed for want of file descriptors or buffers.",
+            s.link.resource_errors,
         )
         .counter(
             "teleop_watchdog_trips_total",

@@ -141,6 +141,18 @@ pub struct LinkStatus {
     pub datagrams_dropped: u64,
     /// Envelopes that failed to decode or validate.
     pub invalid: u64,
+    /// Connection attempts refused since start. Slave: refused while too many handshakes
+    /// were in flight, failed (a refused certificate, …) or timed out, and masters turned
+    /// away while another's session was active; master: attempts the slave's TLS refused.
+    pub handshakes_refused: u64,
+    /// Master: failed connection attempts, each retried with the backoff. Slave: clients
+    /// asked to validate their address first (QUIC Retry, under load).
+    pub handshakes_retried: u64,
+    /// Slave: sessions taken over by a new connection of the same master (0 on the master).
+    pub takeovers: u64,
+    /// Master: connection attempts that failed because the OS was out of file descriptors
+    /// or buffers, each retried (0 on the slave).
+    pub resource_errors: u64,
 }
 
 /// The contact model.
@@ -333,6 +345,10 @@ impl Status {
                 datagrams_received: 0,
                 datagrams_dropped: 0,
                 invalid: 0,
+                handshakes_refused: 0,
+                handshakes_retried: 0,
+                takeovers: 0,
+                resource_errors: 0,
             },
             estimator: EstimatorStatus {
                 model: None,

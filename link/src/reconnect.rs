@@ -8,6 +8,7 @@
 //! run or a test replays exactly.
 
 use crate::connector::Connector;
+use crate::datagrams::log_this_one;
 use crate::endpoint::{Link, LinkError};
 use std::time::Duration;
 use tracing::{info, warn};
@@ -149,9 +150,20 @@ pub async fn connect_with_retry(
             });
         }
         let delay_ms = delay.as_millis() as u64;
+        let stats = connector.stats();
         if error.is_resource_exhaustion() {
-            let resource_errors = connector.stats().resource_errors;
+            let resource_errors = stats.resource_errors;
             warn!(%addr, attempt = attempts, delay_ms, resource_errors, "the OS is out of a resource, retrying: {error}");
+        } else if error.is_tls_refusal() {
+            let tls_refusals = stats.tls_refusals;
+            if log_this_one(tls_refusals) {
+                warn!(
+                    %addr, attempt = attempts, delay_ms, tls_refusals,
+                    "TLS refused, retrying (check that both stations' certificates come from the \
+                     same keygen, are valid now and carry their role's purpose; a forged close \
+                     reads the same): {error}"
+                );
+            }
         } else {
             info!(%addr, attempt = attempts, delay_ms, "connect failed, retrying: {error}");
         }

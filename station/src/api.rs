@@ -104,6 +104,10 @@ pub fn link_counts(connected: bool, wire: WireCounters, exchange: &Exchange) -> 
         datagrams_received: wire.received,
         datagrams_dropped: wire.stale + counters.in_datagrams_dropped + counters.link_stale,
         invalid: wire.invalid + counters.link_invalid,
+        handshakes_refused: counters.handshakes_refused,
+        handshakes_retried: counters.handshakes_retried,
+        takeovers: counters.takeovers,
+        resource_errors: counters.resource_errors,
     }
 }
 

@@ -165,6 +165,29 @@ pub struct ExchangeCounters {
     /// Datagrams the link dropped as stale (an older sequence number: a replay or a
     /// reordering), over all sessions, likewise.
     pub link_stale: u64,
+    /// Connection attempts refused, since start. Slave: refused while too many handshakes
+    /// were in flight, failed (a certificate refused, …) or timed out, and masters turned
+    /// away busy; master: attempts the slave's TLS refused (or a close claiming so).
+    pub handshakes_refused: u64,
+    /// Master: failed connection attempts, each retried. Slave: clients sent a QUIC Retry
+    /// (asked to validate their address, under load).
+    pub handshakes_retried: u64,
+    /// Slave: sessions taken over by a new connection of the same master.
+    pub takeovers: u64,
+    /// Master: attempts that failed because the OS was out of file descriptors or buffers.
+    pub resource_errors: u64,
+}
+
+/// Connection-attempt totals as the network side's link counts them (its listener or its
+/// connector); see [`ExchangeCounters`] for what each means per role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct HandshakeCounts {
+    /// Refused.
+    pub refused: u64,
+    /// Retried.
+    pub retried: u64,
+    /// Out of a resource.
+    pub resource_errors: u64,
 }
 
 /// The two-way exchange; share it as an `Arc`.
@@ -181,6 +204,9 @@ pub struct Exchange {
     stream_overflows: AtomicU64,
     link_invalid: AtomicU64,
     link_stale: AtomicU64,
+    handshakes: Mutex<HandshakeCounts>,
+    turned_away: AtomicU64,
+    takeovers: AtomicU64,
 }
 
 impl Default for Exchange {
@@ -210,6 +236,9 @@ impl Exchange {
             stream_overflows: AtomicU64::new(0),
             link_invalid: AtomicU64::new(0),
             link_stale: AtomicU64::new(0),
+            handshakes: Mutex::new(HandshakeCounts::default()),
+            turned_away: AtomicU64::new(0),
+            takeovers: AtomicU64::new(0),
         }
     }
 
@@ -256,7 +285,15 @@ impl Exchange {
 
     /// The counters.
     pub fn counters(&self) -> ExchangeCounters {
+        let handshakes = *self
+            .handshakes
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         ExchangeCounters {
+            handshakes_refused: handshakes.refused + self.turned_away.load(Ordering::Relaxed),
+            handshakes_retried: handshakes.retried,
+            takeovers: self.takeovers.load(Ordering::Relaxed),
+            resource_errors: handshakes.resource_errors,
             in_datagrams_dropped: self.in_datagrams_dropped.load(Ordering::Relaxed),
             out_datagrams_dropped: self.out_datagrams_dropped.load(Ordering::Relaxed),
             stream_overflows: self.stream_overflows.load(Ordering::Relaxed),
@@ -269,6 +306,25 @@ impl Exchange {
     pub fn add_link_rejections(&self, invalid: u64, stale: u64) {
         self.link_invalid.fetch_add(invalid, Ordering::Relaxed);
         self.link_stale.fetch_add(stale, Ordering::Relaxed);
+    }
+
+    /// The link's connection-attempt totals, now (the network side calls this every
+    /// [`LINK_COUNTS_EVERY`](crate::session::LINK_COUNTS_EVERY)).
+    pub fn set_handshakes(&self, counts: HandshakeCounts) {
+        *self
+            .handshakes
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner()) = counts;
+    }
+
+    /// The slave turned a master away: another one's session is active.
+    pub fn count_turned_away(&self) {
+        self.turned_away.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The slave handed a session to a new connection of the same master.
+    pub fn count_takeover(&self) {
+        self.takeovers.fetch_add(1, Ordering::Relaxed);
     }
 
     // ---- the network's side ---------------------------------------------------------------

@@ -123,18 +123,25 @@ impl LinkRejections {
     }
 }
 
+/// Calls `publish` at once and then every [`LINK_COUNTS_EVERY`]; never ends. The stations
+/// copy their listener's or connector's attempt counts into the exchange with it
+/// ([`Exchange::set_handshakes`]), for the status and `/metrics`.
+pub async fn every_link_count(mut publish: impl FnMut()) -> std::convert::Infallible {
+    let mut every = tokio::time::interval(LINK_COUNTS_EVERY);
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        every.tick().await;
+        publish();
+    }
+}
+
 /// Copies the link's rejections into the exchange every [`LINK_COUNTS_EVERY`]; never ends.
 async fn copy_link_rejections(
     link: &Link,
     exchange: &Exchange,
     copied: &mut LinkRejections,
 ) -> std::convert::Infallible {
-    let mut every = tokio::time::interval(LINK_COUNTS_EVERY);
-    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    loop {
-        every.tick().await;
-        copied.bring_up_to_date(&link.stats(), exchange);
-    }
+    every_link_count(|| copied.bring_up_to_date(&link.stats(), exchange)).await
 }
 
 async fn receive_datagrams(link: &Link, session: u64, exchange: &Exchange) -> SessionEnd {

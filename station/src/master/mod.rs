@@ -27,7 +27,7 @@ use crate::{Exchange, Ring, Shutdown};
 use config_file::MasterFile;
 use std::future::Future;
 use std::sync::Arc;
-use teleop_link::TlsIdentity;
+use teleop_link::{Connector, LinkConfig, TlsIdentity};
 
 /// The master station: the surgeon's side.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -63,10 +63,16 @@ impl Role for Master {
         identity: TlsIdentity,
         _runtime: &tokio::runtime::Runtime,
     ) -> anyhow::Result<network::Target> {
+        // Everything that can be checked before connecting, checked: an error here ends the
+        // station at start-up (network.rs).
+        let connector = Connector::new(
+            settings.connect_addr()?,
+            &identity,
+            &settings.network.server_name,
+            &LinkConfig::default(),
+        )?;
         Ok(network::Target {
-            addr: settings.connect_addr()?,
-            server_name: settings.network.server_name.clone(),
-            identity,
+            connector,
             seed: settings.operator.seed,
         })
     }

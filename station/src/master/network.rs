@@ -9,14 +9,21 @@
 //! given up after [`RETRY_HANDSHAKE_RTTS`] round trips (at least [`RETRY_HANDSHAKE_MIN`])
 //! rather than the first attempt's 5 s, so a slave that comes back after the idle timeout
 //! is found by the next attempt, not the one after a long wait.
+//!
+//! Nothing that happens on the network ends the master (issue 11): a refused certificate, a
+//! close — which, during the handshake, anyone on the path can forge — or the OS out of file
+//! descriptors is logged, counted and retried with the backoff. Only what is wrong before
+//! the first packet (the certificates, the server name, the address:
+//! [`teleop_link::Connector::new`], in [`Master::open_network`](crate::master::Master)) stops
+//! the station at start-up; and a master that never reached the slave in its whole run
+//! exits non-zero at its end, with the last attempt's error.
 
+use crate::exchange::HandshakeCounts;
+use crate::session::every_link_count;
 use crate::{serve_link, Exchange, SessionEnd, Shutdown};
-use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
-use teleop_link::{
-    connect_with_retry, Backoff, BackoffConfig, LinkConfig, RetryLimit, TlsIdentity,
-};
+use teleop_link::{connect_with_retry, Backoff, BackoffConfig, Connector, LinkConfig, RetryLimit};
 use tracing::{info, warn};
 
 /// The backoff's ceiling between connection attempts.
@@ -36,62 +43,72 @@ pub fn retry_handshake_timeout(rtt: Duration, configured: Duration) -> Duration 
 
 /// Where and as whom to connect.
 pub struct Target {
-    /// The slave's address.
-    pub addr: SocketAddr,
-    /// The name its certificate must carry.
-    pub server_name: String,
-    /// Our certificate, key and CA.
-    pub identity: TlsIdentity,
+    /// The slave, our certificate, key and CA, checked before connecting.
+    pub connector: Connector,
     /// Seed of the backoff's jitter.
     pub seed: u64,
 }
 
-/// Connects, serves, reconnects until the stop flag; an error only for what retrying cannot
-/// fix: a refused certificate (either way) or a local configuration error.
+/// Connects, serves, reconnects until the stop flag. An error only if the station stops
+/// without ever having reached the slave (see the module doc). The connector's counts go
+/// to the exchange as they change.
 pub async fn run(
     target: Target,
     exchange: Arc<Exchange>,
     shutdown: Shutdown,
 ) -> anyhow::Result<()> {
-    let first = LinkConfig::default();
-    let mut config = first.clone();
+    let connector = &target.connector;
+    let publish = || {
+        let stats = connector.stats();
+        exchange.set_handshakes(HandshakeCounts {
+            refused: stats.tls_refusals,
+            retried: stats.failures,
+            resource_errors: stats.resource_errors,
+        });
+    };
+    let result = tokio::select! {
+        r = connect_and_serve(&target, &exchange, shutdown) => r,
+        never = every_link_count(publish) => match never {},
+    };
+    publish();
+    result
+}
+
+async fn connect_and_serve(
+    target: &Target,
+    exchange: &Arc<Exchange>,
+    shutdown: Shutdown,
+) -> anyhow::Result<()> {
+    let connector = &target.connector;
+    let configured = LinkConfig::default().handshake_timeout;
+    let mut handshake_timeout = configured;
     let backoff_config = BackoffConfig {
         max: BACKOFF_MAX,
         ..BackoffConfig::default()
     };
     let mut backoff = Backoff::new(backoff_config, target.seed);
     let mut session = 0u64;
-    info!(addr = %target.addr, server_name = %target.server_name, "connecting to the slave");
+    info!(addr = %connector.addr(), "connecting to the slave");
     loop {
         let attempt = connect_with_retry(
-            target.addr,
-            &target.identity,
-            &target.server_name,
-            &config,
+            connector,
+            handshake_timeout,
             &mut backoff,
             RetryLimit::Attempts(u32::MAX),
         );
         let link = tokio::select! {
             r = attempt => r,
-            () = shutdown.wait() => return Ok(()),
+            () = shutdown.wait() => return stopped(connector, session),
         };
-        let link = match link {
-            Ok(link) => link,
-            Err(e) if e.last.is_tls_refusal() => {
-                anyhow::bail!(
-                    "TLS refused between us and the slave at {} ({}): check that both \
-                     stations' certificates come from the same keygen (--certs)",
-                    target.addr,
-                    e.last
-                )
-            }
-            Err(e) => anyhow::bail!("cannot connect to the slave at {}: {e}", target.addr),
-        };
+        // Only a configuration error (all checked by `Connector::new`) or 4 billion attempts.
+        let link = link.map_err(|e| {
+            anyhow::anyhow!("cannot connect to the slave at {}: {e}", connector.addr())
+        })?;
         session += 1;
         let rtt = link.stats().rtt;
-        config.handshake_timeout = retry_handshake_timeout(rtt, first.handshake_timeout);
+        handshake_timeout = retry_handshake_timeout(rtt, configured);
         info!(peer = %link.remote_address(), session, "connected to the slave");
-        match serve_link(link, session, Arc::clone(&exchange), shutdown.clone()).await {
+        match serve_link(link, session, Arc::clone(exchange), shutdown.clone()).await {
             SessionEnd::Stopped => return Ok(()),
             end => {
                 warn!(session, "session ended: {end}; reconnecting");
@@ -103,6 +120,25 @@ pub async fn run(
                 }
             }
         }
+    }
+}
+
+/// The station is stopping while connecting: fine after a session; an error if it never
+/// reached the slave, with what the attempts counted and the last one's error.
+fn stopped(connector: &Connector, sessions: u64) -> anyhow::Result<()> {
+    match connector.last_failure() {
+        Some(last) if sessions == 0 => {
+            let stats = connector.stats();
+            anyhow::bail!(
+                "never reached the slave at {}: {} attempt(s), {} refused by TLS, {} out of a \
+                 resource; the last: {last}",
+                connector.addr(),
+                stats.attempts,
+                stats.tls_refusals,
+                stats.resource_errors
+            )
+        }
+        _ => Ok(()),
     }
 }
 
