@@ -11,8 +11,15 @@
 //! Without the first, the master only noticed at the QUIC idle timeout, 7–10 s later.
 //! `recording.rs` checks that the killed slave's recording is readable to within 1 s of the
 //! kill.
+//!
+//! The other way round (issue 11): the *master* is SIGKILLed mid-session and started again at
+//! once, with the same certificate. The slave still holds the dead connection (until its idle
+//! timeout, 10 s) and used to turn the new master away as "another master" for 9.9 s; now the
+//! new connection takes the session over as soon as the old one has been silent for 150 ms
+//! (`station/src/slave/network.rs`). Measured on the test's clock, from the kill to the new
+//! master's `the slave said hello` (process start-up included); bound 1 s.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use teleop_link::keygen;
 use teleop_tests::{log_field, log_time_s, start_master, start_slave};
 
@@ -92,4 +99,58 @@ fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_after_3_s
 #[test]
 fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_after_12_s() {
     assert_reconnects_in_time(Duration::from_secs(12), "slave killed, back after 12 s");
+}
+
+#[test]
+fn a_killed_master_restarted_at_once_takes_its_session_back_within_a_second() {
+    let dir = tempfile::tempdir().unwrap();
+    keygen(&dir.path().join("certs")).unwrap();
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
+    let addr = addr.to_string();
+    let mut master = start_master(dir.path(), &addr, &["--duration-s", "30"]);
+    let hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    assert!(hello.is_some(), "{}", master.stderr().join("\n"));
+    // Mid-session: commands flowing for a second.
+    std::thread::sleep(Duration::from_secs(1));
+    master.kill();
+    let killed = Instant::now();
+    let mut master2 = start_master(dir.path(), &addr, &["--duration-s", "3"]);
+    let hello = master2.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    let ms = killed.elapsed().as_secs_f64() * 1000.0;
+    assert!(hello.is_some(), "{}", master2.stderr().join("\n"));
+    eprintln!("master killed and restarted at once: its session back {ms:.0} ms after the kill");
+    let took_over = slave.stderr_line(WAIT, |l| l.contains("takes the session over"));
+    assert!(took_over.is_some(), "{}", slave.stderr().join("\n"));
+    let status = master2.wait(WAIT);
+    assert!(status.success(), "{}", master2.stderr().join("\n"));
+    assert!(
+        ms <= RECONNECT_BOUND_MS,
+        "the restarted master was back after {ms:.0} ms"
+    );
+}
+
+/// Two masters alive with one certificate: the second is turned away while the first keeps
+/// talking, and the first keeps its session (no takeover of a live session).
+#[test]
+fn a_second_live_master_with_the_same_certificate_is_turned_away() {
+    let dir = tempfile::tempdir().unwrap();
+    keygen(&dir.path().join("certs")).unwrap();
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
+    let addr = addr.to_string();
+    let mut first = start_master(dir.path(), &addr, &["--duration-s", "6"]);
+    let hello = first.stderr_line(WAIT, |l| l.contains("the slave said hello"));
+    assert!(hello.is_some(), "{}", first.stderr().join("\n"));
+    let mut second = start_master(dir.path(), &addr, &["--duration-s", "2"]);
+    let turned = slave.stderr_line(WAIT, |l| {
+        l.contains("turned away a new connection of the session's master")
+    });
+    assert!(turned.is_some(), "{}", slave.stderr().join("\n"));
+    let _ = second.wait(WAIT);
+    assert!(first.wait(WAIT).success(), "{}", first.stderr().join("\n"));
+    let first_log = first.stderr().join("\n");
+    assert!(!first_log.contains("session ended"), "{first_log}");
+    assert!(!slave
+        .stderr()
+        .iter()
+        .any(|l| l.contains("takes the session over")));
 }
