@@ -12,8 +12,8 @@
 //!   its own making, claiming a TLS `bad_certificate` refusal. Before, the master took it for
 //!   a certificate refusal and exited; now it retries, connects through the same relay and
 //!   runs to its end;
-//! - **out of file descriptors**: the master's open-file limit is lowered (prlimit) until no
-//!   descriptor can be opened, and the slave is killed and restarted. Before, the master's
+//! - **out of file descriptors**: the master's open-file limit is lowered (prlimit) to 3, so
+//!   that it can open no descriptor, and the slave is killed and restarted. Before, the master's
 //!   reconnect bound a new UDP socket, failed with `EMFILE` and exited; now it reconnects on
 //!   the endpoint it keeps.
 //!
@@ -339,16 +339,6 @@ fn a_forged_initial_close_makes_the_master_reconnect_not_exit() {
     drop(slave);
 }
 
-/// The lowest descriptor number `pid` does not have open: with the soft open-file limit
-/// there, the process can open none.
-fn lowest_free_fd(pid: u32) -> u64 {
-    let open: std::collections::BTreeSet<u64> = std::fs::read_dir(format!("/proc/{pid}/fd"))
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
-        .collect();
-    (0..).find(|n| !open.contains(n)).unwrap()
-}
-
 /// Sets the soft RLIMIT_NOFILE of `pid` (a child of ours, same user).
 fn set_open_file_limit(pid: u32, soft: u64) {
     let mut old = libc::rlimit {
@@ -394,8 +384,12 @@ fn a_master_out_of_file_descriptors_reconnects_and_stays_up() {
     assert!(hello.is_some(), "{}", master.stderr().join("\n"));
     // Commanding; then no descriptor left for it, and the slave gone and back.
     std::thread::sleep(Duration::from_millis(500));
+    // 3: stdin, stdout and stderr. Every other descriptor it holds stays usable, but it
+    // can open none, not even in place of one it closes (a freed socket's number is not
+    // below the limit).
     let pid = master.id();
-    let limit = lowest_free_fd(pid);
+    let open = std::fs::read_dir(format!("/proc/{pid}/fd")).unwrap().count();
+    let limit = 3;
     set_open_file_limit(pid, limit);
     slave.kill();
     let (slave2, _) = start_slave(dir.path(), &addr, &[], WAIT);
@@ -408,7 +402,7 @@ fn a_master_out_of_file_descriptors_reconnects_and_stays_up() {
         })
         .unwrap_or_else(|| panic!("no second session:\n{}", master.stderr().join("\n")));
     eprintln!(
-        "open-file limit {limit} (none free): reconnected {:.0} ms after the slave was back",
+        "open-file limit {limit} with {open} open: reconnected {:.0} ms after the slave was back",
         (log_time_s(&reconnected) - log_time_s(&back)) * 1000.0
     );
     let status = master.wait(WAIT);
