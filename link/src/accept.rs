@@ -20,8 +20,8 @@
 use crate::control_stream::PREFACE;
 use crate::datagrams::log_this_one;
 use crate::endpoint::{
-    check_alpn, log_handshake_failure, read_preface, write_error, CloseCode, Link, LinkConfig,
-    LinkError,
+    bump, check_alpn, get, log_handshake_failure, read_preface, write_error, CloseCode, Link,
+    LinkConfig, LinkError,
 };
 use crate::tls::TlsIdentity;
 use quinn::{Endpoint, Incoming};
@@ -65,10 +65,6 @@ struct Counters {
     timed_out: AtomicU64,
     failed: AtomicU64,
     established: AtomicU64,
-}
-
-fn bump(counter: &AtomicU64) -> u64 {
-    counter.fetch_add(1, Ordering::Relaxed) + 1
 }
 
 /// One handshake in flight; leaving it frees the slot.
@@ -185,7 +181,6 @@ impl Listener {
     /// What the listener did with connection attempts so far.
     pub fn stats(&self) -> AcceptStats {
         let c = &self.counters;
-        let get = |n: &AtomicU64| n.load(Ordering::Relaxed);
         AcceptStats {
             in_flight: c.in_flight.load(Ordering::Relaxed),
             admitted: get(&c.admitted),

@@ -15,14 +15,15 @@
 
 use crate::control_stream::PREFACE;
 use crate::endpoint::{
-    check_alpn, log_handshake_failure, read_preface, write_error, Link, LinkConfig, LinkError,
+    bump, check_alpn, get, log_handshake_failure, read_preface, write_error, Link, LinkConfig,
+    LinkError,
 };
 use crate::tls::TlsIdentity;
 use quinn::Endpoint;
 use rustls::pki_types::ServerName;
 use std::fmt;
 use std::net::{Ipv4Addr, Ipv6Addr, SocketAddr};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::sync::Mutex;
 use std::time::Duration;
 use teleop_wire::message::Role;
@@ -117,20 +118,20 @@ impl Connector {
     /// within `handshake_timeout`. Returns once the slave has accepted the master's
     /// certificate. A failure is logged and counted.
     pub async fn connect(&self, handshake_timeout: Duration) -> Result<Link, LinkError> {
-        self.counters.attempts.fetch_add(1, Ordering::Relaxed);
+        bump(&self.counters.attempts);
         let result = self.attempt(handshake_timeout).await;
         let c = &self.counters;
         match &result {
             Ok(_) => {
-                c.established.fetch_add(1, Ordering::Relaxed);
+                bump(&c.established);
             }
             Err(e) => {
-                c.failures.fetch_add(1, Ordering::Relaxed);
+                bump(&c.failures);
                 if e.is_tls_refusal() {
-                    c.tls_refusals.fetch_add(1, Ordering::Relaxed);
+                    bump(&c.tls_refusals);
                 }
                 if e.is_resource_exhaustion() {
-                    c.resource_errors.fetch_add(1, Ordering::Relaxed);
+                    bump(&c.resource_errors);
                 }
                 *lock(&self.last_failure) = Some(e.to_string());
             }
@@ -141,7 +142,6 @@ impl Connector {
     /// How the attempts ended so far.
     pub fn stats(&self) -> ConnectStats {
         let c = &self.counters;
-        let get = |n: &AtomicU64| n.load(Ordering::Relaxed);
         ConnectStats {
             attempts: get(&c.attempts),
             established: get(&c.established),

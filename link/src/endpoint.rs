@@ -413,11 +413,13 @@ struct Counters {
     control_invalid: AtomicU64,
 }
 
-fn bump(counter: &AtomicU64) -> u64 {
+/// Adds one to a counter; the new count.
+pub(crate) fn bump(counter: &AtomicU64) -> u64 {
     counter.fetch_add(1, Ordering::Relaxed) + 1
 }
 
-fn get(counter: &AtomicU64) -> u64 {
+/// A counter's value.
+pub(crate) fn get(counter: &AtomicU64) -> u64 {
     counter.load(Ordering::Relaxed)
 }
 

@@ -14,6 +14,8 @@
 //! - [`start_slave`] and [`start_master`] start the stations the way most tests do (certificates
 //!   in `certs`, no HTTP API unless asked), [`listening_addr`] and [`http_addr`] read the
 //!   addresses they bound from their start-up lines;
+//! - [`restart_slave_and_time_reconnect`] brings a slave back on its port and times the
+//!   master's return;
 //! - [`assert_slave_refused`] checks a slave's verdict on a master's certificate;
 //! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line.
 
@@ -221,6 +223,30 @@ pub fn start_master_with_stdin(dir: &Path, connect: &str, extra: &[&str]) -> Pro
         &station_args(["--connect", connect], extra),
         dir,
     )
+}
+
+/// Starts a new slave on `addr` (the old one gone) and waits up to `within` for `master`'s
+/// session number `session`; returns the new slave and the ms from its `slave listening` line
+/// to the master's `connected to the slave … session=N` line (both processes' timestamps).
+/// Panics with the master's stderr if the session does not come.
+pub fn restart_slave_and_time_reconnect(
+    dir: &Path,
+    addr: &str,
+    master: &Process,
+    session: &str,
+    within: Duration,
+) -> (Process, f64) {
+    let (slave, _) = start_slave(dir, addr, &[], within);
+    let back = slave
+        .stderr_line(within, |l| l.contains("slave listening"))
+        .expect("the new slave logs its socket");
+    let reconnected = master
+        .stderr_line(within, |l| {
+            l.contains("connected to the slave") && log_field(l, "session") == Some(session)
+        })
+        .unwrap_or_else(|| panic!("no session {session}:\n{}", master.stderr().join("\n")));
+    let ms = (log_time_s(&reconnected) - log_time_s(&back)) * 1000.0;
+    (slave, ms)
 }
 
 /// The address of a slave's `listening on ADDR` stdout line, waiting up to `within`; panics

@@ -21,7 +21,7 @@
 
 use std::time::{Duration, Instant};
 use teleop_link::keygen;
-use teleop_tests::{log_field, log_time_s, start_master, start_slave};
+use teleop_tests::{log_field, restart_slave_and_time_reconnect, start_master, start_slave};
 
 const WAIT: Duration = Duration::from_secs(40);
 /// The bound, ms.
@@ -47,15 +47,7 @@ fn kill_and_restart(down: Duration) -> f64 {
     std::thread::sleep(Duration::from_secs(1));
     slave.kill();
     std::thread::sleep(down);
-    let (slave2, _) = start_slave(dir.path(), &addr, &[], WAIT);
-    let back = slave2
-        .stderr_line(WAIT, |l| l.contains("slave listening"))
-        .expect("the new slave logs its socket");
-    let reconnected = master
-        .stderr_line(WAIT, |l| {
-            l.contains("connected to the slave") && log_field(l, "session") == Some("2")
-        })
-        .unwrap_or_else(|| panic!("no second session:\n{}", master.stderr().join("\n")));
+    let (slave2, ms) = restart_slave_and_time_reconnect(dir.path(), &addr, &master, "2", WAIT);
     let said_hello = slave2.stderr_line(WAIT, |l| l.contains("the master said hello"));
     assert!(said_hello.is_some(), "{}", slave2.stderr().join("\n"));
     let status = master.wait(WAIT);
@@ -70,7 +62,7 @@ fn kill_and_restart(down: Duration) -> f64 {
             .any(|l| l.contains("session ended") && log_field(l, "session") == Some("1")),
         "{log}"
     );
-    (log_time_s(&reconnected) - log_time_s(&back)) * 1000.0
+    ms
 }
 
 /// Runs [`kill_and_restart`] with `down`, prints the figure after `what`, and asserts the

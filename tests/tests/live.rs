@@ -131,14 +131,18 @@ fn a_master_whose_certificate_another_ca_signed_is_refused() {
     }
     let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
     let addr = addr.to_string();
+    // The refusal is retried like any failure of an attempt (its close is not authenticated,
+    // docs/RELIABILITY.md Security/Link); a master that never got in exits non-zero at its
+    // end, naming the refusal.
     let mut master = start_master(
         dir.path(),
         &addr,
-        &["--certs", "intruder", "--duration-s", "20"],
+        &["--certs", "intruder", "--duration-s", "3"],
     );
     let status = master.wait(WAIT);
     let log = master.stderr().join("\n");
     assert!(!status.success(), "the intruder was not refused:\n{log}");
+    assert!(log.contains("never reached the slave"), "{log}");
     assert!(log.contains("refused"), "{log}");
     assert_slave_refused(
         &slave,

@@ -25,7 +25,9 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use teleop_link::keygen;
-use teleop_tests::{log_field, log_time_s, start_master, start_slave, Process};
+use teleop_tests::{
+    log_field, log_time_s, restart_slave_and_time_reconnect, start_master, start_slave, Process,
+};
 
 const WAIT: Duration = Duration::from_secs(30);
 /// The bound on a legitimate master's connect, ms.
@@ -388,22 +390,15 @@ fn a_master_out_of_file_descriptors_reconnects_and_stays_up() {
     // can open none, not even in place of one it closes (a freed socket's number is not
     // below the limit).
     let pid = master.id();
-    let open = std::fs::read_dir(format!("/proc/{pid}/fd")).unwrap().count();
+    let open = std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .count();
     let limit = 3;
     set_open_file_limit(pid, limit);
     slave.kill();
-    let (slave2, _) = start_slave(dir.path(), &addr, &[], WAIT);
-    let back = slave2
-        .stderr_line(WAIT, |l| l.contains("slave listening"))
-        .expect("the new slave logs its socket");
-    let reconnected = master
-        .stderr_line(WAIT, |l| {
-            l.contains("connected to the slave") && log_field(l, "session") == Some("2")
-        })
-        .unwrap_or_else(|| panic!("no second session:\n{}", master.stderr().join("\n")));
+    let (_slave2, ms) = restart_slave_and_time_reconnect(dir.path(), &addr, &master, "2", WAIT);
     eprintln!(
-        "open-file limit {limit} with {open} open: reconnected {:.0} ms after the slave was back",
-        (log_time_s(&reconnected) - log_time_s(&back)) * 1000.0
+        "open-file limit {limit} with {open} open: reconnected {ms:.0} ms after the slave was back"
     );
     let status = master.wait(WAIT);
     let log = master.stderr().join("\n");
