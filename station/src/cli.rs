@@ -65,7 +65,7 @@ impl<F: RoleFlags> Cli<F> {
             long_about,
             examples,
             flags,
-        } = R::SPEC.help;
+        } = F::HELP;
         let mut cmd = Self::command()
             .name(R::SPEC.program())
             .bin_name(R::SPEC.program())

@@ -29,30 +29,14 @@ use std::future::Future;
 use std::sync::Arc;
 use teleop_link::{Connector, LinkConfig, TlsIdentity};
 
-/// The master station: the surgeon's side.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Master;
+pub use crate::role::Master;
 
 impl Role for Master {
-    const SPEC: RoleSpec = RoleSpec {
-        wire: teleop_wire::Role::Master,
-        loop_name: "haptic loop",
-        loop_thread: "haptic-loop",
-        default_toml: config_file::DEFAULT_TOML,
-        help: cli::HELP,
-    };
+    const SPEC: RoleSpec = RoleSpec::new(teleop_wire::Role::Master, "haptic loop");
 
-    type File = MasterFile;
     type Flags = cli::MasterFlags;
-    type Command = console::Command;
-    type Sample = teleop_record::MasterSample;
-    type Api = api::LoopApi;
     type Loop = core_loop::MasterLoop;
     type Network = network::Target;
-
-    fn recorded_seed(settings: &MasterFile) -> (&'static str, u64) {
-        ("operator", settings.operator.seed)
-    }
 
     fn start_console(commands: &Arc<Ring<console::Command>>) {
         console::spawn(Arc::clone(commands));

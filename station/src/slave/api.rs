@@ -13,37 +13,24 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
+use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus, SafetyCommand};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::publish::add_wire;
-use teleop_api::status::{
-    finite, LinkStatus, ModeState, Role, SafetyStatus, Sample, WatchdogState,
-};
+use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
 use teleop_api::ApiError;
 use teleop_control::model::Model;
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
-use teleop_slave_core::safety::{LimitHits, Watchdog};
-use teleop_wire::{EStopReason, Message, Mode, SessionId, WireCounters};
+use teleop_slave_core::safety::Watchdog;
+use teleop_wire::{EStopReason, Message, Mode, SessionId};
 
-/// A command for the slave's control loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Command {
-    /// Latch the e-stop (and tell the master).
-    EStop,
-    /// Clear the slave's latch.
-    Reset,
-}
+/// A command for the slave's control loop: only the e-stop's (the mode is the master's).
+pub type Command = SafetyCommand;
 
 impl ApiCommands for Command {
-    const ESTOP: (Self, &'static str) = (
-        Command::EStop,
+    const SAFETY_DETAILS: [&'static str; 2] = [
         "e-stop latched on the slave (it holds) and sent to the master",
-    );
-    const RESET: (Self, &'static str) = (
-        Command::Reset,
         "the slave's e-stop latch cleared; reset on the master to clear both",
-    );
+    ];
 
     /// The mode is the master's to choose: 409, saying to ask the master.
     fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
@@ -53,40 +40,21 @@ impl ApiCommands for Command {
     }
 }
 
-fn add_limits(a: LimitHits, b: LimitHits) -> LimitHits {
-    LimitHits {
-        force: a.force + b.force,
-        workspace: a.workspace + b.workspace,
-        speed: a.speed + b.speed,
-        watchdog_trips: a.watchdog_trips + b.watchdog_trips,
-    }
-}
-
 impl RoleApi for LoopApi {
     type File = SlaveFile;
-
-    const ROLE: Role = Role::Slave;
+    type Command = Command;
 
     fn new(feed: ApiFeed, _settings: &SlaveFile) -> LoopApi {
         LoopApi {
-            feed,
-            session_id: None,
-            base: Default::default(),
-            last: Default::default(),
             last_rx_us: None,
+            feed,
         }
     }
 
     /// The session id is learnt from the master's Hello (see [`RoleApi::received`]).
     fn new_session(&mut self, session: u64, _id: SessionId) {
-        self.base = (
-            add_wire(self.base.0, self.last.0),
-            add_limits(self.base.1, self.last.1),
-        );
-        self.last = Default::default();
-        self.session_id = None;
         self.last_rx_us = None;
-        self.feed.new_session(session);
+        self.feed.new_session(session, None);
     }
 
     /// An envelope received from the master on the current session; `stream` when it came
@@ -97,7 +65,7 @@ impl RoleApi for LoopApi {
         if stream {
             if let Ok(env) = teleop_wire::decode(bytes) {
                 if let Message::Hello(h) = env.body {
-                    self.session_id = Some(h.session_id.0);
+                    self.feed.session_id = Some(h.session_id.0);
                 }
             }
         }
@@ -107,10 +75,6 @@ impl RoleApi for LoopApi {
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
     feed: ApiFeed,
-    session_id: Option<u64>,
-    /// Counters of the sessions before this one (each session has a fresh core).
-    base: (WireCounters, LimitHits),
-    last: (WireCounters, LimitHits),
     last_rx_us: Option<u64>,
 }
 
@@ -127,12 +91,12 @@ impl LoopApi {
     ) {
         let now = tick.due_us;
         let due = self.feed.tick(tick);
-        self.last = (s.counters.wire, s.limits);
+        self.feed.count_wire(s.counters.wire);
         if !due {
             return;
         }
         let status = self.status(now, s, core, link_up, sample, exchange);
-        self.feed.publish(now, self.session_id, status);
+        self.feed.publish(now, status);
     }
 
     fn status(
@@ -144,19 +108,14 @@ impl LoopApi {
         sample: &SlaveSample,
         exchange: &Exchange,
     ) -> RoleStatus {
-        let wire = add_wire(self.base.0, self.last.0);
-        let limits = add_limits(self.base.1, self.last.1);
+        let wire = self.feed.wire_total();
+        // The core counts the limits for the station's life (one core across sessions).
+        let limits = s.limits;
         let model = match core.params().model {
             Model::Kv => "kv",
             Model::Hc => "hc",
         };
-        let estimate = Estimate {
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-        };
+        let estimate = s.estimate;
         let sample = estimate.sample(Sample {
             x_s_mm: finite(sample.x_mm),
             x_cmd_mm: finite(s.x_target_mm),
@@ -177,7 +136,7 @@ impl LoopApi {
             },
             estimator: estimate.status(
                 Some(model.into()),
-                finite(s.confidence),
+                finite(s.estimate.confidence),
                 s.in_contact,
                 s.updates,
             ),
