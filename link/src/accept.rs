@@ -122,6 +122,24 @@ fn server_endpoint(
     Endpoint::new(endpoint_config, Some(server_config), socket, runtime)
 }
 
+/// The slave's way in: [`Link::listen`], here beside the listener it makes.
+impl Link {
+    /// Listens for a master on `addr` (the slave), with [`LinkConfig::default`]. Must be
+    /// called within a tokio runtime.
+    pub fn listen(addr: SocketAddr, identity: &TlsIdentity) -> Result<Listener, LinkError> {
+        Link::listen_with(addr, identity, &LinkConfig::default())
+    }
+
+    /// [`Link::listen`] with an explicit configuration.
+    pub fn listen_with(
+        addr: SocketAddr,
+        identity: &TlsIdentity,
+        config: &LinkConfig,
+    ) -> Result<Listener, LinkError> {
+        Listener::bind(addr, identity, config)
+    }
+}
+
 impl Listener {
     /// Binds the slave's endpoint on `addr` and starts admitting masters. Must be called
     /// within a tokio runtime.

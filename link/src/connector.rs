@@ -72,6 +72,32 @@ impl fmt::Debug for Connector {
     }
 }
 
+/// The master's one-off way in: [`Link::connect`], a connector used once.
+impl Link {
+    /// Connects to the slave at `addr` (the master), with [`LinkConfig::default`]; the slave's
+    /// certificate must carry `server_name` (`slave`, `localhost`, an IP address or a SAN
+    /// given to keygen). Returns once the slave has accepted the master's certificate.
+    pub async fn connect(
+        addr: SocketAddr,
+        identity: &TlsIdentity,
+        server_name: &str,
+    ) -> Result<Link, LinkError> {
+        Link::connect_with(addr, identity, server_name, &LinkConfig::default()).await
+    }
+
+    /// [`Link::connect`] with an explicit configuration.
+    pub async fn connect_with(
+        addr: SocketAddr,
+        identity: &TlsIdentity,
+        server_name: &str,
+        config: &LinkConfig,
+    ) -> Result<Link, LinkError> {
+        Connector::new(addr, identity, server_name, config)?
+            .connect(config.handshake_timeout)
+            .await
+    }
+}
+
 impl Connector {
     /// A connector to the slave at `addr`, whose certificate must carry `server_name`, as
     /// `identity`, with `config`'s transport settings. Fails — before any packet — on what

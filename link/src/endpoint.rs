@@ -1,9 +1,10 @@
 //! The link itself: QUIC endpoints, the connection, its datagrams and its control stream.
 //!
-//! The slave [`Link::listen`]s and [`Listener::accept`]s (handshakes side by side, bounded,
-//! with address validation under load: [`accept`](crate::accept)); the master
-//! [`Link::connect`]s, or keeps a [`Connector`] to reconnect from one endpoint
-//! ([`connector`](crate::connector)). Both get a [`Link`], a cheap-to-clone handle that
+//! The slave [`Link::listen`]s and [`accept`](crate::accept::Listener::accept)s (handshakes
+//! side by side, bounded, with address validation under load: [`accept`](crate::accept)); the
+//! master [`Link::connect`]s, or keeps a [`Connector`](crate::connector::Connector) to
+//! reconnect from one endpoint ([`connector`](crate::connector)). Both get a [`Link`], a
+//! cheap-to-clone handle that
 //! several tokio tasks can use at once (one receiving datagrams, one receiving control
 //! messages, any number sending). A link is *established* only when both the QUIC/TLS
 //! handshake and the control-stream preface exchange are done (see
@@ -14,9 +15,7 @@
 //! tasks that own the link through watch channels. [`Link::send_datagram`] does not block and
 //! may be called from any thread.
 
-use crate::accept::Listener;
 use crate::congestion::CongestionControl;
-use crate::connector::Connector;
 use crate::control_stream::{encode_frame, FrameDecoder, FrameError, PREFACE};
 use crate::datagrams::{buffer_bytes, log_this_one, DatagramFilter, DatagramRejection};
 use crate::tls::{TlsError, TlsIdentity, ALPN};
@@ -459,44 +458,6 @@ impl fmt::Debug for Link {
 }
 
 impl Link {
-    /// Listens for a master on `addr` (the slave), with [`LinkConfig::default`]. Must be
-    /// called within a tokio runtime.
-    pub fn listen(addr: SocketAddr, identity: &TlsIdentity) -> Result<Listener, LinkError> {
-        Link::listen_with(addr, identity, &LinkConfig::default())
-    }
-
-    /// [`Link::listen`] with an explicit configuration.
-    pub fn listen_with(
-        addr: SocketAddr,
-        identity: &TlsIdentity,
-        config: &LinkConfig,
-    ) -> Result<Listener, LinkError> {
-        Listener::bind(addr, identity, config)
-    }
-
-    /// Connects to the slave at `addr` (the master), with [`LinkConfig::default`]; the slave's
-    /// certificate must carry `server_name` (`slave`, `localhost`, an IP address or a SAN
-    /// given to keygen). Returns once the slave has accepted the master's certificate.
-    pub async fn connect(
-        addr: SocketAddr,
-        identity: &TlsIdentity,
-        server_name: &str,
-    ) -> Result<Link, LinkError> {
-        Link::connect_with(addr, identity, server_name, &LinkConfig::default()).await
-    }
-
-    /// [`Link::connect`] with an explicit configuration.
-    pub async fn connect_with(
-        addr: SocketAddr,
-        identity: &TlsIdentity,
-        server_name: &str,
-        config: &LinkConfig,
-    ) -> Result<Link, LinkError> {
-        Connector::new(addr, identity, server_name, config)?
-            .connect(config.handshake_timeout)
-            .await
-    }
-
     pub(crate) fn new(
         conn: Connection,
         endpoint: Endpoint,
