@@ -21,7 +21,9 @@
 
 use std::time::{Duration, Instant};
 use teleop_link::keygen;
-use teleop_tests::{log_field, restart_slave_and_time_reconnect, start_master, start_slave};
+use teleop_tests::{
+    http_addr, log_field, restart_slave_and_time_reconnect, start_master, start_slave,
+};
 
 const WAIT: Duration = Duration::from_secs(40);
 /// The bound, ms.
@@ -97,7 +99,8 @@ fn the_master_reconnects_within_a_second_of_a_killed_slave_coming_back_after_12_
 fn a_killed_master_restarted_at_once_takes_its_session_back_within_a_second() {
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
-    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &[], WAIT);
+    let (slave, addr) = start_slave(dir.path(), "127.0.0.1:0", &["--http", "127.0.0.1:0"], WAIT);
+    let http = http_addr(&slave, WAIT);
     let addr = addr.to_string();
     let mut master = start_master(dir.path(), &addr, &["--duration-s", "30"]);
     let hello = master.stderr_line(WAIT, |l| l.contains("the slave said hello"));
@@ -113,6 +116,28 @@ fn a_killed_master_restarted_at_once_takes_its_session_back_within_a_second() {
     eprintln!("master killed and restarted at once: its session back {ms:.0} ms after the kill");
     let took_over = slave.stderr_line(WAIT, |l| l.contains("takes the session over"));
     assert!(took_over.is_some(), "{}", slave.stderr().join("\n"));
+    // Counted in the slave's status and /metrics (published every 100 ms).
+    let get = |path: &str| {
+        ureq::get(&format!("http://{http}{path}"))
+            .timeout(Duration::from_secs(10))
+            .call()
+            .expect("GET")
+            .into_string()
+            .expect("body")
+    };
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let takeovers = loop {
+        let status: serde_json::Value = serde_json::from_str(&get("/api/status")).unwrap();
+        let n = status["link"]["takeovers"]
+            .as_u64()
+            .expect("link.takeovers");
+        if n > 0 || Instant::now() > deadline {
+            break n;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(takeovers, 1);
+    assert!(get("/metrics").contains("teleop_takeovers_total 1"));
     let status = master2.wait(WAIT);
     assert!(status.success(), "{}", master2.stderr().join("\n"));
     assert!(
