@@ -15,8 +15,9 @@ use teleop_wire::Mode;
 
 /// The delay the detail figures aim for: the sweep's delay closest to it is shown (ms).
 pub const REPRESENTATIVE_DELAY_MS: f64 = 300.0;
-/// The largest one-way delay a sweep accepts (as `teleop-lab run`), ms.
-pub const MAX_DELAY_MS: f64 = 60_000.0;
+/// The largest one-way delay a sweep accepts (as `teleop-lab run`), ms: the impairment
+/// model's own bound.
+pub const MAX_DELAY_MS: f64 = teleop_netem::MAX_DELAY_MS;
 /// The most seeds one sweep runs per (env, mode, delay).
 pub const MAX_SEEDS: u64 = 100_000;
 
