@@ -124,45 +124,39 @@ pub fn link_counts(connected: bool, wire: WireCounters, exchange: &Exchange) -> 
 
 /// The contact model's newest estimate, as the cores' statuses give it (NaN when unknown):
 /// both the sample and the estimator status report it, non-finite values as `null`.
-pub trait EstimateFields {
-    /// `sample` with the estimate.
-    fn sample(&self, sample: Sample) -> Sample;
-    /// The estimator's status: the estimate of `model`, and what the role knows of it.
-    fn status(
-        &self,
-        model: Option<String>,
-        confidence: Option<f64>,
-        in_contact: bool,
-        updates: u64,
-    ) -> EstimatorStatus;
-}
+#[derive(Debug, Clone, Copy)]
+pub struct Estimate(pub EstimateStatus);
 
-impl EstimateFields for EstimateStatus {
-    fn sample(&self, sample: Sample) -> Sample {
+impl Estimate {
+    /// `sample` with the estimate.
+    pub fn sample(&self, sample: Sample) -> Sample {
+        let e = &self.0;
         Sample {
-            k: finite(self.k),
-            b: finite(self.b),
-            n: finite(self.n),
-            lambda: finite(self.lambda),
-            e_est_n: finite(self.e_est_n),
+            k: finite(e.k),
+            b: finite(e.b),
+            n: finite(e.n),
+            lambda: finite(e.lambda),
+            e_est_n: finite(e.e_est_n),
             ..sample
         }
     }
 
-    fn status(
+    /// The estimator's status: the estimate of `model`, and what the role knows of it.
+    pub fn status(
         &self,
         model: Option<String>,
         confidence: Option<f64>,
         in_contact: bool,
         updates: u64,
     ) -> EstimatorStatus {
+        let e = &self.0;
         EstimatorStatus {
             model,
-            k: finite(self.k),
-            b: finite(self.b),
-            n: finite(self.n),
-            lambda: finite(self.lambda),
-            e_est_n: finite(self.e_est_n),
+            k: finite(e.k),
+            b: finite(e.b),
+            n: finite(e.n),
+            lambda: finite(e.lambda),
+            e_est_n: finite(e.e_est_n),
             confidence,
             in_contact,
             updates,

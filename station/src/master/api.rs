@@ -10,7 +10,7 @@
 
 use super::config_file::MasterFile;
 use super::console::Command;
-use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus};
+use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
@@ -140,7 +140,7 @@ impl LoopApi {
             ContactParams::Hc { .. } => "hc".to_owned(),
         });
         let rtt_ms = s.rtt_us.map(|r| r as f64 / 1000.0);
-        let estimate = s.estimate;
+        let estimate = Estimate(s.estimate);
         let sample = estimate.sample(Sample {
             t_s: now as f64 * 1e-6,
             x_m_mm: finite(stylus_mm),

@@ -13,7 +13,7 @@
 //! and limits.
 
 use super::config_file::SlaveFile;
-use crate::api::{link_counts, ApiCommands, ApiFeed, EstimateFields, RoleStatus, SafetyCommand};
+use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus, SafetyCommand};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
 use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
@@ -115,7 +115,7 @@ impl LoopApi {
             Model::Kv => "kv",
             Model::Hc => "hc",
         };
-        let estimate = s.estimate;
+        let estimate = Estimate(s.estimate);
         let sample = estimate.sample(Sample {
             x_s_mm: finite(sample.x_mm),
             x_cmd_mm: finite(s.x_target_mm),
