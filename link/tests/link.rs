@@ -1255,7 +1255,9 @@ fn handshakes_in_flight_are_bounded_and_a_silent_one_frees_its_slot() {
         let m = m.unwrap();
         assert!(m.same_peer(&m) && s.peer_certificate().is_some());
         let stats = listener.stats();
-        assert_eq!(stats.timed_out, 3, "{stats:?}");
+        // The master got in once a slot was free: at least one silent handshake had timed
+        // out by then (the others may still be running on a loaded machine).
+        assert!((1..=3).contains(&stats.timed_out), "{stats:?}");
         assert_eq!(stats.retried, 0, "{stats:?}");
     });
 }

@@ -13,13 +13,13 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use clap::builder::EnumValueParser;
 use clap::error::ErrorKind;
-use clap::{Arg, ArgMatches, Args, Command, CommandFactory, FromArgMatches, Parser, ValueEnum};
-use serde::{Deserialize, Serialize};
+use clap::{Arg, ArgMatches, Args, Command, CommandFactory, FromArgMatches, Parser};
 use teleop_api::HttpListen;
 
 use teleop_netem::{GilbertElliott, JitterDistribution, LinkConfig, Loss, PathConfig};
 
 use crate::client::{ClientPolicy, CLIENT_EXPECTED};
+pub use crate::impairment::JitterDist;
 use crate::impairment::PathImpairmentPatch;
 use crate::options::{
     check_correlation, check_gemodel, check_ms, check_probability, check_queue_limit, check_rate,
@@ -252,51 +252,6 @@ fn seed_from_clock() -> u64 {
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);
     teleop_netem::derive_seed(nanos, u64::from(std::process::id()))
-}
-
-/// Jitter distribution names, as tc-netem spells them (on the command line and in the HTTP
-/// API's JSON alike).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize, utoipa::ToSchema,
-)]
-#[serde(rename_all = "lowercase")]
-pub enum JitterDist {
-    /// Gaussian, σ = jitter.
-    Normal,
-    /// Uniform on [−jitter, +jitter] (tc-netem's default shape).
-    Uniform,
-    /// Pareto (α = 3), heavy right tail, shifted to zero mean, σ = jitter.
-    Pareto,
-    /// ¼ normal + ¾ pareto, as tc's paretonormal table, σ = jitter.
-    #[value(
-        name = "paretonormal",
-        alias = "pareto-normal",
-        alias = "pareto_normal"
-    )]
-    #[serde(alias = "pareto-normal", alias = "pareto_normal")]
-    ParetoNormal,
-}
-
-impl From<JitterDistribution> for JitterDist {
-    fn from(d: JitterDistribution) -> Self {
-        match d {
-            JitterDistribution::Normal => JitterDist::Normal,
-            JitterDistribution::Uniform => JitterDist::Uniform,
-            JitterDistribution::Pareto => JitterDist::Pareto,
-            JitterDistribution::ParetoNormal => JitterDist::ParetoNormal,
-        }
-    }
-}
-
-impl From<JitterDist> for JitterDistribution {
-    fn from(d: JitterDist) -> Self {
-        match d {
-            JitterDist::Normal => JitterDistribution::Normal,
-            JitterDist::Uniform => JitterDistribution::Uniform,
-            JitterDist::Pareto => JitterDistribution::Pareto,
-            JitterDist::ParetoNormal => JitterDistribution::ParetoNormal,
-        }
-    }
 }
 
 /// The impairment options of one scope (both directions, or one); `None`: not given.
@@ -729,6 +684,22 @@ fn parse_gemodel(s: &str) -> Result<GilbertElliott, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn field_names_are_the_command_line_options() {
+        let view = serde_json::to_value(crate::impairment::LinkImpairment::from(
+            &teleop_netem::LinkConfig::default(),
+        ))
+        .unwrap();
+        let mut fields: Vec<String> = view.as_object().unwrap().keys().cloned().collect();
+        let mut options: Vec<String> = IMPAIRMENT_OPTIONS
+            .iter()
+            .map(|o| o.replace('-', "_"))
+            .collect();
+        fields.sort();
+        options.sort();
+        assert_eq!(fields, options);
+    }
 
     fn parse(args: &[&str]) -> Result<Cli, clap::Error> {
         let mut argv = vec![

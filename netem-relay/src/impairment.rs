@@ -20,9 +20,9 @@
 use serde::{Deserialize, Deserializer, Serialize};
 use utoipa::ToSchema;
 
-use teleop_netem::{ConfigError, GilbertElliott, LinkConfig, Loss, PathConfig};
+use clap::ValueEnum;
+use teleop_netem::{ConfigError, GilbertElliott, JitterDistribution, LinkConfig, Loss, PathConfig};
 
-use crate::cli::JitterDist;
 use crate::options::{
     check_correlation, check_gemodel, check_ms, check_probability, check_queue_limit, check_rate,
 };
@@ -431,11 +431,54 @@ fn merge_loss(
     })
 }
 
+/// Jitter distribution names, as tc-netem spells them (on the command line and in the HTTP
+/// API's JSON alike).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize, utoipa::ToSchema,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum JitterDist {
+    /// Gaussian, σ = jitter.
+    Normal,
+    /// Uniform on [−jitter, +jitter] (tc-netem's default shape).
+    Uniform,
+    /// Pareto (α = 3), heavy right tail, shifted to zero mean, σ = jitter.
+    Pareto,
+    /// ¼ normal + ¾ pareto, as tc's paretonormal table, σ = jitter.
+    #[value(
+        name = "paretonormal",
+        alias = "pareto-normal",
+        alias = "pareto_normal"
+    )]
+    #[serde(alias = "pareto-normal", alias = "pareto_normal")]
+    ParetoNormal,
+}
+
+impl From<JitterDistribution> for JitterDist {
+    fn from(d: JitterDistribution) -> Self {
+        match d {
+            JitterDistribution::Normal => JitterDist::Normal,
+            JitterDistribution::Uniform => JitterDist::Uniform,
+            JitterDistribution::Pareto => JitterDist::Pareto,
+            JitterDistribution::ParetoNormal => JitterDist::ParetoNormal,
+        }
+    }
+}
+
+impl From<JitterDist> for JitterDistribution {
+    fn from(d: JitterDist) -> Self {
+        match d {
+            JitterDist::Normal => JitterDistribution::Normal,
+            JitterDist::Uniform => JitterDistribution::Uniform,
+            JitterDist::Pareto => JitterDistribution::Pareto,
+            JitterDist::ParetoNormal => JitterDistribution::ParetoNormal,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::IMPAIRMENT_OPTIONS;
-    use teleop_netem::JitterDistribution;
 
     fn patch(json: &str) -> Result<PathImpairmentPatch, ImpairmentError> {
         PathImpairmentPatch::from_json(json.as_bytes())
@@ -471,19 +514,6 @@ mod tests {
                 },
             },
         ]
-    }
-
-    #[test]
-    fn field_names_are_the_command_line_options() {
-        let view = serde_json::to_value(LinkImpairment::from(&LinkConfig::default())).unwrap();
-        let mut fields: Vec<String> = view.as_object().unwrap().keys().cloned().collect();
-        let mut options: Vec<String> = IMPAIRMENT_OPTIONS
-            .iter()
-            .map(|o| o.replace('-', "_"))
-            .collect();
-        fields.sort();
-        options.sort();
-        assert_eq!(fields, options);
     }
 
     #[test]

@@ -221,7 +221,11 @@ fn start_pair(dir: &Path, hand: &UdpSocket) -> (Station, Station, SocketAddr) {
         .stdout_line(WAIT, |l| l.starts_with("api token: "))
         .expect("the slave's token");
     let slave_base = format!("http://{}", http_addr(&slave, WAIT));
-    std::fs::write(dir.join("master.token"), "master-token-0042\n").unwrap();
+    std::fs::write(
+        dir.join("master.token"),
+        "0123456789abcdef0123456789abcdef\n",
+    )
+    .unwrap();
     std::fs::write(
         dir.join("master.toml"),
         format!(

@@ -22,7 +22,9 @@
 //!
 //! [`PROTOCOL_VERSION`]: crate::PROTOCOL_VERSION
 
+pub use crate::estop::{EStopOrigin, EStopReason};
 use crate::mode::Mode;
+pub use crate::role::Role;
 pub use crate::safety::SafetyState;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -137,32 +139,6 @@ pub struct WaveVariable {
     pub b_n_s_mm: f64,
 }
 
-/// Which station is speaking.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Role {
-    /// The surgeon's side: haptic device, renders forces, sends position commands.
-    Master,
-    /// The robot's side: tool and tissue, estimates the environment.
-    Slave,
-}
-
-impl Role {
-    /// `master` or `slave`.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Role::Master => "master",
-            Role::Slave => "slave",
-        }
-    }
-}
-
-impl fmt::Display for Role {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
 /// Identifies one session (one connection between a master and a slave); chosen at random
 /// by the master. Displayed as 16 hex digits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -204,91 +180,6 @@ pub struct ModeAck {
     pub mode: Mode,
     /// The `at_seq` of the switch acknowledged (the requester's sequence space).
     pub at_seq: u64,
-}
-
-/// Who latched an e-stop, as a core reports it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EStopOrigin {
-    /// This station: its own e-stop (console, HTTP, a button, the device) or, at the slave,
-    /// the force limit.
-    Local,
-    /// The peer said so (its own e-stop, or its latch re-sent on reconnect).
-    Peer,
-}
-
-/// Why an e-stop was raised. On the wire a `u16` code, so that a code this build does not
-/// know still stops the robot (as [`EStopReason::Other`]) instead of failing to decode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(from = "u16", into = "u16")]
-pub enum EStopReason {
-    /// Code 0: no reason given.
-    Unspecified,
-    /// Code 1: an operator pressed e-stop (device button, dashboard or HTTP).
-    Operator,
-    /// Code 2: the slave watchdog saw no valid command for too long.
-    Watchdog,
-    /// Code 3: a force limit was exceeded.
-    ForceLimit,
-    /// Code 4: the tool left the permitted workspace.
-    WorkspaceLimit,
-    /// Code 5: a speed limit was exceeded.
-    SpeedLimit,
-    /// Code 6: the peer kept sending malformed or invalid messages.
-    Protocol,
-    /// A code without a name here (7 and up); named codes always decode to their variant.
-    Other(u16),
-}
-
-impl EStopReason {
-    /// The wire code.
-    pub const fn code(self) -> u16 {
-        match self {
-            EStopReason::Unspecified => 0,
-            EStopReason::Operator => 1,
-            EStopReason::Watchdog => 2,
-            EStopReason::ForceLimit => 3,
-            EStopReason::WorkspaceLimit => 4,
-            EStopReason::SpeedLimit => 5,
-            EStopReason::Protocol => 6,
-            EStopReason::Other(code) => code,
-        }
-    }
-}
-
-impl From<u16> for EStopReason {
-    fn from(code: u16) -> Self {
-        match code {
-            0 => EStopReason::Unspecified,
-            1 => EStopReason::Operator,
-            2 => EStopReason::Watchdog,
-            3 => EStopReason::ForceLimit,
-            4 => EStopReason::WorkspaceLimit,
-            5 => EStopReason::SpeedLimit,
-            6 => EStopReason::Protocol,
-            other => EStopReason::Other(other),
-        }
-    }
-}
-
-impl From<EStopReason> for u16 {
-    fn from(reason: EStopReason) -> Self {
-        reason.code()
-    }
-}
-
-impl fmt::Display for EStopReason {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            EStopReason::Unspecified => f.write_str("unspecified"),
-            EStopReason::Operator => f.write_str("operator"),
-            EStopReason::Watchdog => f.write_str("watchdog"),
-            EStopReason::ForceLimit => f.write_str("force limit"),
-            EStopReason::WorkspaceLimit => f.write_str("workspace limit"),
-            EStopReason::SpeedLimit => f.write_str("speed limit"),
-            EStopReason::Protocol => f.write_str("protocol errors"),
-            EStopReason::Other(code) => write!(f, "code {code}"),
-        }
-    }
 }
 
 /// Emergency stop, from either station: the sender's own latch holds. Latched until a reset:

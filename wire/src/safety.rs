@@ -4,7 +4,8 @@
 //! ([`Alignment`]). The slave reports both upstream in [`SafetyState`] whenever they change
 //! and with every new session, so the master shows what actually holds the robot.
 
-use crate::message::{EStopReason, Role};
+use crate::estop::EStopReason;
+use crate::role::Role;
 use serde::{Deserialize, Serialize};
 
 /// Every e-stop latch, by the station that raised it. A latch holds until a reset clears
