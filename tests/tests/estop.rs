@@ -257,7 +257,7 @@ fn start_pair(dir: &Path, hand: &UdpSocket) -> (Station, Station, SocketAddr) {
         Station {
             process: master,
             base: master_base,
-            token: "master-token-0042".into(),
+            token: "0123456789abcdef0123456789abcdef".into(),
         },
         bridge,
     )
