@@ -664,6 +664,12 @@ fn a_self_signed_master_certificate_is_refused_by_the_slave() {
         pem_encode("PRIVATE KEY", &key.serialize_der()),
     )
     .unwrap();
+    // A private key others cannot read, or the master refuses it before any handshake.
+    std::fs::set_permissions(
+        own.join("master.key"),
+        std::os::unix::fs::PermissionsExt::from_mode(0o600),
+    )
+    .unwrap();
     // The files load as an identity: the refusal below is the handshake's, not a bad file.
     TlsIdentity::load_dir(&own, Role::Master).expect("a loadable self-signed identity");
     let (_log, slave) = refused_master(dir.path(), "certs", "self");
