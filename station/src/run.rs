@@ -64,6 +64,7 @@ pub fn run<R: Role>(cli: &Cli<FlagsOf<R>>) -> anyhow::Result<()> {
     let (recorder, record_sink) = recording.unzip();
     let exchange = Arc::new(Exchange::new());
     let shutdown = Shutdown::new();
+    shutdown.set_on_signals()?;
     let commands = Arc::new(Ring::new(COMMAND_SLOTS));
     R::start_console(&commands);
     let api_control = Arc::new(ApiControl {

@@ -71,6 +71,17 @@ impl Shutdown {
         let _ = rx.wait_for(|stopped| *stopped).await;
     }
 
+    /// Sets the loop's flag from the signal handler itself on SIGINT and SIGTERM, so the loop
+    /// thread sees a stop on its next tick without waiting for a runtime thread to be
+    /// scheduled (the master's stop ramp starts within a tick of the signal, however loaded
+    /// the machine). The waiters are still woken by [`Shutdown::on_signal_or_after`].
+    pub fn set_on_signals(&self) -> std::io::Result<()> {
+        for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(signal, Arc::clone(&self.flag))?;
+        }
+        Ok(())
+    }
+
     /// Waits for Ctrl-C, SIGTERM, `run_for` (if given) or another trigger, whichever comes
     /// first, logs which, and sets the flag.
     pub async fn on_signal_or_after(&self, run_for: Option<Duration>) {

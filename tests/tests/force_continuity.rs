@@ -348,10 +348,8 @@ fn stop_in_contact(sig: &str) -> (f64, f64, f64) {
         max <= SLEW_N_PER_TICK + 1e-9,
         "the force stepped {max} N in one tick"
     );
-    // The ramp in the station's own time: one force packet per 1 kHz tick, counted from the
-    // last packet still at 90 % of the contact force to the first zero. (The time from the
-    // signal adds the signal's delivery and the test thread's scheduling on a loaded machine,
-    // so it is reported and bounded loosely.)
+    // The ramp in the station's own time as well: one force packet per 1 kHz tick, counted
+    // from the last packet still at 90 % of the contact force to the first zero.
     let zero_idx = after.iter().position(|f| f.f_n == 0.0).unwrap();
     let ramp_start = after[..zero_idx]
         .iter()
@@ -363,8 +361,8 @@ fn stop_in_contact(sig: &str) -> (f64, f64, f64) {
         "{sig}: the ramp took {ramp_ticks} ticks (1 ms each) to reach 0 N"
     );
     assert!(
-        to_zero_ms <= 20.0 * STOP_BOUND_MS,
-        "{sig}: the force reached 0 N only {to_zero_ms:.1} ms after the signal"
+        to_zero_ms <= STOP_BOUND_MS,
+        "{sig}: the force reached 0 N {to_zero_ms:.1} ms after the signal"
     );
     let ramp = after.iter().take_while(|f| f.f_n != 0.0).count();
     eprintln!(
