@@ -4,7 +4,8 @@
  * force–indentation scatter on a plain canvas) at most 10 times a second from
  * requestAnimationFrame, shows each station's state, and sends the user's commands — mode to
  * the master, e-stop and reset to every station, impairments to the netem relay (?netem=) —
- * with the bearer token from #token=… or the token field. Plain JS, no build step.
+ * with the bearer token from #token=… or the token field, sent only to this station and the
+ * origins its [http] allowed_origins names (GET /api/origins). Plain JS, no build step.
  *
  * For tests: document.body.dataset.snapshots counts every snapshot received (all stations
  * together), dataset.charts is the number of charts last drawn with data, dataset.errors the
@@ -105,14 +106,50 @@
     field.value = "";
   });
 
+  /* ----------------------------------------------------------- token's reach */
+
+  // The token goes only to the station that served this page and to the origins its
+  // [http] allowed_origins names (GET /api/origins): a ?slave= or ?netem= pointing elsewhere
+  // gets no command, so a crafted link cannot collect the token.
+  const tokenOrigins = new Set([location.origin]);
+  const tokenOriginsLoaded = fetch("/api/origins", { cache: "no-store" })
+    .then((r) => (r.ok ? r.json() : null))
+    .then((o) => {
+      const list = o && Array.isArray(o.allowed_origins) ? o.allowed_origins : [];
+      for (const origin of list) if (typeof origin === "string") tokenOrigins.add(origin);
+    })
+    .catch(() => {
+      /* an older station without the route: this station only */
+    });
+
+  /** The origin of `base`, or null if it is not a URL. */
+  function originOf(base) {
+    try {
+      return new URL(base).origin;
+    } catch (_) {
+      return null;
+    }
+  }
+
   /* ------------------------------------------------------------------ HTTP */
 
   /** Calls `method base+path` with JSON; resolves to the parsed body, rejects with a message
-   * that says what failed (unreachable, 401 with a hint, the server's own error text). */
+   * that says what failed (unreachable, 401 with a hint, the server's own error text). A
+   * command (not GET) goes only to an origin the token may reach (above). */
   async function api(base, method, path, body) {
     const headers = {};
     if (body !== undefined) headers["Content-Type"] = "application/json";
-    if (method !== "GET" && token) headers["Authorization"] = `Bearer ${token}`;
+    if (method !== "GET") {
+      await tokenOriginsLoaded;
+      const origin = originOf(base);
+      if (!tokenOrigins.has(origin)) {
+        throw new Error(
+          `${method} ${base}${path}: not sent — ${origin} is neither this station nor one of ` +
+            `its [http] allowed_origins, and the token goes nowhere else`
+        );
+      }
+      if (token) headers["Authorization"] = `Bearer ${token}`;
+    }
     let resp;
     try {
       resp = await fetch(base + path, {

@@ -1,9 +1,10 @@
 //! The API's error type: each variant an HTTP status, answered as `{"error": "..."}`.
 
-use axum::http::StatusCode;
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Serialize;
+use std::time::Duration;
 use utoipa::ToSchema;
 
 /// Why a request failed; the message is what the client reads.
@@ -16,6 +17,12 @@ pub enum ApiError {
     /// 401: no `Authorization: Bearer` header, or the wrong token.
     #[error("{0}")]
     Unauthorized(String),
+    /// 403: the request came from a page or through a name this server does not serve: its
+    /// `Origin` is neither the server's own nor one of `[http] allowed_origins`, or its
+    /// `Host` is neither one of the server's addresses nor one of `[http] allowed_hosts`
+    /// (DNS rebinding).
+    #[error("{0}")]
+    Forbidden(String),
     /// 404: no such resource.
     #[error("{0}")]
     NotFound(String),
@@ -23,7 +30,18 @@ pub enum ApiError {
     /// master's to choose).
     #[error("{0}")]
     Conflict(String),
-    /// 503: the station cannot take the command now (its command queue is full).
+    /// 429: this client asked too often (`/api/history`'s per-client rate); it may ask again
+    /// after `retry_after` (the `Retry-After` header, whole seconds rounded up). The server
+    /// holds the answer back by up to [`HoldBack::MAX`] ([`HoldBack`]).
+    #[error("{message}")]
+    TooManyRequests {
+        /// What was refused and the limit.
+        message: String,
+        /// Until a request would be taken.
+        retry_after: Duration,
+    },
+    /// 503: the server cannot take the request now (the loop's command queue is full, every
+    /// connection or WebSocket slot is busy); retrying later may succeed.
     #[error("{0}")]
     Unavailable(String),
 }
@@ -34,8 +52,10 @@ impl ApiError {
         match self {
             ApiError::BadRequest(_) => StatusCode::BAD_REQUEST,
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
             ApiError::Conflict(_) => StatusCode::CONFLICT,
+            ApiError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
         }
     }
@@ -44,6 +64,18 @@ impl ApiError {
     pub fn queue_full() -> Self {
         ApiError::Unavailable("the control loop's command queue is full: retry in a moment".into())
     }
+}
+
+/// On a response: the server sends it only after this long, with the connection counted idle
+/// meanwhile (so it can still be closed to make room, [`crate::slots`]). A client that ignores
+/// `Retry-After` and asks again at once then asks about once a second per connection instead
+/// of as fast as it can, and its refusals cost the server next to nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HoldBack(pub Duration);
+
+impl HoldBack {
+    /// The longest hold.
+    pub const MAX: Duration = Duration::from_secs(1);
 }
 
 /// The JSON body of every error response.
@@ -56,12 +88,22 @@ pub struct ErrorBody {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status();
-        (
+        let mut response = (
             status,
             Json(ErrorBody {
                 error: self.to_string(),
             }),
         )
-            .into_response()
+            .into_response();
+        if let ApiError::TooManyRequests { retry_after, .. } = self {
+            let whole_s = retry_after.as_secs_f64().ceil().max(1.0) as u64;
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(whole_s));
+            response
+                .extensions_mut()
+                .insert(HoldBack(retry_after.min(HoldBack::MAX)));
+        }
+        response
     }
 }

@@ -1,19 +1,17 @@
 //! An API's finished router, the same for a station and the netem relay: its documented
-//! routes, the 404 that points at the OpenAPI document, the handlers' state, and CORS.
+//! routes, the 404 that points at the OpenAPI document, and the handlers' state. The server
+//! ([`crate::serve`]) adds the CORS layer of the configured origins and the checks every
+//! request passes first.
 
-use crate::cors::cors_layer;
 use crate::error::ApiError;
 use crate::openapi::DocumentedRouter;
 use axum::Router;
 
-/// The router of `routes` with `state`, the [`not_found`] fallback and CORS, ready to
+/// The router of `routes` with `state` and the [`not_found`] fallback, ready to
 /// [`serve`](crate::serve).
 pub fn finish<S: Clone + Send + Sync + 'static>(routes: DocumentedRouter<S>, state: S) -> Router {
     let (router, _) = routes.into_parts();
-    router
-        .fallback(not_found)
-        .with_state(state)
-        .layer(cors_layer())
+    router.fallback(not_found).with_state(state)
 }
 
 /// 404 for a path no route serves, naming where the list is.

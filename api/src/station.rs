@@ -5,22 +5,26 @@
 //! bearer check. Every route is added through [`routes`], and a test checks the list
 //! against [`ApiDoc`].
 
+use crate::access::Origin;
 use crate::auth::check_bearer;
 use crate::error::{ApiError, ErrorBody};
-use crate::history::{PERIOD_S, SPAN_S};
+use crate::history::PERIOD_S;
+use crate::history_limits::HistoryLimits;
 use crate::metrics::Exposition;
 use crate::openapi::{BearerAuth, DocumentedRouter};
 use crate::publish::Feed;
 use crate::status::{
     CommandAccepted, EstimatorStatus, HistoryResponse, LinkStatus, LiveFrame, LoopStatus, ModeName,
-    ModeRequest, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status, WatchdogState,
+    ModeRequest, ModeState, OriginsResponse, Role, SafetyStatus, Sample, SessionInfo, Status,
+    WatchdogState,
 };
 use crate::token::ApiToken;
 use axum::body::Bytes;
-use axum::extract::{RawQuery, State, WebSocketUpgrade};
-use axum::http::HeaderMap;
-use axum::response::Response;
-use axum::{Json, Router};
+use axum::extract::{ConnectInfo, RawQuery, State, WebSocketUpgrade};
+use axum::http::{header, HeaderMap};
+use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json, Router};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::sync::Arc;
 use teleop_wire::Mode;
 use utoipa::OpenApi;
@@ -45,6 +49,24 @@ pub struct StationState {
     pub control: Arc<dyn StationControl>,
     /// The bearer token of the commands.
     pub token: Arc<ApiToken>,
+    /// What `/api/history` may cost.
+    pub history: Arc<HistoryLimits>,
+    /// `[http] allowed_origins`, for `/api/origins`.
+    pub allowed_origins: Arc<[Origin]>,
+}
+
+impl StationState {
+    /// The state of `feed`, `control` and `token`, with the default history limits and no
+    /// other origin allowed.
+    pub fn new(feed: Feed, control: Arc<dyn StationControl>, token: ApiToken) -> Self {
+        StationState {
+            feed,
+            control,
+            token: Arc::new(token),
+            history: Arc::new(HistoryLimits::default()),
+            allowed_origins: Arc::from(Vec::new()),
+        }
+    }
 }
 
 /// The OpenAPI document of a station.
@@ -62,6 +84,7 @@ pub struct StationState {
         post_estop_reset,
         get_metrics,
         get_openapi,
+        get_origins,
         get_live,
         crate::dashboard::index,
         crate::dashboard::asset
@@ -69,7 +92,7 @@ pub struct StationState {
     components(schemas(
         Status, SessionInfo, ModeState, LinkStatus, EstimatorStatus, SafetyStatus, LoopStatus,
         Sample, ModeName, Role, WatchdogState, HistoryResponse, LiveFrame, ModeRequest,
-        CommandAccepted, ErrorBody
+        CommandAccepted, OriginsResponse, ErrorBody
     )),
     modifiers(&BearerAuth)
 )]
@@ -85,12 +108,13 @@ pub fn routes() -> DocumentedRouter<StationState> {
         .post("/api/estop/reset", post_estop_reset)
         .get("/metrics", get_metrics)
         .get("/api/openapi.json", get_openapi)
+        .get("/api/origins", get_origins)
         .get("/api/live", get_live)
         .get("/", crate::dashboard::index)
         .get("/dashboard/{*file}", crate::dashboard::asset)
 }
 
-/// The station's router, CORS included, ready to [`serve`](crate::serve).
+/// The station's router, ready to [`serve`](crate::serve) (which adds CORS).
 pub fn router(state: StationState) -> Router {
     crate::router::finish(routes(), state)
 }
@@ -106,19 +130,19 @@ pub async fn get_status(State(s): State<StationState>) -> Json<Status> {
     Json(s.feed.latest().status.clone())
 }
 
-/// Parses `seconds=N` (1 ≤ N ≤ 60, default 10) from a query string.
-pub fn parse_seconds(query: Option<&str>) -> Result<f64, ApiError> {
+/// Parses `seconds=N` (1 ≤ N ≤ `max_s`, default 10 or `max_s` if less) from a query string.
+pub fn parse_seconds(query: Option<&str>, max_s: f64) -> Result<f64, ApiError> {
     let Some(raw) = query
         .into_iter()
         .flat_map(|q| q.split('&'))
         .find_map(|kv| kv.strip_prefix("seconds="))
     else {
-        return Ok(10.0);
+        return Ok(10.0_f64.min(max_s));
     };
     match raw.parse::<f64>() {
-        Ok(n) if (1.0..=SPAN_S).contains(&n) => Ok(n),
+        Ok(n) if (1.0..=max_s).contains(&n) => Ok(n),
         _ => Err(ApiError::BadRequest(format!(
-            "seconds={raw}: expected a number of seconds from 1 to {SPAN_S}"
+            "seconds={raw}: expected a number of seconds from 1 to {max_s} ([http] history_max_s)"
         ))),
     }
 }
@@ -128,22 +152,32 @@ pub fn parse_seconds(query: Option<&str>) -> Result<f64, ApiError> {
     get,
     path = "/api/history",
     tag = "station",
-    params(("seconds" = Option<f64>, Query, description = "How far back, 1 to 60 s (default 10)")),
+    params(("seconds" = Option<f64>, Query, description = "How far back, 1 to [http] history_max_s (60 by default) s (default 10)")),
     responses(
         (status = 200, description = "Samples, oldest first", body = HistoryResponse),
-        (status = 400, description = "seconds out of range", body = ErrorBody)
+        (status = 400, description = "seconds out of range", body = ErrorBody),
+        (status = 429, description = "This client asked too often: retry after Retry-After seconds", body = ErrorBody)
     )
 )]
 pub async fn get_history(
     State(s): State<StationState>,
+    client: Option<Extension<ConnectInfo<SocketAddr>>>,
     RawQuery(query): RawQuery,
-) -> Result<Json<HistoryResponse>, ApiError> {
-    let seconds = parse_seconds(query.as_deref())?;
-    Ok(Json(HistoryResponse {
+) -> Result<Response, ApiError> {
+    let seconds = parse_seconds(query.as_deref(), s.history.max_s())?;
+    let ip = client.map_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED), |c| c.0 .0.ip());
+    s.history.admit(ip)?;
+    // Copy and serialise in turn: one answer's work at a time.
+    let _turn = s.history.turn().await;
+    let answer = HistoryResponse {
         role: s.feed.role,
         period_s: PERIOD_S,
         samples: s.feed.history.last_seconds(seconds),
-    }))
+    };
+    let body = crate::history_limits::to_json_in_slices(&answer)
+        .await
+        .map_err(|e| ApiError::Unavailable(format!("cannot serialise the history: {e}")))?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 
 const MODE_NAMES: &str = "direct, spring, kv, hc, wave, auto";
@@ -385,6 +419,20 @@ pub async fn get_metrics(State(s): State<StationState>) -> Response {
 )]
 pub async fn get_openapi() -> Json<utoipa::openapi::OpenApi> {
     Json(ApiDoc::openapi())
+}
+
+/// The origins this station allows besides its own pages (`[http] allowed_origins`); its
+/// dashboard sends the token to them and to the station itself only.
+#[utoipa::path(
+    get,
+    path = "/api/origins",
+    tag = "station",
+    responses((status = 200, description = "The configured origins", body = OriginsResponse))
+)]
+pub async fn get_origins(State(s): State<StationState>) -> Json<OriginsResponse> {
+    Json(OriginsResponse {
+        allowed_origins: s.allowed_origins.iter().map(|o| o.to_string()).collect(),
+    })
 }
 
 /// Live snapshots over a WebSocket: a JSON text frame `{"type":"snapshot","status":..,

@@ -256,6 +256,15 @@ pub struct HistoryResponse {
     pub samples: Vec<Sample>,
 }
 
+/// `GET /api/origins`: the origins of `[http] allowed_origins`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct OriginsResponse {
+    /// Pages of these origins may call this API (they get CORS headers), and the dashboard
+    /// this station serves sends the token to them and to the station itself, nowhere else.
+    #[schema(example = json!(["http://127.0.0.1:7081", "http://127.0.0.1:7082"]))]
+    pub allowed_origins: Vec<String>,
+}
+
 /// A frame of `GET /api/live`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct LiveFrame {

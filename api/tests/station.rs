@@ -1,6 +1,6 @@
 //! A station's API served for real on 127.0.0.1:0, driven over HTTP and WebSocket: the
 //! bearer check (401), bad bodies (400 naming the value), accepted commands reaching the
-//! station's control (200), CORS, the metrics document, the OpenAPI document against the
+//! station's control (200), CORS for the configured origin only, the metrics document, the OpenAPI document against the
 //! router's routes, history windows, live frames and the embedded dashboard.
 //!
 //! The "station" here is a recording [`StationControl`] and a [`Publisher`] fed from the
@@ -59,7 +59,17 @@ fn status_at(t_s: f64, sent: u64) -> Status {
     s
 }
 
+/// The origin of the page the tests' server allows (the master's dashboard).
+const DASHBOARD: &str = "http://127.0.0.1:7080";
+
 fn start(refuse_mode: bool) -> Harness {
+    let options = teleop_api::ServeOptions {
+        access: teleop_api::AccessRules {
+            allowed_origins: vec![DASHBOARD.parse().unwrap()],
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -70,15 +80,17 @@ fn start(refuse_mode: bool) -> Harness {
         refuse_mode,
         ..Recorder::default()
     });
-    let state = StationState {
+    let mut state = StationState::new(
         feed,
-        control: control.clone(),
-        token: Arc::new(ApiToken::new(TOKEN, TokenSource::Env).unwrap()),
-    };
+        control.clone(),
+        ApiToken::new(TOKEN, TokenSource::Env).unwrap(),
+    );
+    state.allowed_origins = options.access.allowed_origins.clone().into();
     let server = runtime
         .block_on(teleop_api::serve(
             "127.0.0.1:0".parse().unwrap(),
             station::router(state),
+            &options,
             std::future::pending(),
         ))
         .unwrap();
@@ -229,28 +241,29 @@ fn a_station_that_refuses_the_mode_answers_409() {
 }
 
 #[test]
-fn every_response_allows_any_origin_and_preflights_allow_the_dashboards_calls() {
+fn only_the_configured_origin_gets_cors_and_its_preflights_allow_the_dashboards_calls() {
     let h = start(false);
     let r = call(
         "GET",
         &format!("{}/api/status", h.base),
-        &[("Origin", "http://x")],
+        &[("Origin", DASHBOARD)],
         None,
     );
-    assert_eq!(r.header("access-control-allow-origin"), Some("*"));
+    assert_eq!(r.status, 200);
+    assert_eq!(r.header("access-control-allow-origin"), Some(DASHBOARD));
     let r = call(
         "POST",
         &format!("{}/api/estop", h.base),
-        &[("Origin", "http://x")],
+        &[("Origin", DASHBOARD)],
         None,
     );
     assert_eq!(r.status, 401);
-    assert_eq!(r.header("access-control-allow-origin"), Some("*"));
+    assert_eq!(r.header("access-control-allow-origin"), Some(DASHBOARD));
     let r = call(
         "OPTIONS",
         &format!("{}/api/mode", h.base),
         &[
-            ("Origin", "http://127.0.0.1:7080"),
+            ("Origin", DASHBOARD),
             ("Access-Control-Request-Method", "POST"),
             (
                 "Access-Control-Request-Headers",
@@ -260,7 +273,7 @@ fn every_response_allows_any_origin_and_preflights_allow_the_dashboards_calls() 
         None,
     );
     assert!(r.status == 200 || r.status == 204, "{}", r.status);
-    assert_eq!(r.header("access-control-allow-origin"), Some("*"));
+    assert_eq!(r.header("access-control-allow-origin"), Some(DASHBOARD));
     let methods = r
         .header("access-control-allow-methods")
         .unwrap()
@@ -276,6 +289,25 @@ fn every_response_allows_any_origin_and_preflights_allow_the_dashboards_calls() 
         allowed.contains("authorization") && allowed.contains("content-type"),
         "{allowed}"
     );
+    // Another origin: refused before any route, and no CORS header for it.
+    for method in ["GET", "POST", "OPTIONS"] {
+        let r = call(
+            method,
+            &format!("{}/api/status", h.base),
+            &[("Origin", "http://x.example")],
+            None,
+        );
+        assert_eq!(r.status, 403, "{method}");
+        assert!(r.json()["error"]
+            .as_str()
+            .unwrap()
+            .contains("http://x.example"));
+        assert_eq!(r.header("access-control-allow-origin"), None, "{method}");
+    }
+    // The page knows which origins it may send the token to.
+    let r = call("GET", &format!("{}/api/origins", h.base), &[], None);
+    assert_eq!(r.json()["allowed_origins"], serde_json::json!([DASHBOARD]));
+    assert!(h.control.calls.lock().unwrap().is_empty());
 }
 
 #[test]

@@ -10,7 +10,8 @@
 //!   [`SPIN_MARGIN`] before it and spinning the rest;
 //! - [`ticker`]: [`Ticker`], a loop thread's ticks on `start + k · period`, and the
 //!   [`PeriodStats`] it measures ([`stats`]);
-//! - [`realtime`]: opt-in `SCHED_FIFO` for a thread (Linux: root or `CAP_SYS_NICE`).
+//! - [`realtime`]: opt-in `SCHED_FIFO` for a thread (Linux: root or `CAP_SYS_NICE`), and a
+//!   higher nice value for a thread that must yield (the HTTP API's).
 //!
 //! Why spin: the kernel wakes a sleeping thread 50–100 µs late on an idle machine (timer
 //! slack, scheduling) and tokio's timers round to whole milliseconds. Spinning the last
@@ -29,7 +30,7 @@ pub mod wait;
 
 pub use clock::Clock;
 #[cfg(unix)]
-pub use realtime::{set_current_thread_realtime, set_thread_realtime};
+pub use realtime::{set_current_thread_nice, set_current_thread_realtime, set_thread_realtime};
 pub use stats::{PeriodStats, PeriodSummary};
 pub use ticker::{Tick, Ticker};
 pub use wait::{sleep_until, spin_until, SPIN_MARGIN};

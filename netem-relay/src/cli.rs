@@ -85,7 +85,9 @@ timer released packets against their schedule). Also: elapsed_s, seed, client.
 
 HTTP API (--http ADDR, default 127.0.0.1:7082; port 0 picks a free port; --http off disables \
 it). Once bound it logs `http api listening on ADDR` on stderr. Bind it to 127.0.0.1 (the \
-default) unless the network is trusted.
+default) unless the network is trusted. Requests naming another Host, or from a page of \
+another origin than the relay's own and --http-allow-origin's, are refused with 403; at most \
+64 connections are held (docs/API.md#limits).
   GET /api/status          role, version, uptime_s, listen, forward, both directions' impairment
   GET /api/netem           the impairment: {\"down\": {...}, \"up\": {...}} (down = master → slave)
   PUT /api/netem           change it live (needs the token); fields left out stay unchanged
@@ -159,9 +161,30 @@ pub struct Cli {
     /// TELEOP_API_TOKEN environment variable, else a random token, printed once on stdout]
     #[arg(long, value_name = "PATH", help_heading = "HTTP API")]
     pub api_token_file: Option<PathBuf>,
+
+    /// Let pages of this origin (http://HOST:PORT, e.g. the master's dashboard) call the API,
+    /// with CORS for it. Repeatable. [default: none; pages of the relay's own address only]
+    #[arg(long, value_name = "ORIGIN", help_heading = "HTTP API")]
+    pub http_allow_origin: Vec<teleop_api::Origin>,
+
+    /// Answer requests naming this host (NAME or NAME:PORT) besides the relay's own
+    /// addresses. Repeatable. [default: none]
+    #[arg(long, value_name = "HOST", help_heading = "HTTP API")]
+    pub http_allow_host: Vec<teleop_api::AllowedHost>,
 }
 
 impl Cli {
+    /// The HTTP server's limits (the defaults) and allow-lists (the flags).
+    pub fn http_options(&self) -> teleop_api::ServeOptions {
+        teleop_api::ServeOptions {
+            access: teleop_api::AccessRules {
+                allowed_origins: self.http_allow_origin.clone(),
+                allowed_hosts: self.http_allow_host.clone(),
+            },
+            ..teleop_api::ServeOptions::default()
+        }
+    }
+
     /// The relay to start: addresses, the merged per-direction impairment, the seed (drawn
     /// from the clock when not given).
     ///

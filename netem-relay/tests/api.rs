@@ -19,6 +19,8 @@ use teleop_netem_relay::{Relay, RelayConfig, RelayHandle};
 const TOKEN: &str = "test-token-0123456789abcdef";
 /// Longest any test waits for a condition.
 const PATIENCE: Duration = Duration::from_secs(5);
+/// The origin of the page the rig's API allows (the master's dashboard).
+const DASHBOARD: &str = "http://127.0.0.1:7080";
 
 /// A client socket, the relay, a server socket, and the relay's API.
 struct Rig {
@@ -44,9 +46,17 @@ impl Rig {
         })
         .unwrap();
         let token = ApiToken::new(TOKEN, TokenSource::Env).unwrap();
-        let http = http::serve(
+        let options = teleop_api::ServeOptions {
+            access: teleop_api::AccessRules {
+                allowed_origins: vec![DASHBOARD.parse().unwrap()],
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let http = http::serve_with(
             "127.0.0.1:0".parse().unwrap(),
             NetemApi::new(relay.control(), token),
+            &options,
         )
         .unwrap();
         let client = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -67,9 +77,12 @@ impl Rig {
         format!("http://{}{path}", self.http.addr)
     }
 
-    /// `(status, body)` of a request; `token` goes in `Authorization: Bearer`.
+    /// `(status, body)` of a request from the dashboard's origin; `token` goes in
+    /// `Authorization: Bearer`.
     fn call(&self, method: &str, path: &str, token: Option<&str>, body: Option<&str>) -> Reply {
-        let mut req = ureq::request(method, &self.url(path)).timeout(PATIENCE);
+        let mut req = ureq::request(method, &self.url(path))
+            .timeout(PATIENCE)
+            .set("Origin", DASHBOARD);
         if let Some(token) = token {
             req = req.set("Authorization", &format!("Bearer {token}"));
         }
@@ -453,7 +466,8 @@ fn the_openapi_document_lists_every_route_and_every_route_answers() {
     assert_eq!(served, serde_json::to_value(&doc).unwrap());
     assert!(served["components"]["securitySchemes"]["bearer"].is_object());
 
-    // Every route is there (none answers 404 or 405), and every answer allows any origin.
+    // Every route is there (none answers 404 or 405), and every answer allows the dashboard's
+    // origin.
     for route in routes.routes() {
         let method = route.method.as_str();
         let reply = rig.call(
@@ -468,7 +482,12 @@ fn the_openapi_document_lists_every_route_and_every_route_answers() {
             "{method} {}: {}",
             route.path, reply.body
         );
-        assert_eq!(reply.cors.as_deref(), Some("*"), "{method} {}", route.path);
+        assert_eq!(
+            reply.cors.as_deref(),
+            Some(DASHBOARD),
+            "{method} {}",
+            route.path
+        );
     }
     let reply = rig.call("GET", "/api/nothing-here", None, None);
     assert_eq!(reply.status, 404);
@@ -479,7 +498,7 @@ fn the_openapi_document_lists_every_route_and_every_route_answers() {
 fn cors_preflight_allows_the_dashboards_put() {
     let rig = Rig::start(PathConfig::default());
     let response = ureq::request("OPTIONS", &rig.url("/api/netem"))
-        .set("Origin", "http://127.0.0.1:7080")
+        .set("Origin", DASHBOARD)
         .set("Access-Control-Request-Method", "PUT")
         .set(
             "Access-Control-Request-Headers",
@@ -489,7 +508,10 @@ fn cors_preflight_allows_the_dashboards_put() {
         .call()
         .unwrap();
     assert_eq!(response.status(), 200);
-    assert_eq!(response.header("access-control-allow-origin"), Some("*"));
+    assert_eq!(
+        response.header("access-control-allow-origin"),
+        Some(DASHBOARD)
+    );
     let methods = response
         .header("access-control-allow-methods")
         .unwrap()
@@ -503,6 +525,21 @@ fn cors_preflight_allows_the_dashboards_put() {
         headers.contains("authorization") && headers.contains("content-type"),
         "{headers}"
     );
+    // A page of another origin is refused, preflight and PUT alike, without CORS.
+    for method in ["OPTIONS", "PUT", "GET"] {
+        let r = ureq::request(method, &rig.url("/api/netem"))
+            .set("Origin", "http://evil.example")
+            .set("Access-Control-Request-Method", "PUT")
+            .set("Authorization", &format!("Bearer {TOKEN}"))
+            .timeout(PATIENCE)
+            .send_string("{\"down\": {\"delay_ms\": 1}}");
+        let Err(ureq::Error::Status(403, r)) = r else {
+            panic!("{method} from evil.example: {r:?}");
+        };
+        assert_eq!(r.header("access-control-allow-origin"), None);
+        assert!(r.into_string().unwrap().contains("http://evil.example"));
+    }
+    assert_ne!(rig.get_json("/api/netem")["down"]["delay_ms"], 1.0);
 }
 
 #[test]

@@ -55,6 +55,15 @@ pub struct Cli<F: RoleFlags> {
     /// token_file; without any of them a token is generated and printed once on stdout.
     #[arg(long, value_name = "PATH")]
     pub api_token_file: Option<PathBuf>,
+    /// Let pages of this origin (http://HOST:PORT) call the API, with CORS for it; the
+    /// dashboard served here sends the token to it. Repeatable; added to [http]
+    /// allowed_origins.
+    #[arg(long, value_name = "ORIGIN")]
+    pub http_allow_origin: Vec<teleop_api::Origin>,
+    /// Answer requests naming this host (NAME or NAME:PORT) besides the station's own
+    /// addresses. Repeatable; added to [http] allowed_hosts.
+    #[arg(long, value_name = "HOST")]
+    pub http_allow_host: Vec<teleop_api::AllowedHost>,
 }
 
 impl<F: RoleFlags> Cli<F> {
@@ -143,6 +152,10 @@ impl<F: RoleFlags> Cli<F> {
                 .map_err(|e| anyhow::anyhow!("--http: {e}"))?;
             *keys.http_listen = listen.clone();
         }
+        keys.http_allowed_origins
+            .extend(self.http_allow_origin.iter().cloned());
+        keys.http_allowed_hosts
+            .extend(self.http_allow_host.iter().cloned());
         if let Some(d) = self.duration_s {
             anyhow::ensure!(
                 d.is_finite() && d > 0.0,

@@ -3,7 +3,8 @@
 //!
 //! A role's file is `[network] [log] [station] [devices] [record] [http]` plus one section
 //! of its own (`[operator]` on the master, `[environment]` on the slave). `[log]` and
-//! `[record]` are the same on both; `[http]` differs only in its default address; the
+//! `[record]` are the same on both; `[http]` differs only in its default address (its limits
+//! and allow-lists are `teleop_api::http_section`'s); the
 //! others hold the role's own keys (in the role's `config_file`). Every section is
 //! `deny_unknown_fields`, so a misspelt key is refused by name, with the file and line.
 //!
@@ -73,6 +74,10 @@ pub struct SharedKeys<'a> {
     pub record: &'a mut Option<PathBuf>,
     /// `[http] listen`.
     pub http_listen: &'a mut String,
+    /// `[http] allowed_origins`.
+    pub http_allowed_origins: &'a mut Vec<teleop_api::Origin>,
+    /// `[http] allowed_hosts`.
+    pub http_allowed_hosts: &'a mut Vec<teleop_api::AllowedHost>,
 }
 
 /// A role's whole file, as the runtime sees it (implemented by `station_file!`).
@@ -118,7 +123,7 @@ pub trait StationFile:
     fn validate(&self) -> anyhow::Result<()> {
         self.validate_role()?;
         self.log().validate()?;
-        self.http().listen()?;
+        self.http().validate()?;
         Ok(())
     }
 }
@@ -193,6 +198,8 @@ macro_rules! station_file {
                     device: &mut self.devices.kind,
                     record: &mut self.record.path,
                     http_listen: &mut self.http.listen,
+                    http_allowed_origins: &mut self.http.allowed_origins,
+                    http_allowed_hosts: &mut self.http.allowed_hosts,
                 }
             }
 

@@ -2,7 +2,8 @@
 //! parsed command line.
 //!
 //! Threads: the control loop (absolute deadlines, never awaits), a tokio multi-thread
-//! runtime for the link and the HTTP API (two workers), the master's console reader, and
+//! runtime for the link (two workers), the HTTP API's thread (`master-http`/`slave-http`,
+//! its own single-threaded runtime at a higher nice value), the master's console reader, and
 //! with `--record` the recorder (fed through a bounded queue the loop never waits on). The
 //! loop and the link exchange encoded envelopes through a bounded [`Exchange`] (drop-oldest
 //! for datagrams, ordered and bounded for the control stream). The HTTP API reads what the
@@ -73,9 +74,10 @@ pub fn run<R: Role>(cli: &Cli<R::Flags>) -> anyhow::Result<()> {
     let stop = shutdown.clone();
     let _http_server = http_server
         .map(|s| {
-            s.start(&runtime, cli.api_token_file.as_deref(), async move {
-                stop.wait().await
-            })
+            s.start(
+                cli.api_token_file.as_deref(),
+                async move { stop.wait().await },
+            )
         })
         .transpose()?;
 

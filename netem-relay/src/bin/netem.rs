@@ -69,7 +69,8 @@ fn run(cli: &Cli, config: teleop_netem_relay::RelayConfig) -> anyhow::Result<()>
     }
     let server = match (cli.http, token) {
         (HttpListen::At(addr), Some(token)) => {
-            let server = http::serve(addr, NetemApi::new(relay.control(), token.clone()))?;
+            let api = NetemApi::new(relay.control(), token.clone());
+            let server = http::serve_with(addr, api, &cli.http_options())?;
             token.announce_if_generated();
             Some(server)
         }

@@ -9,10 +9,11 @@
 //! | `GET /metrics` | the same counters, Prometheus text 0.0.4 |
 //! | `GET /api/openapi.json` | the OpenAPI document ([`ApiDoc`]) |
 //!
-//! The generic pieces (token, bearer check, CORS, the 404 fallback, serving on a thread of its
-//! own, the Prometheus writer, the route list kept equal to the OpenAPI document, the `bearer`
+//! The generic pieces (token, bearer check, the Host and Origin checks, CORS for the allowed
+//! origins, the connection cap and timeouts, the 404 fallback, serving on a thread of its own,
+//! the Prometheus writer, the route list kept equal to the OpenAPI document, the `bearer`
 //! security scheme) are `teleop-api`'s.
-//! The server runs on a small single-threaded tokio runtime of its own
+//! The server runs on a small single-threaded tokio runtime of its own, at a lower priority
 //! ([`teleop_api::serve_in_thread`]); the relay's receiver and timer threads never wait for
 //! it (a change is published with one atomic store, see [`RelayControl::update_config`]).
 //!
@@ -26,7 +27,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 use axum::Router;
-use teleop_api::{ApiToken, DocumentedRouter, ServeError, ThreadServer};
+use teleop_api::{ApiToken, DocumentedRouter, ServeError, ServeOptions, ThreadServer};
 use utoipa::OpenApi;
 
 use crate::RelayControl;
@@ -65,7 +66,7 @@ pub fn routes() -> DocumentedRouter<NetemApi> {
         .get("/api/openapi.json", handlers::get_openapi)
 }
 
-/// The relay's router, CORS included.
+/// The relay's router (the server adds CORS).
 pub fn router(api: NetemApi) -> Router {
     teleop_api::router::finish(routes(), api)
 }
@@ -75,8 +76,25 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
     ApiDoc::openapi()
 }
 
-/// Serve the API at `addr` (port 0: any free port) on a thread `netem-http` with its own
-/// runtime; logs `http api listening on ADDR`. Stops when the returned server is dropped.
+/// Serve the API at `addr` (port 0: any free port) with the default limits and no other
+/// origin allowed: [`serve_with`].
 pub fn serve(addr: SocketAddr, api: NetemApi) -> Result<ThreadServer, ServeError> {
-    teleop_api::serve_in_thread("netem-http", addr, router(api))
+    serve_with(addr, api, &ServeOptions::default())
+}
+
+/// Serve the API at `addr` (port 0: any free port) with `options` on a thread `netem-http`
+/// with its own runtime; logs `http api listening on ADDR`. Stops when the returned server
+/// is dropped.
+pub fn serve_with(
+    addr: SocketAddr,
+    api: NetemApi,
+    options: &ServeOptions,
+) -> Result<ThreadServer, ServeError> {
+    teleop_api::serve_in_thread(
+        "netem-http",
+        addr,
+        router(api),
+        options,
+        std::future::pending(),
+    )
 }

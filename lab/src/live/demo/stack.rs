@@ -20,9 +20,13 @@
 //! The order: the slave on `--listen 127.0.0.1:0` until it prints `listening on ADDR`; the
 //! relay on `--listen 127.0.0.1:0 --forward SLAVE` until it logs `netem relay started
 //! listen=ADDR`; the master `--connect RELAY` until it logs `connected to the slave`. With
-//! [`StackOptions::http`] each child also gets `--http 127.0.0.1:0 --api-token-file
-//! DIR/api-token` and must log `http api listening on ADDR` within the ready timeout;
-//! without it each gets `--http off`, so that no child takes the default ports 7080–7082.
+//! [`StackOptions::http`] each child also gets `--http 127.0.0.1:PORT --api-token-file
+//! DIR/api-token` (PORT 0 for the slave and the relay; for the master a port found free
+//! first) and must log `http api listening on ADDR` within the ready timeout. The slave and
+//! the relay get `--http-allow-origin` with the master's origin, the master with theirs: the
+//! dashboard the master serves calls their APIs, which refuse other pages. Without
+//! [`StackOptions::http`] each child gets `--http off`, so that no child takes the default
+//! ports 7080–7082.
 //! A child whose `--help` lists no `--http` (a build from before the HTTP API) is started
 //! without the flags, and [`Stack::http_notes`] says so.
 //!
@@ -273,10 +277,24 @@ impl Stack {
         let o = self.opts.clone();
         let seeds = ChildSeeds::of(o.seed);
         let certs = o.certs.display().to_string();
-        if o.http {
+        // The master's HTTP port is chosen first, so that the slave and the relay can be told
+        // the origin of the dashboard it serves (their APIs refuse other pages' origins).
+        let master_port = if o.http {
             self.token = Some(write_token(&o.out.join(TOKEN_FILE))?);
-        }
-        let slave_http = self.http_args(&self.bins.slave.clone(), "slave-station");
+            Some(free_loopback_port()?)
+        } else {
+            None
+        };
+        let master_origin: Vec<String> = master_port
+            .map(|p| format!("http://127.0.0.1:{p}"))
+            .into_iter()
+            .collect();
+        let slave_http = self.http_args(
+            &self.bins.slave.clone(),
+            "slave-station",
+            None,
+            &master_origin,
+        );
 
         let mut slave_args = strings(&[
             "--listen",
@@ -312,8 +330,11 @@ impl Stack {
         let slave_addr = parse_listening(&line)
             .with_context(|| format!("slave-station printed {line:?}, not `listening on ADDR`"))?;
         self.slave_addr = Some(slave_addr);
+        if o.http && !slave_http.is_empty() {
+            self.http.slave = Some(wait_http(slave, o.ready_within, stop)?);
+        }
 
-        let netem_http = self.http_args(&self.bins.netem.clone(), "netem");
+        let netem_http = self.http_args(&self.bins.netem.clone(), "netem", None, &master_origin);
         let mut netem_args = strings(&[
             "--listen",
             "127.0.0.1:0",
@@ -348,8 +369,23 @@ impl Stack {
         let netem_addr = parse_netem_started(&line)
             .with_context(|| format!("netem logged {line:?}, without listen=ADDR"))?;
         self.netem_addr = Some(netem_addr);
+        if o.http && !netem_http.is_empty() {
+            self.http.netem = Some(wait_http(netem, o.ready_within, stop)?);
+        }
 
-        let master_http = self.http_args(&self.bins.master.clone(), "master-station");
+        // The master's dashboard calls the slave's and the relay's APIs: it may send them the
+        // token.
+        let peers: Vec<String> = [self.http.slave, self.http.netem]
+            .into_iter()
+            .flatten()
+            .map(|a| format!("http://{a}"))
+            .collect();
+        let master_http = self.http_args(
+            &self.bins.master.clone(),
+            "master-station",
+            master_port,
+            &peers,
+        );
         let mut master_args = strings(&[
             "--connect",
             &netem_addr.to_string(),
@@ -381,23 +417,23 @@ impl Stack {
             &o.out,
         )?);
         master.wait_ready(o.ready_within, stop)?;
-        self.ready_at = Some(Instant::now());
-        if o.http {
-            self.collect_http(
-                stop,
-                [
-                    !slave_http.is_empty(),
-                    !netem_http.is_empty(),
-                    !master_http.is_empty(),
-                ],
-            )?;
+        if o.http && !master_http.is_empty() {
+            self.http.master = Some(wait_http(master, o.ready_within, stop)?);
         }
+        self.ready_at = Some(Instant::now());
         Ok(())
     }
 
-    /// The `--http …` arguments for `program`: the free-port address and the token file, or
-    /// `off`; nothing (with a note) when the program has no `--http`.
-    fn http_args(&mut self, program: &Path, name: &str) -> Vec<String> {
+    /// The `--http …` arguments for `program`: the address (`port`, else a free one) and the
+    /// token file, with an `--http-allow-origin` for each of `origins` (when the program has
+    /// that flag), or `off`; nothing (with a note) when the program has no `--http`.
+    fn http_args(
+        &mut self,
+        program: &Path,
+        name: &str,
+        port: Option<u16>,
+        origins: &[String],
+    ) -> Vec<String> {
         if !supports(program, "--http") {
             if self.opts.http {
                 self.http_notes.push(format!(
@@ -406,47 +442,18 @@ impl Stack {
             }
             return Vec::new();
         }
-        if self.opts.http {
-            let token = self.opts.out.join(TOKEN_FILE).display().to_string();
-            strings(&["--http", "127.0.0.1:0", "--api-token-file", &token])
-        } else {
-            strings(&["--http", "off"])
+        if !self.opts.http {
+            return strings(&["--http", "off"]);
         }
-    }
-
-    /// Reads each asked child's `http api listening on ADDR`; a child that was given `--http`
-    /// but logs no address within the ready timeout is an error naming it.
-    fn collect_http(&mut self, stop: &AtomicBool, asked: [bool; 3]) -> anyhow::Result<()> {
-        let within = self.opts.ready_within;
-        let mut found = [None; 3];
-        for (k, child) in [&mut self.slave, &mut self.netem, &mut self.master]
-            .into_iter()
-            .enumerate()
-        {
-            let Some(child) = child else { continue };
-            if !asked[k] {
-                continue;
+        let token = self.opts.out.join(TOKEN_FILE).display().to_string();
+        let addr = format!("127.0.0.1:{}", port.unwrap_or(0));
+        let mut args = strings(&["--http", &addr, "--api-token-file", &token]);
+        if !origins.is_empty() && supports(program, "--http-allow-origin") {
+            for origin in origins {
+                args.extend(["--http-allow-origin".to_owned(), origin.clone()]);
             }
-            let Some(line) = child.wait_line(HTTP_MARKER, within, stop)? else {
-                bail!(
-                    "{} was given --http 127.0.0.1:0 but logged no `{HTTP_MARKER}ADDR` within \
-                     {:.0} s; its log {}:\n{}",
-                    child.name(),
-                    within.as_secs_f64(),
-                    child.log_path().display(),
-                    child.tail()
-                );
-            };
-            found[k] = Some(parse_http_line(&line).with_context(|| {
-                format!("{} logged {line:?}, without an ip:port", child.name())
-            })?);
         }
-        self.http = HttpAddrs {
-            slave: found[0],
-            netem: found[1],
-            master: found[2],
-        };
-        Ok(())
+        args
     }
 
     /// When all three were up (None before).
@@ -651,6 +658,36 @@ impl Drop for Stack {
 
 fn strings(items: &[&str]) -> Vec<String> {
     items.iter().map(|s| (*s).to_owned()).collect()
+}
+
+/// Reads `child`'s `http api listening on ADDR` (it was given `--http`); an error naming it
+/// when the line does not come within `within`.
+fn wait_http(
+    child: &mut ChildProcess,
+    within: Duration,
+    stop: &AtomicBool,
+) -> anyhow::Result<SocketAddr> {
+    let Some(line) = child.wait_line(HTTP_MARKER, within, stop)? else {
+        bail!(
+            "{} was given --http but logged no `{HTTP_MARKER}ADDR` within {:.0} s; its log \
+             {}:\n{}",
+            child.name(),
+            within.as_secs_f64(),
+            child.log_path().display(),
+            child.tail()
+        );
+    };
+    parse_http_line(&line)
+        .with_context(|| format!("{} logged {line:?}, without an ip:port", child.name()))
+}
+
+/// A loopback port free now (bound and released): the master's HTTP port, which the slave
+/// and the relay must know before the master starts. Another program could take it in the
+/// moment between; the master's start-up then fails naming the address.
+fn free_loopback_port() -> anyhow::Result<u16> {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0")
+        .context("cannot find a free loopback port for the master's HTTP API")?;
+    Ok(listener.local_addr()?.port())
 }
 
 /// Whether `program --help` lists `flag`.
