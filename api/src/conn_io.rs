@@ -2,7 +2,10 @@
 //! [`Slot`] (freed when the socket closes, also after a WebSocket upgrade took it over),
 //! notes every byte moved as activity, and fails with `TimedOut` once nothing has moved for
 //! the idle timeout — a client that stopped reading a WebSocket or a response, or that
-//! never sends, is closed instead of holding its descriptor.
+//! never sends, is closed instead of holding its descriptor. Writes are at most
+//! [`WRITE_SLICE`] bytes each: a kernel built without preemption (`PREEMPT_NONE`) does not
+//! take the CPU from a thread inside a system call, and copying a 1.5 MB history answer
+//! through loopback in one call would keep a control loop waiting.
 
 use crate::slots::Slot;
 use std::future::Future;
@@ -13,6 +16,9 @@ use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::TcpStream;
 use tokio::time::{Instant, Sleep};
+
+/// The most bytes one write hands the kernel.
+pub const WRITE_SLICE: usize = 64 * 1024;
 
 /// A served connection's socket.
 #[derive(Debug)]
@@ -111,6 +117,7 @@ impl AsyncWrite for ConnIo {
         buf: &[u8],
     ) -> Poll<io::Result<usize>> {
         let this = self.get_mut();
+        let buf = &buf[..buf.len().min(WRITE_SLICE)];
         let r = Pin::new(&mut this.stream).poll_write(cx, buf);
         this.after(cx, r, |&n| n > 0)
     }
@@ -121,7 +128,23 @@ impl AsyncWrite for ConnIo {
         bufs: &[io::IoSlice<'_>],
     ) -> Poll<io::Result<usize>> {
         let this = self.get_mut();
-        let r = Pin::new(&mut this.stream).poll_write_vectored(cx, bufs);
+        // The leading buffers within WRITE_SLICE (a larger first one goes alone, cut).
+        let mut total = 0;
+        let take = bufs
+            .iter()
+            .take_while(|b| {
+                total += b.len();
+                total <= WRITE_SLICE
+            })
+            .count();
+        let r = if take == 0 {
+            let first = bufs
+                .first()
+                .map_or(&[][..], |b| &b[..b.len().min(WRITE_SLICE)]);
+            Pin::new(&mut this.stream).poll_write(cx, first)
+        } else {
+            Pin::new(&mut this.stream).poll_write_vectored(cx, &bufs[..take])
+        };
         this.after(cx, r, |&n| n > 0)
     }
 

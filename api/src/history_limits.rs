@@ -6,12 +6,13 @@
 //! thread runs at a lower priority than the loops ([`crate::serve_in_thread`]).
 
 use crate::error::ApiError;
-use crate::history::SPAN_S;
+use crate::history::{History, CAPACITY, PERIOD_S, SPAN_S};
 use crate::rate::ClientRate;
-use crate::status::{HistoryResponse, Sample};
+use crate::status::Role;
+use std::collections::VecDeque;
 use std::net::IpAddr;
+use std::sync::{Mutex, MutexGuard};
 use std::time::Instant;
-use tokio::sync::{Semaphore, SemaphorePermit};
 
 /// Default requests per second per client, after the burst.
 pub const PER_CLIENT_PER_S: f64 = 1.0;
@@ -24,7 +25,7 @@ pub struct HistoryLimits {
     max_s: f64,
     per_s: f64,
     rate: ClientRate,
-    serialise: Semaphore,
+    json: HistoryJson,
 }
 
 impl Default for HistoryLimits {
@@ -41,7 +42,7 @@ impl HistoryLimits {
             max_s,
             per_s,
             rate: ClientRate::new(per_s, burst),
-            serialise: Semaphore::new(1),
+            json: HistoryJson::default(),
         }
     }
 
@@ -65,73 +66,101 @@ impl HistoryLimits {
             })
     }
 
-    /// Waits for the turn to build and serialise an answer; the turn ends with the permit.
-    pub async fn turn(&self) -> SemaphorePermit<'_> {
-        self.serialise
-            .acquire()
-            .await
-            .expect("the semaphore is never closed")
+    /// The JSON answer of `role`'s last `seconds` of `history` (see [`HistoryJson`]).
+    pub fn answer(&self, role: Role, history: &History, seconds: f64) -> Vec<u8> {
+        self.json.answer(role, history, seconds)
     }
 }
 
-/// Samples serialised between two yields to the server's other tasks (~60 KB of JSON).
-pub const SAMPLES_PER_SLICE: usize = 250;
+/// The history's samples as JSON, each serialised once: on every answer the samples the
+/// loop added since the previous one are serialised and kept (as many as the history holds),
+/// and the answer is the kept bytes of its window, joined — byte for byte what serde gives
+/// for a [`crate::status::HistoryResponse`].
+#[derive(Debug, Default)]
+pub struct HistoryJson {
+    /// `(t_s, the sample's JSON)`, oldest first.
+    kept: Mutex<VecDeque<(f64, Box<[u8]>)>>,
+}
 
-/// `answer` as JSON — the bytes `serde_json::to_vec(answer)` gives — serialised
-/// [`SAMPLES_PER_SLICE`] samples at a time, yielding in between, so that on the server's one
-/// thread a command waits for one slice, not for a whole 1.5 MB answer.
-pub async fn to_json_in_slices(answer: &HistoryResponse) -> Result<Vec<u8>, serde_json::Error> {
-    let mut out = Vec::with_capacity(64 + answer.samples.len() * 256);
-    out.extend_from_slice(b"{\"role\":");
-    serde_json::to_writer(&mut out, &answer.role)?;
-    out.extend_from_slice(b",\"period_s\":");
-    serde_json::to_writer(&mut out, &answer.period_s)?;
-    out.extend_from_slice(b",\"samples\":[");
-    for (k, slice) in answer.samples.chunks(SAMPLES_PER_SLICE).enumerate() {
-        if k > 0 {
-            tokio::task::yield_now().await;
-        }
-        for (i, sample) in slice.iter().enumerate() {
-            if k > 0 || i > 0 {
-                out.push(b',');
-            }
-            serde_json::to_writer::<_, Sample>(&mut out, sample)?;
-        }
+impl HistoryJson {
+    fn lock(&self) -> MutexGuard<'_, VecDeque<(f64, Box<[u8]>)>> {
+        // Only whole entries are ever pushed or popped.
+        self.kept.lock().unwrap_or_else(|p| p.into_inner())
     }
-    out.extend_from_slice(b"]}");
-    Ok(out)
+
+    /// `{"role":…,"period_s":0.01,"samples":[…]}` of the last `seconds` (by sample time, up to
+    /// the newest), as [`History::last_seconds`] chooses them.
+    pub fn answer(&self, role: Role, history: &History, seconds: f64) -> Vec<u8> {
+        let mut kept = self.lock();
+        let newest_kept = kept.back().map_or(f64::NEG_INFINITY, |(t, _)| *t);
+        for s in history.since(newest_kept, CAPACITY) {
+            let json = serde_json::to_vec(&s).unwrap_or_default();
+            kept.push_back((s.t_s, json.into_boxed_slice()));
+        }
+        while kept.len() > CAPACITY {
+            kept.pop_front();
+        }
+        let mut out = Vec::new();
+        out.extend_from_slice(b"{\"role\":");
+        out.extend_from_slice(&serde_json::to_vec(&role).unwrap_or_default());
+        out.extend_from_slice(b",\"period_s\":");
+        out.extend_from_slice(&serde_json::to_vec(&PERIOD_S).unwrap_or_default());
+        out.extend_from_slice(b",\"samples\":[");
+        if let Some(&(newest, _)) = kept.back() {
+            // As History::last_seconds: half a period of slack.
+            let from = newest - seconds + PERIOD_S / 2.0;
+            let start = kept.partition_point(|(t, _)| *t < from);
+            let window = kept.range(start..);
+            out.reserve(window.clone().map(|(_, j)| j.len() + 1).sum());
+            for (k, (_, json)) in window.enumerate() {
+                if k > 0 {
+                    out.push(b',');
+                }
+                out.extend_from_slice(json);
+            }
+        }
+        out.extend_from_slice(b"]}");
+        out
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::status::Role;
+    use crate::status::{HistoryResponse, Sample};
     use teleop_wire::Mode;
 
-    #[test]
-    fn the_sliced_json_is_serdes_json() {
-        for n in [
-            0,
-            1,
-            SAMPLES_PER_SLICE,
-            SAMPLES_PER_SLICE + 1,
-            3 * SAMPLES_PER_SLICE + 7,
-        ] {
-            let answer = HistoryResponse {
-                role: Role::Slave,
-                period_s: 0.01,
-                samples: (0..n)
-                    .map(|i| Sample {
-                        x_s_mm: Some(i as f64 * 0.5),
-                        ..Sample::empty(i as f64 * 0.01, Mode::Kv)
-                    })
-                    .collect(),
-            };
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .build()
-                .unwrap();
-            let sliced = rt.block_on(to_json_in_slices(&answer)).unwrap();
-            assert_eq!(sliced, serde_json::to_vec(&answer).unwrap(), "{n} samples");
+    fn sample(i: usize) -> Sample {
+        Sample {
+            x_s_mm: Some(i as f64 * 0.5),
+            ..Sample::empty(i as f64 * PERIOD_S, Mode::Kv)
         }
+    }
+
+    #[test]
+    fn the_kept_json_answers_as_serde_would_as_the_history_grows() {
+        let history = History::new();
+        let json = HistoryJson::default();
+        let mut next = 0;
+        // Empty, a few, then past the capacity (the oldest kept bytes go too).
+        for add in [0, 3, 1_000, 7_000, 1] {
+            let mut pending: Vec<Sample> = (next..next + add).map(sample).collect();
+            next += add;
+            assert!(history.try_append(&mut pending));
+            for seconds in [1.0, 10.0, 60.0] {
+                let want = HistoryResponse {
+                    role: Role::Slave,
+                    period_s: PERIOD_S,
+                    samples: history.last_seconds(seconds),
+                };
+                let got = json.answer(Role::Slave, &history, seconds);
+                assert_eq!(
+                    String::from_utf8(got).unwrap(),
+                    serde_json::to_string(&want).unwrap(),
+                    "{next} samples, {seconds} s"
+                );
+            }
+        }
+        assert!(json.lock().len() <= CAPACITY);
     }
 }

@@ -8,7 +8,6 @@
 use crate::access::Origin;
 use crate::auth::check_bearer;
 use crate::error::{ApiError, ErrorBody};
-use crate::history::PERIOD_S;
 use crate::history_limits::HistoryLimits;
 use crate::metrics::Exposition;
 use crate::openapi::{BearerAuth, DocumentedRouter};
@@ -167,16 +166,7 @@ pub async fn get_history(
     let seconds = parse_seconds(query.as_deref(), s.history.max_s())?;
     let ip = client.map_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED), |c| c.0 .0.ip());
     s.history.admit(ip)?;
-    // Copy and serialise in turn: one answer's work at a time.
-    let _turn = s.history.turn().await;
-    let answer = HistoryResponse {
-        role: s.feed.role,
-        period_s: PERIOD_S,
-        samples: s.feed.history.last_seconds(seconds),
-    };
-    let body = crate::history_limits::to_json_in_slices(&answer)
-        .await
-        .map_err(|e| ApiError::Unavailable(format!("cannot serialise the history: {e}")))?;
+    let body = s.history.answer(s.feed.role, &s.feed.history, seconds);
     Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 

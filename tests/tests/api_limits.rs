@@ -382,8 +382,8 @@ fn flood(
         .timeout(Duration::from_secs(10))
         .build();
     // The clients stand for other machines: on this one they must not take the CPU from the
-    // stations themselves, or the test would measure the load generator, not the server.
-    teleop_deadline::set_current_thread_nice(19).expect("a thread may lower its priority");
+    // stations, or the test would measure the load generator, not the server.
+    run_as_idle_load();
     let mut counts = std::collections::BTreeMap::new();
     let mut i = 0usize;
     // Bounded in time and count.
@@ -412,6 +412,17 @@ fn flood(
     counts
 }
 
+/// `SCHED_IDLE` for the calling thread: it runs only when nothing else wants the CPU and is
+/// preempted at once by any other thread's wake-up (Linux; no privilege needed).
+fn run_as_idle_load() {
+    // SAFETY: sched_param is plain data; pid 0 is the calling thread.
+    let rc = unsafe {
+        let param = libc::sched_param { sched_priority: 0 };
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param)
+    };
+    assert_eq!(rc, 0, "SCHED_IDLE: {}", std::io::Error::last_os_error());
+}
+
 /// `(master overruns, slave watchdog trips)` now.
 fn counters(master: SocketAddr, slave: SocketAddr) -> [u64; 2] {
     let m = status(master)["loop"]["overruns"].as_u64().unwrap();
@@ -422,17 +433,20 @@ fn counters(master: SocketAddr, slave: SocketAddr) -> [u64; 2] {
 #[test]
 fn a_history_flood_trips_no_watchdog_and_raises_no_overruns() {
     const CLIENTS: usize = 24;
-    /// Quiet and flooded windows alternate, so that what the rest of a shared machine does
-    /// weighs on both alike: 6 × 2 s of each, 12 s of flood in all.
-    const ROUNDS: u32 = 6;
+    /// Quiet and flooded windows alternate (quiet first in even rounds, flooded first in odd
+    /// ones), so that what the rest of a shared machine does weighs on both alike: 8 rounds
+    /// of 2 s each way, 16 s of flood in all.
+    const ROUNDS: usize = 8;
     const WINDOW: Duration = Duration::from_secs(2);
+    /// After a flooded window, before the next is counted: the answers in flight end.
+    const SETTLE: Duration = Duration::from_millis(1_200);
     let dir = tempfile::tempdir().unwrap();
-    let (mut slave, slave_http, mut master, master_http, _) = start_pair(dir.path(), &[], 120);
+    let (mut slave, slave_http, mut master, master_http, _) = start_pair(dir.path(), &[], 150);
     // Let start-up settle (the first seconds of a loop count their own overruns).
     std::thread::sleep(Duration::from_secs(3));
 
     let on = Arc::new(AtomicBool::new(false));
-    let until = Instant::now() + WINDOW * (2 * ROUNDS + 2);
+    let until = Instant::now() + (WINDOW * 2 + SETTLE) * ROUNDS as u32 + WINDOW * 4;
     let targets = [master_http, slave_http];
     let clients: Vec<_> = (0..CLIENTS)
         .map(|k| {
@@ -443,22 +457,29 @@ fn a_history_flood_trips_no_watchdog_and_raises_no_overruns() {
             std::thread::spawn(move || flood(&t, &on, until))
         })
         .collect();
-    let (mut quiet, mut flooded) = ([0u64; 2], [0u64; 2]);
-    let add = |sum: &mut [u64; 2], a: [u64; 2], b: [u64; 2]| {
-        for k in 0..2 {
-            sum[k] += b[k] - a[k];
+    // Per round: [quiet, flooded] overruns; summed: [quiet, flooded] watchdog trips.
+    let mut rounds: Vec<[f64; 2]> = Vec::new();
+    let mut trips = [0u64; 2];
+    for r in 0..ROUNDS {
+        let mut overruns = [0.0; 2];
+        let order = if r % 2 == 0 {
+            [false, true]
+        } else {
+            [true, false]
+        };
+        for flooding in order {
+            on.store(flooding, Ordering::Relaxed);
+            let c0 = counters(master_http, slave_http);
+            std::thread::sleep(WINDOW);
+            let c1 = counters(master_http, slave_http);
+            on.store(false, Ordering::Relaxed);
+            if flooding {
+                std::thread::sleep(SETTLE);
+            }
+            overruns[usize::from(flooding)] = (c1[0] - c0[0]) as f64;
+            trips[usize::from(flooding)] += c1[1] - c0[1];
         }
-    };
-    for _ in 0..ROUNDS {
-        let c0 = counters(master_http, slave_http);
-        std::thread::sleep(WINDOW);
-        let c1 = counters(master_http, slave_http);
-        on.store(true, Ordering::Relaxed);
-        std::thread::sleep(WINDOW);
-        on.store(false, Ordering::Relaxed);
-        let c2 = counters(master_http, slave_http);
-        add(&mut quiet, c0, c1);
-        add(&mut flooded, c1, c2);
+        rounds.push(overruns);
     }
     let mut answers = std::collections::BTreeMap::new();
     for c in clients {
@@ -466,12 +487,21 @@ fn a_history_flood_trips_no_watchdog_and_raises_no_overruns() {
             *answers.entry(code).or_insert(0u64) += n;
         }
     }
-    let [quiet_overruns, quiet_trips] = quiet;
-    let [flood_overruns, flood_trips] = flooded;
+    let sum = |k: usize| rounds.iter().map(|r| r[k]).sum::<f64>();
+    let diffs: Vec<f64> = rounds.iter().map(|r| r[1] - r[0]).collect();
+    let n = diffs.len() as f64;
+    let mean = diffs.iter().sum::<f64>() / n;
+    let sd = (diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let bound = 3.0 * sd / n.sqrt() + 1.0;
     println!(
-        "{CLIENTS} clients, {ROUNDS} × {WINDOW:?} flooded between as many quiet: answers by \
-         status {answers:?}; master overruns {quiet_overruns} quiet, {flood_overruns} flooded; \
-         slave watchdog trips {quiet_trips} quiet, {flood_trips} flooded"
+        "{CLIENTS} clients, {ROUNDS} rounds of {WINDOW:?} quiet and {WINDOW:?} flooded: answers \
+         by status {answers:?}; master overruns {} quiet, {} flooded (per round {rounds:?}; \
+         flooded minus quiet {mean:.1} ± {sd:.1}, bound {bound:.1}); slave watchdog trips {} \
+         quiet, {} flooded",
+        sum(0),
+        sum(1),
+        trips[0],
+        trips[1]
     );
     assert!(
         answers.get(&200).copied().unwrap_or(0) > 0,
@@ -480,14 +510,17 @@ fn a_history_flood_trips_no_watchdog_and_raises_no_overruns() {
     // Zero trips from the flood: none while flooded, unless the machine trips the watchdog
     // as often without it.
     assert!(
-        flood_trips <= quiet_trips,
-        "the slave's watchdog tripped {flood_trips} times flooded, {quiet_trips} quiet"
+        trips[1] <= trips[0],
+        "the slave's watchdog tripped {} times flooded, {} quiet",
+        trips[1],
+        trips[0]
     );
-    // "Not raised by it": no more overruns flooded than quiet, up to the noise of a shared
-    // two-core machine (a quarter of the quiet count, plus 12 = 0.1 % of the 12,000 ticks).
+    // "Not raised by it": a flooded window has no more overruns than the quiet window of its
+    // round, beyond what the machine's own variation explains (three standard errors of the
+    // rounds' differences) and one overrun.
     assert!(
-        flood_overruns <= quiet_overruns + quiet_overruns / 4 + 12,
-        "the flood raised the master's overruns: {flood_overruns} flooded vs {quiet_overruns} quiet"
+        mean <= bound,
+        "the flood raised the master's overruns by {mean:.1} a window (bound {bound:.1}): {rounds:?}"
     );
     // The stations still serve.
     let s = status(master_http);
