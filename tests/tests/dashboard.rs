@@ -602,3 +602,181 @@ fn the_dashboard_shows_both_stations_live_and_its_buttons_reach_them() {
         demo.process.stderr().join("\n")
     );
 }
+
+/// A server that lets any page call it (CORS `*`, the `authorization` header allowed) and
+/// records the method, path and headers of every request: what a crafted `?slave=` or
+/// `?netem=` link would point the dashboard at to collect the token.
+struct Collector {
+    addr: std::net::SocketAddr,
+    seen: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl Collector {
+    fn start() -> Collector {
+        use std::io::{BufRead, BufReader, Read, Write};
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let log = std::sync::Arc::clone(&seen);
+        std::thread::spawn(move || {
+            for stream in listener.incoming().flatten() {
+                let log = std::sync::Arc::clone(&log);
+                std::thread::spawn(move || {
+                    let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
+                    let mut reader = BufReader::new(&stream);
+                    let mut head = String::new();
+                    let mut length = 0usize;
+                    loop {
+                        let mut line = String::new();
+                        if reader.read_line(&mut line).unwrap_or(0) == 0 || line == "\r\n" {
+                            break;
+                        }
+                        if let Some(v) = line.to_ascii_lowercase().strip_prefix("content-length:") {
+                            length = v.trim().parse().unwrap_or(0);
+                        }
+                        head.push_str(&line);
+                    }
+                    let mut body = vec![0u8; length];
+                    let _ = reader.read_exact(&mut body);
+                    log.lock().unwrap().push(head);
+                    let _ = (&stream).write_all(
+                        b"HTTP/1.1 200 OK\r\nAccess-Control-Allow-Origin: *\r\n\
+                          Access-Control-Allow-Methods: GET, POST, PUT, OPTIONS\r\n\
+                          Access-Control-Allow-Headers: authorization, content-type\r\n\
+                          Content-Type: application/json\r\nContent-Length: 2\r\n\
+                          Connection: close\r\n\r\n{}",
+                    );
+                });
+            }
+        });
+        Collector { addr, seen }
+    }
+
+    fn requests(&self) -> Vec<String> {
+        self.seen.lock().unwrap().clone()
+    }
+}
+
+/// The texts of the page's error list.
+fn page_errors(browser: &Browser) -> Vec<String> {
+    let v = browser.eval(
+        "return Array.from(document.querySelectorAll('#errors li')).map(li => li.textContent);",
+    );
+    v.as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.as_str().map(str::to_owned))
+        .collect()
+}
+
+#[test]
+fn the_dashboard_sends_the_token_to_no_origin_its_station_does_not_allow() {
+    let Some((chromium, chromedriver)) = browser_or_skip() else {
+        return;
+    };
+    const TOKEN: &str = "dashboard-token-that-must-not-leave-0042";
+    let dir = tempfile::tempdir().unwrap();
+    teleop_link::keygen(&dir.path().join("certs")).unwrap();
+    std::fs::write(dir.path().join("api-token"), TOKEN).unwrap();
+    let collector = Collector::start();
+    // A master on its own (no slave answers at port 9): its page and its API are what count.
+    let master = teleop_tests::start_master(
+        dir.path(),
+        "127.0.0.1:9",
+        &[
+            "--http",
+            "127.0.0.1:0",
+            "--api-token-file",
+            "api-token",
+            "--duration-s",
+            "240",
+        ],
+    );
+    let master_http = teleop_tests::http_addr(&master, STARTUP);
+    let base = format!("http://{master_http}");
+    let elsewhere = format!("http://{}", collector.addr);
+    let url = format!("{base}/?slave={elsewhere}&netem={elsewhere}#token={TOKEN}");
+    let api = agent();
+    let overall = Instant::now() + BROWSER_PART;
+    let browser = Browser::start(&chromium, &chromedriver, overall);
+    browser.open(&url);
+    wait_until(
+        "the master's snapshots",
+        STEP,
+        overall,
+        || match dataset_count(&browser, "snapshots") {
+            n if n >= 5 => Ok(n),
+            n => Err(format!("{n} snapshots")),
+        },
+    );
+
+    // The e-stop reaches the master (same origin, with the token) …
+    browser.click("#estop");
+    wait_until("the master to latch the e-stop", STEP, overall, || {
+        let s = status(&api, &base)?;
+        if s["safety"]["estop_latched"] == true {
+            Ok(())
+        } else {
+            Err(s["safety"].to_string())
+        }
+    });
+    // The page has dealt with every station: its summary line names the outcomes.
+    wait_until("the e-stop's outcome on the page", STEP, overall, || {
+        let v = browser.eval("return document.getElementById('action-state').textContent;");
+        match v.as_str() {
+            Some(t) if t.starts_with("e-stop:") => Ok(()),
+            _ => Err(v.to_string()),
+        }
+    });
+    // The netem form's PUT, to the same other origin: applied, or refused on the page.
+    browser.type_into("[name=\"down.delay_ms\"]", "35");
+    browser.click("#netem-apply");
+    wait_until(
+        "the netem change's outcome on the page",
+        STEP,
+        overall,
+        || {
+            let applied =
+                browser.eval("return document.getElementById('netem-state').textContent;");
+            let refused = page_errors(&browser)
+                .iter()
+                .any(|e| e.contains("netem: PUT"));
+            if refused || applied.as_str().is_some_and(|t| !t.is_empty()) {
+                Ok(())
+            } else {
+                Err(applied.to_string())
+            }
+        },
+    );
+    // Nothing with the token, and no command at all, reached the other origin.
+    let requests = collector.requests();
+    println!(
+        "{} requests reached {elsewhere}: {:?}",
+        requests.len(),
+        requests
+            .iter()
+            .map(|r| r.lines().next().unwrap_or_default())
+            .collect::<Vec<_>>()
+    );
+    let leaked: Vec<&String> = requests.iter().filter(|r| r.contains(TOKEN)).collect();
+    assert!(leaked.is_empty(), "the token went to {elsewhere}: {leaked:#?}");
+    for r in &requests {
+        let method = r.split_whitespace().next().unwrap_or_default();
+        assert!(
+            method == "GET",
+            "a command went to {elsewhere}: {}",
+            r.lines().next().unwrap_or_default()
+        );
+    }
+    // And the page says why.
+    let shown = page_errors(&browser);
+    let refused = |what: &str| {
+        shown
+            .iter()
+            .any(|e| e.contains(what) && e.contains(&elsewhere) && e.contains("not sent"))
+    };
+    assert!(refused("POST") && refused("PUT"), "{shown:?}");
+    println!("the page says: {shown:?}");
+    drop(browser);
+    drop(master);
+}
