@@ -66,6 +66,8 @@ impl LogSection {
 pub struct SharedKeys<'a> {
     /// `[network] cert_dir`.
     pub cert_dir: &'a mut PathBuf,
+    /// `[network] allow_readable_keys`.
+    pub allow_readable_keys: &'a mut bool,
     /// `[station] mode`.
     pub mode: &'a mut Mode,
     /// `[devices] kind`.
@@ -82,7 +84,15 @@ pub struct SharedKeys<'a> {
 
 /// A role's whole file, as the runtime sees it (implemented by `station_file!`).
 pub trait StationFile:
-    Serialize + DeserializeOwned + Default + Clone + PartialEq + std::fmt::Debug + Send + 'static
+    Serialize
+    + DeserializeOwned
+    + Default
+    + Clone
+    + PartialEq
+    + std::fmt::Debug
+    + Send
+    + RoleSections
+    + 'static
 {
     /// `master` or `slave`, for messages.
     const ROLE: &'static str;
@@ -90,6 +100,8 @@ pub trait StationFile:
     type Http: StationDefaults;
     /// `[network] cert_dir`.
     fn cert_dir(&self) -> &Path;
+    /// `[network] allow_readable_keys`: use a private key other users can read.
+    fn allow_readable_keys(&self) -> bool;
     /// `[station] rate_hz`: the loop rate, Hz.
     fn rate_hz(&self) -> f64;
     /// `[station] mode`: the mode at start-up.
@@ -171,6 +183,10 @@ macro_rules! station_file {
                 &self.network.cert_dir
             }
 
+            fn allow_readable_keys(&self) -> bool {
+                self.network.allow_readable_keys
+            }
+
             fn rate_hz(&self) -> f64 {
                 self.station.rate_hz
             }
@@ -194,6 +210,7 @@ macro_rules! station_file {
             fn shared_keys(&mut self) -> $crate::config_file::SharedKeys<'_> {
                 $crate::config_file::SharedKeys {
                     cert_dir: &mut self.network.cert_dir,
+                    allow_readable_keys: &mut self.network.allow_readable_keys,
                     mode: &mut self.station.mode,
                     device: &mut self.devices.kind,
                     record: &mut self.record.path,
@@ -231,8 +248,13 @@ macro_rules! station_file {
 }
 pub(crate) use station_file;
 
-/// The checks of a role's own sections, which `station_file!` calls.
+/// What a role's file adds to the shared ones: its documented default text, the seed its recording names, and the checks of its own sections (which
+/// `station_file!` calls).
 pub trait RoleSections {
+    /// The documented default file (`--print-default-config`).
+    const DEFAULT_TOML: &'static str;
+    /// The seed the recording's manifest names: its name (`operator`, `sensor`) and value.
+    fn recorded_seed(&self) -> (&'static str, u64);
     /// Checks `[network]`, `[devices]` and the role's own section (`[station]` is checked
     /// before).
     fn validate_sections(&self) -> anyhow::Result<()>;

@@ -18,10 +18,12 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use teleop_link::keygen;
 use teleop_tests::{
-    binary, http_addr, log_field, log_time_s, master_exe, start_master, start_slave, Process,
+    http_addr, interrupt, log_field, log_time_s, master_exe, start_master, start_netem, start_slave,
 };
 
 const WAIT: Duration = Duration::from_secs(40);
+/// The relay's API token (128 bits, as the relay requires).
+const TOKEN: &str = "link-cut-test-token-0123456789";
 /// The relay's one-way delay, ms.
 const DELAY_MS: f64 = 20.0;
 /// What a loaded two-core machine may add to a wall-clock figure, ms.
@@ -55,21 +57,12 @@ fn put_netem(http: SocketAddr, token: &str, body: &str) {
     }
 }
 
-/// SIGINT: an orderly stop.
-fn interrupt(p: &Process) {
-    let ok = std::process::Command::new("kill")
-        .args(["-INT", &p.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-}
-
 #[test]
 fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_without_a_jump() {
     let dir = tempfile::tempdir().unwrap();
     keygen(&dir.path().join("certs")).unwrap();
     let d = dir.path();
-    std::fs::write(d.join("token"), "link-cut-test-token\n").unwrap();
+    std::fs::write(d.join("token"), format!("{TOKEN}\n")).unwrap();
     // The master's status every 10 ms, to time the fade.
     let out = std::process::Command::new(master_exe())
         .arg("--print-default-config")
@@ -89,27 +82,21 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
         &["--mode", "auto", "--record", "slave.mcap"],
         WAIT,
     );
-    let slave_addr = slave_addr.to_string();
-    let netem = Process::start(
-        &binary("teleop-netem-relay", "netem"),
+    let delay = DELAY_MS.to_string();
+    let (netem, relay) = start_netem(
+        d,
+        slave_addr,
         &[
-            "--listen",
-            "127.0.0.1:0",
-            "--forward",
-            &slave_addr,
             "--delay-ms",
-            &DELAY_MS.to_string(),
+            &delay,
             "--http",
             "127.0.0.1:0",
             "--api-token-file",
             "token",
         ],
-        d,
+        WAIT,
     );
-    let started = netem
-        .stderr_line(WAIT, |l| l.contains("netem relay started"))
-        .unwrap_or_else(|| panic!("{}", netem.stderr().join("\n")));
-    let relay = log_field(&started, "listen").unwrap().to_owned();
+    let relay = relay.to_string();
     let http = http_addr(&netem, WAIT);
     let mut master = start_master(
         d,
@@ -133,10 +120,10 @@ fn a_two_second_cut_at_the_relay_holds_fades_and_recovers_the_same_session_witho
     let cut = "{\"down\": {\"loss\": 1.0}, \"up\": {\"loss\": 1.0}}";
     let restore = "{\"down\": {\"loss\": 0.0}, \"up\": {\"loss\": 0.0}}";
     let before = Instant::now();
-    put_netem(http, "link-cut-test-token", cut);
+    put_netem(http, TOKEN, cut);
     let cut_s = now_s() - before.elapsed().as_secs_f64() / 2.0;
     std::thread::sleep(Duration::from_secs(2));
-    put_netem(http, "link-cut-test-token", restore);
+    put_netem(http, TOKEN, restore);
     let restored_s = now_s();
     let heard = master.stderr_line(WAIT, |l| l.contains("the slave is heard again"));
     assert!(heard.is_some(), "{}", master.stderr().join("\n"));

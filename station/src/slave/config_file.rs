@@ -5,6 +5,8 @@
 //! key (unit, default, meaning) and parses back to [`SlaveFile::default`] (a test checks
 //! both).
 
+use crate::bridge::ends::{BridgeEnd, ROBOT_CONTROLLER};
+use crate::bridge::section::{ForceMax, UdpDefaults, UdpDeviceSection};
 use crate::config_file::{station_file, RoleSections};
 use anyhow::{bail, Context};
 use serde::{Deserialize, Serialize};
@@ -39,6 +41,8 @@ pub struct NetworkSection {
     pub listen: SocketAddr,
     /// Directory with `ca.pem`, `slave.pem`, `slave.key`.
     pub cert_dir: PathBuf,
+    /// Use `slave.key` even if other users can read it (else refused at start-up).
+    pub allow_readable_keys: bool,
 }
 
 impl Default for NetworkSection {
@@ -46,6 +50,7 @@ impl Default for NetworkSection {
         NetworkSection {
             listen: SocketAddr::from(([127, 0, 0, 1], 4433)),
             cert_dir: "certs".into(),
+            allow_readable_keys: false,
         }
     }
 }
@@ -64,7 +69,7 @@ pub struct DevicesSection {
     /// `[devices.sensor]`.
     pub sensor: SensorConfig,
     /// `[devices.udp]`: the bridge to an external robot controller.
-    pub udp: super::bridge::UdpDeviceSection,
+    pub udp: UdpDeviceSection<super::Slave>,
 }
 
 impl Default for DevicesSection {
@@ -150,6 +155,12 @@ impl EnvironmentSection {
 }
 
 impl RoleSections for SlaveFile {
+    const DEFAULT_TOML: &'static str = DEFAULT_TOML;
+
+    fn recorded_seed(&self) -> (&'static str, u64) {
+        ("sensor", self.devices.seed)
+    }
+
     /// Also loads the environment once.
     fn validate_sections(&self) -> anyhow::Result<()> {
         self.devices
@@ -173,6 +184,12 @@ impl RoleSections for SlaveFile {
         self.environment.load()?;
         Ok(())
     }
+}
+
+/// `[devices.udp]`'s defaults: the robot controller at the other end of the bridge.
+impl UdpDefaults for super::Slave {
+    const END: BridgeEnd = ROBOT_CONTROLLER;
+    type Force = ForceMax;
 }
 
 #[cfg(test)]
