@@ -51,7 +51,7 @@ fn serve_named(name: &str, options: ServeOptions, history: HistoryLimits) -> Ser
     let mut state = StationState::new(
         feed,
         Arc::new(Accept),
-        ApiToken::new("t0ken", TokenSource::Env).unwrap(),
+        ApiToken::new("limits-api-test-token-0123456789", TokenSource::Env).unwrap(),
     );
     state.history = Arc::new(history);
     let server = teleop_api::serve_in_thread(
@@ -239,7 +239,7 @@ fn at_the_cap_the_longest_idle_connection_makes_room_and_when_all_are_busy_the_a
             let mut s = connect(srv.addr);
             write!(
                 s,
-                "POST /api/mode HTTP/1.1\r\nHost: {}\r\nAuthorization: Bearer t0ken\r\n\
+                "POST /api/mode HTTP/1.1\r\nHost: {}\r\nAuthorization: Bearer limits-api-test-token-0123456789\r\n\
                  Content-Length: 100\r\n\r\n{{",
                 srv.addr
             )

@@ -20,7 +20,7 @@ use teleop_link::keygen;
 use teleop_tests::{http_addr, log_field, start_master, start_slave, Process};
 
 const WAIT: Duration = Duration::from_secs(40);
-const TOKEN: &str = "limits-test-token-0042";
+const TOKEN: &str = "limits-test-token-0123456789abcdef";
 /// The figure: idle connections opened against the master's API.
 const IDLE_CONNECTIONS: usize = 20_000;
 /// The bound on the e-stop's answer while they are held.
