@@ -4,7 +4,7 @@
 //! `netem` relay. The control loops never see it: the server runs on a thread of its own at a
 //! lower priority, with bounded connections, timeouts and per-client rates
 //! ([`limits`], docs/API.md#limits), and a station's loop publishes a
-//! small snapshot at ≤ 100 Hz into a [`tokio::sync::watch`] channel and a bounded history
+//! small snapshot at ≤ 100 Hz into a latest-value slot ([`latest`]) and a bounded history
 //! ([`publish`]), and takes commands from the same bounded ring its console feeds
 //! ([`station::StationControl`]). Nothing here can make a loop wait.
 //!
@@ -27,7 +27,8 @@
 //! | [`router`] | an API's finished router: 404 fallback, state, CORS |
 //! | [`status`] | the JSON shapes: status, sample, history, live frames, commands |
 //! | [`history`] | the 60 s ring of 100 Hz samples |
-//! | [`publish`] | the loop's side: decimation, histograms, loss, the watch channel |
+//! | [`publish`] | the loop's side: decimation, histograms, loss, the latest snapshot |
+//! | [`latest`] | the latest-value slot the loop writes with `try_lock`, never waiting |
 //! | [`live`] | `GET /api/live`: the WebSocket of coalesced snapshots |
 //! | [`dashboard`] | the embedded dashboard files |
 //! | [`station`] | a station's router and handlers |
@@ -47,6 +48,7 @@ pub mod gate;
 pub mod history;
 pub mod history_limits;
 pub mod http_section;
+pub mod latest;
 pub mod launch;
 pub mod limits;
 pub mod live;

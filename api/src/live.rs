@@ -1,5 +1,5 @@
 //! `GET /api/live`: a WebSocket that sends a [`LiveFrame`] every [`FRAME_INTERVAL`] — the
-//! latest status (from the watch channel: a slow client only skips frames) and the history
+//! latest status (the latest-value slot: a slow client only skips frames) and the history
 //! samples since its previous frame. Nothing it does reaches the control loop.
 
 use crate::publish::Feed;
@@ -15,7 +15,6 @@ pub const MAX_SAMPLES_PER_FRAME: usize = 100;
 
 /// Serves one client until it closes, its socket fails, or the loop stops publishing.
 pub async fn run(mut socket: WebSocket, feed: Feed) {
-    let mut rx = feed.snapshots.clone();
     let mut last_t_s = feed.latest().status.sample.t_s;
     let mut frames = tokio::time::interval(FRAME_INTERVAL);
     frames.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -27,12 +26,12 @@ pub async fn run(mut socket: WebSocket, feed: Feed) {
                 Some(Ok(_)) => continue,
             },
         }
-        if rx.has_changed().is_err() {
-            // The loop ended: its publisher (the sender) is gone.
+        if feed.is_closed() {
+            // The loop ended: its publisher is gone.
             let _ = socket.send(Message::Close(None)).await;
             return;
         }
-        let snapshot = std::sync::Arc::clone(&rx.borrow_and_update());
+        let snapshot = feed.latest();
         let samples = feed.history.since(last_t_s, MAX_SAMPLES_PER_FRAME);
         if let Some(s) = samples.last() {
             last_t_s = s.t_s;

@@ -5,15 +5,15 @@
 //! receives, [`Publisher::received`] (loss from sequence gaps, one-way latency); when
 //! [`Publisher::due`] says so (100 Hz at most) it builds a [`Status`] and calls
 //! [`Publisher::publish`], which appends the sample to the [`History`] and replaces the
-//! latest [`Snapshot`] in a `tokio::sync::watch` channel (`send_replace`: a short write
-//! lock that readers only hold to clone an `Arc`).
+//! latest [`Snapshot`] ([`Latest`]: a `try_lock`, readers hold the lock only to clone an
+//! `Arc`; a snapshot a reader kept out goes in at the next tick).
 
 use crate::history::{History, PERIOD_S};
+use crate::latest::{Latest, Writer};
 use crate::metrics::Histogram;
 use crate::status::{LoopStatus, Role, Sample, Status};
 use std::sync::Arc;
 use teleop_wire::{WireCounters, PROTOCOL_VERSION};
-use tokio::sync::watch;
 
 /// Loop-period histogram bounds, µs.
 pub const PERIOD_BOUNDS_US: &[f64] = &[
@@ -63,7 +63,7 @@ pub struct Snapshot {
 #[derive(Debug, Clone)]
 pub struct Feed {
     /// The latest snapshot.
-    pub snapshots: watch::Receiver<Arc<Snapshot>>,
+    pub snapshots: Arc<Latest<Snapshot>>,
     /// The history ring.
     pub history: Arc<History>,
     /// Which station.
@@ -71,9 +71,14 @@ pub struct Feed {
 }
 
 impl Feed {
-    /// The latest snapshot (the channel's read lock is held only to clone the `Arc`).
+    /// The latest snapshot (the lock is held only to clone the `Arc`).
     pub fn latest(&self) -> Arc<Snapshot> {
-        Arc::clone(&self.snapshots.borrow())
+        self.snapshots.get()
+    }
+
+    /// Whether the loop stopped publishing (its publisher is gone).
+    pub fn is_closed(&self) -> bool {
+        self.snapshots.is_closed()
     }
 }
 
@@ -202,7 +207,7 @@ pub fn peek_header(bytes: &[u8]) -> Option<(u64, u64)> {
 /// The loop's publisher. Create with [`Publisher::new`]; give the [`Feed`] to the server.
 #[derive(Debug)]
 pub struct Publisher {
-    tx: watch::Sender<Arc<Snapshot>>,
+    tx: Writer<Snapshot>,
     history: Arc<History>,
     pending: Vec<Sample>,
     next_us: u64,
@@ -218,10 +223,10 @@ impl Publisher {
     /// A publisher for a loop of `nominal_rate_hz`, with `initial` as the first snapshot.
     pub fn new(nominal_rate_hz: f64, initial: Status) -> (Publisher, Feed) {
         let role = initial.role;
-        let (tx, rx) = watch::channel(Arc::new(Snapshot {
+        let (tx, rx) = Latest::new(Snapshot {
             status: initial,
             histograms: Histograms::default(),
-        }));
+        });
         let history = Arc::new(History::new());
         let publisher = Publisher {
             tx,
@@ -249,6 +254,8 @@ impl Publisher {
             self.histograms.period_us.observe(p as f64);
         }
         self.loss.roll(wake_us);
+        // A snapshot a reader's lock kept out goes in now.
+        self.tx.retry();
     }
 
     /// Every envelope received from the peer on the current session, at `now_us`; with the
@@ -308,10 +315,10 @@ impl Publisher {
         }
         self.pending.push(status.sample);
         self.history.try_append(&mut self.pending);
-        self.tx.send_replace(Arc::new(Snapshot {
+        self.tx.set(Snapshot {
             status,
             histograms: self.histograms.clone(),
-        }));
+        });
     }
 }
 
