@@ -371,19 +371,17 @@ fn twenty_thousand_idle_connections_leave_the_estop_answering_and_the_master_run
 
 /// One flooding client: while `on`, `GET /api/history?seconds=60` in a loop on one
 /// keep-alive connection to each of `targets` in turn, reading and discarding each body;
-/// until `until`. Returns the count of answers per status.
+/// until `until`. Returns the count of answers per status (0: the connection failed).
 fn flood(
     targets: &[SocketAddr],
     on: &AtomicBool,
     until: Instant,
 ) -> std::collections::BTreeMap<u16, u64> {
-    let agent = ureq::AgentBuilder::new()
-        .timeout_connect(Duration::from_secs(2))
-        .timeout(Duration::from_secs(10))
-        .build();
     // The clients stand for other machines: on this one they must not take the CPU from the
-    // stations, or the test would measure the load generator, not the server.
+    // stations, or the test would measure the load generator, not the server. SCHED_IDLE,
+    // and raw reads of whole buffers: as little of the generator's own work as can be.
     run_as_idle_load();
+    let mut conns: Vec<Option<KeptAlive>> = targets.iter().map(|_| None).collect();
     let mut counts = std::collections::BTreeMap::new();
     let mut i = 0usize;
     // Bounded in time and count.
@@ -392,24 +390,80 @@ fn flood(
             std::thread::sleep(Duration::from_millis(5));
             continue;
         }
-        let addr = targets[i % targets.len()];
+        let k = i % targets.len();
         i += 1;
-        let url = format!("http://{addr}/api/history?seconds=60");
-        let code = match agent.get(&url).call() {
-            Ok(r) => {
-                let code = r.status();
-                let _ = std::io::copy(&mut r.into_reader(), &mut std::io::sink());
-                code
+        let conn = &mut conns[k];
+        if conn.is_none() {
+            *conn = KeptAlive::connect(targets[k]);
+        }
+        let code = match conn.as_mut().map(|c| c.get("/api/history?seconds=60")) {
+            Some(Some(code)) => code,
+            _ => {
+                *conn = None;
+                0
             }
-            Err(ureq::Error::Status(code, r)) => {
-                let _ = std::io::copy(&mut r.into_reader(), &mut std::io::sink());
-                code
-            }
-            Err(_) => 0,
         };
         *counts.entry(code).or_insert(0) += 1;
     }
     counts
+}
+
+/// A kept-alive HTTP/1.1 connection that reads answers into one reused buffer and keeps
+/// nothing of them but the status.
+struct KeptAlive {
+    stream: TcpStream,
+    host: String,
+    buf: Vec<u8>,
+}
+
+impl KeptAlive {
+    fn connect(addr: SocketAddr) -> Option<KeptAlive> {
+        let stream = TcpStream::connect_timeout(&addr, Duration::from_secs(2)).ok()?;
+        stream.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
+        Some(KeptAlive {
+            stream,
+            host: addr.to_string(),
+            buf: vec![0; 256 * 1024],
+        })
+    }
+
+    /// `GET path`: the answer's status, once its whole body was read; `None` if the
+    /// connection failed or was closed.
+    fn get(&mut self, path: &str) -> Option<u16> {
+        let req = format!("GET {path} HTTP/1.1\r\nHost: {}\r\n\r\n", self.host);
+        self.stream.write_all(req.as_bytes()).ok()?;
+        let mut have = 0;
+        let head_end = loop {
+            let n = self.stream.read(&mut self.buf[have..]).ok()?;
+            if n == 0 {
+                return None;
+            }
+            have += n;
+            if let Some(p) = self.buf[..have].windows(4).position(|w| w == b"\r\n\r\n") {
+                break p + 4;
+            }
+            if have == self.buf.len() {
+                return None;
+            }
+        };
+        let head = String::from_utf8_lossy(&self.buf[..head_end]).to_ascii_lowercase();
+        let status = head.split_whitespace().nth(1)?.parse().ok()?;
+        let length: usize = head
+            .lines()
+            .find_map(|l| l.strip_prefix("content-length:"))?
+            .trim()
+            .parse()
+            .ok()?;
+        let mut left = (head_end + length).saturating_sub(have);
+        while left > 0 {
+            let n = self.stream.read(&mut self.buf).ok()?;
+            if n == 0 {
+                return None;
+            }
+            left = left.saturating_sub(n);
+        }
+        Some(status)
+    }
 }
 
 /// `SCHED_IDLE` for the calling thread: it runs only when nothing else wants the CPU and is
