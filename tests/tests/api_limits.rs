@@ -204,6 +204,16 @@ fn timed_estop(addr: SocketAddr) -> (u16, Duration, String) {
     (r.status, t0.elapsed(), r.body)
 }
 
+/// Taken by each test of this file for its whole run: they measure what load does to the
+/// stations, so none runs while another loads the machine (the harness runs tests in
+/// parallel).
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// This file's turn (a test that failed while holding it does not poison the others).
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 /// The variable that makes [`hold_idle_connections`] hold connections: `ADDR COUNT`.
 const HOLD_ENV: &str = "TELEOP_TEST_HOLD_CONNECTIONS";
 
@@ -299,6 +309,7 @@ impl Drop for Holders {
 
 #[test]
 fn twenty_thousand_idle_connections_leave_the_estop_answering_and_the_master_running() {
+    let _turn = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let (slave, _, mut master, master_http, quic) = start_pair(dir.path(), &[], 300);
     let master_fds_before = fd_count(master.id());
@@ -419,7 +430,9 @@ struct KeptAlive {
 impl KeptAlive {
     fn connect(addr: SocketAddr) -> Option<KeptAlive> {
         let stream = TcpStream::connect_timeout(&addr, Duration::from_secs(2)).ok()?;
-        stream.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
+        stream
+            .set_read_timeout(Some(Duration::from_secs(10)))
+            .ok()?;
         Some(KeptAlive {
             stream,
             host: addr.to_string(),
@@ -486,6 +499,7 @@ fn counters(master: SocketAddr, slave: SocketAddr) -> [u64; 2] {
 
 #[test]
 fn a_history_flood_trips_no_watchdog_and_raises_no_overruns() {
+    let _turn = one_at_a_time();
     const CLIENTS: usize = 24;
     /// Quiet and flooded windows alternate (quiet first in even rounds, flooded first in odd
     /// ones), so that what the rest of a shared machine does weighs on both alike: 8 rounds
@@ -605,6 +619,7 @@ fn assert_refused(r: &Raw, what: &str, names: &str) {
 
 #[test]
 fn a_cross_origin_page_and_a_rebinding_host_are_refused_on_reads_writes_and_the_websocket() {
+    let _turn = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let (mut slave, slave_http, mut master, master_http, _) = start_pair(dir.path(), &[], 60);
     let bearer = format!("Bearer {TOKEN}");
@@ -664,6 +679,7 @@ fn a_cross_origin_page_and_a_rebinding_host_are_refused_on_reads_writes_and_the_
 
 #[test]
 fn a_configured_origin_gets_cors_for_itself_only() {
+    let _turn = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let page = "http://127.0.0.1:7999";
     let (mut slave, slave_http, mut master, _, _) =

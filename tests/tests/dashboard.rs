@@ -817,7 +817,10 @@ fn the_dashboard_sends_the_token_to_no_origin_its_station_does_not_allow() {
             .collect::<Vec<_>>()
     );
     let leaked: Vec<&String> = requests.iter().filter(|r| r.contains(TOKEN)).collect();
-    assert!(leaked.is_empty(), "the token went to {elsewhere}: {leaked:#?}");
+    assert!(
+        leaked.is_empty(),
+        "the token went to {elsewhere}: {leaked:#?}"
+    );
     for r in &requests {
         let method = r.split_whitespace().next().unwrap_or_default();
         assert!(
