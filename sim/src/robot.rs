@@ -109,6 +109,9 @@ pub struct SlaveRobot {
     integral_mm: f64,
     v_ref_mm_s: f64,
     last_cmd_mm: f64,
+    /// The last call's split: (dt_s, sub-steps, sub-step length in s). The physics calls
+    /// with one dt 600 000 times a trial; the split is computed once.
+    split: (f64, usize, f64),
 }
 
 impl SlaveRobot {
@@ -122,6 +125,7 @@ impl SlaveRobot {
             integral_mm: 0.0,
             v_ref_mm_s: 0.0,
             last_cmd_mm: cfg.x0_mm,
+            split: (f64::NAN, 0, 0.0),
         })
     }
 
@@ -154,8 +158,11 @@ impl SlaveRobot {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return self.state();
         }
-        let n = (dt_s / self.cfg.substep_s).ceil().max(1.0) as usize;
-        let h = dt_s / n as f64;
+        if dt_s != self.split.0 {
+            let n = (dt_s / self.cfg.substep_s).ceil().max(1.0) as usize;
+            self.split = (dt_s, n, dt_s / n as f64);
+        }
+        let (_, n, h) = self.split;
         let c = &self.cfg;
         for _ in 0..n {
             // Position loop (P) with the speed limit on its output.

@@ -181,12 +181,7 @@ fn build(raw: &RawEnv, path: &str) -> Result<Environment, ConfigError> {
             let b = need(raw.b, path, "b", kind)?;
             let n = need(raw.n, path, "n", kind)?;
             check_kbn(path, "", k, b, Some(n))?;
-            Ok(Environment::Hc(Hc {
-                k,
-                b,
-                n,
-                surface_mm: surface(raw, path)?,
-            }))
+            Ok(Environment::Hc(Hc::new(k, b, n, surface(raw, path)?)))
         }
         "foam" => {
             only(

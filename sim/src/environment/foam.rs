@@ -29,10 +29,15 @@
 //! penetration and velocity held over a step the equation is linear in `a` and is integrated
 //! exactly, so any step size is stable.
 //!
+//! Both laws' pⁿ and the air state's e⁻ᶻ come from caches ([`super::transcendental`]): a few
+//! parts in 10¹⁵ from the exact functions, at the cost of a polynomial per 10 kHz sub-step.
+//!
 //! With the defaults (preset `foam`): a gradual ~1 mm/s insertion keeps `a` ≈ 0.75 and reaches
 //! 2.9 N near 7 mm; ten seconds of palpation strokes near that depth bring `a` to ≈ 0.15 and the
 //! force at the same depth drops by about a third (to ≈ 2 N), so the operator presses deeper
 //! (≈ 9 mm) to feel the same force; out of contact the air returns with a 20 s time constant.
+
+use super::transcendental::{exp_neg, Power};
 
 /// Foam parameters. Units: K in N/mm^n, B in N·s/mm^(n+1).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,6 +73,9 @@ pub struct Foam {
     pub params: FoamParams,
     air: f64,
     t_last_s: Option<f64>,
+    /// p^n_air and pⁿ near the last penetration.
+    pow_air: Power,
+    pow: Power,
 }
 
 impl Foam {
@@ -77,7 +85,16 @@ impl Foam {
             params,
             air: 1.0,
             t_last_s: None,
+            pow_air: Power::default(),
+            pow: Power::default(),
         }
+    }
+
+    /// Every transcendental function exact at every call when `on` (the baseline), the caches
+    /// otherwise.
+    pub fn set_reference_physics(&mut self, on: bool) {
+        self.pow_air.set_reference(on);
+        self.pow.set_reference(on);
     }
 
     /// The air fraction a ∈ [0, 1] (1 = fresh).
@@ -107,7 +124,8 @@ impl Foam {
         let rate = alpha + beta;
         if rate > 0.0 {
             let a_eq = beta / rate;
-            self.air = (a_eq + (self.air - a_eq) * (-rate * dt).exp()).clamp(0.0, 1.0);
+            let decay = exp_neg(rate * dt, self.pow.is_reference());
+            self.air = (a_eq + (self.air - a_eq) * decay).clamp(0.0, 1.0);
         }
     }
 
@@ -121,14 +139,10 @@ impl Foam {
         if p.is_nan() || p <= 0.0 {
             return 0.0;
         }
-        // Both Hunt-Crossley laws (eq. 4.2) from one logarithm: pⁿ = exp(n ln p).
-        let ln_p = p.ln();
-        let law = |k: f64, b: f64, n: f64| {
-            let pn = (n * ln_p).exp();
-            (k * pn + b * pn * xdot_mm_s).max(0.0)
-        };
-        let f_air = law(q.k_air, q.b_air, q.n_air);
-        let f_exp = law(q.k, q.b, q.n);
+        // Both Hunt-Crossley laws (eq. 4.2).
+        let law = |k: f64, b: f64, pn: f64| (k * pn + b * pn * xdot_mm_s).max(0.0);
+        let f_air = law(q.k_air, q.b_air, self.pow_air.pow(p, q.n_air));
+        let f_exp = law(q.k, q.b, self.pow.pow(p, q.n));
         let f = self.air * f_air + (1.0 - self.air) * f_exp;
         if f.is_finite() {
             f
@@ -169,6 +183,17 @@ mod tests {
         let want = a * hc_force(q.k_air, q.b_air, q.n_air, p, v).max(0.0)
             + (1.0 - a) * hc_force(q.k, q.b, q.n, p, v).max(0.0);
         assert!((f - want).abs() < 1e-12, "{f} vs {want}");
+        // Along a 10 kHz walk the cached powers stay within 1e-12 of the exact ones (air state included).
+        let (mut cached, mut exact) = (Foam::new(q), Foam::new(q));
+        exact.set_reference_physics(true);
+        for k in 1..20_000 {
+            let t = k as f64 * 1e-4;
+            let x = q.surface_mm + 5.0 + 2.0 * (3.0 * t).sin();
+            let v = 6.0 * (3.0 * t).cos();
+            let (a, b) = (cached.force_n(t, x, v), exact.force_n(t, x, v));
+            assert!((a - b).abs() <= 1e-12 * b, "{t}: {a} vs {b}");
+        }
+        assert!((cached.air() - exact.air()).abs() < 1e-12 && cached.air() < 0.99);
         assert_eq!(foam.force_n(0.0, q.surface_mm - 1.0, 5.0), 0.0);
     }
 

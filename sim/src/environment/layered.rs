@@ -9,7 +9,10 @@
 //!
 //! where `S_i`, `D_i` are the static force and the damping coefficient reached at `d_i` by the
 //! layers above. Layer 0 is plain Hunt-Crossley (eq. 4.2); the local stiffness dS/dp is always
-//! `k_i n_i pⁿⁱ⁻¹`, the law of the layer at the current depth.
+//! `k_i n_i pⁿⁱ⁻¹`, the law of the layer at the current depth. `d_iⁿⁱ` is computed once; `pⁿⁱ`
+//! comes from a [`Power`] cache ([`super::transcendental`]).
+
+use super::transcendental::Power;
 
 /// One layer. Units: K in N/mm^n, B in N·s/mm^(n+1).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,10 +31,12 @@ pub struct Layer {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layered {
     layers: Vec<Layer>,
-    /// Static force and damping coefficient at the top of each layer.
-    offsets: Vec<(f64, f64)>,
+    /// Static force and damping coefficient at the top of each layer, and d_iⁿⁱ.
+    offsets: Vec<(f64, f64, f64)>,
     /// Surface position along the tool axis in mm.
     pub surface_mm: f64,
+    /// pⁿ of the layer at the last depth.
+    pow: Power,
 }
 
 impl Layered {
@@ -46,13 +51,19 @@ impl Layered {
                 s += prev.k * dn;
                 d += prev.b * dn;
             }
-            offsets.push((s, d));
+            offsets.push((s, d, l.depth_mm.powf(l.n)));
         }
         Layered {
             layers,
             offsets,
             surface_mm,
+            pow: Power::default(),
         }
+    }
+
+    /// Exact `powf` at every call when `on` (the baseline), the cache otherwise.
+    pub fn set_reference_physics(&mut self, on: bool) {
+        self.pow.set_reference(on);
     }
 
     /// The layers, top first.
@@ -69,15 +80,15 @@ impl Layered {
     }
 
     /// Contact force in N (≥ 0).
-    pub fn force_n(&self, x_tool_mm: f64, xdot_mm_s: f64) -> f64 {
+    pub fn force_n(&mut self, x_tool_mm: f64, xdot_mm_s: f64) -> f64 {
         let p = x_tool_mm - self.surface_mm;
         if p.is_nan() || p <= 0.0 {
             return 0.0;
         }
         let i = self.layer_index(p);
         let l = &self.layers[i];
-        let (s0, d0) = self.offsets[i];
-        let dn = p.powf(l.n) - l.depth_mm.powf(l.n);
+        let (s0, d0, top_n) = self.offsets[i];
+        let dn = self.pow.pow(p, l.n) - top_n;
         let f = (s0 + l.k * dn) + (d0 + l.b * dn) * xdot_mm_s;
         if f.is_finite() {
             f.max(0.0)
@@ -119,7 +130,7 @@ mod tests {
 
     #[test]
     fn force_is_continuous_across_boundaries() {
-        let env = three();
+        let mut env = three();
         for d in [2.0, 6.0] {
             for v in [0.0, 10.0, -3.0] {
                 let x = env.surface_mm + d;
@@ -135,7 +146,7 @@ mod tests {
 
     #[test]
     fn each_layer_has_its_own_law() {
-        let env = three();
+        let mut env = three();
         for (p, i) in [(1.0, 0), (3.0, 1), (8.0, 2)] {
             assert_eq!(env.layer_index(p), i);
             let l = env.layers()[i];
@@ -162,7 +173,7 @@ mod tests {
 
     #[test]
     fn force_is_never_negative() {
-        let env = three();
+        let mut env = three();
         for i in 0..200 {
             let x = -2.0 + i as f64 * 0.07;
             for v in [-1e4, -50.0, 0.0, 50.0] {

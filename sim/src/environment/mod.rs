@@ -28,6 +28,7 @@ pub mod kv_hc;
 pub mod layered;
 pub mod presets;
 pub mod switch;
+pub mod transcendental;
 
 use std::fmt;
 
@@ -96,6 +97,22 @@ impl Environment {
             f.max(0.0)
         } else {
             0.0
+        }
+    }
+
+    /// Every transcendental function of the contact law exact at every call when `on` — the
+    /// integration before the caches of [`transcendental`], kept as the baseline of the tests
+    /// and the trial bench — or cached (the default, a few parts in 10¹⁵ from it).
+    pub fn set_reference_physics(&mut self, on: bool) {
+        match self {
+            Environment::Kv(_) => {}
+            Environment::Hc(e) => e.set_reference_physics(on),
+            Environment::Foam(e) => e.set_reference_physics(on),
+            Environment::Layered(e) => e.set_reference_physics(on),
+            Environment::Switch(e) => {
+                e.from.set_reference_physics(on);
+                e.to.set_reference_physics(on);
+            }
         }
     }
 
@@ -214,12 +231,9 @@ mod tests {
             b: 0.01,
             surface_mm: 1.0,
         });
-        let mut hc = Environment::Hc(Hc {
-            k: 0.08,
-            b: 1.5e-4,
-            n: 1.6,
-            surface_mm: 1.0,
-        });
+        let mut hc = Environment::Hc(Hc::new(0.08, 1.5e-4, 1.6, 1.0));
+        let mut hc_exact = hc.clone();
+        hc_exact.set_reference_physics(true);
         for i in 0..120 {
             let x = -1.0 + i as f64 * 0.1;
             for v in [-400.0, -20.0, 0.0, 15.0] {
@@ -227,7 +241,10 @@ mod tests {
                 let fh = hc.force_n(0.0, x, v);
                 assert!(fk >= 0.0 && fh >= 0.0);
                 assert_eq!(fk, kv_force(0.2, 0.01, x - 1.0, v).max(0.0));
-                assert_eq!(fh, hc_force(0.08, 1.5e-4, 1.6, x - 1.0, v).max(0.0));
+                // The exact law, and the cached power within a few parts in 10¹⁵ of it.
+                let want = hc_force(0.08, 1.5e-4, 1.6, x - 1.0, v).max(0.0);
+                assert_eq!(hc_exact.force_n(0.0, x, v), want);
+                assert!((fh - want).abs() <= 1e-14 * want, "{x} {v}: {fh} vs {want}");
             }
         }
         assert_eq!(kv.force_n(0.0, 0.5, 10.0), 0.0);
@@ -244,7 +261,7 @@ mod tests {
                            [[layers]]\ndepth_mm = 2.0\nk = 0.1\nb = 1e-3\nn = 1.5\n";
             let mut envs = [
                 Environment::Kv(Kv { k: 0.2, b: 0.01, surface_mm: 0.0 }),
-                Environment::Hc(Hc { k: 0.08, b: 1.5e-4, n: 1.6, surface_mm: 0.0 }),
+                Environment::Hc(Hc::new(0.08, 1.5e-4, 1.6, 0.0)),
                 Environment::preset("foam").unwrap(),
                 Environment::preset("foam-to-tissue").unwrap(),
                 Environment::from_toml_str(layered).unwrap(),

@@ -49,12 +49,7 @@ pub fn foam_params() -> FoamParams {
 
 /// The `tissue` preset.
 pub fn tissue() -> Hc {
-    Hc {
-        k: 0.2,
-        b: 2.5e-4,
-        n: 1.3,
-        surface_mm: 0.0,
-    }
+    Hc::new(0.2, 2.5e-4, 1.3, 0.0)
 }
 
 /// A preset by name.

@@ -48,12 +48,7 @@ fn params(palpation_s: f64) -> OperatorParams {
 }
 
 fn local_hc() -> Environment {
-    Environment::Hc(Hc {
-        k: 0.08,
-        b: 1.5e-4,
-        n: 1.6,
-        surface_mm: 0.0,
-    })
+    Environment::Hc(Hc::new(0.08, 1.5e-4, 1.6, 0.0))
 }
 
 /// Check the protocol on one run; returns the per-stroke peak forces.
