@@ -123,3 +123,33 @@ fn mode_switches_while_running_never_jump_the_force() {
     );
     assert_eq!(out.invalid, 0, "every message decoded and validated");
 }
+
+#[test]
+fn cached_physics_gives_the_figures_of_the_exact_integration() {
+    // The contact laws' cached transcendental functions (issue 13) against every one exact at
+    // every 10 kHz sub-step, the integration before them: the same trial, the same figures.
+    for env in ["foam", "foam-to-tissue"] {
+        let mut cached = trial(Mode::Hc, 300.0, 20.0);
+        cached.env = EnvChoice::load(env).unwrap();
+        let mut exact = cached.clone();
+        exact.reference_physics = true;
+        let (a, b) = (run(&cached).unwrap(), run(&exact).unwrap());
+        let (sa, sb) = (summarize(&cached, &a, 0.0), summarize(&exact, &b, 0.0));
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * y.abs().max(1e-3);
+        for (name, x, y) in [
+            ("prediction", sa.prediction_rmse_n, sb.prediction_rmse_n),
+            ("estimation", sa.estimation_rmse_n, sb.estimation_rmse_n),
+            ("max force", sa.max_force_n, sb.max_force_n),
+            ("energy", sa.energy_absorbed_mj, sb.energy_absorbed_mj),
+            ("passivity", sa.passivity_min_mj, sb.passivity_min_mj),
+        ] {
+            assert!(close(x, y), "{env} {name}: cached {x} vs exact {y}");
+        }
+        // The readings themselves: the same 0.0625 N levels, sample by sample.
+        let same = (a.records.slave.iter().zip(&b.records.slave))
+            .filter(|(x, y)| x.force_n == y.force_n)
+            .count();
+        assert_eq!(same, b.records.slave.len(), "{env}");
+        assert!(sb.max_force_n > 1.0, "{env}: the tool pressed in");
+    }
+}

@@ -112,6 +112,9 @@ pub struct SlaveRobot {
     /// The last call's split: (dt_s, sub-steps, sub-step length in s). The physics calls
     /// with one dt 600 000 times a trial; the split is computed once.
     split: (f64, usize, f64),
+    /// 1 / m: a multiplication per sub-step instead of a division (exact for the default
+    /// m = 2, a power of two).
+    inv_mass: f64,
 }
 
 impl SlaveRobot {
@@ -126,6 +129,7 @@ impl SlaveRobot {
             v_ref_mm_s: 0.0,
             last_cmd_mm: cfg.x0_mm,
             split: (f64::NAN, 0, 0.0),
+            inv_mass: 1.0 / cfg.mass_n_s2_mm,
         })
     }
 
@@ -172,7 +176,7 @@ impl SlaveRobot {
             self.integral_mm += e_v * h;
             let u = c.k_vp * e_v + c.k_vi * self.integral_mm;
             // Plant.
-            let xddot = (u - c.friction_n_s_mm * self.xdot_mm_s - f_env) / c.mass_n_s2_mm;
+            let xddot = (u - c.friction_n_s_mm * self.xdot_mm_s - f_env) * self.inv_mass;
             self.xdot_mm_s += xddot * h;
             self.x_mm += self.xdot_mm_s * h;
             self.v_ref_mm_s = v_ref;

@@ -75,6 +75,10 @@ pub struct TrialConfig {
     pub master: MasterConfig,
     /// Slave station settings.
     pub slave: SlaveConfig,
+    /// Every transcendental function of the contact law exact at every 10 kHz sub-step, as
+    /// before issue 13 (`Environment::set_reference_physics`): the baseline of the trial bench
+    /// and the tests. Default false: the cached functions, a few parts in 10¹⁵ from it.
+    pub reference_physics: bool,
 }
 
 impl TrialConfig {
@@ -99,6 +103,7 @@ impl TrialConfig {
             outages_s: Vec::new(),
             master: MasterConfig::default(),
             slave: SlaveConfig::default(),
+            reference_physics: false,
         }
     }
 

@@ -77,6 +77,8 @@ pub fn run_observed(
         OperatorKind::Palpation => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
+    let mut env = cfg.env.env.clone();
+    env.set_reference_physics(cfg.reference_physics);
     let mut w = World {
         master: MasterCore::new(
             MasterConfig {
@@ -107,7 +109,7 @@ pub fn run_observed(
         ),
         // 10 kHz physics and force sensor, averaged to the sensor's 200 Hz.
         tool: SlaveWorld::new(
-            cfg.env.env.clone(),
+            env,
             SlaveRobot::new(RobotConfig {
                 x0_mm: x0,
                 ..RobotConfig::default()

@@ -29,15 +29,16 @@
 //! penetration and velocity held over a step the equation is linear in `a` and is integrated
 //! exactly, so any step size is stable.
 //!
-//! Both laws' pⁿ and the air state's e⁻ᶻ come from caches ([`super::transcendental`]): a few
-//! parts in 10¹⁵ from the exact functions, at the cost of a polynomial per 10 kHz sub-step.
+//! Both laws' pⁿ come from caches and the air state's step from a polynomial without a division
+//! ([`super::transcendental`]): a few parts in 10¹⁵ from the exact functions, at the cost of a
+//! handful of multiplications per 10 kHz sub-step.
 //!
 //! With the defaults (preset `foam`): a gradual ~1 mm/s insertion keeps `a` ≈ 0.75 and reaches
 //! 2.9 N near 7 mm; ten seconds of palpation strokes near that depth bring `a` to ≈ 0.15 and the
 //! force at the same depth drops by about a third (to ≈ 2 N), so the operator presses deeper
 //! (≈ 9 mm) to feel the same force; out of contact the air returns with a 20 s time constant.
 
-use super::transcendental::{exp_neg, Power};
+use super::transcendental::{one_minus_exp_neg_over_z, Power};
 
 /// Foam parameters. Units: K in N/mm^n, B in N·s/mm^(n+1).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,6 +77,37 @@ pub struct Foam {
     /// p^n_air and pⁿ near the last penetration.
     pow_air: Power,
     pow: Power,
+    inverses: Inverses,
+}
+
+/// 1/p_e, 1/τ_e, 1/d_e, 1/τ_r, computed once per parameter set (the fields are public, so
+/// they are checked on every use). Like [`Power`], not part of the foam's value.
+#[derive(Debug, Clone, Copy)]
+struct Inverses {
+    of: [f64; 4],
+    inv: [f64; 4],
+}
+
+impl PartialEq for Inverses {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Inverses {
+    fn of(&mut self, q: &FoamParams) -> [f64; 4] {
+        let now = [
+            q.expel_depth_mm,
+            q.expel_tau_s,
+            q.expel_travel_mm,
+            q.recover_tau_s,
+        ];
+        if now != self.of {
+            self.of = now;
+            self.inv = now.map(|v| 1.0 / v);
+        }
+        self.inv
+    }
 }
 
 impl Foam {
@@ -87,6 +119,10 @@ impl Foam {
             t_last_s: None,
             pow_air: Power::default(),
             pow: Power::default(),
+            inverses: Inverses {
+                of: [f64::NAN; 4],
+                inv: [f64::NAN; 4],
+            },
         }
     }
 
@@ -117,15 +153,28 @@ impl Foam {
             return;
         }
         let q = &self.params;
-        let rel = p_mm.max(0.0) / q.expel_depth_mm;
         let speed = pdot_mm_s.abs().min(1e3);
-        let alpha = rel * (1.0 / q.expel_tau_s + speed / q.expel_travel_mm);
-        let beta = (1.0 - rel).max(0.0) / q.recover_tau_s;
+        if self.pow.is_reference() {
+            let rel = p_mm.max(0.0) / q.expel_depth_mm;
+            let alpha = rel * (1.0 / q.expel_tau_s + speed / q.expel_travel_mm);
+            let beta = (1.0 - rel).max(0.0) / q.recover_tau_s;
+            let rate = alpha + beta;
+            if rate > 0.0 {
+                let a_eq = beta / rate;
+                self.air = (a_eq + (self.air - a_eq) * (-rate * dt).exp()).clamp(0.0, 1.0);
+            }
+            return;
+        }
+        // The same exact solution without a division: with ȧ = β − rate · a held over dt,
+        // a(dt) = a + (β − rate · a) · dt · (1 − e^(−z)) / z,  z = rate · dt.
+        let [inv_pe, inv_tau_e, inv_de, inv_tau_r] = self.inverses.of(q);
+        let rel = p_mm.max(0.0) * inv_pe;
+        let alpha = rel * (inv_tau_e + speed * inv_de);
+        let beta = (1.0 - rel).max(0.0) * inv_tau_r;
         let rate = alpha + beta;
         if rate > 0.0 {
-            let a_eq = beta / rate;
-            let decay = exp_neg(rate * dt, self.pow.is_reference());
-            self.air = (a_eq + (self.air - a_eq) * decay).clamp(0.0, 1.0);
+            let step = dt * one_minus_exp_neg_over_z(rate * dt);
+            self.air = (self.air + (beta - rate * self.air) * step).clamp(0.0, 1.0);
         }
     }
 

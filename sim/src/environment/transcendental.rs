@@ -11,9 +11,9 @@
 //!   remainder is below `|C(n, 7)| U⁷ / (1 − U)` relative, U = 1/64 (≤ 2e-15 for 1 < n ≤ 3, the
 //!   thesis's range; checked per exponent: where the bound exceeds 1e-14, every call is exact).
 //!   A tool moving at 10 mm/s 5 mm deep re-anchors every ~80 sub-steps.
-//! - **e⁻ᶻ** ([`exp_neg`]) for the foam's air state over one sub-step, where z = rate · dt is
-//!   ~1e-5: its Taylor polynomial to z⁵ below z = 1e-2 (remainder < z⁶/720 ≤ 1.4e-15), `exp`
-//!   above.
+//! - **(1 − e⁻ᶻ)/z** ([`one_minus_exp_neg_over_z`]) for the foam's air state over one sub-step,
+//!   where z = rate · dt is ~1e-5: its Taylor polynomial to z⁵ below z = 1e-2 (remainder
+//!   < z⁶/5040 ≤ 2e-16), the exact expression above. It steps the state without a division.
 //!
 //! So a sub-step's force differs from the exact one by a few parts in 10¹⁵ — far below the
 //! sensor's 0.0625 N quantum — and costs a handful of multiplications. [`Power::reference`]
@@ -26,7 +26,7 @@ const U_MAX: f64 = 1.0 / 64.0;
 const ORDER: usize = 6;
 /// Largest remainder bound (relative) accepted; above it every call is exact.
 const MAX_REL_ERROR: f64 = 1e-14;
-/// Below this z, e⁻ᶻ is its Taylor polynomial to z⁵.
+/// Below this z, (1 − e⁻ᶻ)/z is its Taylor polynomial to z⁵.
 const EXP_SERIES_MAX: f64 = 1e-2;
 
 /// pⁿ for p > 0, cached near the last anchor (module doc). The exponent is given on every
@@ -124,14 +124,16 @@ impl Power {
     }
 }
 
-/// e^(−z) for z ≥ 0: the Taylor polynomial to z⁵ below z = 1e-2 (relative error < 1.4e-15),
-/// `exp` above it or when `exact`.
+/// (1 − e^(−z)) / z for z > 0: its Taylor polynomial to z⁵ below z = 1e-2 (relative error
+/// < z⁶/5040 ≤ 2e-16), the exact expression above. A first-order state relaxing at `rate` for
+/// `dt` moves by (target − state) · rate · dt · this, with z = rate · dt.
 #[inline]
-pub fn exp_neg(z: f64, exact: bool) -> f64 {
-    if exact || !(0.0..EXP_SERIES_MAX).contains(&z) {
-        return (-z).exp();
+pub fn one_minus_exp_neg_over_z(z: f64) -> f64 {
+    if z < EXP_SERIES_MAX {
+        1.0 - z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0 - z * (1.0 / 720.0)))))
+    } else {
+        -(-z).exp_m1() / z
     }
-    1.0 - z * (1.0 - z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0)))))
 }
 
 #[cfg(test)]
@@ -196,15 +198,16 @@ mod tests {
     }
 
     #[test]
-    fn exp_neg_matches_exp() {
+    fn the_relaxation_factor_matches_its_exact_expression() {
+        let exact = |z: f64| -(-z).exp_m1() / z;
         let mut worst: f64 = 0.0;
-        for i in 0..10_000 {
-            let z = i as f64 * 1.2e-6;
-            worst = worst.max(rel(exp_neg(z, false), (-z).exp()));
+        for i in 1..10_000 {
+            let z = i as f64 * 1.0e-6;
+            worst = worst.max(rel(one_minus_exp_neg_over_z(z), exact(z)));
         }
-        assert!(worst < 2e-15, "{worst:e}");
-        assert_eq!(exp_neg(0.5, false), (-0.5f64).exp());
-        assert_eq!(exp_neg(3e-3, true), (-3e-3f64).exp());
-        assert!(rel(exp_neg(9.9e-3, false), (-9.9e-3f64).exp()) < 2e-15);
+        assert!(worst < 1e-15, "{worst:e}");
+        assert_eq!(one_minus_exp_neg_over_z(0.5), exact(0.5));
+        assert!(rel(one_minus_exp_neg_over_z(9.99e-3), exact(9.99e-3)) < 1e-15);
+        assert!(rel(one_minus_exp_neg_over_z(1e-2), exact(1e-2)) < 1e-15);
     }
 }
