@@ -4,53 +4,13 @@
 //!
 //! The counter is per thread, so no other test's (or the harness's) allocations are counted.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+#[path = "../../tools/bench/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
 use teleop_sim::{
     DeviceConfig, Environment, ForceSensor, HapticDevice, MasterWorld, Operator, OperatorKind,
     OperatorParams, RobotConfig, SensorConfig, SlaveRobot, SlaveWorld,
 };
-
-/// The system allocator, counting every allocation and reallocation of the calling thread
-/// (the test harness's own threads allocate at times of their own).
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count() {
-    // A const-initialised Cell without a destructor: no allocation, never torn down.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: every call is forwarded unchanged to `System`, which upholds the contract.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        System.alloc_zeroed(layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations of the calling thread so far.
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
 
 #[test]
 fn a_minute_of_either_world_allocates_nothing_after_its_first_tick() {

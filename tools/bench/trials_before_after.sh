@@ -3,7 +3,7 @@
 # process) and the 144-trial sweep with --jobs 2 (6 modes x 8 delays x 3 seeds, the issue-13
 # target), then the 54-trial sweep of issue 13 part 3 compared per cell (results.csv).
 #
-#   tools/bench/trials_before_after.sh BEFORE_BIN AFTER_BIN [OUT_DIR] [ROUNDS]
+#   [SWEEP_ROUNDS=2] tools/bench/trials_before_after.sh BEFORE_BIN AFTER_BIN [OUT_DIR] [ROUNDS]
 #
 # Prints the load average before and after, every timing, and the per-cell comparison.
 set -euo pipefail
@@ -28,7 +28,7 @@ for r in $(seq 1 "$rounds"); do
     echo "run $which round $r: $(ms "$bin" run --mode hc --delay-ms 300 --seed 1 --out "$out/run-$which") ms"
   done
 done
-for r in 1 2; do
+for r in $(seq 1 "${SWEEP_ROUNDS:-2}"); do
   for which in before after; do
     bin=${!which}
     rm -rf "$out/sweep144-$which"
