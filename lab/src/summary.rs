@@ -13,7 +13,10 @@ pub struct TrialSummary {
     pub seed: u64,
     /// Environment name (preset or file stem).
     pub env: String,
-    /// Prediction RMSE over the palpation phase (docs/ESTIMATION.md), N; NaN when nothing matched.
+    /// Prediction RMSE over the palpation phase (docs/ESTIMATION.md), N, scored delay-aware: the
+    /// slave samples of the phase shifted by the one-way delay D, searched back
+    /// max(2 s, 2D + 0.5 s) (`teleop_control::metrics::prediction::Scoring`; the reference at
+    /// 0 ms); NaN when nothing matched.
     pub prediction_rmse_n: f64,
     /// Estimation RMSE of the slave's estimator over its gated samples, N.
     pub estimation_rmse_n: f64,

@@ -112,6 +112,47 @@ fn kv_estimates_spell_n_as_nan_and_output_goes_to_the_file() {
 }
 
 #[test]
+fn analyze_lookback_s_sets_the_search_window() {
+    let (slave, master) = (data("switch-10s.csv"), data("master-500hz-10s.csv"));
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "analyze", "--slave", &slave, "--master", &master, "--from-s", "1.0",
+        ];
+        args.extend_from_slice(extra);
+        let out = lab(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let reference = run(&[]);
+    assert_eq!(run(&["--lookback-s", "2"]), reference, "2 s is the default");
+    assert_eq!(
+        run(&["--window-s", "2"]),
+        reference,
+        "the old name still works"
+    );
+    let short = run(&["--lookback-s", "0.05"]);
+    assert!(
+        short["unmatched"].as_u64().unwrap() > reference["unmatched"].as_u64().unwrap(),
+        "a 50-ms look-back misses more: {short} vs {reference}"
+    );
+    let out = lab(&[
+        "analyze",
+        "--slave",
+        &data("switch-10s.csv"),
+        "--master",
+        &data("master-500hz-10s.csv"),
+        "--lookback-s",
+        "0",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--lookback-s"));
+}
+
+#[test]
 fn analyze_matches_the_independent_reference() {
     let dir = tmp();
     let e = dir.path().join("e.csv");

@@ -10,6 +10,53 @@ use crate::record::Record;
 /// How far back the search looks, in s (`docs/ESTIMATION.md`: 2.0 s).
 pub const DEFAULT_WINDOW_S: f64 = 2.0;
 
+/// The margin of the delay-aware look-back beyond the round trip, s (see [`Scoring`]).
+pub const DELAY_AWARE_MARGIN_S: f64 = 0.5;
+
+/// Which slave samples of a window are scored, and how far back the search looks.
+///
+/// The reference ([`Scoring::REFERENCE`], `docs/ESTIMATION.md`) scores the slave samples of the
+/// window itself and looks back 2 s. Over a link with a one-way delay D the slave is where the
+/// master was D earlier (position commands travel D), so the samples that show the window's
+/// motion are those of the window shifted by D; and the master's matching crossing lies D plus
+/// the slave servo's lag back, so a fixed 2-s look-back leaves samples unmatched once D nears
+/// a second. [`Scoring::delay_aware`] shifts by D and looks back max(2 s, 2D + 0.5 s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scoring {
+    /// How far the slave samples scored lie after the window, s.
+    pub shift_s: f64,
+    /// The look-back L of the search, s.
+    pub lookback_s: f64,
+}
+
+impl Scoring {
+    /// The reference: the window's own slave samples, L = 2 s.
+    pub const REFERENCE: Scoring = Scoring {
+        shift_s: 0.0,
+        lookback_s: DEFAULT_WINDOW_S,
+    };
+
+    /// For a one-way delay of `one_way_delay_s` (s; each direction): the window shifted by D,
+    /// L = max(2 s, 2D + 0.5 s). At D = 0 it is the reference; a non-finite or negative D
+    /// counts as 0.
+    pub fn delay_aware(one_way_delay_s: f64) -> Scoring {
+        let d = if one_way_delay_s.is_finite() {
+            one_way_delay_s.max(0.0)
+        } else {
+            0.0
+        };
+        Scoring {
+            shift_s: d,
+            lookback_s: DEFAULT_WINDOW_S.max(2.0 * d + DELAY_AWARE_MARGIN_S),
+        }
+    }
+
+    /// The window of slave times scored for the master window `(from_s, to_s)`.
+    pub fn slave_window(&self, (from_s, to_s): (f64, f64)) -> (f64, f64) {
+        (from_s + self.shift_s, to_s + self.shift_s)
+    }
+}
+
 /// sgn with sgn(0) = 0 (and NaN mapped to 0, though validated records hold none).
 #[inline]
 fn sgn(v: f64) -> i8 {
@@ -227,6 +274,53 @@ mod tests {
         let p = prediction_error(&slave, &master, 0.7, 2.0);
         assert_eq!(p.points.len(), 1);
         assert_eq!(p.points[0].time_s, 1.0);
+    }
+
+    #[test]
+    fn delay_aware_scoring_shifts_by_d_and_looks_back_past_the_round_trip() {
+        assert_eq!(Scoring::delay_aware(0.0), Scoring::REFERENCE);
+        assert_eq!(Scoring::delay_aware(f64::NAN), Scoring::REFERENCE);
+        assert_eq!(Scoring::delay_aware(-1.0), Scoring::REFERENCE);
+        // 300 ms: shifted, but 2 × 0.3 + 0.5 = 1.1 s < 2 s keeps the reference look-back.
+        let s = Scoring::delay_aware(0.3);
+        assert_eq!((s.shift_s, s.lookback_s), (0.3, 2.0));
+        assert_eq!(s.slave_window((10.0, 20.0)), (10.3, 20.3));
+        // 2 s: L = 4.5 s.
+        let s = Scoring::delay_aware(2.0);
+        assert_eq!((s.shift_s, s.lookback_s), (2.0, 4.5));
+        // A slave that follows the master 2 s late (plus 0.3 s of servo lag) is matched only
+        // with the longer look-back.
+        let master: Vec<Record> = (0..20_000)
+            .map(|i| {
+                let t = i as f64 * 0.001;
+                let w = 2.0 * std::f64::consts::PI * 0.2;
+                r(t, 3.0 * (w * t).sin(), 3.0 * w * (w * t).cos(), 1.0)
+            })
+            .collect();
+        let slave: Vec<Record> = (0..4000)
+            .map(|i| {
+                let t = i as f64 * 0.005;
+                let w = 2.0 * std::f64::consts::PI * 0.2;
+                let tm = t - 2.3;
+                r(t, 3.0 * (w * tm).sin(), 3.0 * w * (w * tm).cos(), 1.0)
+            })
+            .collect();
+        let (from, to) = Scoring::delay_aware(2.0).slave_window((5.0, 15.0));
+        let scored: Vec<Record> = slave
+            .iter()
+            .filter(|s| s.time_s >= from && s.time_s <= to)
+            .copied()
+            .collect();
+        let reference = prediction_error(&scored, &master, from, DEFAULT_WINDOW_S);
+        let aware = prediction_error(&scored, &master, from, 4.5);
+        assert_eq!(reference.matched, 0, "the crossing is 2.3 s back");
+        // All but the sampled turning points, where the slave may lie past the master's samples.
+        assert!(
+            aware.unmatched <= 2 && aware.matched > 1990,
+            "{} {}",
+            aware.matched,
+            aware.unmatched
+        );
     }
 
     #[test]

@@ -63,8 +63,8 @@ pub enum Command {
     Estimate(EstimateArgs),
     /// Prediction error of a master record against a slave record (thesis §4.2.2).
     ///
-    /// For each slave sample, finds the most recent master sample (within 2 s before it) at the
-    /// same position moving the same way, and takes e_pred = F_m − F_s. Prints
+    /// For each slave sample, finds the most recent master sample (within --lookback-s, 2 s,
+    /// before it) at the same position moving the same way, and takes e_pred = F_m − F_s. Prints
     /// `{"prediction_rmse_n":…, "matched":…, "unmatched":…}` on stdout; --output writes
     /// `time_s,k_m,e_pred_n` (k_m is the 0-based master row, −1 when unmatched). Both records
     /// must be on one clock; extra columns after the first four are ignored. Give either the
@@ -311,9 +311,12 @@ pub struct AnalyzeArgs {
     /// Evaluate only slave samples at or after this time (s), e.g. the start of palpation.
     #[arg(long, value_name = "T", default_value_t = f64::NEG_INFINITY, hide_default_value = true)]
     pub from_s: f64,
-    /// How far back (s) the search for a matching master sample looks.
-    #[arg(long, value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
-    pub window_s: f64,
+    /// How far back (s) the search for a matching master sample looks (the look-back L of
+    /// docs/ESTIMATION.md, 2 s). Over a link with a one-way delay D, 2D + 0.5 s or more finds
+    /// the master's crossing the slave followed (the lab scores its trials so). `--window-s` is
+    /// the old name.
+    #[arg(long = "lookback-s", alias = "window-s", value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
+    pub lookback_s: f64,
     /// Where to write `time_s,k_m,e_pred_n`.
     #[arg(long, value_name = "E.csv")]
     pub output: Option<PathBuf>,

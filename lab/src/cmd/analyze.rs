@@ -32,10 +32,10 @@ pub fn summary_json(p: &PredictionError) -> serde_json::Value {
 /// The whole command.
 pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
     check_arg(
-        "--window-s",
-        args.window_s,
-        args.window_s > 0.0,
-        "a window > 0 s",
+        "--lookback-s",
+        args.lookback_s,
+        args.lookback_s > 0.0,
+        "a look-back > 0 s",
     )?;
     if args.from_s.is_nan() {
         return Err(crate::InputError::whole("--from-s", "NaN", "a time in s").into());
@@ -50,10 +50,10 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
             (Some(slave), Some(master), None, None) => {
                 let slave = read_records(slave)?;
                 let master = read_records(master)?;
-                prediction_error(&slave, &master, args.from_s, args.window_s)
+                prediction_error(&slave, &master, args.from_s, args.lookback_s)
             }
             (None, None, Some(slave), Some(master)) => {
-                analyze_mcaps_within(slave, master, args.from_s, args.window_s)?
+                analyze_mcaps_within(slave, master, args.from_s, args.lookback_s)?
             }
             _ => return Err(crate::InputError::whole(
                 "the records",
@@ -139,7 +139,7 @@ mod tests {
             slave_mcap: mcap.then(|| "s.mcap".into()),
             master_mcap: mcap.then(|| "m.mcap".into()),
             from_s: f64::NEG_INFINITY,
-            window_s: DEFAULT_WINDOW_S,
+            lookback_s: DEFAULT_WINDOW_S,
             output: None,
         };
         for (csv, mcap) in [(true, true), (false, false)] {

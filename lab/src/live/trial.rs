@@ -7,7 +7,7 @@ use crate::live::demo::binaries::Binaries;
 use crate::live::demo::stack::{Stack, StackOptions, READY_WITHIN};
 use crate::live::demo::summary::ChildEnd;
 use crate::summary::TrialSummary;
-use crate::trial::{prediction_over, summarize, TrialConfig, TrialOutput};
+use crate::trial::{lab_scoring, prediction_over, summarize, TrialConfig, TrialOutput};
 use anyhow::{bail, Context};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -58,8 +58,9 @@ pub fn same_window(cfg: &TrialConfig, live: &TrialOutput) -> anyhow::Result<Same
         .find(|s| s.force_n > CONTACT_N)
         .map_or(0.0, |s| s.time_s);
     let to_s = cfg.duration_s;
-    let l = prediction_over(&twin, from_s, to_s);
-    let v = prediction_over(live, from_s, to_s);
+    let scoring = lab_scoring(cfg.delay_ms);
+    let l = prediction_over(&twin, (from_s, to_s), scoring);
+    let v = prediction_over(live, (from_s, to_s), scoring);
     Ok(SameWindow {
         from_s,
         to_s,

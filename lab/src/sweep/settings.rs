@@ -217,6 +217,16 @@ impl SweepSettings {
                 fmt_f64(rep),
                 fmt_f64(super::plan::REPRESENTATIVE_DELAY_MS)
             ),
+            format!(
+                "Prediction RMSE is scored delay-aware: at a one-way delay D the slave samples of \
+                 the operator's palpation phase shifted by D (the slave is there D later), each \
+                 matched to the master record searched back max({} s, 2D + {} s) — the \
+                 reference of docs/ESTIMATION.md (no shift, {} s) at 0 ms; `teleop-lab analyze \
+                 --lookback-s` gives the same look-back offline.",
+                fmt_f64(teleop_control::metrics::prediction::DEFAULT_WINDOW_S),
+                fmt_f64(teleop_control::metrics::prediction::DELAY_AWARE_MARGIN_S),
+                fmt_f64(teleop_control::metrics::prediction::DEFAULT_WINDOW_S),
+            ),
         ]
     }
 }

@@ -98,7 +98,8 @@ pub fn measure(cfg: &TrialConfig, out: &TrialOutput) -> ModeTrial {
     let inside = |t: f64| t >= from && t <= to;
     let slave = crate::trial::slave_records(out, from, to);
     let model = model_of(cfg.mode);
-    let pred = crate::trial::prediction_over(out, from, to);
+    let pred =
+        crate::trial::prediction_over(out, (from, to), crate::trial::lab_scoring(cfg.delay_ms));
     let updates = || r.params.iter().filter(|p| p.updated && inside(p.time_s));
     let lambda = cfg.slave.lambda_static.unwrap_or(f64::NAN);
     let profile = (cfg.seed == 1).then(|| ForceIndentation {

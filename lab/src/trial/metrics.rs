@@ -4,7 +4,7 @@ use super::config::TrialConfig;
 use super::harness::TrialOutput;
 use super::records::{MasterRow, SlaveRow};
 use crate::summary::TrialSummary;
-use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
+use teleop_control::metrics::prediction::{prediction_error, PredictionError, Scoring};
 use teleop_control::metrics::rmse;
 use teleop_control::record::Record;
 
@@ -40,23 +40,35 @@ pub fn master_records(master: &[MasterRow]) -> Vec<Record> {
         .collect()
 }
 
-/// The prediction error (docs/ESTIMATION.md) of the slave samples with `from ≤ t ≤ to` against
-/// the whole master record.
-pub fn prediction_over(out: &TrialOutput, from: f64, to: f64) -> PredictionError {
+/// The prediction error (docs/ESTIMATION.md) over the window `from ≤ t ≤ to` of operator time,
+/// against the whole master record: the slave samples `scoring` picks for that window
+/// ([`Scoring::slave_window`]), searched back `scoring.lookback_s`.
+pub fn prediction_over(
+    out: &TrialOutput,
+    (from, to): (f64, f64),
+    scoring: Scoring,
+) -> PredictionError {
     let master = master_records(&out.records.master);
+    let (from, to) = scoring.slave_window((from, to));
     prediction_error(
         &slave_records(out, from, to),
         &master,
         from,
-        DEFAULT_WINDOW_S,
+        scoring.lookback_s,
     )
+}
+
+/// The lab's scoring of a trial over a link with `delay_ms` each way: delay-aware
+/// ([`Scoring::delay_aware`]; the reference of docs/ESTIMATION.md at 0 ms).
+pub fn lab_scoring(delay_ms: f64) -> Scoring {
+    Scoring::delay_aware(delay_ms / 1000.0)
 }
 
 /// The summary of a trial (everything but `wall_ms`, which the caller measures).
 pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSummary {
     let r = &out.records;
     let (from, to) = out.palpation_s.unwrap_or((0.0, cfg.duration_s));
-    let pred = prediction_over(out, from, to);
+    let pred = prediction_over(out, (from, to), lab_scoring(cfg.delay_ms));
     let slave: Vec<Record> = slave_records(out, from, to);
     TrialSummary {
         mode: cfg.mode.to_string(),

@@ -12,5 +12,7 @@ mod records;
 pub use config::{EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
-pub use metrics::{master_records, prediction_over, slave_records, slave_records_in, summarize};
+pub use metrics::{
+    lab_scoring, master_records, prediction_over, slave_records, slave_records_in, summarize,
+};
 pub use records::{MasterRow, ParamsRow, Records, SlaveRow};

@@ -366,7 +366,7 @@ impl Run {
             f.note = Some("the stations were asked to record, but a recording is missing".into());
             return f;
         }
-        match summary::from_recordings(slave, master, run_s) {
+        match summary::from_recordings(slave, master, run_s, self.settings.delay_ms) {
             Ok(f) => f,
             Err(e) => {
                 let mut f = logs();

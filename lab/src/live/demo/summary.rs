@@ -314,9 +314,15 @@ pub fn figures(
 /// become the lab's trial output ([`crate::live::recordings`]: operator time from the
 /// operator's replayed start, the palpation phase from the replayed operator) and the lab's
 /// own metric code ([`crate::trial::summarize`]) computes the prediction error over the
-/// palpation phase — the window `teleop-lab run` evaluates. When the operator never reached
-/// palpation (a short run), the slave samples of the whole run are evaluated.
-pub fn from_recordings(slave: &Path, master: &Path, up_s: f64) -> anyhow::Result<Figures> {
+/// palpation phase — the window `teleop-lab run` evaluates, scored as it does for the one-way
+/// `delay_ms` ([`crate::trial::lab_scoring`]). When the operator never reached palpation (a
+/// short run), the slave samples of the whole run are evaluated.
+pub fn from_recordings(
+    slave: &Path,
+    master: &Path,
+    up_s: f64,
+    delay_ms: f64,
+) -> anyhow::Result<Figures> {
     let s = read_station_log(slave)?;
     let m = read_station_log(master)?;
     let (s_rec, m_rec) = (s.records(), m.records());
@@ -341,7 +347,7 @@ pub fn from_recordings(slave: &Path, master: &Path, up_s: f64) -> anyhow::Result
             "every slave sample: the operator never reached its palpation phase".to_owned(),
         ),
     };
-    let p = crate::trial::prediction_over(out, from_s, to_s);
+    let p = crate::trial::prediction_over(out, (from_s, to_s), crate::trial::lab_scoring(delay_ms));
     let max_force_n = s_rec.iter().map(|r| r.force_n).reduce(f64::max);
     let seconds = if up_s > 0.0 { up_s } else { live.covered_s };
     let uplink = (seconds > 0.0).then(|| live.slave_sent as f64 / seconds);
