@@ -19,7 +19,7 @@
 //! | [`wave`] | wave-variable transforms (the passive fallback) | eq. 2.18 |
 //! | [`energy`] | the energy observer at the master port | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
 //! | [`slew`] | slew-rate limiting of rendered forces | docs/ARCHITECTURE.md#safety-in-one-place-each |
-//! | [`passivity`] | energy-budgeted passivity controller at the master port | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
+//! | [`tank`] | the energy tank that pays for changes of the rendered virtual environment | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
 //!
 //! Units are the thesis's: millimetres, mm/s, newtons, seconds. Kelvin-Voigt K in N/mm,
 //! B in N·s/mm; Hunt-Crossley K in N/mm^n, B in N·s/mm^(n+1).
@@ -56,11 +56,11 @@ pub mod forgetting;
 pub mod gate;
 pub mod metrics;
 pub mod model;
-pub mod passivity;
 pub mod record;
 pub mod robust;
 pub mod slew;
 pub mod spring;
+pub mod tank;
 pub mod wave;
 
 pub use error::ConfigError;

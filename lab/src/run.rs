@@ -33,6 +33,7 @@ impl From<OperatorArg> for OperatorKind {
         match o {
             OperatorArg::Palpation => OperatorKind::Palpation,
             OperatorArg::Sine => OperatorKind::Sine,
+            OperatorArg::Hold => OperatorKind::Hold,
         }
     }
 }

@@ -80,6 +80,29 @@ fn max_force(out: &ScenarioOutput, from_s: f64, to_s: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// After an e-stop cleared at `cleared_s`: the force is felt again, and the robot follows the
+/// hand again — its target spans what the hand spans (20 ms later) to within two encoder
+/// counts. (The hand sank in while the force was off; the energy tank does not let the spring
+/// reappear compressed around it, so the hand is pushed back by the tank's ramp from where it
+/// is, and its strokes there are short: the robot follows them, however short.)
+fn resumes(out: &ScenarioOutput, cleared_s: f64, end_s: f64) {
+    assert!(
+        max_force(out, cleared_s, end_s) > 0.2,
+        "no force after the reset"
+    );
+    let span = |it: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = it.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        hi - lo
+    };
+    let hand = span(&mut master_in(out, cleared_s + 0.5, end_s - 0.05).map(|m| m.x_mm));
+    let robot = span(&mut slave_in(out, cleared_s + 0.52, end_s - 0.03).map(|s| s.target_mm));
+    assert!(hand > 0.1, "the hand did not move: {hand} mm");
+    assert!(
+        (robot - hand).abs() < 0.11,
+        "the robot spans {robot} mm, the hand {hand} mm"
+    );
+}
+
 /// The first master event after `from_s` matching `f`, with its time (s).
 fn master_event(
     out: &ScenarioOutput,
@@ -306,14 +329,8 @@ fn an_estop_stays_latched_across_a_reconnect_holds_the_robot_and_a_reset_resumes
     held_while_latched(&out, latched, cleared);
     // The new session tracked commands (watchdog back to tracking) while still latched.
     assert!(slave_in(&out, up + 0.2, reset).all(|s| s.watchdog == Watchdog::Tracking));
-    // After the reset: moving and feeling again.
-    let moved = slave_in(&out, cleared + 0.5, 20.0)
-        .map(|s| s.target_mm)
-        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
-    assert!(
-        moved.1 - moved.0 > 1.0,
-        "the robot did not resume: {moved:?}"
-    );
+    // After the reset: feeling again, and the robot following the hand again.
+    resumes(&out, cleared, 20.0);
     assert!(master_in(&out, reset + 0.5, 20.0).all(|m| m.fade == 1.0));
 }
 
@@ -347,11 +364,5 @@ fn an_estop_latched_while_the_session_is_down_reaches_the_slave_with_the_next_on
     assert!(slave_in(&out, latched, cleared).all(|s| s.estop));
     assert!(master_in(&out, estop, reset)
         .all(|m| m.estop && m.rendered_n == 0.0 || m.t_us < us(estop + 0.06)));
-    let moved = slave_in(&out, cleared + 0.5, 18.0)
-        .map(|s| s.target_mm)
-        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
-    assert!(
-        moved.1 - moved.0 > 1.0,
-        "the robot did not resume: {moved:?}"
-    );
+    resumes(&out, cleared, 18.0);
 }

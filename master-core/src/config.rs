@@ -41,16 +41,21 @@ pub struct MasterConfig {
     pub crossfade_ms: f64,
     /// `auto`: largest rate of change of the HC/wave blend weight, 1/s.
     pub blend_rate_per_s: f64,
-    /// Energy-budgeted passivity controller at the master port in kv, hc, wave and auto.
-    /// Off by default: in closed loop with the simulated hand the controller, once its budget
-    /// is exhausted, turns the hand's small reversals into a sustained oscillation (see
-    /// docs/BENCHMARKS.md, "open problems"); with it off the appeared-spring energy of late
-    /// model arrival shows in `passivity_min_mj` instead of being hidden.
-    pub passivity_controller: bool,
-    /// Largest damping added to repay energy debt, N·s/mm (see `debt_scale_mj`).
-    pub debt_damping_max: f64,
-    /// Debt at which the repaying damping reaches `debt_damping_max`, mJ.
-    pub debt_scale_mj: f64,
+    /// The energy tank's initial level T₀, mJ (`teleop_control::tank`): what the master may
+    /// lend the virtual environment before the rendering's own dissipation has filled the
+    /// tank. The port never returns more than T₀ beyond what it absorbed.
+    pub tank_initial_mj: f64,
+    /// The steepest ramp from the tank's cut to the model's force, N/mm (2: twice the Phantom
+    /// Omni's rated z stiffness, Table 3.4; see `teleop_control::tank`).
+    pub ramp_n_mm: f64,
+    /// The shortest such ramp, mm.
+    pub ramp_min_mm: f64,
+    /// The device's position resolution, mm (Phantom Omni: 0.055): the tank books the
+    /// encoder's quantisation with it.
+    pub position_resolution_mm: f64,
+    /// Largest damping coefficient rendered (B for KV, B pⁿ for HC), N·s/mm: the estimator's
+    /// start-up transient can publish a damping the 1 kHz loop cannot render stably.
+    pub damping_max_n_s_mm: f64,
     /// Spring adaptor cap K_max, N/mm (eq. 5.3: 0.5).
     pub spring_k_max: f64,
     /// Send a position command every this many loop ticks (1 = every tick).
@@ -76,9 +81,11 @@ impl Default for MasterConfig {
             surface_migration_mm_s: 2.0,
             crossfade_ms: 100.0,
             blend_rate_per_s: 2.0,
-            passivity_controller: false,
-            debt_damping_max: 0.05,
-            debt_scale_mj: 0.5,
+            tank_initial_mj: 0.02,
+            ramp_n_mm: 2.0,
+            ramp_min_mm: 0.5,
+            position_resolution_mm: 0.055,
+            damping_max_n_s_mm: 0.02,
             spring_k_max: 0.5,
             command_every: 1,
             heartbeat_ms: 100.0,
@@ -121,8 +128,11 @@ impl MasterConfig {
             ("surface_migration_mm_s", self.surface_migration_mm_s, self.surface_migration_mm_s > 0.0, "> 0 mm/s"),
             ("crossfade_ms", self.crossfade_ms, self.crossfade_ms >= 0.0, ">= 0 ms"),
             ("blend_rate_per_s", self.blend_rate_per_s, self.blend_rate_per_s > 0.0, "> 0 1/s"),
-            ("debt_damping_max", self.debt_damping_max, self.debt_damping_max >= 0.0, ">= 0 N·s/mm"),
-            ("debt_scale_mj", self.debt_scale_mj, self.debt_scale_mj > 0.0, "> 0 mJ"),
+            ("tank_initial_mj", self.tank_initial_mj, self.tank_initial_mj >= 0.0 && self.tank_initial_mj.is_finite(), "a finite level >= 0 mJ"),
+            ("ramp_n_mm", self.ramp_n_mm, self.ramp_n_mm > 0.0, "> 0 N/mm"),
+            ("ramp_min_mm", self.ramp_min_mm, self.ramp_min_mm > 0.0, "> 0 mm"),
+            ("position_resolution_mm", self.position_resolution_mm, self.position_resolution_mm >= 0.0, ">= 0 mm"),
+            ("damping_max_n_s_mm", self.damping_max_n_s_mm, self.damping_max_n_s_mm >= 0.0, ">= 0 N·s/mm"),
             ("spring_k_max", self.spring_k_max, self.spring_k_max >= 0.0, ">= 0 N/mm"),
             ("command_every", f64::from(self.command_every), self.command_every >= 1, ">= 1"),
             ("heartbeat_ms", self.heartbeat_ms, self.heartbeat_ms > 0.0, "> 0 ms"),

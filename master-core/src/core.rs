@@ -15,25 +15,27 @@
 //! trials). A shell that reconnects keeps one core for the station's lifetime and calls
 //! [`MasterCore::handle_connected`] / [`MasterCore::handle_disconnected`]: only the session's
 //! wire state restarts (sequence numbers, newest-wins, clock estimate, pending mode points); the
-//! force path (filters, fade, slew limiter, passivity, the rendered surface and model) carries
-//! on, so the force never jumps; the requested mode and a latched e-stop are re-sent.
+//! force path (filters, fade, slew limiter, the energy tank with the rendered surface and model)
+//! carries on, so the force never jumps; the requested mode and a latched e-stop are re-sent.
 //!
 //! Per tick: filter the stylus (Table 6.2), compute every mode's force (direct eq. 5.1, spring
 //! eq. 5.2–5.3, KV eq. 5.4, HC eq. 4.6/5.5 on the rendered surface, wave variables), blend
 //! (`auto`: HC weighted by the model's confidence, wave variables for the rest; a cross-fade
-//! after a mode switch), fade when the slave falls silent, saturate at the device limit,
-//! slew-limit, and — in kv, hc, wave and auto — pass through the passivity controller.
+//! after a mode switch), fade when the slave falls silent, saturate at the device limit and
+//! slew-limit. In kv, hc and auto the virtual environment rendered is the one the energy tank
+//! (`teleop_control::tank`) has paid for: the estimate, the fade and the blend reach the
+//! rendered model only as far as the tank can pay for the energy they add under the stylus.
 
 use crate::config::MasterConfig;
 use crate::event::MasterEvent;
-use crate::surface::RenderedSurface;
 use serde::Serialize;
 use teleop_control::contact::{ContactConfig, ContactDetector};
+use teleop_control::energy::EnergyObserver;
 use teleop_control::filter::Butterworth1;
-use teleop_control::model::Params;
-use teleop_control::passivity::PassivityController;
+use teleop_control::model::{Model, Params};
 use teleop_control::slew::SlewLimiter;
 use teleop_control::spring::SpringAdaptor;
+use teleop_control::tank::{EnergyTank, ModelTarget, SpringShape, TankConfig, VirtualSpring};
 use teleop_control::wave::WaveTransform;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
@@ -42,6 +44,11 @@ use teleop_wire::{
     Message, Mode, ModeSwitch, ParameterUpdate, PositionCommand, Role, Session, SessionId,
     WaveDirection, WaveVariable, WireCounters, TOOL_AXIS,
 };
+
+/// The energy tank's level at and above which auto renders its whole wave share, mJ: below it
+/// the share falls in proportion, so the level decays at most exponentially, with a time
+/// constant of this over the wave path's power (2 ms at 50 mW), never crossing zero.
+const WAVE_SHARE_FULL_MJ: f64 = 0.1;
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -55,7 +62,8 @@ pub struct DeviceSample {
 /// The force for the device this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MasterForce {
-    /// The force to render, N: saturated, slew-limited, passivity-controlled; finite.
+    /// The force to render, N: from the model the energy tank paid for, saturated and
+    /// slew-limited; finite.
     pub rendered_n: f64,
     /// The predicted force before fade and saturation, N (the thesis's "predicted master force").
     pub predicted_n: f64,
@@ -70,8 +78,9 @@ pub struct MasterCounters {
     pub unexpected: u64,
     /// Device samples with a non-finite value (force held at zero).
     pub invalid_samples: u64,
-    /// Ticks on which the passivity controller reduced the force.
-    pub passivity_active: u64,
+    /// Ticks on which the energy tank could not pay for the whole change of the rendered model
+    /// (the rest deferred).
+    pub tank_deferred: u64,
 }
 
 /// A snapshot for status pages and records.
@@ -107,10 +116,11 @@ pub struct MasterStatus {
     pub fade: f64,
     /// The rendered surface, mm.
     pub surface_mm: Option<f64>,
-    /// Energy absorbed at the port (passivity observer), mJ.
+    /// Energy absorbed at the port, Σ F·Δx over the device's readings, mJ.
     pub energy_mj: f64,
-    /// Energy the rendering created and has not yet repaid by damping, mJ.
-    pub energy_debt_mj: f64,
+    /// The energy tank's level T, mJ (starts at `tank_initial_mj`; model changes are paid
+    /// from it, the rendering's dissipation fills it).
+    pub tank_mj: f64,
     /// The e-stop reason while latched (either side).
     pub estop: Option<u16>,
     /// Link counters.
@@ -147,14 +157,14 @@ pub struct MasterCore {
     slave_force_f: f64,
     spring_contact: ContactDetector,
     spring_reference: Option<(f64, f64)>,
-    surface: RenderedSurface,
     wave: WaveTransform,
     blend_hc: f64,
+    /// How much of auto's wave share is rendered (0–1), as the tank allows.
+    wave_share: f64,
     fade: f64,
     slew: SlewLimiter,
-    passivity: PassivityController,
-    energy_debt_mj: f64,
-    last_x_mm: Option<f64>,
+    tank: EnergyTank,
+    port: EnergyObserver,
     estop: Option<EStopReason>,
     // Time and lifecycle.
     fade_at_us: Option<u64>,
@@ -198,12 +208,19 @@ impl MasterCore {
             wave_v: None,
             slave_force_f: 0.0,
             spring_reference: None,
-            surface: RenderedSurface::default(),
             blend_hc: 0.0,
+            wave_share: 1.0,
             fade: 0.0,
-            passivity: PassivityController::default(),
-            energy_debt_mj: 0.0,
-            last_x_mm: None,
+            tank: EnergyTank::new(TankConfig {
+                initial_mj: cfg.tank_initial_mj,
+                shape: SpringShape {
+                    f_max_n: cfg.force_max_n,
+                    ramp_n_mm: cfg.ramp_n_mm,
+                    ramp_min_mm: cfg.ramp_min_mm,
+                },
+                resolution_mm: cfg.position_resolution_mm,
+            }),
+            port: EnergyObserver::default(),
             estop: None,
             fade_at_us: None,
             ever_heard: false,
@@ -359,10 +376,7 @@ impl MasterCore {
             }
         }
         match env.body {
-            Message::ParameterUpdate(p) => {
-                self.book_parameter_change(&p);
-                self.params = Some(p);
-            }
+            Message::ParameterUpdate(p) => self.params = Some(p),
             Message::ForceSample(f) => self.force_sample = Some(f),
             Message::WaveVariable(w) if w.direction == WaveDirection::V => {
                 self.wave_v = Some(w.value)
@@ -443,6 +457,9 @@ impl MasterCore {
         if !(d.x_mm.is_finite() && d.xdot_mm_s.is_finite()) {
             self.counters.invalid_samples += 1;
             let rendered_n = self.slew.step(0.0, self.dt_s);
+            // Where the stylus went is unknown: the tank and the observer forget the step.
+            self.tank.observe(f64::NAN, 0.0);
+            self.port.step_position(f64::NAN, rendered_n);
             self.force = Some(MasterForce {
                 rendered_n,
                 predicted_n: 0.0,
@@ -455,29 +472,28 @@ impl MasterCore {
         let xdot = apply(&mut self.filter_xdot, d.xdot_mm_s);
         let f_s = self.force_sample.map_or(0.0, |f| f.force_n);
         self.slave_force_f = apply(&mut self.filter_force, f_s);
+        self.step_blend(now_us);
 
-        // Each mode's force. HC and KV share the model path; auto uses both HC and wave.
-        // The wave port uses the device's own velocity: the 3 Hz prediction filter's lag would
-        // turn the wave damping b ẋ into something that is not purely dissipative.
+        // Each mode's force as (the weight of the virtual environment, the rest): HC and KV are
+        // the model; auto is HC weighted by the blend plus wave variables; the others have no
+        // model. The wave port uses the device's own velocity: the 3 Hz prediction filter's lag
+        // would turn the wave damping b ẋ into something that is not purely dissipative.
         let f_wave = self
             .wave
             .master_force(d.xdot_mm_s, self.wave_v.unwrap_or(0.0));
-        let mode_force = |this: &mut Self, mode: Mode| -> f64 {
+        let mode_force = |this: &Self, mode: Mode| -> (f64, f64) {
             match mode {
-                Mode::Direct => this.slave_force_f,
-                Mode::Spring => this.spring_force(x),
-                Mode::Kv | Mode::Hc => this.model_force(x, xdot),
-                Mode::Wave => f_wave,
-                Mode::Auto => {
-                    let f_hc = this.model_force(x, xdot);
-                    this.blend_hc * f_hc + (1.0 - this.blend_hc) * f_wave
-                }
+                Mode::Direct => (0.0, this.slave_force_f),
+                Mode::Spring => (0.0, this.spring_force(x)),
+                Mode::Kv | Mode::Hc => (1.0, 0.0),
+                Mode::Wave => (0.0, f_wave),
+                Mode::Auto => (
+                    this.blend_hc,
+                    (1.0 - this.blend_hc) * this.wave_share * f_wave,
+                ),
             }
         };
-        self.step_blend(now_us);
-        self.step_surface(x);
-        self.last_x_mm = Some(x);
-        let mut predicted = mode_force(self, self.active);
+        let (mut model_weight, mut other) = mode_force(self, self.active);
         if let Some((from, since)) = self.crossfade {
             let w = if self.cfg.crossfade_ms <= 0.0 {
                 1.0
@@ -487,50 +503,46 @@ impl MasterCore {
             if w >= 1.0 {
                 self.crossfade = None;
             } else {
-                let old = mode_force(self, from);
-                predicted = w * predicted + (1.0 - w) * old;
+                let (w_old, f_old) = mode_force(self, from);
+                model_weight = w * model_weight + (1.0 - w) * w_old;
+                other = w * other + (1.0 - w) * f_old;
             }
         }
         self.update_spring_reference();
 
-        // The fade (down when the slave is silent or the e-stop is latched) moved in
-        // `handle_timeout`.
+        // The virtual environment: the tank books the step the stylus just made, then lets the
+        // rendered model move towards the estimate (scaled by the fade and the model's weight)
+        // as far as it can pay. The fade (down when the slave is silent or the e-stop is
+        // latched) moved in `handle_timeout`.
+        self.tank.observe(d.x_mm, d.xdot_mm_s * dt);
+        let target = self.model().map(|(params, surface_mm)| ModelTarget {
+            params,
+            surface_mm,
+            gain: self.fade * model_weight,
+        });
+        let spring = self
+            .tank
+            .update(target, self.cfg.surface_migration_mm_s * dt);
+        let (model_n, model_unit_n) =
+            spring.map_or((0.0, 0.0), |s| self.render_model(&s, x, xdot, d.xdot_mm_s));
+        let predicted = model_weight * model_unit_n + other;
         let passive_mode = matches!(self.active, Mode::Kv | Mode::Hc | Mode::Wave | Mode::Auto);
         let mut rendered =
-            (predicted * self.fade).clamp(-self.cfg.force_max_n, self.cfg.force_max_n);
+            (model_n + other * self.fade).clamp(-self.cfg.force_max_n, self.cfg.force_max_n);
         if passive_mode {
-            // Energy debt (surface migration, stiffer estimates while pressed) is repaid by
-            // extra damping, which only ever absorbs: F + b_d ẋ with b_d ∝ the debt.
-            if self.energy_debt_mj > 0.0 && rendered > 0.0 {
-                let b_d = self.cfg.debt_damping_max
-                    * (self.energy_debt_mj / self.cfg.debt_scale_mj).min(1.0);
-                let damped = (rendered + b_d * d.xdot_mm_s).clamp(0.0, self.cfg.force_max_n);
-                let absorbed = (damped - rendered) * d.xdot_mm_s * dt;
-                if absorbed > 0.0 {
-                    self.energy_debt_mj = (self.energy_debt_mj - absorbed).max(0.0);
-                }
-                rendered = damped;
-            }
             // The virtual tissue pushes, never pulls.
             rendered = rendered.max(0.0);
         }
-        // When fading, the fade itself bounds the rate; the slew limit applies always.
-        // The expected displacement from the device's (smooth) velocity estimate: a quantised
-        // position step is mostly zero and flips sign with noise.
-        let dx_expected = d.xdot_mm_s * dt;
-        if self.cfg.passivity_controller && passive_mode {
-            let limited = self.passivity.step(d.x_mm, rendered, dx_expected);
-            if limited != rendered {
-                self.counters.passivity_active += 1;
-            }
-            rendered = limited;
-        } else {
-            self.passivity.step(d.x_mm, rendered, 0.0);
-        }
-        // Last, so that nothing — fade, mode switch, passivity — makes the force jump; the
-        // passivity observer integrates the force as applied.
+        // Last, so that nothing — fade, mode switch, a new model — makes the force jump; the
+        // tank and the observer book the force as applied.
         rendered = self.slew.step(rendered, dt);
-        self.passivity.applied(rendered);
+        // In direct, spring and wave the tank is not at the port: it books nothing (but while a
+        // cross-fade still renders some model). In auto it books the whole force, wave share
+        // and all, since it pays for the share.
+        let booked = model_weight > 0.0 || matches!(self.active, Mode::Kv | Mode::Hc | Mode::Auto);
+        self.tank.hold(if booked { rendered } else { 0.0 });
+        self.port.step_position(d.x_mm, rendered);
+        self.counters.tank_deferred = self.tank.books().deferred_ticks;
         let predicted_n = if predicted.is_finite() {
             predicted
         } else {
@@ -586,11 +598,13 @@ impl MasterCore {
         };
         let max = self.cfg.blend_rate_per_s * self.dt_s;
         self.blend_hc += (target - self.blend_hc).clamp(-max, max);
+        // auto's wave share is paid for too: it is rendered in full while the tank holds at
+        // least `WAVE_SHARE_FULL_MJ`, and in proportion below, so a wave path that returns
+        // energy drains the tank at a rate proportional to what is left — it can never empty it.
+        self.wave_share = (self.tank.level_mj() / WAVE_SHARE_FULL_MJ).clamp(0.0, 1.0);
     }
 
-    /// The virtual environment's force at the stylus (eq. 4.6 / 5.4 / 5.5), on the rendered surface.
-    ///
-    /// The current model (valid updates only), as control-crate parameters.
+    /// The current model (valid updates only), as control-crate parameters, and its surface.
     fn model(&self) -> Option<(Params, f64)> {
         let p = self.params.filter(|p| p.valid)?;
         let params = match p.params {
@@ -600,65 +614,41 @@ impl MasterCore {
         Some((params, p.surface_mm))
     }
 
-    /// Migrates the rendered surface towards the estimate at `surface_migration_mm_s`, once per
-    /// tick. Deepening the penetration compresses the virtual tissue — energy the hand never
-    /// put in — which is booked as energy debt.
-    fn step_surface(&mut self, x_mm: f64) {
-        let Some((params, estimate)) = self.model() else {
-            return;
-        };
-        let f_now = self
-            .surface
-            .get()
-            .map_or(0.0, |s| params.force(x_mm - s, 0.0).max(0.0));
-        let step = self.cfg.surface_migration_mm_s * self.dt_s;
-        let (_, ds) = self.surface.step(estimate, x_mm, step, step);
-        if ds < 0.0 {
-            self.energy_debt_mj += f_now * -ds;
-        }
-    }
-
-    /// The virtual environment's force at the stylus (eq. 4.6 / 5.4 / 5.5), on the rendered surface.
-    fn model_force(&self, x_mm: f64, xdot_mm_s: f64) -> f64 {
-        match (self.model(), self.surface.get()) {
-            (Some((params, _)), Some(surface)) => params.force(x_mm - surface, xdot_mm_s),
-            _ => 0.0,
-        }
-    }
-
-    /// Elastic energy of the virtual tissue at penetration `p_mm` (∫₀ᵖ F(ξ, 0) dξ), mJ.
-    fn stored_energy_mj(params: &Params, p_mm: f64) -> f64 {
-        if p_mm <= 0.0 {
-            return 0.0;
-        }
-        match params.model {
-            teleop_control::model::Model::Kv => params.k * p_mm * p_mm / 2.0,
-            teleop_control::model::Model::Hc => {
-                params.k * p_mm.powf(params.n + 1.0) / (params.n + 1.0)
+    /// The rendered virtual environment's force at the stylus `x_mm` moving at `xdot_mm_s`
+    /// (eq. 5.4 / 5.5 on the rendered surface, below the tank's cut), N: as rendered (the
+    /// spring's gain and saturation, the damping scaled by the gain and the cut's ramp), and
+    /// at gain 1 before saturation (the predicted force). The model's damping coefficient
+    /// (B for KV, B pⁿ for HC) is capped at `damping_max_n_s_mm`. A sampled spring of slope k
+    /// returns ½ k (ẋ Δt)² per tick it is rendered (Colgate and Schenkel's zero-order-hold
+    /// activity), so the environment also damps k Δt on the device's own velocity
+    /// `xdot_device_mm_s` — twice the least that makes a 1 kHz spring passive, a few mN.
+    fn render_model(
+        &self,
+        s: &VirtualSpring,
+        x_mm: f64,
+        xdot_mm_s: f64,
+        xdot_device_mm_s: f64,
+    ) -> (f64, f64) {
+        let m = &s.model;
+        let p = x_mm - m.surface_mm;
+        let (inside, elastic, c) = match m.params.model {
+            Model::Kv => (p >= 0.0, m.params.k * p, m.params.b),
+            Model::Hc => {
+                let pn = p.powf(m.params.n);
+                (p > 0.0, m.params.k * pn, m.params.b * pn)
             }
-        }
-    }
-
-    /// A new parameter set while pressed changes the energy stored under the stylus; an
-    /// increase is energy the hand never put in, and is booked as debt.
-    fn book_parameter_change(&mut self, new: &ParameterUpdate) {
-        let (Some((old, _)), Some(surface), Some(x)) =
-            (self.model(), self.surface.get(), self.last_x_mm)
-        else {
-            return;
         };
-        if !new.valid {
-            return;
+        // The hold's damping also at the cut itself, where the ramp begins.
+        let zoh = s.slope_n_mm(x_mm) * self.dt_s * xdot_device_mm_s;
+        let w = s.weight(x_mm);
+        if !inside || w <= 0.0 {
+            return (zoh, zoh);
         }
-        let new_params = match new.params {
-            ContactParams::Kv { k, b } => Params::kv(k, b),
-            ContactParams::Hc { k, b, n } => Params::hc(k, b, n),
-        };
-        let du = Self::stored_energy_mj(&new_params, x - surface)
-            - Self::stored_energy_mj(&old, x - surface);
-        if du.is_finite() && du > 0.0 {
-            self.energy_debt_mj += du;
-        }
+        let damping = c.min(self.cfg.damping_max_n_s_mm) * xdot_mm_s * w;
+        (
+            s.force_n(x_mm) + m.gain * damping + zoh,
+            elastic * w + damping + zoh,
+        )
     }
 
     /// Spring adaptor (eq. 5.2–5.3) on the received slave force and position.
@@ -765,12 +755,27 @@ impl MasterCore {
             confidence: self.params.map_or(0.0, |p| p.confidence),
             blend_hc: self.blend_hc,
             fade: self.fade,
-            surface_mm: self.surface.get(),
-            energy_mj: self.passivity.energy_mj(),
-            energy_debt_mj: self.energy_debt_mj,
+            surface_mm: self.tank.spring().map(|s| s.model.surface_mm),
+            energy_mj: self.port.energy_mj(),
+            tank_mj: self.tank.level_mj(),
             estop: self.estop.map(|r| r.code()),
             counters: self.counters_now(),
         }
+    }
+
+    /// The virtual environment's elastic part as rendered now (what the energy tank paid for).
+    pub fn tank_spring(&self) -> Option<VirtualSpring> {
+        self.tank.spring()
+    }
+
+    /// What the energy tank has booked.
+    pub fn tank_books(&self) -> teleop_control::tank::TankBooks {
+        self.tank.books()
+    }
+
+    /// The port energy the energy tank's books imply now, U + T − T₀, mJ.
+    pub fn tank_port_energy_mj(&self) -> f64 {
+        self.tank.port_energy_mj()
     }
 
     /// The newest parameter update received.

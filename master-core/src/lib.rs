@@ -4,7 +4,8 @@
 //! device samples and received datagrams, renders the local virtual environment from the
 //! parameters the slave estimated (thesis eq. 4.6, 5.4, 5.5) — or direct force, the spring
 //! adaptor or wave variables — and emits position commands and device forces, with the
-//! stale-link fade, saturation, slew limit and passivity controller inside. The
+//! stale-link fade, saturation, slew limit and the energy tank that keeps the port passive
+//! inside. The
 //! `master-station` binary drives this core; so does `teleop-lab`, in virtual time.
 //!
 //! Pure: time is an argument, no sockets, no async, no clock (`teleop-station` is the I/O half).
@@ -15,7 +16,6 @@
 pub mod config;
 pub mod core;
 pub mod event;
-pub mod surface;
 
 pub use crate::config::MasterConfig;
 pub use crate::core::{

@@ -4,7 +4,8 @@
 
 mod common;
 
-use common::{hc_core as core, slave_hello, still_at, update};
+use common::{hc_core as core, pressing, slave_hello, still_at, update};
+use teleop_master_core::DeviceSample;
 use teleop_master_core::{EStopOrigin, MasterConfig, MasterCore, MasterEvent};
 use teleop_wire::{
     decode, encode, EStopReason, Message, Mode, Role, SeqCounter, SessionCore, SessionId,
@@ -23,19 +24,31 @@ fn events(core: &mut MasterCore) -> Vec<MasterEvent> {
 
 /// One 1 ms tick at `ms` with the stylus at `x`, an update every 5 ms while `fresh`; the force.
 fn tick(core: &mut MasterCore, seq: &mut SeqCounter, ms: u64, x: f64, fresh: bool) -> f64 {
+    tick_at(core, seq, ms, still_at(x), fresh)
+}
+
+/// [`tick`] with the stylus moving as `d` says.
+fn tick_at(
+    core: &mut MasterCore,
+    seq: &mut SeqCounter,
+    ms: u64,
+    d: DeviceSample,
+    fresh: bool,
+) -> f64 {
     let t = ms * 1000;
     if fresh && ms % 5 == 0 {
         core.handle_datagram(t, &encode(&seq.wrap(t, update(0.08))));
     }
-    core.handle_device(t, still_at(x));
+    core.handle_device(t, d);
     core.poll_force().expect("one force per tick").rendered_n
 }
 
-/// Hello, model with the stylus outside, then 6 mm in until the force is steady (~1.41 N).
+/// Hello, model with the stylus outside, then pressed 6 mm in until the force is steady
+/// (~1.41 N).
 fn pressed(core: &mut MasterCore, seq: &mut SeqCounter) -> Vec<f64> {
     core.handle_stream(0, &encode(&seq.wrap(0, slave_hello())));
     let mut f: Vec<f64> = (0..100).map(|ms| tick(core, seq, ms, -1.0, true)).collect();
-    f.extend((100..1000).map(|ms| tick(core, seq, ms, 6.0, true)));
+    f.extend((100..1000).map(|ms| tick_at(core, seq, ms, pressing(-1.0, 6.0, ms - 100), true)));
     assert!((f[999] - 0.08 * 6f64.powf(1.6)).abs() < 0.01, "{}", f[999]);
     f
 }

@@ -393,8 +393,9 @@ pub struct TrialArgs {
 /// The conditions of a trial besides its environment, mode, delay and seed (`run` and `sweep`).
 #[derive(Debug, Args, Clone)]
 pub struct Conditions {
-    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory. The
-    /// RMSE targets are defined for palpation.
+    /// The operator: a closed-loop palpating hand, the open-loop eq. 4.11 trajectory, or a hand
+    /// that inserts and then holds still at the palpation centre. The RMSE targets are defined
+    /// for palpation.
     #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
     pub operator: OperatorArg,
     /// Length of each trial, s.
@@ -418,6 +419,8 @@ pub enum OperatorArg {
     Palpation,
     /// Open-loop eq. 4.11 trajectory (chapter 4).
     Sine,
+    /// Closed-loop hand: insertion to ~2.9 N, then still at the palpation centre.
+    Hold,
 }
 
 /// The feedback mode.

@@ -236,7 +236,8 @@ fn results_section(w: &mut String, rows: &[TrialSummary]) {
         w,
         "Mean ± sample standard deviation over seeds for each (env, mode, delay); `seeds` is \
          the number of trials. A value marked (k/n) is over the k of n seeds where it could be \
-         computed; — means none could. Passive ⇔ passivity min E(t) ≥ 0.",
+         computed; — means none could. Passive ⇔ passivity min E(t) ≥ −0.05 mJ (what the \
+         encoder cannot resolve).",
     );
     let all = cells(rows);
     for env in envs(rows) {

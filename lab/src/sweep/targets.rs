@@ -10,7 +10,7 @@
 //! | hc and auto prediction RMSE ≤ 0.04 N at 300 ms on a pure Hunt-Crossley env (`tissue`) | palpation |
 //! | hc RMSE at 2000 ms ≤ 1.2 × hc RMSE at 0 ms, per env | palpation |
 //! | hc < spring < direct in mean RMSE at 300 ms, per env | palpation |
-//! | passivity min E(t) ≥ −1e-6 mJ in every trial of hc, kv, wave, auto | any operator |
+//! | passivity min E(t) ≥ −0.05 mJ in every trial of hc, kv, wave, auto | any operator |
 //! | comparison deadband uplink: ≥ 90 % fewer packets than `every`, per env, every delay | palpation |
 //! | … at ≤ 10 % higher prediction RMSE, per env, every delay | palpation |
 
@@ -31,8 +31,9 @@ pub const PURE_HC_RMSE_N: f64 = 0.04;
 pub const ROBUST_DELAYS_MS: (f64, f64) = (2000.0, 0.0);
 /// The allowed growth of hc's RMSE from 0 to 2000 ms.
 pub const ROBUST_RATIO: f64 = 1.2;
-/// Rounding allowance of the passivity target, mJ.
-pub const PASSIVITY_TOL_MJ: f64 = 1e-6;
+/// How far below zero E(t) may dip in a passive trial, mJ: a third of an encoder count's work at
+/// 3 N (docs/ARCHITECTURE.md), what the master's energy tank cannot see (issue 14).
+pub const PASSIVITY_TOL_MJ: f64 = 0.05;
 /// The modes that must be passive.
 pub const PASSIVE_MODES: [&str; 4] = ["hc", "kv", "wave", "auto"];
 /// Required packet reduction of the deadband uplink (fraction).
@@ -284,7 +285,7 @@ fn ordering(rows: &[TrialSummary], name: String, target: String, env: &str) -> T
 
 fn passivity(rows: &[TrialSummary], mode: &str) -> TargetCheck {
     let name = format!("{mode} passive in every trial (passivity min E(t))");
-    let target = format!("≥ -{PASSIVITY_TOL_MJ:e} mJ");
+    let target = format!("≥ -{PASSIVITY_TOL_MJ} mJ");
     let trials: Vec<&TrialSummary> = rows.iter().filter(|t| t.mode == mode).collect();
     if trials.is_empty() {
         return not_measured(

@@ -74,7 +74,7 @@ pub fn run_observed(
     let operator = Operator::new(cfg.operator, derive_seed(cfg.seed, 10), params)
         .map_err(|e| e.to_string())?;
     let x0 = match cfg.operator {
-        OperatorKind::Palpation => params.palpation.start_mm,
+        OperatorKind::Palpation | OperatorKind::Hold => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
     let mut w = World {

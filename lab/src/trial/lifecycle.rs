@@ -141,7 +141,7 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
     let mut operator =
         Operator::new(cfg.operator, derive_seed(cfg.seed, 10), params).map_err(|x| e(&x))?;
     let x0 = match cfg.operator {
-        OperatorKind::Palpation => params.palpation.start_mm,
+        OperatorKind::Palpation | OperatorKind::Hold => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
     let mut env = cfg.env.env.clone();

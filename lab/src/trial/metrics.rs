@@ -85,3 +85,57 @@ pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSum
         wall_ms,
     }
 }
+
+/// How still the stylus was while a `hold` operator held it (its palpation phase).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldFigures {
+    /// Standard deviation of the true stylus position over the hold, mm.
+    pub std_mm: f64,
+    /// RMS of the stylus motion above 10 Hz over the hold, mm: the position less its 100-ms
+    /// moving average (whose first null is at 10 Hz), centred.
+    pub above_10_hz_rms_mm: f64,
+    /// The master samples the hold spans.
+    pub samples: usize,
+}
+
+/// The moving-average window of [`HoldFigures::above_10_hz_rms_mm`], s (1 / 10 Hz).
+pub const HOLD_HIGH_PASS_WINDOW_S: f64 = 0.1;
+
+/// The figures of a hold over the operator's palpation phase from `settle_s` after its start
+/// (the hand and the model settling after the move to the centre), `None` without one.
+pub fn hold_figures(out: &TrialOutput, settle_s: f64) -> Option<HoldFigures> {
+    let (from, to) = out.palpation_s?;
+    let x: Vec<(f64, f64)> = out
+        .records
+        .master
+        .iter()
+        .filter(|m| m.time_s >= from + settle_s && m.time_s <= to)
+        .map(|m| (m.time_s, m.x_mm))
+        .collect();
+    if x.len() < 3 {
+        return None;
+    }
+    let n = x.len() as f64;
+    let mean = x.iter().map(|p| p.1).sum::<f64>() / n;
+    let std_mm = (x.iter().map(|p| (p.1 - mean).powi(2)).sum::<f64>() / n).sqrt();
+    // The centred 100-ms moving average, by a running sum over the samples' spacing.
+    let dt = (x[x.len() - 1].0 - x[0].0) / (n - 1.0);
+    let half = ((HOLD_HIGH_PASS_WINDOW_S / dt / 2.0).round() as usize).max(1);
+    let mut prefix = Vec::with_capacity(x.len() + 1);
+    prefix.push(0.0);
+    for p in &x {
+        prefix.push(prefix[prefix.len() - 1] + p.1);
+    }
+    let high: Vec<f64> = (half..x.len().saturating_sub(half))
+        .map(|i| {
+            let avg = (prefix[i + half + 1] - prefix[i - half]) / (2 * half + 1) as f64;
+            x[i].1 - avg
+        })
+        .collect();
+    let above_10_hz_rms_mm = rmse(high.iter().copied());
+    Some(HoldFigures {
+        std_mm,
+        above_10_hz_rms_mm,
+        samples: x.len(),
+    })
+}

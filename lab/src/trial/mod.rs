@@ -13,6 +13,7 @@ pub use config::{EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
 pub use metrics::{
-    lab_scoring, master_records, prediction_over, slave_records, slave_records_in, summarize,
+    hold_figures, lab_scoring, master_records, prediction_over, slave_records, slave_records_in,
+    summarize, HoldFigures, HOLD_HIGH_PASS_WINDOW_S,
 };
 pub use records::{MasterRow, ParamsRow, Records, SlaveRow};

@@ -53,3 +53,21 @@ pub fn still_at(x_mm: f64) -> DeviceSample {
         xdot_mm_s: 0.0,
     }
 }
+
+/// The stylus `ms` after it started pressing from `from_mm` towards `to_mm` at a hand's
+/// 10 mm/s, then held there: the virtual tissue is compressed by the hand (which pays for the
+/// energy it stores), not made to appear around a stylus that jumped inside.
+pub fn pressing(from_mm: f64, to_mm: f64, ms: u64) -> DeviceSample {
+    let speed_mm_s = 10.0;
+    let travel = (to_mm - from_mm).abs();
+    let moved = (ms as f64 * 1e-3 * speed_mm_s).min(travel);
+    let sign = (to_mm - from_mm).signum();
+    DeviceSample {
+        x_mm: from_mm + sign * moved,
+        xdot_mm_s: if moved < travel {
+            sign * speed_mm_s
+        } else {
+            0.0
+        },
+    }
+}

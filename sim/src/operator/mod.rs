@@ -4,6 +4,9 @@
 //!   (approach, insertion to ≈ 2.9 N, palpation strokes, retraction) — [`palpation`], with the
 //!   hand + stylus dynamics of [`hand`].
 //! - [`OperatorKind::Sine`]: the open-loop eq. 4.11 trajectory of §4.3.2 — [`sine`].
+//! - [`OperatorKind::Hold`]: the palpation hand that, once inserted, moves to the centre of its
+//!   strokes and holds still there instead of stroking — the test of a rendering that must not
+//!   oscillate under a still hand ([`palpation`]).
 //!
 //! Call [`Operator::step`] once per haptic tick with the force the device renders on the stylus;
 //! it returns the stylus position and velocity along the tool axis (mm, mm/s; positive into the
@@ -31,14 +34,17 @@ pub enum OperatorKind {
     Palpation,
     /// Open-loop eq. 4.11.
     Sine,
+    /// Closed-loop insertion, then a still hand at the palpation centre.
+    Hold,
 }
 
 impl OperatorKind {
-    /// The name used on command lines and in files: `palpation` or `sine`.
+    /// The name used on command lines and in files: `palpation`, `sine` or `hold`.
     pub fn name(self) -> &'static str {
         match self {
             OperatorKind::Palpation => "palpation",
             OperatorKind::Sine => "sine",
+            OperatorKind::Hold => "hold",
         }
     }
 }
@@ -49,10 +55,11 @@ impl FromStr for OperatorKind {
         match s {
             "palpation" => Ok(OperatorKind::Palpation),
             "sine" => Ok(OperatorKind::Sine),
+            "hold" => Ok(OperatorKind::Hold),
             other => Err(ConfigError::Unknown {
                 field: "operator".into(),
                 value: other.into(),
-                expected: "palpation, sine".into(),
+                expected: "palpation, sine, hold".into(),
             }),
         }
     }
@@ -103,10 +110,10 @@ pub struct OperatorParams {
     pub sine: SineParams,
 }
 
-/// An operator of either kind.
+/// An operator of any kind.
 #[derive(Debug, Clone)]
 pub enum Operator {
-    /// Closed-loop palpation.
+    /// Closed-loop palpation (strokes, or a still hand for [`OperatorKind::Hold`]).
     Palpation(Box<PalpationOperator>),
     /// Open-loop eq. 4.11.
     Sine(SineOperator),
@@ -117,6 +124,11 @@ impl Operator {
     pub fn new(kind: OperatorKind, seed: u64, params: OperatorParams) -> Result<Self, ConfigError> {
         match kind {
             OperatorKind::Palpation => Ok(Operator::Palpation(Box::new(PalpationOperator::new(
+                seed,
+                params.hand,
+                params.palpation,
+            )?))),
+            OperatorKind::Hold => Ok(Operator::Palpation(Box::new(PalpationOperator::holding(
                 seed,
                 params.hand,
                 params.palpation,
@@ -133,6 +145,7 @@ impl Operator {
     /// The kind.
     pub fn kind(&self) -> OperatorKind {
         match self {
+            Operator::Palpation(op) if op.holds() => OperatorKind::Hold,
             Operator::Palpation(_) => OperatorKind::Palpation,
             Operator::Sine(_) => OperatorKind::Sine,
         }
@@ -147,7 +160,7 @@ impl Operator {
     }
 
     /// The protocol phase. The open-loop sine counts as palpation throughout (it is the
-    /// excitation the thesis's metrics cover).
+    /// excitation the thesis's metrics cover); the hold's still phase counts as palpation.
     pub fn phase(&self) -> Phase {
         match self {
             Operator::Palpation(op) => op.phase(),

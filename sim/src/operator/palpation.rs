@@ -29,6 +29,12 @@
 //!
 //! With `cycles` > 1 the whole protocol repeats after `rest_s` (the phase reads `Approach` while
 //! resting), as in the foam → tissue runs of §6.2.1.
+//!
+//! **Holding** ([`PalpationOperator::holding`], the `hold` operator): the same approach and
+//! insertion, then, instead of strokes, the intention moves smoothly over [`HOLD_MOVE_S`] to
+//! the palpation centre — the middle of a stroke of the mean amplitude above the insertion depth
+//! (x_d = base − A̅ · gain / 2, the intended amplitude's half) — and stays there for
+//! `palpation_s`: the phase reads `Palpation` from the end of that move. Then retraction.
 
 use std::f64::consts::PI;
 
@@ -164,10 +170,17 @@ struct Stroke {
     x_max_mm: f64,
 }
 
+/// How long the holding operator's intention takes to move from the insertion depth to the
+/// palpation centre, s.
+pub const HOLD_MOVE_S: f64 = 1.0;
+
 /// The palpation operator (see the module doc).
 #[derive(Debug, Clone)]
 pub struct PalpationOperator {
     p: PalpationParams,
+    /// Holds still at the palpation centre instead of stroking: (start s, from mm, to mm) of
+    /// the move there once inserted.
+    hold: Option<Option<(f64, f64, f64)>>,
     hand: Hand,
     rng: ChaCha8Rng,
     phase: Phase,
@@ -184,6 +197,8 @@ pub struct PalpationOperator {
     palp_end_s: f64,
     stroke: Option<Stroke>,
     strokes_done: usize,
+    /// The time of the last step, s.
+    t_s: f64,
 }
 
 impl PalpationOperator {
@@ -193,6 +208,7 @@ impl PalpationOperator {
         p.validate()?;
         Ok(PalpationOperator {
             p,
+            hold: None,
             hand: Hand::new(hand, p.start_mm),
             rng: ChaCha8Rng::seed_from_u64(seed),
             phase: Phase::Approach,
@@ -209,12 +225,33 @@ impl PalpationOperator {
             palp_end_s: f64::INFINITY,
             stroke: None,
             strokes_done: 0,
+            t_s: 0.0,
         })
     }
 
-    /// The current phase of the protocol.
+    /// An operator that inserts like [`PalpationOperator::new`], then holds still at the
+    /// palpation centre for `palpation_s` instead of stroking (see the module doc).
+    pub fn holding(seed: u64, hand: HandParams, p: PalpationParams) -> Result<Self, ConfigError> {
+        Ok(PalpationOperator {
+            hold: Some(None),
+            ..PalpationOperator::new(seed, hand, p)?
+        })
+    }
+
+    /// Whether this operator holds still instead of stroking.
+    pub fn holds(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// The current phase of the protocol (a holding operator's move to the centre reads
+    /// `Insertion`).
     pub fn phase(&self) -> Phase {
-        self.phase
+        match (self.phase, self.hold) {
+            (Phase::Palpation, Some(Some((t0, _, _)))) if self.t_s < t0 + HOLD_MOVE_S => {
+                Phase::Insertion
+            }
+            (phase, _) => phase,
+        }
     }
 
     /// Palpation strokes completed so far (all cycles).
@@ -290,6 +327,7 @@ impl PalpationOperator {
         };
         self.f_perc_n += (felt - self.f_perc_n) * (1.0 - (-dt / self.p.perception_tau_s).exp());
         let p = self.p;
+        self.t_s = t_s;
         match self.phase {
             Phase::Approach => {
                 if t_s < self.rest_until_s {
@@ -320,8 +358,34 @@ impl PalpationOperator {
                         2.0
                     };
                     self.palp_end_s = t_s + p.palpation_s;
-                    let s = self.new_stroke(t_s, self.x_d_mm, self.x_d_mm);
-                    self.stroke = Some(s);
+                    self.xdot_d_mm_s = 0.0;
+                    if let Some(hold) = self.hold.as_mut() {
+                        // The centre of a stroke of the mean amplitude, above the depth reached.
+                        let mean_amp = 0.5 * (p.amplitude_mm[0] + p.amplitude_mm[1]);
+                        let centre = self.x_d_mm - 0.5 * mean_amp * self.amp_gain;
+                        *hold = Some((t_s, self.x_d_mm, centre));
+                        self.palp_end_s += HOLD_MOVE_S;
+                    } else {
+                        let s = self.new_stroke(t_s, self.x_d_mm, self.x_d_mm);
+                        self.stroke = Some(s);
+                    }
+                }
+            }
+            Phase::Palpation if self.hold.is_some() => {
+                let (t0, from, to) = self
+                    .hold
+                    .flatten()
+                    .expect("a holding operator's palpation has its move");
+                let a = ((t_s - t0) / HOLD_MOVE_S).clamp(0.0, 1.0);
+                let w = PI / HOLD_MOVE_S;
+                self.x_d_mm = from + (to - from) * 0.5 * (1.0 - (PI * a).cos());
+                self.xdot_d_mm_s = if a < 1.0 {
+                    (to - from) * 0.5 * w * (PI * a).sin()
+                } else {
+                    0.0
+                };
+                if t_s >= self.palp_end_s {
+                    self.phase = Phase::Retraction;
                     self.xdot_d_mm_s = 0.0;
                 }
             }

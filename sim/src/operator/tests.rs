@@ -234,8 +234,13 @@ fn kinds_parse_and_params_validate() {
     );
     assert_eq!("sine".parse::<OperatorKind>().unwrap(), OperatorKind::Sine);
     let e = "wave".parse::<OperatorKind>().unwrap_err().to_string();
-    assert!(e.contains("wave") && e.contains("palpation, sine"), "{e}");
+    assert!(
+        e.contains("wave") && e.contains("palpation, sine, hold"),
+        "{e}"
+    );
     assert_eq!(OperatorKind::Sine.to_string(), "sine");
+    assert_eq!("hold".parse::<OperatorKind>().unwrap(), OperatorKind::Hold);
+    assert_eq!(OperatorKind::Hold.to_string(), "hold");
     let mut p = OperatorParams::default();
     p.palpation.amplitude_mm = [4.0, 1.0];
     let e = Operator::new(OperatorKind::Palpation, 0, p)
@@ -256,5 +261,33 @@ fn kinds_parse_and_params_validate() {
             .unwrap_err()
             .to_string()
             .contains("palp_s")
+    );
+}
+
+#[test]
+fn the_holding_operator_inserts_then_holds_still_at_the_palpation_centre() {
+    let mut op = Operator::new(OperatorKind::Hold, 4, params(10.0)).unwrap();
+    assert_eq!(op.kind(), OperatorKind::Hold);
+    let rec = run(&mut op, &mut local_hc(), 60.0);
+    let hold: Vec<&Tick> = rec.iter().filter(|k| k.phase == Phase::Palpation).collect();
+    assert!(
+        (hold.len() as f64 - 10_000.0).abs() <= 2.0,
+        "{} ms held",
+        hold.len()
+    );
+    assert_eq!(rec.last().unwrap().phase, Phase::Done, "and retracts");
+    assert_eq!(op.strokes_done(), 0, "no strokes");
+    // Inserted to about the target force, then lifted to the centre: less force, held still
+    // (the hand settles within a second of reaching it).
+    let peak = rec.iter().map(|k| k.f).fold(0.0, f64::max);
+    assert!(peak > 2.5, "inserted to {peak} N");
+    let still: Vec<f64> = hold.iter().skip(1000).map(|k| k.x).collect();
+    let mean = still.iter().sum::<f64>() / still.len() as f64;
+    let spread = still.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max);
+    assert!(spread < 1e-3, "the stylus moved {spread} mm while held");
+    assert!(
+        hold[0].f < peak - 0.3,
+        "held at {} N, peak {peak} N",
+        hold[0].f
     );
 }
