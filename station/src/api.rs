@@ -6,20 +6,27 @@
 use crate::config_file::StationFile;
 use crate::{Exchange, Ring, Tick};
 use std::sync::Arc;
-use teleop_api::publish::{Feed, Publisher};
+use teleop_api::publish::{add_wire, Feed, Publisher};
 use teleop_api::station::StationControl;
 use teleop_api::status::{
     finite, EstimatorStatus, LinkStatus, ModeState, Role, SafetyStatus, Sample, SessionInfo, Status,
 };
 use teleop_api::ApiError;
-use teleop_wire::{Mode, WireCounters};
+use teleop_wire::{EstimateStatus, Mode, WireCounters};
+
+/// The commands every station takes: latch its e-stop, clear it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SafetyCommand {
+    /// Latch the e-stop (and tell the peer).
+    EStop,
+    /// Clear the latch.
+    Reset,
+}
 
 /// A role's loop commands, as the HTTP API takes them: each with the answer's detail.
-pub trait ApiCommands: Sized + Send + 'static {
-    /// `POST /api/estop`.
-    const ESTOP: (Self, &'static str);
-    /// `POST /api/estop/reset`.
-    const RESET: (Self, &'static str);
+pub trait ApiCommands: From<SafetyCommand> + Sized + Send + 'static {
+    /// The answers' details to `POST /api/estop` and `POST /api/estop/reset`.
+    const SAFETY_DETAILS: [&'static str; 2];
     /// `POST /api/mode`: the command and the detail, or why the station does not take it.
     fn mode(mode: Mode) -> Result<(Self, String), ApiError>;
 }
@@ -50,15 +57,13 @@ impl<C: ApiCommands> StationControl for ApiControl<C> {
     }
 
     fn estop(&self) -> Result<String, ApiError> {
-        let (c, detail) = C::ESTOP;
-        self.push(c)?;
-        Ok(detail.into())
+        self.push(SafetyCommand::EStop.into())?;
+        Ok(C::SAFETY_DETAILS[0].into())
     }
 
     fn reset(&self) -> Result<String, ApiError> {
-        let (c, detail) = C::RESET;
-        self.push(c)?;
-        Ok(detail.into())
+        self.push(SafetyCommand::Reset.into())?;
+        Ok(C::SAFETY_DETAILS[1].into())
     }
 }
 
@@ -71,6 +76,12 @@ pub struct ApiFeed {
     pub session: u64,
     /// Which station publishes.
     role: Role,
+    /// The current session's id, once known (`None` before).
+    pub session_id: Option<u64>,
+    /// The wire counters of the sessions before this one (each session's wire starts at 0).
+    wire_before: WireCounters,
+    /// The current session's wire counters, as of the last tick.
+    wire_now: WireCounters,
 }
 
 /// What a role's status says in its own way; [`ApiFeed::status`] adds what every status
@@ -104,34 +115,28 @@ pub fn link_counts(connected: bool, wire: WireCounters, exchange: &Exchange) -> 
         datagrams_received: wire.received,
         datagrams_dropped: wire.stale + counters.in_datagrams_dropped + counters.link_stale,
         invalid: wire.invalid + counters.link_invalid,
+        handshakes_refused: counters.handshakes_refused,
+        handshakes_retried: counters.handshakes_retried,
+        takeovers: counters.takeovers,
+        resource_errors: counters.resource_errors,
     }
 }
 
-/// The contact model's newest estimate, as the cores' statuses give it (NaN when unknown);
+/// The contact model's newest estimate, as the cores' statuses give it (NaN when unknown):
 /// both the sample and the estimator status report it, non-finite values as `null`.
 #[derive(Debug, Clone, Copy)]
-pub struct Estimate {
-    /// K.
-    pub k: f64,
-    /// B.
-    pub b: f64,
-    /// n.
-    pub n: f64,
-    /// λ, the forgetting factor.
-    pub lambda: f64,
-    /// The estimation error, N.
-    pub e_est_n: f64,
-}
+pub struct Estimate(pub EstimateStatus);
 
 impl Estimate {
     /// `sample` with the estimate.
     pub fn sample(&self, sample: Sample) -> Sample {
+        let e = &self.0;
         Sample {
-            k: finite(self.k),
-            b: finite(self.b),
-            n: finite(self.n),
-            lambda: finite(self.lambda),
-            e_est_n: finite(self.e_est_n),
+            k: finite(e.k),
+            b: finite(e.b),
+            n: finite(e.n),
+            lambda: finite(e.lambda),
+            e_est_n: finite(e.e_est_n),
             ..sample
         }
     }
@@ -144,13 +149,14 @@ impl Estimate {
         in_contact: bool,
         updates: u64,
     ) -> EstimatorStatus {
+        let e = &self.0;
         EstimatorStatus {
             model,
-            k: finite(self.k),
-            b: finite(self.b),
-            n: finite(self.n),
-            lambda: finite(self.lambda),
-            e_est_n: finite(self.e_est_n),
+            k: finite(e.k),
+            b: finite(e.b),
+            n: finite(e.n),
+            lambda: finite(e.lambda),
+            e_est_n: finite(e.e_est_n),
             confidence,
             in_contact,
             updates,
@@ -169,15 +175,33 @@ impl ApiFeed {
                 publisher,
                 session: 0,
                 role,
+                session_id: None,
+                wire_before: WireCounters::default(),
+                wire_now: WireCounters::default(),
             },
             feed,
         )
     }
 
     /// Session `session` begins.
-    pub fn new_session(&mut self, session: u64) {
+    /// Session `session` begins, of id `id` when the role knows it (the slave learns it
+    /// from the master's Hello later): the last session's wire counters join the total.
+    pub fn new_session(&mut self, session: u64, id: Option<u64>) {
         self.session = session;
+        self.session_id = id;
+        self.wire_before = add_wire(self.wire_before, self.wire_now);
+        self.wire_now = WireCounters::default();
         self.publisher.new_session();
+    }
+
+    /// The current session's wire counters (the core's), this tick.
+    pub fn count_wire(&mut self, wire: WireCounters) {
+        self.wire_now = wire;
+    }
+
+    /// The wire counters of every session so far.
+    pub fn wire_total(&self) -> WireCounters {
+        add_wire(self.wire_before, self.wire_now)
     }
 
     /// Every loop tick, first: the loop's timing. Whether a status is due this tick.
@@ -187,8 +211,9 @@ impl ApiFeed {
         self.publisher.due(tick.due_us)
     }
 
-    /// Publishes the status at `now_us` of session `session_id` (`None` before one is known).
-    pub fn publish(&mut self, now_us: u64, session_id: Option<u64>, status: RoleStatus) {
+    /// Publishes the status at `now_us` of the current session.
+    pub fn publish(&mut self, now_us: u64, status: RoleStatus) {
+        let session_id = self.session_id;
         let uptime_s = now_us as f64 * 1e-6;
         let status = Status {
             role: self.role,

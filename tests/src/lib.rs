@@ -12,10 +12,15 @@
 //!   its stdout and stderr line by line, waits for a line or an exit with a deadline, and
 //!   kills the child when dropped, so a failing test leaves no process behind;
 //! - [`start_slave`] and [`start_master`] start the stations the way most tests do (certificates
-//!   in `certs`, no HTTP API unless asked), [`listening_addr`] and [`http_addr`] read the
+//!   in `certs`, no HTTP API unless asked), [`start_netem`] the relay in front of a slave, [`listening_addr`] and [`http_addr`] read the
 //!   addresses they bound from their start-up lines;
+//! - [`restart_slave_and_time_reconnect`] brings a slave back on its port and times the
+//!   master's return;
 //! - [`assert_slave_refused`] checks a slave's verdict on a master's certificate;
-//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line.
+//! - [`log_field`] and [`log_time_s`] read a `key=value` field and the timestamp of a log line;
+//! - [`udp_device_config`] and [`bridge_addr`] point a station at a test's own device over the
+//!   UDP bridge (docs/BRIDGE.md) and read where the station's end is;
+//! - [`interrupt`] sends a child SIGINT, the orderly stop.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -159,6 +164,15 @@ impl Process {
     }
 }
 
+/// Sends SIGINT to `p` (an orderly stop, as Ctrl-C); panics if `kill` fails.
+pub fn interrupt(p: &Process) {
+    let ok = Command::new("kill")
+        .args(["-INT", &p.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(ok.success(), "kill -INT {}", p.id());
+}
+
 /// The `slave-station` binary, built first (see [`binary`]).
 pub fn slave_exe() -> PathBuf {
     binary("slave-station", "slave-station")
@@ -203,6 +217,33 @@ pub fn start_slave(
     (slave, addr)
 }
 
+/// The `netem` relay binary, built first (see [`binary`]).
+pub fn netem_exe() -> PathBuf {
+    binary("teleop-netem-relay", "netem")
+}
+
+/// Starts `netem --listen 127.0.0.1:0 --forward FORWARD EXTRA` in `dir` and waits up to
+/// `within` for its `netem relay started` line; returns it with the address it listens on
+/// (where a master connects). Panics with its stderr if the line does not come.
+pub fn start_netem(
+    dir: &Path,
+    forward: SocketAddr,
+    extra: &[&str],
+    within: Duration,
+) -> (Process, SocketAddr) {
+    let forward = forward.to_string();
+    let mut args = vec!["--listen", "127.0.0.1:0", "--forward", &forward];
+    args.extend_from_slice(extra);
+    let netem = Process::start(&netem_exe(), &args, dir);
+    let started = netem
+        .stderr_line(within, |l| l.contains("netem relay started"))
+        .unwrap_or_else(|| panic!("no `netem relay started`:\n{}", netem.stderr().join("\n")));
+    let listen = log_field(&started, "listen")
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no listen= address: {started}"));
+    (netem, listen)
+}
+
 /// Starts `master-station --connect CONNECT --certs certs --http off EXTRA` in `dir`
 /// (`--certs` and `--http` left to `extra` when it names them).
 pub fn start_master(dir: &Path, connect: &str, extra: &[&str]) -> Process {
@@ -221,6 +262,30 @@ pub fn start_master_with_stdin(dir: &Path, connect: &str, extra: &[&str]) -> Pro
         &station_args(["--connect", connect], extra),
         dir,
     )
+}
+
+/// Starts a new slave on `addr` (the old one gone) and waits up to `within` for `master`'s
+/// session number `session`; returns the new slave and the ms from its `slave listening` line
+/// to the master's `connected to the slave … session=N` line (both processes' timestamps).
+/// Panics with the master's stderr if the session does not come.
+pub fn restart_slave_and_time_reconnect(
+    dir: &Path,
+    addr: &str,
+    master: &Process,
+    session: &str,
+    within: Duration,
+) -> (Process, f64) {
+    let (slave, _) = start_slave(dir, addr, &[], within);
+    let back = slave
+        .stderr_line(within, |l| l.contains("slave listening"))
+        .expect("the new slave logs its socket");
+    let reconnected = master
+        .stderr_line(within, |l| {
+            l.contains("connected to the slave") && log_field(l, "session") == Some(session)
+        })
+        .unwrap_or_else(|| panic!("no session {session}:\n{}", master.stderr().join("\n")));
+    let ms = (log_time_s(&reconnected) - log_time_s(&back)) * 1000.0;
+    (slave, ms)
 }
 
 /// The address of a slave's `listening on ADDR` stdout line, waiting up to `within`; panics
@@ -282,4 +347,33 @@ pub fn log_time_s(line: &str) -> f64 {
             .unwrap_or_else(|e| panic!("bad timestamp {t}: {e}"))
     };
     num(8..10) * 86_400.0 + num(11..13) * 3_600.0 + num(14..16) * 60.0 + num(17..26)
+}
+
+/// Writes the file `name` in `dir`: `[devices] kind = "udp"` with the station's end of the
+/// bridge on a free port, `peer` the test's device, the silence timeout `timeout_ms`, then
+/// `extra` (more TOML, e.g. a `[station]` section). Returns `name`, for `--config`.
+pub fn udp_device_config(
+    dir: &Path,
+    name: &str,
+    peer: SocketAddr,
+    timeout_ms: f64,
+    extra: &str,
+) -> String {
+    let text = format!(
+        "[devices]\nkind = \"udp\"\n\n[devices.udp]\nbind = \"127.0.0.1:0\"\npeer = \"{peer}\"\n\
+         timeout_ms = {timeout_ms:?}\n\n{extra}"
+    );
+    std::fs::write(dir.join(name), text).expect("the test's directory is writable");
+    name.to_owned()
+}
+
+/// The address of a station's end of the bridge, from its `device bridge open` line,
+/// waiting up to `within`; panics with its stderr if the line does not come.
+pub fn bridge_addr(p: &Process, within: Duration) -> SocketAddr {
+    let line = p
+        .stderr_line(within, |l| l.contains("device bridge open"))
+        .unwrap_or_else(|| panic!("no bridge line:\n{}", p.stderr().join("\n")));
+    log_field(&line, "bind")
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no bind= address: {line}"))
 }

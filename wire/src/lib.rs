@@ -9,6 +9,7 @@
 //!
 //! - [`message`]: the messages, their fields and units ([`Message`]);
 //! - [`mode`]: the feedback [`Mode`];
+//! - [`safety`]: the e-stop [`Latches`] by origin and the slave's [`SafetyState`];
 //! - [`envelope`]: the [`Envelope`] and [`PROTOCOL_VERSION`];
 //! - [`codec`]: [`encode`] and [`decode`], the only code that knows the byte format;
 //! - [`bounds`]: an interval of accepted values with its unit ([`Bounds`]);
@@ -39,8 +40,12 @@ pub mod bridge;
 pub mod codec;
 pub mod envelope;
 pub mod error;
+pub mod estimate;
+pub mod estop;
 pub mod message;
 pub mod mode;
+pub mod role;
+pub mod safety;
 pub mod sequence;
 pub mod session;
 pub mod session_core;
@@ -51,12 +56,14 @@ pub use bounds::Bounds;
 pub use codec::{decode, encode, encode_into, MAX_ENCODED_LEN};
 pub use envelope::{Envelope, PROTOCOL_VERSION};
 pub use error::{DecodeError, ParseModeError, ValidationError};
+pub use estimate::EstimateStatus;
 pub use message::{
     Channel, ClockSample, ContactParams, EStop, EStopOrigin, EStopReason, ForceSample, Heartbeat,
     HeartbeatEcho, Hello, Message, ModeAck, ModeSwitch, ParameterUpdate, PositionCommand, Role,
     SessionId, WaveDirection, WaveVariable, TOOL_AXIS,
 };
 pub use mode::Mode;
+pub use safety::{Alignment, Latches, SafetyState};
 pub use sequence::{NewestWins, SeqCounter};
 pub use session::{EventQueue, Session, SessionEvent, EVENTS_MAX};
 pub use session_core::SessionCore;

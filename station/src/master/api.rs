@@ -5,30 +5,24 @@
 //! What the master reports: its own link view (RTT, clock offset, the slave→master loss
 //! `loss_up` from sequence gaps; `loss_down` is the slave's to measure), the model it renders
 //! as last received from the slave, the force fade as its watchdog (`hold` while the slave is
-//! silent), device force saturations as `limits_hit`.
+//! silent), device force saturations as `limits_hit`, every e-stop latch in force (its own and
+//! what the slave reports) and, while the slave waits for alignment, the stylus's distance.
 
 use super::config_file::MasterFile;
 use super::console::Command;
 use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::publish::add_wire;
-use teleop_api::status::{
-    finite, LinkStatus, ModeState, Role, SafetyStatus, Sample, WatchdogState,
-};
+use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
 use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
-use teleop_wire::{ContactParams, EStopReason, Message, Mode, SessionId, WireCounters};
+use teleop_wire::{ContactParams, Message, Mode, SessionId};
 
 impl ApiCommands for Command {
-    const ESTOP: (Self, &'static str) = (
-        Command::EStop,
+    const SAFETY_DETAILS: [&'static str; 2] = [
         "e-stop latched on the master and sent to the slave",
-    );
-    const RESET: (Self, &'static str) = (
-        Command::Reset,
-        "e-stop cleared on the master and on the slave",
-    );
+        "every e-stop latch cleared, on the master and on the slave; the slave waits for the stylus to come within its align_mm, then follows",
+    ];
 
     fn mode(mode: Mode) -> Result<(Self, String), ApiError> {
         let detail = format!(
@@ -40,15 +34,11 @@ impl ApiCommands for Command {
 
 impl RoleApi for LoopApi {
     type File = MasterFile;
-
-    const ROLE: Role = Role::Master;
+    type Command = Command;
 
     fn new(feed: ApiFeed, settings: &MasterFile) -> LoopApi {
         LoopApi {
             feed,
-            session_id: None,
-            base: WireCounters::default(),
-            last: WireCounters::default(),
             stale: false,
             watchdog_trips: 0,
             limits_hit: 0,
@@ -61,12 +51,9 @@ impl RoleApi for LoopApi {
     }
 
     fn new_session(&mut self, session: u64, id: SessionId) {
-        self.base = add_wire(self.base, self.last);
-        self.last = WireCounters::default();
-        self.session_id = Some(id);
         self.slave_force_n = None;
         self.offset_us = None;
-        self.feed.new_session(session);
+        self.feed.new_session(session, Some(id.0));
     }
 
     /// An envelope received from the slave on the current session.
@@ -85,10 +72,6 @@ impl RoleApi for LoopApi {
 /// The loop's side: the publisher and what the status needs beyond the core's.
 pub struct LoopApi {
     feed: ApiFeed,
-    session_id: Option<SessionId>,
-    /// Counters of the sessions before this one (each session has a fresh core).
-    base: WireCounters,
-    last: WireCounters,
     stale: bool,
     watchdog_trips: u64,
     limits_hit: u64,
@@ -116,7 +99,7 @@ impl LoopApi {
     ) {
         let now = tick.due_us;
         let due = self.feed.tick(tick);
-        self.last = s.counters.wire;
+        self.feed.count_wire(s.counters.wire);
         self.offset_us = s.clock_offset_us;
         if requested_n.is_some_and(|r| (r - felt_n).abs() > 1e-9) {
             self.limits_hit += 1;
@@ -136,8 +119,7 @@ impl LoopApi {
             return;
         }
         let status = self.status(now, s, core, link_up, stylus_mm, felt_n, exchange);
-        let session_id = self.session_id.map(|id| id.0);
-        self.feed.publish(now, session_id, status);
+        self.feed.publish(now, status);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -151,20 +133,14 @@ impl LoopApi {
         felt_n: f64,
         exchange: &Exchange,
     ) -> RoleStatus {
-        let wire = add_wire(self.base, self.last);
+        let wire = self.feed.wire_total();
         let params = core.params();
         let model = params.map(|p| match p.params {
             ContactParams::Kv { .. } => "kv".to_owned(),
             ContactParams::Hc { .. } => "hc".to_owned(),
         });
         let rtt_ms = s.rtt_us.map(|r| r as f64 / 1000.0);
-        let estimate = Estimate {
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-        };
+        let estimate = Estimate(s.estimate);
         let sample = estimate.sample(Sample {
             t_s: now as f64 * 1e-6,
             x_m_mm: finite(stylus_mm),
@@ -191,17 +167,17 @@ impl LoopApi {
                 params.is_some_and(|p| p.valid),
                 self.updates,
             ),
-            safety: SafetyStatus {
-                watchdog: if self.stale {
+            safety: SafetyStatus::new(
+                if self.stale {
                     WatchdogState::Hold
                 } else {
                     WatchdogState::Ok
                 },
-                estop_latched: s.estop.is_some(),
-                estop_reason: s.estop.map(|c| EStopReason::from(c).to_string()),
-                limits_hit: self.limits_hit,
-                watchdog_trips: self.watchdog_trips,
-            },
+                s.latches,
+                s.alignment,
+                self.limits_hit,
+                self.watchdog_trips,
+            ),
             sample,
         }
     }

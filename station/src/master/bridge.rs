@@ -10,53 +10,34 @@
 
 use super::Master;
 use crate::bridge::endpoint::BridgeCounters;
-use crate::bridge::section::{NoForceKey, UdpDefaults};
-use crate::bridge::station::{Device, StationLink};
+use crate::bridge::section::UdpDeviceSection;
+use crate::bridge::station::StationLink;
 use teleop_master_core::core::DeviceSample;
-use teleop_wire::bridge::{Force, Kind, Payload};
+use teleop_wire::bridge::{Force, Payload};
 
-/// `[devices.udp]`: the bridge to an external haptic device.
-pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Master>;
-
-impl UdpDefaults for Master {
-    /// The haptic device, for the bridge's log lines.
-    const DEVICE: Device = Device {
-        name: "haptic device",
-        sends: Kind::Stylus,
-        when_silent: "rendering zero force, no commands to the slave",
-        when_heard: "tracking the stylus",
-    };
-    const BIND_PORT: u16 = 7090;
-    const PEER_PORT: u16 = 7091;
-    const X_RANGE_MM: [f64; 2] = [-60.0, 60.0];
-    type Force = NoForceKey;
-}
-
-/// The external haptic device.
+/// The external haptic device (its newest stylus packet held by the link).
 #[derive(Debug)]
 pub struct UdpStylus {
     link: StationLink,
-    last: Option<DeviceSample>,
 }
 
 impl UdpStylus {
     /// Binds the bridge at station time `now_us`.
-    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
-        let link = section.open_link(now_us)?;
-        Ok(UdpStylus { link, last: None })
+    pub fn open(section: &UdpDeviceSection<Master>, now_us: u64) -> anyhow::Result<Self> {
+        Ok(UdpStylus {
+            link: section.open_link(now_us)?,
+        })
     }
 
     /// The stylus for this tick: the newest valid packet, the last one within the timeout,
     /// or a non-finite sample (the core's "no device") once silent.
     pub fn read(&mut self, now_us: u64) -> DeviceSample {
-        if let Some(Payload::Stylus(s)) = self.link.poll(now_us) {
-            self.last = Some(DeviceSample {
+        self.link.poll(now_us);
+        match self.link.held() {
+            Some(Payload::Stylus(s)) => DeviceSample {
                 x_mm: s.x_mm,
                 xdot_mm_s: s.v_mm_s,
-            });
-        }
-        match self.last {
-            Some(s) if !self.link.is_silent() => s,
+            },
             _ => DeviceSample {
                 x_mm: f64::NAN,
                 xdot_mm_s: f64::NAN,
@@ -72,7 +53,10 @@ impl UdpStylus {
 
     /// The last valid stylus position, mm (NaN before the first).
     pub fn x_mm(&self) -> f64 {
-        self.last.map_or(f64::NAN, |s| s.x_mm)
+        match self.link.newest() {
+            Some(Payload::Stylus(s)) => s.x_mm,
+            _ => f64::NAN,
+        }
     }
 
     /// The bridge's counters.
@@ -85,7 +69,7 @@ impl UdpStylus {
 mod tests {
     use super::*;
     use crate::bridge::fake_device::{poll_until, FakeDevice};
-    use teleop_wire::bridge::Stylus;
+    use teleop_wire::bridge::{Kind, Stylus};
 
     #[test]
     fn holds_the_last_stylus_then_reports_no_device_and_sends_the_force() {
@@ -113,5 +97,39 @@ mod tests {
         let p = dev.recv(Kind::Force);
         assert_eq!(p.payload, Payload::Force(Force { f_n: 1.25 }));
         assert_eq!(p.t_us, 101_001);
+    }
+
+    #[test]
+    fn the_device_renders_the_stations_force_and_zero_after_50_ms_of_silence() {
+        use teleop_wire::bridge::silence::SILENCE_US;
+        let (mut dev, section) = FakeDevice::bind::<Master>();
+        let mut stylus = UdpStylus::open(&section, 0).unwrap();
+        // The station renders 1.5 N every 1 ms for 10 ms; the device hears each at once.
+        let mut felt = Vec::new();
+        for ms in 1..=10u64 {
+            stylus.read(ms * 1000);
+            stylus.render(1.5);
+            dev.hear(Kind::Force, ms * 1000);
+            felt.push(dev.force_at(ms * 1000));
+        }
+        assert_eq!(felt[..5], [0.0, 0.5, 1.0, 1.5, 1.5], "up at 0.5 N per ms");
+        // Then the station is gone (stopped, killed, stalled) while the device ticks on: the
+        // force stays until the deadline, then ramps to 0 at 0.5 N per ms and stays there.
+        let last_us = 10_000;
+        let mut ms = 11;
+        while ms * 1000 <= last_us + SILENCE_US {
+            assert_eq!(dev.force_at(ms * 1000), 1.5, "{ms} ms");
+            ms += 1;
+        }
+        let after: Vec<f64> = (ms..ms + 4).map(|ms| dev.force_at(ms * 1000)).collect();
+        assert_eq!(after, [1.0, 0.5, 0.0, 0.0]);
+        for ms in ms + 4..200 {
+            assert_eq!(dev.force_at(ms * 1000), 0.0);
+        }
+        // The station is back: followed again, rising at the same rate.
+        stylus.read(200_000);
+        stylus.render(1.5);
+        dev.hear(Kind::Force, 200_000);
+        assert_eq!(dev.force_at(200_000), 0.5);
     }
 }

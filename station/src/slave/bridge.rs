@@ -11,27 +11,10 @@
 
 use super::Slave;
 use crate::bridge::endpoint::BridgeCounters;
-use crate::bridge::section::{ForceMax, UdpDefaults};
-use crate::bridge::station::{Device, StationLink};
+use crate::bridge::section::UdpDeviceSection;
+use crate::bridge::station::StationLink;
 use teleop_slave_core::core::SlaveSample;
-use teleop_wire::bridge::{Command, Kind, Payload};
-
-/// `[devices.udp]`: the bridge to an external robot controller.
-pub type UdpDeviceSection = crate::bridge::section::UdpDeviceSection<Slave>;
-
-impl UdpDefaults for Slave {
-    /// The robot controller, for the bridge's log lines.
-    const DEVICE: Device = Device {
-        name: "robot controller",
-        sends: Kind::RobotState,
-        when_silent: "holding the target, nothing goes to the master",
-        when_heard: "sampling it",
-    };
-    const BIND_PORT: u16 = 7092;
-    const PEER_PORT: u16 = 7093;
-    const X_RANGE_MM: [f64; 2] = [-100.0, 100.0];
-    type Force = ForceMax;
-}
+use teleop_wire::bridge::{Command, Payload};
 
 /// The external robot controller.
 #[derive(Debug)]
@@ -42,7 +25,7 @@ pub struct UdpRobot {
 
 impl UdpRobot {
     /// Binds the bridge at station time `now_us`.
-    pub fn open(section: &UdpDeviceSection, now_us: u64) -> anyhow::Result<Self> {
+    pub fn open(section: &UdpDeviceSection<Slave>, now_us: u64) -> anyhow::Result<Self> {
         let link = section.open_link(now_us)?;
         Ok(UdpRobot {
             link,
@@ -99,7 +82,7 @@ impl UdpRobot {
 mod tests {
     use super::*;
     use crate::bridge::fake_device::{poll_until, FakeDevice};
-    use teleop_wire::bridge::RobotState;
+    use teleop_wire::bridge::{Kind, RobotState};
 
     #[test]
     fn samples_skip_quiet_ticks_fail_when_silent_and_commands_repeat() {
@@ -137,5 +120,27 @@ mod tests {
             assert_eq!(p.payload, Payload::Command(Command { x_cmd_mm: 2.25 }));
             assert_eq!(p.t_us, t_us);
         }
+    }
+
+    #[test]
+    fn the_robot_follows_the_stations_target_and_holds_where_it_is_after_50_ms_of_silence() {
+        use teleop_wire::bridge::silence::SILENCE_US;
+        let (mut robot, section) = FakeDevice::bind::<Slave>();
+        let mut udp = UdpRobot::open(&section, 0).unwrap();
+        let mut x_mm = 0.0;
+        for tick in 1..=10u64 {
+            let now_us = tick * 5_000;
+            udp.actuate(tick as f64 * 0.4);
+            robot.hear(Kind::Command, now_us);
+            x_mm += 0.5 * (robot.target_at(now_us, x_mm) - x_mm);
+        }
+        assert_eq!(robot.target_at(50_000, x_mm), 4.0, "following the station");
+        // Silent after the last command at 50 ms: still following at the deadline, then the
+        // target is where the tool is, held while it coasts.
+        assert_eq!(robot.target_at(50_000 + SILENCE_US, x_mm), 4.0);
+        let held = robot.target_at(50_001 + SILENCE_US, x_mm);
+        assert_eq!(held, x_mm);
+        assert!(held < 4.0, "the tool lagged the target: {held}");
+        assert_eq!(robot.target_at(200_000, x_mm + 0.1), held);
     }
 }

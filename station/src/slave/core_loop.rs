@@ -17,7 +17,7 @@ use crate::tap::Tap;
 use crate::{PeriodSummary, SessionEnd, Tick};
 use std::net::SocketAddr;
 use teleop_record::SlaveSample as SampleRecord;
-use teleop_record::{Entry, SafetyKind};
+use teleop_record::{Entry, Motion, SafetyKind};
 use teleop_slave_core::core::{SlaveCore, SlaveSample, SlaveStatus};
 use teleop_slave_core::safety::{LimitHits, Watchdog};
 use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
@@ -25,21 +25,20 @@ use tracing::{info, warn};
 
 /// The slave's core, world and bookkeeping.
 pub struct SlaveLoop {
+    watch: Watch,
+    recorded: Recorded,
     core: SlaveCore,
     world: Devices,
     /// The last sample the core was given.
     last: SlaveSample,
-    watch: Watch,
-    recorded: Recorded,
 }
 
 impl RoleLoop<Slave> for SlaveLoop {
     type Core = SlaveCore;
+    type Api = super::api::LoopApi;
 
     fn new(start: LoopStart<'_, Slave>) -> anyhow::Result<Self> {
-        let LoopStart {
-            settings, start_us, ..
-        } = start;
+        let (settings, start_us) = (start.settings, start.start_us);
         let cfg = settings.station;
         let (env_name, env) = settings.environment.load()?;
         let world = Devices::new(&settings.devices, env, start_us)?;
@@ -95,7 +94,7 @@ impl RoleLoop<Slave> for SlaveLoop {
             }
             Command::Reset => {
                 info!("e-stop reset requested over HTTP (the slave's latch)");
-                self.core.reset();
+                self.core.reset(now_us);
             }
         }
     }
@@ -143,16 +142,25 @@ impl RoleLoop<Slave> for SlaveLoop {
             force_n = format_args!("{:.3}", sample.force_n),
             depth_mm = format_args!("{:.2}", sample.x_mm - surface_mm),
             target_mm = format_args!("{:.2}", s.x_target_mm),
-            k = format_args!("{:.4}", s.k),
-            b = format_args!("{:.2e}", s.b),
-            n = format_args!("{:.2}", s.n),
-            lambda = format_args!("{:.4}", s.lambda),
-            e_est_n = format_args!("{:.3}", s.e_est_n),
-            confidence = format_args!("{:.2}", s.confidence),
+            k = format_args!("{:.4}", s.estimate.k),
+            b = format_args!("{:.2e}", s.estimate.b),
+            n = format_args!("{:.2}", s.estimate.n),
+            lambda = format_args!("{:.4}", s.estimate.lambda),
+            e_est_n = format_args!("{:.3}", s.estimate.e_est_n),
+            confidence = format_args!("{:.2}", s.estimate.confidence),
         );
     }
 
-    fn stopped(&self, overruns: u64) {
+    fn stopping(&mut self, now_us: u64, _tick: &Tick) -> bool {
+        self.core.handle_shutdown(now_us);
+        info!(
+            target_mm = format_args!("{:.2}", self.core.status().x_target_mm),
+            "stopping: the robot holds"
+        );
+        true
+    }
+
+    fn stopped(&mut self, overruns: u64) {
         info!(
             overruns,
             x_mm = format_args!("{:.2}", self.last.x_mm),
@@ -184,19 +192,21 @@ impl Recorded {
         s: &SlaveStatus,
     ) {
         tap.put(Entry::Sample(SampleRecord {
-            t_us: now,
-            x_mm: sample.x_mm - surface_mm,
-            xdot_mm_s: sample.xdot_mm_s,
+            motion: Motion {
+                t_us: now,
+                x_mm: sample.x_mm - surface_mm,
+                xdot_mm_s: sample.xdot_mm_s,
+            },
             force_n: sample.force_n,
             target_mm: s.x_target_mm - surface_mm,
             surface_mm,
             in_contact: s.in_contact,
-            k: s.k,
-            b: s.b,
-            n: s.n,
-            lambda: s.lambda,
-            e_est_n: s.e_est_n,
-            confidence: s.confidence,
+            k: s.estimate.k,
+            b: s.estimate.b,
+            n: s.estimate.n,
+            lambda: s.estimate.lambda,
+            e_est_n: s.estimate.e_est_n,
+            confidence: s.estimate.confidence,
         }));
         if self.mode != Some(s.mode) {
             self.mode = Some(s.mode);
@@ -272,7 +282,8 @@ impl Watch {
             }
             self.watchdog = Some(s.watchdog);
         }
-        self.seen.estop(s.estop, "E-STOP latched: holding");
+        self.seen.estop(s.latches, "E-STOP latched: holding");
+        self.seen.alignment(s.alignment);
         if s.limits.force > self.force_limit {
             if self.force_limit == 0 {
                 warn!("force limit reached: the target may not go deeper");
