@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::lab;
+use common::{lab, ok};
 
 fn data(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -119,13 +119,7 @@ fn analyze_lookback_s_sets_the_search_window() {
             "analyze", "--slave", &slave, "--master", &master, "--from-s", "1.0",
         ];
         args.extend_from_slice(extra);
-        let out = lab(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice(&out.stdout).unwrap()
+        serde_json::from_slice(&ok(&args).stdout).unwrap()
     };
     let reference = run(&[]);
     assert_eq!(run(&["--lookback-s", "2"]), reference, "2 s is the default");
@@ -142,9 +136,9 @@ fn analyze_lookback_s_sets_the_search_window() {
     let out = lab(&[
         "analyze",
         "--slave",
-        &data("switch-10s.csv"),
+        &slave,
         "--master",
-        &data("master-500hz-10s.csv"),
+        &master,
         "--lookback-s",
         "0",
     ]);

@@ -61,8 +61,8 @@ use teleop_wire::{
 };
 
 /// The energy tank's level at and above which auto renders its whole wave share, mJ: below it
-/// the share falls in proportion, so the level decays at most exponentially, with a time
-/// constant of this over the wave path's power (2 ms at 50 mW), never crossing zero.
+/// the share falls in proportion, so the level decays at most exponentially, never crossing
+/// zero (see `MasterCore::wave_share`).
 const WAVE_SHARE_FULL_MJ: f64 = 0.1;
 
 /// One stylus reading along the tool axis (after motion scaling, in the shared frame).
@@ -595,6 +595,7 @@ impl MasterCore {
         let f_wave = self
             .wave
             .master_force(d.xdot_mm_s, self.wave_v.unwrap_or(0.0));
+        self.wave_share = self.wave_share(f_wave, d.xdot_mm_s);
         let mode_force = |this: &Self, mode: Mode| -> (f64, f64) {
             match mode {
                 Mode::Direct => (0.0, this.slave_force_f),
@@ -717,10 +718,22 @@ impl MasterCore {
         };
         let max = self.cfg.blend_rate_per_s * self.dt_s;
         self.blend_hc += (target - self.blend_hc).clamp(-max, max);
-        // auto's wave share is paid for too: it is rendered in full while the tank holds at
-        // least `WAVE_SHARE_FULL_MJ`, and in proportion below, so a wave path that returns
-        // energy drains the tank at a rate proportional to what is left — it can never empty it.
-        self.wave_share = (self.tank.level_mj() / WAVE_SHARE_FULL_MJ).clamp(0.0, 1.0);
+    }
+
+    /// How much of auto's wave share the energy tank lets it render (0–1) for a wave force
+    /// `f_wave_n` with the stylus moving at `xdot_mm_s`: all of it while the tank holds at
+    /// least `WAVE_SHARE_FULL_MJ`, in proportion below — so a wave path that returns energy
+    /// drains the tank at a rate proportional to what is left — and never so much that the
+    /// coming tick could return more than half of what is left.
+    fn wave_share(&self, f_wave_n: f64, xdot_mm_s: f64) -> f64 {
+        let level = self.tank.level_mj().max(0.0);
+        let share = (level / WAVE_SHARE_FULL_MJ).clamp(0.0, 1.0);
+        let returned = -(1.0 - self.blend_hc) * self.fade * f_wave_n * xdot_mm_s * self.dt_s;
+        if returned > 0.0 {
+            share.min(0.5 * level / returned)
+        } else {
+            share
+        }
     }
 
     /// The current model (valid updates only), as control-crate parameters, and its surface.

@@ -19,7 +19,7 @@ pub struct MasterFlags {
     /// The slave's address, host:port. Overrides [network] connect (default 127.0.0.1:4433).
     #[arg(long, value_name = "ADDR")]
     pub connect: Option<String>,
-    /// The simulated operator: palpation or sine. Overrides [operator] kind.
+    /// The simulated operator: palpation, sine or hold. Overrides [operator] kind.
     #[arg(long, value_name = "KIND")]
     pub operator: Option<OperatorKind>,
 }
