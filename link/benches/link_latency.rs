@@ -164,6 +164,7 @@ fn command(seq: u64, sent_us: u64) -> Envelope {
         Message::PositionCommand(PositionCommand {
             x_mm: [0.25 * (seq % 40) as f64, -3.0, 12.5],
             xdot_mm_s: [1.5, 0.0, -20.0],
+            model_version: None,
         }),
     )
 }

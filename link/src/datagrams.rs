@@ -126,6 +126,7 @@ mod tests {
             Message::PositionCommand(PositionCommand {
                 x_mm: [1.0, 2.0, 3.0],
                 xdot_mm_s: [0.0; 3],
+                model_version: None,
             }),
         )
     }

@@ -43,6 +43,7 @@
 //! master.send_datagram(&Envelope::new(0, 0, Message::PositionCommand(PositionCommand {
 //!     x_mm: [0.0; 3],
 //!     xdot_mm_s: [0.0; 3],
+//!     model_version: None,
 //! })))?;
 //! # Ok(()) }
 //! ```

@@ -134,6 +134,7 @@ fn command(seq: u64, x: f64) -> Envelope {
         Message::PositionCommand(PositionCommand {
             x_mm: [0.0, 0.0, x],
             xdot_mm_s: [0.0; 3],
+            model_version: None,
         }),
     )
 }

@@ -109,6 +109,7 @@ fn command(seq: u64) -> Envelope {
         Message::PositionCommand(PositionCommand {
             x_mm: [seq as f64 * 0.01, 0.0, 1.0],
             xdot_mm_s: [0.0, 0.0, 2.0],
+            model_version: None,
         }),
     )
 }

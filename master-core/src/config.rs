@@ -40,6 +40,17 @@ pub struct MasterConfig {
     pub wave_b: f64,
     /// How fast the rendered surface may migrate to the estimated one, mm/s (see `render`).
     pub surface_migration_mm_s: f64,
+    /// The first contact (`crate::reindex`): when a model arrives with the stylus inside its
+    /// surface, render the surface at the stylus and shift the position commands by the
+    /// offset, as a clutch does (false: render the estimated surface, the energy tank cuts
+    /// what it cannot pay).
+    pub reindex: bool,
+    /// Largest speed at which the offset closes under a pressed stylus, mm/s.
+    pub offset_bleed_mm_s: f64,
+    /// The offset closes under the stylus only while the force there is at most this, N.
+    pub offset_bleed_force_max_n: f64,
+    /// Largest power the offset's closing adds at the stylus, mW.
+    pub offset_bleed_power_mw: f64,
     /// Cross-fade between the old and the new mode's force after a switch, ms.
     pub crossfade_ms: f64,
     /// `auto`: largest rate of change of the HC/wave blend weight, 1/s.
@@ -86,6 +97,10 @@ impl Default for MasterConfig {
             fade_in_ms: 200.0,
             wave_b: 0.02,
             surface_migration_mm_s: 2.0,
+            reindex: true,
+            offset_bleed_mm_s: 1.5,
+            offset_bleed_force_max_n: 1.5,
+            offset_bleed_power_mw: 1.0,
             crossfade_ms: 100.0,
             blend_rate_per_s: 2.0,
             tank_initial_mj: 0.02,
@@ -134,6 +149,9 @@ impl MasterConfig {
             ("fade_in_ms", self.fade_in_ms, self.fade_in_ms > 0.0, "> 0 ms"),
             ("wave_b", self.wave_b, WAVE_IMPEDANCE_N_S_MM.contains(self.wave_b), "[0.001, 10] N·s/mm"),
             ("surface_migration_mm_s", self.surface_migration_mm_s, self.surface_migration_mm_s > 0.0, "> 0 mm/s"),
+            ("offset_bleed_mm_s", self.offset_bleed_mm_s, self.offset_bleed_mm_s >= 0.0 && self.offset_bleed_mm_s.is_finite(), "a finite speed >= 0 mm/s"),
+            ("offset_bleed_force_max_n", self.offset_bleed_force_max_n, self.offset_bleed_force_max_n >= 0.0 && self.offset_bleed_force_max_n.is_finite(), "a finite force >= 0 N"),
+            ("offset_bleed_power_mw", self.offset_bleed_power_mw, self.offset_bleed_power_mw >= 0.0 && self.offset_bleed_power_mw.is_finite(), "a finite power >= 0 mW"),
             ("crossfade_ms", self.crossfade_ms, self.crossfade_ms >= 0.0, ">= 0 ms"),
             ("blend_rate_per_s", self.blend_rate_per_s, self.blend_rate_per_s > 0.0, "> 0 1/s"),
             ("tank_initial_mj", self.tank_initial_mj, self.tank_initial_mj >= 0.0 && self.tank_initial_mj.is_finite(), "a finite level >= 0 mJ"),

@@ -42,6 +42,7 @@
 
 use crate::config::MasterConfig;
 use crate::event::MasterEvent;
+use crate::reindex::{reindexed_surface_mm, surface_step_mm, OffsetBleed};
 use serde::Serialize;
 use teleop_control::contact::{ContactConfig, ContactDetector};
 use teleop_control::energy::EnergyObserver;
@@ -159,6 +160,8 @@ pub struct MasterCore {
     // Upstream state.
     last_upstream_us: Option<u64>,
     params: Option<ParameterUpdate>,
+    /// The sequence number of the envelope that brought `params` (the model's version).
+    params_seq: Option<u64>,
     force_sample: Option<ForceSample>,
     wave_v: Option<f64>,
     // Signal processing.
@@ -236,6 +239,7 @@ impl MasterCore {
             crossfade: None,
             last_upstream_us: None,
             params: None,
+            params_seq: None,
             force_sample: None,
             wave_v: None,
             slave_force_f: 0.0,
@@ -245,11 +249,7 @@ impl MasterCore {
             fade: 0.0,
             tank: EnergyTank::new(TankConfig {
                 initial_mj: cfg.tank_initial_mj,
-                shape: SpringShape {
-                    f_max_n: cfg.force_max_n,
-                    ramp_n_mm: cfg.ramp_n_mm,
-                    ramp_min_mm: cfg.ramp_min_mm,
-                },
+                shape: Self::shape_of(&cfg),
                 resolution_mm: cfg.position_resolution_mm,
             }),
             port: EnergyObserver::default(),
@@ -495,7 +495,10 @@ impl MasterCore {
             }
         }
         match env.body {
-            Message::ParameterUpdate(p) => self.params = Some(p),
+            Message::ParameterUpdate(p) => {
+                self.params = Some(p);
+                self.params_seq = Some(env.seq);
+            }
             Message::ForceSample(f) => self.force_sample = Some(f),
             Message::WaveVariable(w) if w.direction == WaveDirection::V => {
                 self.wave_v = Some(w.value)
@@ -630,14 +633,54 @@ impl MasterCore {
         // as far as it can pay. The fade (down when the slave is silent or the e-stop is
         // latched) moved in `handle_timeout`.
         self.tank.observe(d.x_mm, d.xdot_mm_s * dt);
-        let target = self.model().map(|(params, surface_mm)| ModelTarget {
-            params,
-            surface_mm,
-            gain: self.fade * model_weight,
+        // The first contact (`crate::reindex`): a first model is rendered on the stylus if it
+        // is inside, and the surface closes on the estimated one only as far as that is free
+        // or paid; the commands carry the difference, the offset.
+        let x_books = self.tank.position_mm().unwrap_or(d.x_mm);
+        let reindex = self.reindexing();
+        let first = self.tank.spring().is_none();
+        let budget_mj = self.tank.level_mj() - 0.5 * self.tank.initial_mj();
+        let target = self.model().map(|(params, surface_mm)| {
+            let target = ModelTarget {
+                params,
+                surface_mm,
+                gain: self.fade * model_weight,
+            };
+            if first && reindex {
+                // Priced at the full gain the fade and the blend rise to, so that their rising
+                // finds nothing more to pay.
+                ModelTarget {
+                    surface_mm: reindexed_surface_mm(
+                        ModelTarget { gain: 1.0, ..target },
+                        self.spring_shape(),
+                        x_books,
+                        self.cfg.position_resolution_mm,
+                        budget_mj,
+                    ),
+                    ..target
+                }
+            } else {
+                target
+            }
         });
-        let spring = self
-            .tank
-            .update(target, self.cfg.surface_migration_mm_s * dt);
+        let surface_step_mm = match (self.tank.spring(), target) {
+            (Some(s), Some(t)) if reindex => surface_step_mm(
+                &s,
+                t.surface_mm,
+                x_books,
+                d.xdot_mm_s,
+                budget_mj,
+                &OffsetBleed {
+                    migration_mm_s: self.cfg.surface_migration_mm_s,
+                    speed_mm_s: self.cfg.offset_bleed_mm_s,
+                    force_max_n: self.cfg.offset_bleed_force_max_n,
+                    power_mw: self.cfg.offset_bleed_power_mw,
+                },
+                dt,
+            ),
+            _ => self.cfg.surface_migration_mm_s * dt,
+        };
+        let spring = self.tank.update(target, surface_step_mm);
         let (model_n, model_unit_n) =
             spring.map_or((0.0, 0.0), |s| self.render_model(&s, x, xdot, d.xdot_mm_s));
         let predicted = model_weight * model_unit_n + other;
@@ -672,14 +715,16 @@ impl MasterCore {
         // Downstream: the position command, and the wave u where the slave needs it — no
         // motion command at all while a latch holds.
         self.ticks += 1;
-        self.stylus_mm = Some(d.x_mm);
+        // The slave goes to the tissue depth the hand feels: the stylus less the offset.
+        let x_command_mm = d.x_mm - self.offset_mm();
+        self.stylus_mm = Some(x_command_mm);
         if self.stop.is_none()
             && self.ticks % u64::from(self.cfg.command_every) == 0
             && !self.latches().any()
         {
             let mut pos = [0.0; 3];
             let mut vel = [0.0; 3];
-            pos[TOOL_AXIS] = d.x_mm.clamp(-1000.0, 1000.0);
+            pos[TOOL_AXIS] = x_command_mm.clamp(-1000.0, 1000.0);
             vel[TOOL_AXIS] = xdot.clamp(-10_000.0, 10_000.0);
             self.session.send(
                 now_us,
@@ -687,6 +732,7 @@ impl MasterCore {
                 Message::PositionCommand(PositionCommand {
                     x_mm: pos,
                     xdot_mm_s: vel,
+                    model_version: self.rendered_model_version(),
                 }),
             );
             if matches!(self.requested, Mode::Wave | Mode::Auto) {
@@ -704,6 +750,44 @@ impl MasterCore {
                 );
             }
         }
+    }
+
+    /// The rendered spring's shape: the device's limit, the ramp below a cut.
+    fn shape_of(cfg: &MasterConfig) -> SpringShape {
+        SpringShape {
+            f_max_n: cfg.force_max_n,
+            ramp_n_mm: cfg.ramp_n_mm,
+            ramp_min_mm: cfg.ramp_min_mm,
+        }
+    }
+
+    fn spring_shape(&self) -> SpringShape {
+        Self::shape_of(&self.cfg)
+    }
+
+    /// Whether the first contact is re-indexed (`crate::reindex`): configured so, in a mode
+    /// whose feedback is the model.
+    fn reindexing(&self) -> bool {
+        self.cfg.reindex && matches!(self.active, Mode::Kv | Mode::Hc | Mode::Auto)
+    }
+
+    /// The position offset, mm: the rendered surface less the estimated one while the first
+    /// contact is re-indexed (`crate::reindex`), 0 otherwise. The stylus at x is commanded to
+    /// x − offset, the tissue depth whose force it feels.
+    pub fn offset_mm(&self) -> f64 {
+        match (self.reindexing(), self.tank.spring(), self.model()) {
+            (true, Some(s), Some((_, surface_mm))) => s.model.surface_mm - surface_mm,
+            _ => 0.0,
+        }
+    }
+
+    /// The version of the model the master renders — the sequence number of the envelope
+    /// that brought it — while one is felt (rendered with a gain above 0); `None` otherwise.
+    pub fn rendered_model_version(&self) -> Option<u64> {
+        self.tank
+            .spring()
+            .filter(|s| s.model.gain > 0.0)
+            .and(self.params_seq)
     }
 
     /// The confidence-driven HC weight of `auto`, rate-limited; zero when the model is silent,

@@ -16,6 +16,7 @@
 pub mod config;
 pub mod core;
 pub mod event;
+pub mod reindex;
 
 pub use crate::config::MasterConfig;
 pub use crate::core::{

@@ -63,7 +63,9 @@ fn linked(mode: Mode) -> (MasterCore, Slave) {
     .unwrap();
     let mut s = Slave(SeqCounter::default());
     s.stream(&mut c, 0, slave_hello());
-    run(&mut c, &mut s, 0, 100, 2.0);
+    // The first model arrives with the stylus above its surface: no offset to re-index
+    // (master-core/src/reindex.rs), the commands are the stylus.
+    run(&mut c, &mut s, 0, 100, -1.0);
     events(&mut c);
     (c, s)
 }

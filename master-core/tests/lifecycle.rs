@@ -259,7 +259,13 @@ fn a_restarted_slave_whose_model_starts_over_never_makes_the_force_jump() {
     }
     let low = f[1100..1300].iter().copied().fold(f64::MAX, f64::min);
     assert_eq!(low, 0.0, "no valid model: the force went to 0");
-    assert_eq!(*f.last().unwrap(), 3.3, "the stiff model saturates");
+    // The stiff model would saturate at 3.3 N here; what its energy under the still stylus
+    // costs beyond what the old model's refund pays is not lent to it: the first contact's
+    // re-index (master-core/src/reindex.rs) puts its surface as deep as the refund pays, and
+    // the commands carry that offset.
+    let last = *f.last().unwrap();
+    assert!(last > f[1099] && last < 3.3, "as far as the refund pays: {last}");
+    assert!(c.offset_mm() > 0.0, "offset {}", c.offset_mm());
     no_jump(&f, 0.5);
 }
 

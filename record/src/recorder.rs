@@ -465,6 +465,7 @@ mod tests {
         let cmd = Message::PositionCommand(PositionCommand {
             x_mm: [0.0, 0.0, 1.5],
             xdot_mm_s: [0.0; 3],
+            model_version: None,
         });
         sink.record(Entry::Message {
             t_us: 7,

@@ -145,6 +145,10 @@ pub struct SafetyConfig {
     /// After an e-stop reset, a watchdog hold or a new session the robot holds until the
     /// stylus comes within this distance of its position, mm (then it follows again).
     pub align_mm: f64,
+    /// The first-contact guard, mm: in kv, hc and auto, while the master's commands say it
+    /// renders no model yet, the target goes at most this far past the detected surface
+    /// (docs/ARCHITECTURE.md#first-contact). 0 turns the guard off.
+    pub contact_guard_mm: f64,
 }
 
 impl Default for SafetyConfig {
@@ -158,6 +162,7 @@ impl Default for SafetyConfig {
             force_max_n: 8.0,
             force_estop_n: 12.0,
             align_mm: 1.0,
+            contact_guard_mm: 1.0,
         }
     }
 }
@@ -284,6 +289,7 @@ impl SlaveConfig {
             ("safety.force_max_n", s.force_max_n, s.force_max_n > 0.0, "> 0 N"),
             ("safety.force_estop_n", s.force_estop_n, s.force_estop_n >= s.force_max_n, ">= force_max_n"),
             ("safety.align_mm", s.align_mm, ALIGN_MM.contains(s.align_mm), "(0, 100] mm"),
+            ("safety.contact_guard_mm", s.contact_guard_mm, (0.0..=100.0).contains(&s.contact_guard_mm), "[0, 100] mm (0: off)"),
         ];
         first_invalid(rest)
     }

@@ -37,6 +37,7 @@ use crate::config::SlaveConfig;
 use crate::engage::Engagement;
 use crate::event::{LimitKind, SlaveEvent};
 use crate::publish::Publisher;
+use crate::guard::guarded_goal;
 use crate::safety::{limit_target, LimitHits, Watchdog};
 use serde::Serialize;
 use teleop_control::contact::ContactDetector;
@@ -139,6 +140,10 @@ pub struct SlaveCore {
     command_x_mm: Option<f64>,
     wave_u: Option<(f64, f64)>,
     latest_down_seq: u64,
+    /// The newest command says the master renders a model (the first-contact guard is off).
+    master_renders_model: bool,
+    /// The first-contact guard held the target back at the last sample.
+    guarding: bool,
     // Mode.
     mode: Mode,
     pending: Option<ModeSwitch>,
@@ -189,6 +194,8 @@ impl SlaveCore {
             command_x_mm: None,
             wave_u: None,
             latest_down_seq: 0,
+            master_renders_model: false,
+            guarding: false,
             pending: None,
             last_estimate: None,
             e_abs_avg_n: 0.0,
@@ -216,6 +223,7 @@ impl SlaveCore {
     /// a robot that has followed commands before waits for alignment.
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
         self.command_x_mm = None;
+        self.master_renders_model = false;
         self.wave_u = None;
         self.latest_down_seq = 0;
         self.commanded = false;
@@ -301,6 +309,7 @@ impl SlaveCore {
         match env.body {
             Message::PositionCommand(c) => {
                 self.command_x_mm = Some(c.x_mm[TOOL_AXIS]);
+                self.master_renders_model = c.model_version.is_some();
                 self.command_arrived(now_us, env.seq);
             }
             Message::WaveVariable(w) if w.direction == WaveDirection::U => {
@@ -637,6 +646,16 @@ impl SlaveCore {
                 Watchdog::Tracking => self.command_x_mm.unwrap_or(target),
             }
         };
+        // The first-contact guard (`crate::guard`): not past the surface while the master
+        // renders no model.
+        let (goal, guarding) = guarded_goal(
+            goal,
+            self.mode,
+            surface,
+            self.master_renders_model,
+            self.cfg.safety.contact_guard_mm,
+        );
+        self.guarding = guarding;
         if self.mode != Mode::Wave || watchdog != Watchdog::Tracking || !following {
             self.wave_x_mm = target;
         }
@@ -790,6 +809,12 @@ impl SlaveCore {
     /// Whether the commands move the robot, or it waits for alignment.
     pub fn engagement(&self) -> Engagement {
         self.engagement
+    }
+
+    /// Whether the first-contact guard held the target back at the last sample
+    /// (`crate::guard`).
+    pub fn guarding(&self) -> bool {
+        self.guarding
     }
 
     /// Whether the tool is in contact; a cheap getter for per-sample records.

@@ -16,6 +16,7 @@ pub mod config;
 pub mod core;
 pub mod engage;
 pub mod event;
+pub mod guard;
 pub mod publish;
 pub mod safety;
 

@@ -150,6 +150,7 @@ fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
         Message::PositionCommand(PositionCommand {
             x_mm: pos,
             xdot_mm_s: [0.0; 3],
+            model_version: None,
         }),
     );
     r.core.handle_datagram(6_000, &encode(&nan));
@@ -165,6 +166,7 @@ fn malformed_non_finite_and_replayed_datagrams_never_move_the_robot() {
         Message::PositionCommand(PositionCommand {
             x_mm: old_pos,
             xdot_mm_s: [0.0; 3],
+            model_version: None,
         }),
     );
     r.core.handle_datagram(7_000, &encode(&replay));

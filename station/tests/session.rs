@@ -65,6 +65,7 @@ async fn bytes_cross_both_ways_and_a_stop_closes_in_order() {
     let command = Message::PositionCommand(PositionCommand {
         x_mm: [0.0, 0.0, 1.5],
         xdot_mm_s: [0.0; 3],
+        model_version: None,
     });
     mx.send(6, transmit(Channel::Datagram, command));
     mx.send(7, transmit(Channel::Datagram, command));

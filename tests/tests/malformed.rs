@@ -91,6 +91,7 @@ fn command(seq: u64, t_s: f64) -> Envelope {
         Message::PositionCommand(PositionCommand {
             x_mm: [0.0, 0.0, -5.0 + 2.0 * (w * t_s).sin()],
             xdot_mm_s: [0.0, 0.0, 2.0 * w * (w * t_s).cos()],
+            model_version: None,
         }),
     )
 }

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// The protocol version this build speaks. Bump it on any change to the wire format (a
 /// field, a variant, an order); the golden-byte tests fail until you do.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// One message on the wire.
 ///

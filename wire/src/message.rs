@@ -40,6 +40,11 @@ pub struct PositionCommand {
     pub x_mm: [f64; 3],
     /// Master tool-tip velocity in mm/s, master frame, after motion scaling.
     pub xdot_mm_s: [f64; 3],
+    /// The model the master renders: the sequence number of the envelope that brought the
+    /// [`ParameterUpdate`] it renders (`None`: it renders none yet). The slave's contact guard
+    /// limits the penetration beyond the detected surface until a command says the master
+    /// renders a model (docs/ARCHITECTURE.md#first-contact).
+    pub model_version: Option<u64>,
 }
 
 /// The parameters of a contact model, as the slave's estimator publishes them.
@@ -423,6 +428,7 @@ mod tests {
         let pc = Message::PositionCommand(PositionCommand {
             x_mm: [0.0; 3],
             xdot_mm_s: [0.0; 3],
+            model_version: None,
         });
         assert_eq!(pc.channel(), Channel::Datagram);
         assert_eq!(Message::Reset.channel(), Channel::Stream);

@@ -46,7 +46,7 @@ fn the_header_is_version_seq_sent_us_little_endian() {
     assert_eq!(
         encode(&e),
         from_hex(
-            "0200_0100000000000000_0200000000000000_08000000"
+            "0300_0100000000000000_0200000000000000_08000000"
                 .replace('_', "")
                 .as_str()
         )

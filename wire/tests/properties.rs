@@ -31,8 +31,16 @@ fn vec3(b: Bounds) -> impl Strategy<Value = [f64; 3]> {
 }
 
 fn position_command() -> impl Strategy<Value = PositionCommand> {
-    (vec3(POSITION_MM), vec3(VELOCITY_MM_S))
-        .prop_map(|(x_mm, xdot_mm_s)| PositionCommand { x_mm, xdot_mm_s })
+    (
+        vec3(POSITION_MM),
+        vec3(VELOCITY_MM_S),
+        proptest::option::of(any::<u64>()),
+    )
+        .prop_map(|(x_mm, xdot_mm_s, model_version)| PositionCommand {
+            x_mm,
+            xdot_mm_s,
+            model_version,
+        })
 }
 
 fn contact_params() -> impl Strategy<Value = ContactParams> {

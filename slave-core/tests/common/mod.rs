@@ -36,6 +36,11 @@ impl Rig {
 
     /// A position command to `x` as a datagram; returns its sequence number.
     pub fn command(&mut self, now_us: u64, x: f64) -> u64 {
+        self.command_rendering(now_us, x, None)
+    }
+
+    /// A position command to `x` that says the master renders the model `model_version`.
+    pub fn command_rendering(&mut self, now_us: u64, x: f64, model_version: Option<u64>) -> u64 {
         let mut pos = [0.0; 3];
         pos[TOOL_AXIS] = x;
         let env = self.seq.wrap(
@@ -43,6 +48,7 @@ impl Rig {
             Message::PositionCommand(PositionCommand {
                 x_mm: pos,
                 xdot_mm_s: [0.0; 3],
+                model_version,
             }),
         );
         self.core.handle_datagram(now_us, &encode(&env));

@@ -8,7 +8,7 @@ use teleop_wire::*;
 
 /// The 18-byte header every sample uses unless it says otherwise:
 /// version 2, seq 0x0102030405060708 (shows the byte order), sent_us 1 000 000.
-pub const HEADER: [&str; 3] = ["0200", "0807060504030201", "40420f0000000000"];
+pub const HEADER: [&str; 3] = ["0300", "0807060504030201", "40420f0000000000"];
 pub const SEQ: u64 = 0x0102_0304_0506_0708;
 pub const SENT_US: u64 = 1_000_000;
 
@@ -42,6 +42,7 @@ pub fn position_command() -> PositionCommand {
     PositionCommand {
         x_mm: [1.0, -2.5, 0.0],
         xdot_mm_s: [10.0, 0.0, -0.5],
+        model_version: Some(41),
     }
 }
 
@@ -122,6 +123,8 @@ pub fn goldens() -> Vec<Golden> {
                 "0000000000002440", // xdot_mm_s[0] = 10.0
                 "0000000000000000", // xdot_mm_s[1] = 0.0
                 "000000000000e0bf", // xdot_mm_s[2] = -0.5
+                "01",               // model_version: Some
+                "2900000000000000", // 41
             ],
         },
         Golden {
@@ -182,13 +185,13 @@ pub fn goldens() -> Vec<Golden> {
         Golden {
             name: "Hello",
             envelope: envelope(Message::Hello(Hello {
-                protocol_version: 2,
+                protocol_version: 3,
                 session_id: SessionId(0x1122_3344_5566_7788),
                 role: Role::Slave,
             })),
             body_hex: &[
                 "04000000",         // Message::Hello
-                "0200",             // protocol_version = 2
+                "0300",             // protocol_version = 3
                 "8877665544332211", // session_id
                 "01000000",         // Role::Slave
             ],
