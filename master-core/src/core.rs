@@ -651,7 +651,10 @@ impl MasterCore {
                 // finds nothing more to pay.
                 ModelTarget {
                     surface_mm: reindexed_surface_mm(
-                        ModelTarget { gain: 1.0, ..target },
+                        ModelTarget {
+                            gain: 1.0,
+                            ..target
+                        },
                         self.spring_shape(),
                         x_books,
                         self.cfg.position_resolution_mm,

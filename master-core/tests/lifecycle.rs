@@ -264,7 +264,10 @@ fn a_restarted_slave_whose_model_starts_over_never_makes_the_force_jump() {
     // re-index (master-core/src/reindex.rs) puts its surface as deep as the refund pays, and
     // the commands carry that offset.
     let last = *f.last().unwrap();
-    assert!(last > f[1099] && last < 3.3, "as far as the refund pays: {last}");
+    assert!(
+        last > f[1099] && last < 3.3,
+        "as far as the refund pays: {last}"
+    );
     assert!(c.offset_mm() > 0.0, "offset {}", c.offset_mm());
     no_jump(&f, 0.5);
 }

@@ -42,7 +42,10 @@ fn arrive(c: &mut MasterCore, x_mm: f64, ms: u64) -> SeqCounter {
         c.poll_force();
     }
     let before = commands(c);
-    assert!(before.iter().all(|&(x, v)| x == x_mm && v.is_none()), "{before:?}");
+    assert!(
+        before.iter().all(|&(x, v)| x == x_mm && v.is_none()),
+        "{before:?}"
+    );
     for t in 300..300 + ms {
         if t % 5 == 0 {
             c.handle_datagram(t * 1000, &encode(&seq.wrap(t * 1000, update(0.3))));
@@ -60,12 +63,19 @@ fn a_model_arriving_under_a_deep_stylus_sits_on_it_and_the_commands_carry_the_of
     let s = c.tank_spring().expect("rendered");
     // On the stylus, but for the little the tank's T₀ − reserve (0.01 mJ) pays: the stored
     // energy ≈ 0, no cut.
-    assert!((6.0..=7.0).contains(&s.model.surface_mm), "surface {}", s.model.surface_mm);
+    assert!(
+        (6.0..=7.0).contains(&s.model.surface_mm),
+        "surface {}",
+        s.model.surface_mm
+    );
     assert!(s.energy_mj(7.0) < 0.02, "stored {}", s.energy_mj(7.0));
     assert_eq!(s.cut_mm, s.model.surface_mm, "no cut");
     assert_eq!(c.tank_books().deferred_ticks, 0, "nothing deferred");
     let offset = c.offset_mm();
-    assert!((offset - s.model.surface_mm).abs() < 1e-12, "offset {offset}");
+    assert!(
+        (offset - s.model.surface_mm).abs() < 1e-12,
+        "offset {offset}"
+    );
     // The commands: the stylus less the offset, i.e. the estimated surface; and the model
     // version rendered.
     let cmds = commands(&mut c);
@@ -117,7 +127,11 @@ fn the_offset_closes_only_while_the_stylus_moves_in() {
     }
     let o2 = c.offset_mm();
     assert!(o2 < o1 && o1 - o2 <= 1.5 * 2.0 + 1e-9, "{o1} → {o2}");
-    assert!(c.tank_port_energy_mj() >= -0.05, "{}", c.tank_port_energy_mj());
+    assert!(
+        c.tank_port_energy_mj() >= -0.05,
+        "{}",
+        c.tank_port_energy_mj()
+    );
 }
 
 #[test]

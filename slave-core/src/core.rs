@@ -36,8 +36,8 @@
 use crate::config::SlaveConfig;
 use crate::engage::Engagement;
 use crate::event::{LimitKind, SlaveEvent};
-use crate::publish::Publisher;
 use crate::guard::guarded_goal;
+use crate::publish::Publisher;
 use crate::safety::{limit_target, LimitHits, Watchdog};
 use serde::Serialize;
 use teleop_control::contact::ContactDetector;

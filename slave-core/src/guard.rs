@@ -47,19 +47,40 @@ mod tests {
 
     #[test]
     fn holds_the_goal_past_the_surface_until_the_master_renders_a_model() {
-        assert_eq!(guarded_goal(9.0, Mode::Hc, Some(2.0), false, 1.0), (3.0, true));
-        assert_eq!(guarded_goal(9.0, Mode::Kv, Some(2.0), false, 1.0), (3.0, true));
-        assert_eq!(guarded_goal(9.0, Mode::Auto, Some(2.0), false, 1.0), (3.0, true));
+        assert_eq!(
+            guarded_goal(9.0, Mode::Hc, Some(2.0), false, 1.0),
+            (3.0, true)
+        );
+        assert_eq!(
+            guarded_goal(9.0, Mode::Kv, Some(2.0), false, 1.0),
+            (3.0, true)
+        );
+        assert_eq!(
+            guarded_goal(9.0, Mode::Auto, Some(2.0), false, 1.0),
+            (3.0, true)
+        );
         // Shallower than the limit, or lifting: the goal as it is.
-        assert_eq!(guarded_goal(2.5, Mode::Hc, Some(2.0), false, 1.0), (2.5, false));
-        assert_eq!(guarded_goal(-4.0, Mode::Hc, Some(2.0), false, 1.0), (-4.0, false));
+        assert_eq!(
+            guarded_goal(2.5, Mode::Hc, Some(2.0), false, 1.0),
+            (2.5, false)
+        );
+        assert_eq!(
+            guarded_goal(-4.0, Mode::Hc, Some(2.0), false, 1.0),
+            (-4.0, false)
+        );
         // The master renders a model: follow.
-        assert_eq!(guarded_goal(9.0, Mode::Hc, Some(2.0), true, 1.0), (9.0, false));
+        assert_eq!(
+            guarded_goal(9.0, Mode::Hc, Some(2.0), true, 1.0),
+            (9.0, false)
+        );
         // No surface yet, a mode without a model, the guard off.
         assert_eq!(guarded_goal(9.0, Mode::Hc, None, false, 1.0), (9.0, false));
         for mode in [Mode::Direct, Mode::Spring, Mode::Wave] {
             assert_eq!(guarded_goal(9.0, mode, Some(2.0), false, 1.0), (9.0, false));
         }
-        assert_eq!(guarded_goal(9.0, Mode::Hc, Some(2.0), false, 0.0), (9.0, false));
+        assert_eq!(
+            guarded_goal(9.0, Mode::Hc, Some(2.0), false, 0.0),
+            (9.0, false)
+        );
     }
 }

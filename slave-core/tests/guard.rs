@@ -56,8 +56,14 @@ fn holds_the_penetration_until_the_master_renders_a_model_then_follows() {
     let surface = rig.core.status().surface_mm.expect("contact detected");
     assert!((surface - SURFACE_MM).abs() < 0.5, "surface {surface}");
     // At most 1 mm past the detected surface (the command went 10 mm past it).
-    assert!(deepest <= surface + 1.0 + 1e-9, "deepest {deepest}, surface {surface}");
-    assert!(deepest >= surface + 0.9, "it does go up to the guard: {deepest}");
+    assert!(
+        deepest <= surface + 1.0 + 1e-9,
+        "deepest {deepest}, surface {surface}"
+    );
+    assert!(
+        deepest >= surface + 0.9,
+        "it does go up to the guard: {deepest}"
+    );
     // Acknowledged: it follows the command to 12 mm.
     assert!((last - 12.0).abs() < 1e-6, "last {last}");
 }

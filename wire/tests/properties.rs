@@ -171,7 +171,9 @@ fn valid_envelope() -> impl Strategy<Value = Envelope> {
 fn encoded_len(m: &Message) -> usize {
     18 + 4
         + match m {
-            Message::PositionCommand(_) => 6 * 8,
+            Message::PositionCommand(c) => {
+                6 * 8 + 1 + if c.model_version.is_some() { 8 } else { 0 }
+            }
             Message::ParameterUpdate(p) => {
                 4 + match p.params {
                     ContactParams::Kv { .. } => 2 * 8,

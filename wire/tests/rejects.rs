@@ -14,7 +14,7 @@ fn with_version(mut bytes: Vec<u8>, version: u16) -> Vec<u8> {
 #[test]
 fn another_version_is_refused_naming_both_versions() {
     for g in goldens() {
-        for v in [0u16, 1, 3, 0x0100, u16::MAX] {
+        for v in [0u16, 1, 2, 4, 0x0100, u16::MAX] {
             let err = decode(&with_version(g.bytes(), v)).unwrap_err();
             assert_eq!(
                 err,
@@ -38,13 +38,13 @@ fn another_version_is_refused_naming_both_versions() {
 
 #[test]
 fn the_version_is_checked_before_the_body_is_read() {
-    // A version-3 header followed by bytes that are no version-2 body at all.
-    let bytes = from_hex("0300ffffffffffffffffffff");
+    // A version-4 header followed by bytes that are no version-3 body at all.
+    let bytes = from_hex("0400ffffffffffffffffffff");
     assert_eq!(
         decode(&bytes),
         Err(DecodeError::UnsupportedVersion {
-            got: 3,
-            expected: 2
+            got: 4,
+            expected: 3
         })
     );
     // Envelope.version = 1 (before SafetyState) can be encoded, but is not accepted back.
@@ -548,7 +548,7 @@ fn hello_must_state_its_envelopes_version() {
     );
     assert_eq!(
         err.to_string(),
-        "invalid message: Hello.protocol_version is 7, but its envelope's version is 2"
+        "invalid message: Hello.protocol_version is 7, but its envelope's version is 3"
     );
 }
 
