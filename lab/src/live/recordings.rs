@@ -197,6 +197,10 @@ pub fn from_logs(
             rendered_n: r.rendered_n,
             energy_mj,
             blend_hc: r.blend_hc,
+            // The recordings hold no offset: the live rows are in the master's frame.
+            offset_mm: 0.0,
+            surface_mm: f64::NAN,
+            model: false,
         });
     }
     let window_s = end_s.min(covered_s);

@@ -76,6 +76,7 @@ pub(crate) mod testutil {
             energy_absorbed_mj: 5.0 + s,
             passivity_min_mj: -0.1 * s,
             uplink_packets_per_s: 200.0,
+            first_contact: crate::summary::FirstContact::default(),
             wall_ms: 100.0 + s,
         }
     }

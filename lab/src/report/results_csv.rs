@@ -5,12 +5,12 @@
 use super::order::MODES;
 use super::{write_atomic, ReportError};
 use crate::io::{fmt_f64, InputError};
-use crate::summary::{TrialSummary, RESULTS_HEADER};
+use crate::summary::{FirstContact, TrialSummary, RESULTS_HEADER};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// The number of columns of `results.csv`.
-pub const RESULTS_COLUMNS: usize = 12;
+pub const RESULTS_COLUMNS: usize = 19;
 
 fn column_name(col: usize) -> &'static str {
     RESULTS_HEADER.split(',').nth(col - 1).unwrap_or("extra")
@@ -34,7 +34,7 @@ pub fn results_to_string(rows: &[TrialSummary]) -> Result<String, ReportError> {
         check_writable(r)?;
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.mode,
             fmt_f64(r.delay_ms),
             r.seed,
@@ -46,6 +46,13 @@ pub fn results_to_string(rows: &[TrialSummary]) -> Result<String, ReportError> {
             fmt_f64(r.energy_absorbed_mj),
             fmt_f64(r.passivity_min_mj),
             fmt_f64(r.uplink_packets_per_s),
+            fmt_f64(r.first_contact.unmodelled_peak_n),
+            fmt_f64(r.first_contact.first_contact_peak_n),
+            fmt_f64(r.first_contact.overshoot_mm),
+            fmt_f64(r.first_contact.felt_after_s),
+            fmt_f64(r.first_contact.palpation_surface_error_mm),
+            fmt_f64(r.first_contact.palpation_offset_mm),
+            fmt_f64(r.first_contact.insertion_e_est_max_n),
             fmt_f64(r.wall_ms),
         )
         .expect("writing to a String cannot fail");
@@ -201,7 +208,16 @@ fn parse_results(source: &str, text: &str) -> Result<Vec<(usize, TrialSummary)>,
             energy_absorbed_mj: metric(9)?,
             passivity_min_mj: metric(10)?,
             uplink_packets_per_s: metric(11)?,
-            wall_ms: non_negative(12, "a finite, non-negative wall time in ms")?,
+            first_contact: FirstContact {
+                unmodelled_peak_n: metric(12)?,
+                first_contact_peak_n: metric(13)?,
+                overshoot_mm: metric(14)?,
+                felt_after_s: metric(15)?,
+                palpation_surface_error_mm: metric(16)?,
+                palpation_offset_mm: metric(17)?,
+                insertion_e_est_max_n: metric(18)?,
+            },
+            wall_ms: non_negative(19, "a finite, non-negative wall time in ms")?,
         };
         out.push((ln, row));
     }

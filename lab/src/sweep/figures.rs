@@ -184,6 +184,9 @@ mod tests {
                 rendered_n: 0.0,
                 energy_mj: 0.0,
                 blend_hc: 1.0,
+                offset_mm: 0.0,
+                surface_mm: f64::NAN,
+                model: false,
             });
             if i % 5 == 0 {
                 records.slave.push(SlaveRow {

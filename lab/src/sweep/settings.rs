@@ -222,7 +222,13 @@ impl SweepSettings {
                  the operator's palpation phase shifted by D (the slave is there D later), each \
                  matched to the master record searched back max({} s, 2D + {} s) — the \
                  reference of docs/ESTIMATION.md (no shift, {} s) at 0 ms; `teleop-lab analyze \
-                 --lookback-s` gives the same look-back offline.",
+                 --lookback-s` gives the same look-back offline. Frame: the tissue frame — the \
+                 master's stylus position less its position offset (re-indexed at the first \
+                 contact, master-core/src/reindex.rs), so master and slave forces are compared \
+                 at the same tissue depth; with no offset it is the raw master position. The \
+                 first contact is reported apart (results.csv, summary.json: unmodelled_peak_n, \
+                 first_contact_peak_n, overshoot_mm, felt_after_s, palpation_surface_error_mm, \
+                 palpation_offset_mm, insertion_e_est_max_n).",
                 fmt_f64(teleop_control::metrics::prediction::DEFAULT_WINDOW_S),
                 fmt_f64(teleop_control::metrics::prediction::DELAY_AWARE_MARGIN_S),
                 fmt_f64(teleop_control::metrics::prediction::DEFAULT_WINDOW_S),

@@ -261,6 +261,11 @@ pub fn run_observed(
                 rendered_n: felt_n,
                 energy_mj,
                 blend_hc: w.master.blend_hc(),
+                offset_mm: w.master.offset_mm(),
+                surface_mm: w.master.tank_spring().map_or(f64::NAN, |s| {
+                    s.model.surface_mm - w.master.offset_mm() - surface
+                }),
+                model: w.master.rendered_model_version().is_some(),
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {

@@ -3,7 +3,7 @@
 use super::config::TrialConfig;
 use super::harness::TrialOutput;
 use super::records::{MasterRow, SlaveRow};
-use crate::summary::TrialSummary;
+use crate::summary::{FirstContact, TrialSummary};
 use teleop_control::metrics::prediction::{prediction_error, PredictionError, Scoring};
 use teleop_control::metrics::rmse;
 use teleop_control::record::Record;
@@ -27,13 +27,16 @@ pub fn slave_records_in(slave: &[SlaveRow], (from, to): (f64, f64)) -> Vec<Recor
         .collect()
 }
 
-/// The whole master record, as records (the predicted force, before saturation).
+/// The whole master record, as records (the predicted force, before saturation), in the
+/// tissue frame: the stylus position less the master's position offset
+/// ([`MasterRow::offset_mm`]), so that the prediction error compares forces at the same tissue
+/// depth once the first contact re-indexed the offset (0 where there is none).
 pub fn master_records(master: &[MasterRow]) -> Vec<Record> {
     master
         .iter()
         .map(|m| Record {
             time_s: m.time_s,
-            x_mm: m.x_mm,
+            x_mm: m.x_mm - m.offset_mm,
             xdot_mm_s: m.xdot_mm_s,
             force_n: m.force_n,
         })
@@ -82,7 +85,56 @@ pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSum
         energy_absorbed_mj: out.energy_mj,
         passivity_min_mj: out.energy_min_mj,
         uplink_packets_per_s: out.uplink_datagrams as f64 / cfg.duration_s,
+        first_contact: first_contact(out, cfg.delay_ms / 1000.0, cfg.duration_s),
         wall_ms,
+    }
+}
+
+/// The force the hand must feel for [`FirstContact::felt_after_s`], N.
+pub const FELT_N: f64 = 0.05;
+
+/// The first contact's figures of a trial over a link with `delay_s` each way
+/// ([`FirstContact`]).
+pub fn first_contact(out: &TrialOutput, delay_s: f64, duration_s: f64) -> FirstContact {
+    let r = &out.records;
+    let max = |v: &mut dyn Iterator<Item = f64>| v.fold(f64::NAN, f64::max);
+    // The slave hears of the master's first model D later; it palpates D after the operator.
+    let t_model = r.master.iter().find(|m| m.model).map(|m| m.time_s);
+    let heard_s = t_model.map_or(f64::INFINITY, |t| t + delay_s);
+    let palpation = out.palpation_s.map(|(from, _)| from);
+    let slave_palpates_s = palpation.map_or(duration_s, |t| t + delay_s);
+    let unmodelled_peak_n = max(&mut r
+        .slave
+        .iter()
+        .filter(|s| s.time_s < heard_s)
+        .map(|s| s.force_n));
+    let insertion = || r.slave.iter().filter(|s| s.time_s <= slave_palpates_s);
+    let first_contact_peak_n = max(&mut insertion().map(|s| s.force_n));
+    let deepest = max(&mut insertion().map(|s| s.x_mm));
+    let overshoot_mm = insertion()
+        .last()
+        .map_or(f64::NAN, |s| (deepest - s.x_mm).max(0.0));
+    let contact_s = r.slave.iter().find(|s| s.in_contact).map(|s| s.time_s);
+    let felt_after_s = contact_s.map_or(f64::NAN, |c| {
+        r.master
+            .iter()
+            .find(|m| m.time_s >= c && m.rendered_n > FELT_N)
+            .map_or(f64::NAN, |m| m.time_s - c)
+    });
+    let at_palpation = palpation.and_then(|t| r.master.iter().find(|m| m.time_s >= t));
+    let insertion_e_est_max_n = max(&mut r
+        .params
+        .iter()
+        .filter(|p| p.time_s <= slave_palpates_s)
+        .map(|p| p.e_est_n.abs()));
+    FirstContact {
+        unmodelled_peak_n,
+        first_contact_peak_n,
+        overshoot_mm,
+        felt_after_s,
+        palpation_surface_error_mm: at_palpation.map_or(f64::NAN, |m| m.surface_mm.abs()),
+        palpation_offset_mm: at_palpation.map_or(f64::NAN, |m| m.offset_mm),
+        insertion_e_est_max_n,
     }
 }
 

@@ -21,6 +21,14 @@ pub struct MasterRow {
     pub energy_mj: f64,
     /// The auto blend weight of HC.
     pub blend_hc: f64,
+    /// The master's position offset (master − tissue frame, `master-core/src/reindex.rs`),
+    /// mm: the stylus at `x_mm` is at the tissue depth `x_mm − offset_mm`.
+    pub offset_mm: f64,
+    /// The rendered surface in the tissue frame (less the offset), relative to the true
+    /// surface, mm; NaN while none is rendered.
+    pub surface_mm: f64,
+    /// The master renders a model (the model version its commands carry).
+    pub model: bool,
 }
 
 /// One slave sample.
@@ -90,19 +98,22 @@ impl Records {
     pub fn write_master(&self, w: &mut dyn Write) -> std::io::Result<()> {
         writeln!(
             w,
-            "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc"
+            "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc,offset_mm,surface_mm,model"
         )?;
         for r in &self.master {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{}",
                 fmt_f64(r.time_s),
                 fmt_f64(r.x_mm),
                 fmt_f64(r.xdot_mm_s),
                 fmt_f64(r.force_n),
                 fmt_f64(r.rendered_n),
                 fmt_f64(r.energy_mj),
-                fmt_f64(r.blend_hc)
+                fmt_f64(r.blend_hc),
+                fmt_f64(r.offset_mm),
+                fmt_f64(r.surface_mm),
+                u8::from(r.model)
             )?;
         }
         w.flush()
