@@ -8,7 +8,7 @@ use teleop_lab::trial::{run, summarize, EnvChoice, TrialConfig};
 use teleop_sim::operator::OperatorKind;
 use teleop_wire::Mode;
 
-fn trial(guard_mm: f64) -> teleop_lab::summary::TrialSummary {
+fn trial(guard_mm: f64, reindex: bool) -> teleop_lab::summary::TrialSummary {
     let mut c = TrialConfig::new(
         Mode::Hc,
         2000.0,
@@ -18,13 +18,14 @@ fn trial(guard_mm: f64) -> teleop_lab::summary::TrialSummary {
     );
     c.duration_s = 20.0;
     c.slave.safety.contact_guard_mm = guard_mm;
+    c.master.reindex = reindex;
     let out = run(&c).unwrap();
     summarize(&c, &out, 0.0)
 }
 
 #[test]
 fn at_2000_ms_the_first_contact_stays_below_3_5_n() {
-    let s = trial(1.0);
+    let s = trial(1.0, true);
     let f = s.first_contact;
     println!("{f:?}");
     assert!(
@@ -42,11 +43,25 @@ fn at_2000_ms_the_first_contact_stays_below_3_5_n() {
 
 #[test]
 fn without_the_guard_the_slave_presses_far_harder() {
-    let f = trial(0.0).first_contact;
+    let f = trial(0.0, true).first_contact;
     println!("{f:?}");
     assert!(
         f.unmodelled_peak_n > 3.5,
         "unguarded {:.2} N",
         f.unmodelled_peak_n
     );
+}
+
+#[test]
+fn without_the_reindex_the_released_slave_follows_the_deep_stylus() {
+    // The guard alone: once the master renders the model, the slave is released towards the
+    // stylus, which went a round trip's insertion deeper.
+    let f = trial(1.0, false).first_contact;
+    println!("{f:?}");
+    assert!(
+        f.first_contact_peak_n > 3.5,
+        "not re-indexed {:.2} N",
+        f.first_contact_peak_n
+    );
+    assert!(f.palpation_offset_mm.abs() < 1e-9);
 }
