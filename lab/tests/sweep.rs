@@ -69,7 +69,7 @@ fn sweep_writes_one_row_per_trial_a_report_with_targets_and_figures() {
     let mut lines = results.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "mode,delay_ms,seed,env,prediction_rmse_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,wall_ms"
+        "mode,delay_ms,seed,env,prediction_rmse_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,unmodelled_peak_n,first_contact_peak_n,overshoot_mm,felt_after_s,palpation_surface_error_mm,palpation_offset_mm,insertion_e_est_max_n,wall_ms"
     );
     let keys: Vec<String> = lines
         .map(|l| l.split(',').take(4).collect::<Vec<_>>().join(","))
@@ -92,7 +92,8 @@ fn sweep_writes_one_row_per_trial_a_report_with_targets_and_figures() {
     let uplink = rows_without_wall(&out.join("uplink/results.csv"));
     assert_eq!(uplink.len(), 4);
     assert!(uplink.iter().all(|r| r.starts_with("hc,")));
-    let packets = |r: &str| r.rsplit(',').next().unwrap().parse::<f64>().unwrap();
+    // uplink_packets_per_s, the 11th column.
+    let packets = |r: &str| r.split(',').nth(10).unwrap().parse::<f64>().unwrap();
     let every: Vec<f64> = rows_without_wall(&out.join("results.csv"))[4..]
         .iter()
         .map(|r| packets(r))

@@ -671,7 +671,8 @@ impl MasterCore {
                 &s,
                 t.surface_mm,
                 x_books,
-                d.xdot_mm_s,
+                // Filtered (Table 6.2's 3 Hz): the raw reading dithers by encoder counts.
+                xdot,
                 budget_mj,
                 &OffsetBleed {
                     migration_mm_s: self.cfg.surface_migration_mm_s,

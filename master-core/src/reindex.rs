@@ -21,6 +21,10 @@
 
 use teleop_control::tank::{ModelTarget, SpringShape, VirtualSpring};
 
+/// The slowest inward motion that closes the offset under the stylus, mm/s: a still hand's
+/// velocity estimate dithers around 0 by the encoder's counts, and must not creep the surface.
+pub const MIN_INWARD_MM_S: f64 = 0.5;
+
 /// Bisections of [`reindexed_surface_mm`]: 2⁻⁴⁰ of the depth.
 const BISECTIONS: u32 = 40;
 
@@ -90,6 +94,10 @@ pub fn surface_step_mm(
     dt_s: f64,
 ) -> f64 {
     let rendered_mm = spring.model.surface_mm;
+    if !(spring.model.gain > 0.0) {
+        // Nothing felt (faded out: a latch, a silent slave): the offset the hand knows holds.
+        return 0.0;
+    }
     let free_mm = bleed.migration_mm_s * dt_s;
     if estimated_mm >= rendered_mm || x_mm <= estimated_mm {
         // Deeper, or rising while the stylus stays above the whole move: nothing is added.
@@ -100,14 +108,15 @@ pub fn surface_step_mm(
     if above_mm > 0.0 {
         return above_mm.min(free_mm);
     }
-    if xdot_mm_s <= 0.0 {
+    if !(xdot_mm_s >= MIN_INWARD_MM_S) {
         return 0.0;
     }
     let force_n = spring.force_n(x_mm);
     if !(force_n <= bleed.force_max_n) {
         return 0.0;
     }
-    let step = bleed.speed_mm_s * dt_s;
+    // No faster than the stylus itself moves in.
+    let step = bleed.speed_mm_s.min(xdot_mm_s) * dt_s;
     if force_n <= 0.0 {
         return step;
     }
@@ -181,7 +190,18 @@ mod tests {
         assert!((step - 0.0002).abs() < 1e-12, "{step}");
         // Pressed above 1.5 N (4 mm deep): the offset stays.
         assert_eq!(surface_step_mm(&s, 4.0, 14.0, 1.0, 1.0, &BLEED, dt), 0.0);
-        // At the surface itself (no force): the speed bound.
-        assert!((surface_step_mm(&s, 4.0, 10.0, 1.0, 1.0, &BLEED, dt) - 0.0015).abs() < 1e-12);
+        // At the surface itself (no force): the speed bound, and the stylus's own speed.
+        assert!((surface_step_mm(&s, 4.0, 10.0, 2.0, 1.0, &BLEED, dt) - 0.0015).abs() < 1e-12);
+        assert!((surface_step_mm(&s, 4.0, 10.0, 0.8, 1.0, &BLEED, dt) - 0.0008).abs() < 1e-12);
+        // A still hand's dither: nothing.
+        assert_eq!(surface_step_mm(&s, 4.0, 10.0, 0.3, 1.0, &BLEED, dt), 0.0);
+        // Faded out: nothing either way.
+        let mut faded = s;
+        faded.model.gain = 0.0;
+        assert_eq!(surface_step_mm(&faded, 4.0, 8.0, 2.0, 1.0, &BLEED, dt), 0.0);
+        assert_eq!(
+            surface_step_mm(&faded, 12.0, 8.0, 2.0, 1.0, &BLEED, dt),
+            0.0
+        );
     }
 }

@@ -629,6 +629,7 @@ impl SlaveCore {
             _ => {}
         }
         let following = self.engagement.following();
+        self.guarding = false;
         let goal = if latched || self.stopping {
             target
         } else {
@@ -643,19 +644,22 @@ impl SlaveCore {
                 }
                 Watchdog::Tracking if !following => target,
                 Watchdog::Tracking if self.mode == Mode::Wave => self.wave_goal(s),
-                Watchdog::Tracking => self.command_x_mm.unwrap_or(target),
+                Watchdog::Tracking => {
+                    // The first-contact guard (`crate::guard`): no deeper past the surface
+                    // while the master renders no model.
+                    let (goal, guarding) = guarded_goal(
+                        self.command_x_mm.unwrap_or(target),
+                        target,
+                        self.mode,
+                        surface,
+                        self.master_renders_model,
+                        self.cfg.safety.contact_guard_mm,
+                    );
+                    self.guarding = guarding;
+                    goal
+                }
             }
         };
-        // The first-contact guard (`crate::guard`): not past the surface while the master
-        // renders no model.
-        let (goal, guarding) = guarded_goal(
-            goal,
-            self.mode,
-            surface,
-            self.master_renders_model,
-            self.cfg.safety.contact_guard_mm,
-        );
-        self.guarding = guarding;
         if self.mode != Mode::Wave || watchdog != Watchdog::Tracking || !following {
             self.wave_x_mm = target;
         }

@@ -61,6 +61,19 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError>
 pub(crate) mod testutil {
     use crate::summary::TrialSummary;
 
+    /// First-contact figures, distinct per seed `s`.
+    pub fn first_contact(s: f64) -> crate::summary::FirstContact {
+        crate::summary::FirstContact {
+            unmodelled_peak_n: 0.3 + 0.01 * s,
+            first_contact_peak_n: 2.9 + 0.01 * s,
+            overshoot_mm: 0.1 * s,
+            felt_after_s: 0.5 + s,
+            palpation_surface_error_mm: 0.2,
+            palpation_offset_mm: 3.0 + s,
+            insertion_e_est_max_n: 0.1,
+        }
+    }
+
     /// A trial with plausible, distinct figures.
     pub fn trial(mode: &str, delay_ms: f64, seed: u64, env: &str) -> TrialSummary {
         let s = seed as f64;
@@ -76,7 +89,7 @@ pub(crate) mod testutil {
             energy_absorbed_mj: 5.0 + s,
             passivity_min_mj: -0.1 * s,
             uplink_packets_per_s: 200.0,
-            first_contact: crate::summary::FirstContact::default(),
+            first_contact: first_contact(s),
             wall_ms: 100.0 + s,
         }
     }

@@ -241,6 +241,13 @@ mod tests {
                 t.energy_absorbed_mj,
                 t.passivity_min_mj,
                 t.uplink_packets_per_s,
+                t.first_contact.unmodelled_peak_n,
+                t.first_contact.first_contact_peak_n,
+                t.first_contact.overshoot_mm,
+                t.first_contact.felt_after_s,
+                t.first_contact.palpation_surface_error_mm,
+                t.first_contact.palpation_offset_mm,
+                t.first_contact.insertion_e_est_max_n,
                 t.wall_ms,
             ]
             .map(f64::to_bits)
@@ -257,6 +264,8 @@ mod tests {
         a.energy_absorbed_mj = -1.5e-300;
         a.passivity_min_mj = f64::NEG_INFINITY;
         a.uplink_packets_per_s = f64::INFINITY;
+        a.first_contact.overshoot_mm = f64::NAN;
+        a.first_contact.felt_after_s = 1.0 / 7.0;
         a.wall_ms = 12_345.678_9;
         let mut b = trial("direct", 0.0, u64::MAX, "tissue-2");
         b.delay_ms = 0.1 + 0.2;
@@ -287,7 +296,7 @@ mod tests {
             .unwrap()
             .is_empty());
         let text =
-            format!("{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8\r\n\n");
+            format!("{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8\r\n\n");
         let rows = read_results_from_str("r", &text).unwrap();
         assert_eq!(rows.len(), 1);
         assert_eq!(rows[0].mode, "kv");
@@ -300,7 +309,7 @@ mod tests {
 
     #[test]
     fn every_error_names_file_line_column_found_and_expected() {
-        let ok = "kv,50,1,foam,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8";
+        let ok = "kv,50,1,foam,0.1,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8";
         let row = |col: usize, value: &str| {
             let mut cells: Vec<&str> = ok.split(',').collect();
             cells[col - 1] = value;
@@ -316,7 +325,9 @@ mod tests {
             (4, "", "environment name"),
             (5, "x", "a number"),
             (11, "", "a number"),
-            (12, "nan", "wall time"),
+            (12, "x", "a number"),
+            (18, "", "a number"),
+            (19, "nan", "wall time"),
         ];
         for &(col, value, expected) in cases {
             let e = bad(&row(col, value));
@@ -346,7 +357,7 @@ mod tests {
         assert!(e.found.contains("2 column(s)"), "{e}");
 
         let e = bad(&format!("{RESULTS_HEADER},extra\n"));
-        assert_eq!(e.column, Some((13, "extra".to_string())));
+        assert_eq!(e.column, Some((20, "extra".to_string())));
 
         let e = bad(&format!("\n\n{RESULTS_HEADER}\nkv,50,1\n"));
         assert_eq!(e.line, Some(4));

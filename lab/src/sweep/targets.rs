@@ -521,7 +521,7 @@ mod tests {
             energy_absorbed_mj: 5.0,
             passivity_min_mj: 0.0,
             uplink_packets_per_s: 200.0,
-            first_contact: crate::summary::FirstContact::default(),
+            first_contact: crate::report::testutil::first_contact(seed as f64),
             wall_ms: 80.0,
         }
     }

@@ -46,7 +46,8 @@ pub enum Action {
     /// The slave's own reset (its HTTP API): clears the slave's own latch only.
     SlaveReset,
     /// From now on the hand leaves the operator model: the stylus moves at `speed_mm_s` to
-    /// `offset_mm` from where the slave's target is at this moment, and stays there.
+    /// `offset_mm` from where the slave's target is at this moment (in the frame of the
+    /// commands: the stylus less the master's position offset), and stays there.
     HandToSlave {
         /// Where to, relative to the slave's target now, mm (positive: deeper).
         offset_mm: f64,
@@ -84,7 +85,8 @@ pub struct MasterTick {
     pub active: Mode,
     /// The hand's position relative to the true surface, mm.
     pub x_mm: f64,
-    /// The stylus reading (absolute, the frame of the commands), mm.
+    /// The stylus reading less the master's position offset (absolute, the frame of the
+    /// commands), mm.
     pub stylus_mm: f64,
 }
 
@@ -322,7 +324,11 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
                     Action::HandToSlave {
                         offset_mm,
                         speed_mm_s,
-                    } => hand.script = Some((target_mm + offset_mm, speed_mm_s)),
+                    } => {
+                        // In the frame the master commands: the stylus less its offset.
+                        let goal = target_mm + offset_mm + master.offset_mm();
+                        hand.script = Some((goal, speed_mm_s))
+                    }
                     a => act(a, t, &mut link, &mut p, &mut master, &mut slave),
                 }
             }
@@ -361,7 +367,7 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
                 alignment_mm: s.alignment.and_then(|a| a.distance_mm),
                 active: s.active_mode,
                 x_mm: hand.x_mm - env.surface_mm(ts),
-                stylus_mm: reading.x_mm,
+                stylus_mm: reading.x_mm - master.offset_mm(),
             });
             next_master += master_dt_us;
         }
