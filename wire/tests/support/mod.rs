@@ -7,7 +7,7 @@ pub mod floats;
 use teleop_wire::*;
 
 /// The 18-byte header every sample uses unless it says otherwise:
-/// version 2, seq 0x0102030405060708 (shows the byte order), sent_us 1 000 000.
+/// version 3, seq 0x0102030405060708 (shows the byte order), sent_us 1 000 000.
 pub const HEADER: [&str; 3] = ["0300", "0807060504030201", "40420f0000000000"];
 pub const SEQ: u64 = 0x0102_0304_0506_0708;
 pub const SENT_US: u64 = 1_000_000;
