@@ -44,23 +44,13 @@ pub fn trial_config(
     delay_ms: f64,
     seed: u64,
 ) -> Result<TrialConfig, InputError> {
+    // The relay's range for --delay-ms (its other options were checked by the relay's own
+    // parsers; the merged path is checked below as the relay checks it).
     check_arg(
         "--delay-ms",
         delay_ms,
-        (0.0..=60_000.0).contains(&delay_ms),
-        "a one-way delay in [0, 60000] ms",
-    )?;
-    check_arg(
-        "--jitter-ms",
-        t.conditions.jitter_ms,
-        t.conditions.jitter_ms >= 0.0,
-        "a jitter >= 0 ms",
-    )?;
-    check_arg(
-        "--loss",
-        t.conditions.loss,
-        (0.0..1.0).contains(&t.conditions.loss),
-        "a probability in [0, 1)",
+        teleop_netem::DELAY_MS.contains(delay_ms),
+        teleop_netem::DELAY_MS.expected(),
     )?;
     check_arg(
         "--duration-s",
@@ -75,13 +65,30 @@ pub fn trial_config(
     })?;
     let mut cfg = TrialConfig::new(mode, delay_ms, env, t.conditions.operator.into(), seed)
         .with_uplink(uplink);
-    cfg.jitter_ms = t.conditions.jitter_ms;
-    cfg.loss = t.conditions.loss;
+    cfg.jitter_ms = t.conditions.jitter_ms();
+    cfg.loss = t.conditions.loss();
+    cfg.impairment = t.conditions.netem.0.clone();
+    check_path(&cfg.path())?;
     cfg.duration_s = t.conditions.duration_s;
     cfg.slave
         .validate()
         .map_err(|e| InputError::whole("--uplink", e.value.to_string(), e.expected))?;
     Ok(cfg)
+}
+
+/// Each direction of a merged network path checked as the relay checks its own
+/// ([`teleop_netem::LinkConfig::validate`]); the error names the direction and the field.
+pub fn check_path(path: &teleop_netem::PathConfig) -> Result<(), InputError> {
+    for (direction, link) in [("down", &path.down), ("up", &path.up)] {
+        link.validate().map_err(|e| {
+            InputError::whole(
+                format!("the {direction} direction's impairment (--{direction}-* options)"),
+                e.field().to_string(),
+                e.to_string(),
+            )
+        })?;
+    }
+    Ok(())
 }
 
 /// Runs a trial and measures its wall time.

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::lab;
+use common::{lab, ok, p};
 
 fn data(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -537,4 +537,119 @@ fn keygen_makes_a_ca_and_two_certificates_and_never_overwrites_silently() {
         &["keygen", "--out", out.to_str().unwrap(), "--days", "0"],
         &["--days: found 0"],
     );
+}
+
+/// The trial files of `run ARGS --duration-s 3 --out DIR`, read back: summary.json, master.csv.
+fn short_run(args: &[&str]) -> (serde_json::Value, String) {
+    let dir = tmp();
+    let out = dir.path().join("run");
+    let mut all = vec!["run", "--duration-s", "3", "--out", p(&out)];
+    all.extend_from_slice(args);
+    ok(&all);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let master = std::fs::read_to_string(out.join("master.csv")).unwrap();
+    (serde_json::from_str(&summary).unwrap(), master)
+}
+
+#[test]
+fn out_is_the_spelling_everywhere_and_output_stays_an_alias() {
+    let dir = tmp();
+    let (new, old) = (dir.path().join("new.csv"), dir.path().join("old.csv"));
+    let synth = ["synth", "--env", "kv:k=0.5,b=0.01", "--seed", "3", "--duration-s", "1"];
+    ok(&[&synth[..], &["--out", p(&new)]].concat());
+    ok(&[&synth[..], &["--output", p(&old)]].concat());
+    assert_eq!(
+        std::fs::read(&new).unwrap(),
+        std::fs::read(&old).unwrap(),
+        "--output is --out"
+    );
+    for sub in ["synth", "estimate", "analyze", "export", "run", "sweep", "merge", "keygen", "demo", "soak"] {
+        let help = String::from_utf8(lab(&[sub, "--help"]).stdout).unwrap();
+        assert!(help.contains("--out <"), "{sub} --help lacks --out:\n{help}");
+        assert!(!help.contains("--output"), "{sub} --help still shows --output");
+    }
+}
+
+#[test]
+fn probabilities_take_percentages_as_the_relay_does() {
+    let (fraction, master_fraction) = short_run(&["--loss", "0.2", "--delay-ms", "20"]);
+    let (percent, master_percent) = short_run(&["--loss", "20%", "--delay-ms", "20"]);
+    assert_eq!(fraction, percent);
+    assert_eq!(master_fraction, master_percent);
+    let (_, lossless) = short_run(&["--delay-ms", "20"]);
+    assert_ne!(master_percent, lossless, "the loss is applied");
+    // The relay's range and words: 0–1 or 0 %–100 %.
+    refuses(&["run", "--out", "x", "--loss", "150%"], &["--loss", "150%", "[0, 1]"]);
+    refuses(&["sweep", "--out", "x", "--up-reorder", "2"], &["--up-reorder", "'2'", "[0, 1]"]);
+    refuses(&["demo", "--loss", "1.5"], &["--loss", "'1.5'", "(or 0%–100%)"]);
+    refuses(&["soak", "--loss", "101%"], &["--loss", "101%", "[0, 1]"]);
+}
+
+#[test]
+fn each_direction_has_its_own_options_checked_by_the_relays_code() {
+    // 300 ms each way, given as the two directions over a general 0 ms, is the same trial as
+    // --delay-ms 300: the per-direction options reach the impairment model.
+    let (_, general) = short_run(&["--delay-ms", "300"]);
+    let (_, per_direction) = short_run(&[
+        "--delay-ms",
+        "0",
+        "--down-delay-ms",
+        "300",
+        "--up-delay-ms",
+        "300",
+    ]);
+    assert_eq!(general, per_direction);
+    // Only the uplink at 300 ms: another trial.
+    let (_, up_only) = short_run(&["--delay-ms", "0", "--up-delay-ms", "300"]);
+    assert_ne!(general, up_only);
+    // The relay's other options exist here too, per direction, with the relay's ranges.
+    for (args, option, value, expected) in [
+        (vec!["--up-rate-kbit", "0"], "--up-rate-kbit", "0", "[1, 100000000] kbit/s"),
+        (vec!["--down-delay-ms", "60001"], "--down-delay-ms", "60001", "[0, 60000]"),
+        (vec!["--gemodel", "0.1"], "--gemodel", "0.1", "P,R"),
+        (vec!["--down-correlation", "1"], "--down-correlation", "1", "[0, 1)"),
+        (vec!["--queue-limit", "0"], "--queue-limit", "0", "[1, 100000]"),
+        (vec!["--jitter-dist", "gamma"], "--jitter-dist", "gamma", "normal"),
+    ] {
+        for sub in [vec!["run", "--out", "x"], vec!["sweep", "--out", "x"], vec!["demo"]] {
+            let all = [&sub[..], &args[..]].concat();
+            refuses(&all, &[option, &format!("'{value}'"), expected]);
+        }
+    }
+    // The sweep sweeps the delay: it has --delays-ms, no --delay-ms (but both direction forms).
+    refuses(&["sweep", "--out", "x", "--delay-ms", "5"], &["--delay-ms"]);
+    let help = String::from_utf8(lab(&["sweep", "--help"]).stdout).unwrap();
+    for w in ["--down-delay-ms", "--up-gemodel", "--rate-kbit", "--reorder"] {
+        assert!(help.contains(w), "sweep --help lacks {w}");
+    }
+    // Bursty loss in the lab: runs, and differs from no loss.
+    let (_, bursty) = short_run(&["--delay-ms", "300", "--up-gemodel", "5%,25%"]);
+    assert_ne!(general, bursty);
+}
+
+#[test]
+fn soak_takes_duration_s_and_still_minutes() {
+    // Checked before anything starts: the name given is the one in the message.
+    refuses(&["soak", "--duration-s", "0"], &["--duration-s", "0"]);
+    refuses(&["soak", "--minutes", "0"], &["--minutes", "0"]);
+    refuses(&["soak", "--minutes", "1", "--duration-s", "60"], &["--minutes", "--duration-s"]);
+    let help = String::from_utf8(lab(&["soak", "--help"]).stdout).unwrap();
+    assert!(help.contains("--duration-s") && !help.contains("--minutes"), "{help}");
+}
+
+#[test]
+fn demo_ports_and_no_build_are_options_with_ranges() {
+    refuses(&["demo", "--ports", "65534"], &["--ports", "65534"]);
+    refuses(&["demo", "--ports", "0"], &["--ports", "'0'"]);
+    let help = String::from_utf8(lab(&["demo", "--help"]).stdout).unwrap();
+    let words = help.split_whitespace().collect::<Vec<_>>().join(" ");
+    for w in [
+        "--ports <PORT>",
+        "--no-build",
+        "--down-* (master → slave)",
+        "--up-delay-ms 150",
+        "PATH",
+    ] {
+        assert!(words.contains(w), "demo --help lacks {w:?}:\n{help}");
+    }
 }

@@ -115,7 +115,9 @@ fn sweep_writes_one_row_per_trial_a_report_with_targets_and_figures() {
             .find(|l| l.starts_with(&format!("| {target} |")))
             .unwrap_or_else(|| panic!("no target {target:?} in\n{md}"));
         assert!(
-            line.contains("| met |") || line.contains("| **MISSED** |"),
+            line.contains("| met |")
+                || line.contains("| **MISSED** |")
+                || line.contains("| not run |"),
             "{line}"
         );
     }

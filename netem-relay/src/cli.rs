@@ -26,6 +26,9 @@ use crate::options::{
 };
 use crate::relay::RelayConfig;
 
+mod to_args;
+pub use to_args::path_config_args;
+
 const ABOUT: &str = "UDP relay that impairs traffic like tc-netem: delay, jitter, loss, \
                      bursty loss, reordering, duplication, rate, per direction.";
 
@@ -78,14 +81,17 @@ Examples:
   netem --listen [::1]:5000 --forward [::1]:4433 --down-delay-ms 10 --up-delay-ms 80 \\
         --up-rate-kbit 2000 --stats-every-s 5 --seed 7
 
+  # the impairment from a file (see Config file below), for ten minutes, then the counters
+  netem --listen 127.0.0.1:5000 --forward 127.0.0.1:4433 --config wan.toml --duration-s 600
+
   # on a machine busy with other work, keep release times precise (as root)
   sudo netem --listen 127.0.0.1:5000 --forward 127.0.0.1:4433 --delay-ms 50 --rt-priority 10
 
 QUIC between the stations passes unchanged: it is UDP, and the relay keeps each datagram whole.
 
 Output: logs on stderr (RUST_LOG=debug for more); with --stats-every-s a counter line on \
-stderr every period; on SIGINT or SIGTERM the final counters as JSON on stdout, then exit 0 \
-(a second signal exits at once, status 1). Packets still held at exit are not sent.
+stderr every period; on SIGINT or SIGTERM, or after --duration-s, the final counters as JSON \
+on stdout, then exit 0 (a second signal exits at once, status 1). Packets still held at exit are not sent.
 
 Counters, per direction (`down`, `up`): received, delivered (released by the model), \
 dropped_loss, dropped_queue, duplicated, reordered, in_queue; sent, send_errors, unreachable \
@@ -125,7 +131,7 @@ Token: PUT needs `Authorization: Bearer <token>`. The token is read from --api-t
 PATH (trimmed), else the TELEOP_API_TOKEN environment variable, else generated (32 random \
 hex characters) and printed once on stdout as `api token: <token>`. It is never logged.
 
-Exit status: 0 after SIGINT/SIGTERM; 2 for a bad option (the message names it); 1 if the \
+Exit status: 0 after SIGINT/SIGTERM or --duration-s; 2 for a bad option (the message names it); 1 if the \
 relay cannot start (e.g. an address is in use, or the token file cannot be read) or fails.";
 
 /// The `netem` command line.
@@ -178,6 +184,11 @@ pub struct Cli {
     /// Print the counters on stderr every SECONDS (e.g. 1 or 0.5).
     #[arg(long, value_name = "SECONDS", value_parser = parse_period)]
     pub stats_every_s: Option<f64>,
+
+    /// Stop after SECONDS as on SIGINT (the final counters on stdout, exit 0), e.g. 60 or
+    /// 0.5. [default: run until a signal]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_period)]
+    pub duration_s: Option<f64>,
 
     /// Serve the HTTP API (read and change the impairment live, counters, metrics) at
     /// IP:PORT (port 0: any free port), or `off`.
@@ -321,28 +332,26 @@ impl LinkArgs {
         set(&mut link.queue_limit_packets, &self.queue_limit);
     }
 
-    /// The options of `scope` found in `m`.
+    /// The options of `scope` found in `m` (an option the command does not define, as
+    /// [`ImpairmentBesidesDelay`]'s general `--delay-ms`, counts as not given).
     fn from_matches(m: &ArgMatches, scope: Scope) -> Self {
-        let f64_of = |opt: Opt| m.get_one::<f64>(opt.name(scope)).copied();
-        let loss = m
-            .get_one::<f64>(LOSS.name(scope))
-            .map(|&p| Loss::random(p))
-            .or_else(|| {
-                m.get_one::<GilbertElliott>(GEMODEL.name(scope))
-                    .map(|&ge| Loss::GilbertElliott(ge))
-            });
+        fn get<T: Clone + Send + Sync + 'static>(m: &ArgMatches, name: &str) -> Option<T> {
+            m.try_get_one::<T>(name).ok().flatten().cloned()
+        }
+        let f64_of = |opt: Opt| get::<f64>(m, opt.name(scope));
+        let loss = get::<f64>(m, LOSS.name(scope))
+            .map(Loss::random)
+            .or_else(|| get::<GilbertElliott>(m, GEMODEL.name(scope)).map(Loss::GilbertElliott));
         Self {
             delay_ms: f64_of(DELAY),
             jitter_ms: f64_of(JITTER),
-            jitter_dist: m
-                .get_one::<JitterDist>(JITTER_DIST.name(scope))
-                .map(|&d| d.into()),
+            jitter_dist: get::<JitterDist>(m, JITTER_DIST.name(scope)).map(Into::into),
             correlation: f64_of(CORRELATION),
             loss,
             reorder: f64_of(REORDER),
             duplicate: f64_of(DUPLICATE),
             rate_kbit: f64_of(RATE),
-            queue_limit: m.get_one::<usize>(QUEUE.name(scope)).copied(),
+            queue_limit: get::<usize>(m, QUEUE.name(scope)),
         }
     }
 
@@ -419,6 +428,40 @@ impl FromArgMatches for Impairment {
         self.down.update(LinkArgs::from_matches(m, Scope::Down));
         self.up.update(LinkArgs::from_matches(m, Scope::Up));
         Ok(())
+    }
+}
+
+/// The impairment options for a front end that defines its own general `--delay-ms` (the
+/// lab: its default is 300 ms, and `sweep` sweeps the delay): every option of [`Impairment`]
+/// but that one, parsed and range-checked by the same code as the relay's. The `--down-*` and
+/// `--up-*` forms (including `--down-delay-ms` and `--up-delay-ms`) are all there;
+/// `both.delay_ms` is always `None`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ImpairmentBesidesDelay(pub Impairment);
+
+impl Args for ImpairmentBesidesDelay {
+    fn augment_args(cmd: Command) -> Command {
+        Scope::ALL.into_iter().fold(cmd, |cmd, scope| {
+            cmd.args(
+                link_args(scope)
+                    .into_iter()
+                    .filter(|arg| !(scope == Scope::Both && arg.get_id() == DELAY.both)),
+            )
+        })
+    }
+
+    fn augment_args_for_update(cmd: Command) -> Command {
+        Self::augment_args(cmd)
+    }
+}
+
+impl FromArgMatches for ImpairmentBesidesDelay {
+    fn from_arg_matches(m: &ArgMatches) -> Result<Self, clap::Error> {
+        Impairment::from_arg_matches(m).map(ImpairmentBesidesDelay)
+    }
+
+    fn update_from_arg_matches(&mut self, m: &ArgMatches) -> Result<(), clap::Error> {
+        self.0.update_from_arg_matches(m)
     }
 }
 
@@ -628,7 +671,8 @@ fn parse_f64(s: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_ms(s: &str) -> Result<f64, String> {
+/// A delay or jitter in ms, as `--delay-ms` takes it: a finite number in `[0, 60000]`.
+pub fn parse_ms(s: &str) -> Result<f64, String> {
     check_ms(parse_f64(s)?)
 }
 
@@ -640,7 +684,8 @@ fn parse_fraction(s: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_probability(s: &str) -> Result<f64, String> {
+/// A probability as `--loss` takes it: a fraction (`0.01`) or a percentage (`1%`) in `[0, 1]`.
+pub fn parse_probability(s: &str) -> Result<f64, String> {
     check_probability(parse_fraction(s)?).map_err(|err| format!("{err} (or 0%–100%)"))
 }
 

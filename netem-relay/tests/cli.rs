@@ -395,3 +395,55 @@ fn an_unreadable_token_file_exits_1_naming_it() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("netem-no-such-token-file"), "{stderr}");
 }
+
+#[test]
+fn duration_s_stops_the_relay_with_its_counters_and_config_sets_the_impairment() {
+    let dir = std::env::temp_dir().join(format!("netem-cli-duration-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("wan.toml");
+    std::fs::write(&config, "[down]\ndelay_ms = 7\n[up]\nloss = 0.25\n").unwrap();
+    let started = Instant::now();
+    let mut child = Reaper(
+        Command::new(NETEM)
+            .args(["--listen", "127.0.0.1:0", "--forward", "127.0.0.1:9"])
+            .args(["--http", "off", "--duration-s", "0.5", "--seed", "3"])
+            .arg("--config")
+            .arg(&config)
+            .env("RUST_LOG", "info")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    // Bounded: it ends by itself (no signal is sent), or the test fails after 20 s.
+    let exit = loop {
+        if let Some(exit) = child.0.try_wait().unwrap() {
+            break exit;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "netem did not stop after --duration-s"
+        );
+        thread::sleep(Duration::from_millis(20));
+    };
+    assert!(exit.success(), "{exit:?}");
+    assert!(started.elapsed() >= Duration::from_millis(500), "stopped early");
+    let mut stdout = String::new();
+    child.0.stdout.take().unwrap().read_to_string(&mut stdout).unwrap();
+    let stats: serde_json::Value = serde_json::from_str(&stdout).expect("the final counters");
+    assert_eq!(stats["seed"], 3, "{stats}");
+    let mut stderr = String::new();
+    child.0.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    // The file's impairment is the one the relay started with (its start-up log line).
+    assert!(stderr.contains("\"delay_ms\":7.0"), "{stderr}");
+    assert!(stderr.contains("0.25"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    let out = Command::new(NETEM)
+        .args(["--listen", "127.0.0.1:0", "--forward", "127.0.0.1:9"])
+        .args(["--duration-s", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--duration-s"));
+}

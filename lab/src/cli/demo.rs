@@ -1,6 +1,6 @@
 //! The arguments of `teleop-lab demo`.
 
-use super::{ModeArg, OperatorArg};
+use super::{parse_ms, ImpairmentBesidesDelay, ModeArg, OperatorArg};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
@@ -8,10 +8,13 @@ use std::path::PathBuf;
 pub const DEMO_AFTER_HELP: &str = "\
 What it starts (every child a real process on 127.0.0.1, QUIC with mutual TLS):
   slave-station   --listen 127.0.0.1:0 (any free port), the simulated robot and tissue
-  netem           --listen 127.0.0.1:0 --forward SLAVE: --delay-ms each way, seeded
+  netem           --listen 127.0.0.1:0 --forward SLAVE: each direction's impairment as its
+                  --down-* and --up-* options (--delay-ms and the relay's own options
+                  given to the demo, merged as the relay merges them), seeded
   master-station  --connect NETEM: the simulated surgeon palpating through the relay
 
-Each child also serves its HTTP API on a free loopback port (--http 127.0.0.1:0) with one
+Each child also serves its HTTP API on a free loopback port (--http 127.0.0.1:0; with
+--ports P the master's on P, the slave's on P+1, the relay's on P+2) with one
 fresh token (32 hex characters from /dev/urandom) in DIR/api-token (mode 0600), given to all
 three with --api-token-file. The demo prints the dashboard URL — the master's page with both
 other APIs in the query string and the token in the fragment:
@@ -50,9 +53,17 @@ without a summary; on Linux the children get SIGTERM whenever the demo dies.
 Logs: the children run with RUST_LOG=info (the demo reads their info lines); set
 TELEOP_DEMO_LOG to give them another filter, e.g. TELEOP_DEMO_LOG=info,teleop_wire=debug.
 
+Network: --delay-ms (default 300) and the relay's options — --jitter-ms, --jitter-dist,
+--correlation, --loss (0.01 or 1%), --gemodel, --reorder, --duplicate, --rate-kbit,
+--queue-limit — apply to each direction; each has a --down-* (master → slave) and an --up-*
+(slave → master) form that overrides it for one direction (`netem --help` explains them).
+They are checked by the relay's own code, so a value netem refuses is refused here.
+
 Binaries: slave-station, master-station and netem are taken from the folder of teleop-lab
 itself (target/release/ after `cargo build --release --workspace`). Run from a workspace
-build where they are missing, the demo builds them first with cargo.
+build, the demo first brings them up to date with cargo (a no-op when they are). An
+installed teleop-lab, or --no-build, never runs cargo: each program comes from beside
+teleop-lab, else from PATH.
 
 Examples:
   # The quick start: 300 ms each way, hc, until Ctrl-C.
@@ -65,6 +76,11 @@ Examples:
   # Direct force feedback at 200 ms, the open-loop sine operator, own certificates.
   teleop-lab demo --mode direct --delay-ms 200 --operator sine --certs certs
 
+  # Asymmetric: 20 ms down, 150 ms up with bursty loss, a 2 Mbit/s uplink; fixed HTTP ports
+  # (dashboard on http://127.0.0.1:8400/) and the installed binaries.
+  teleop-lab demo --down-delay-ms 20 --up-delay-ms 150 --up-gemodel 1%,25% \
+      --up-rate-kbit 2000 --ports 8400 --no-build
+
 Bad arguments exit with status 2 and name the value and what was expected.";
 
 /// `teleop-lab demo`.
@@ -74,15 +90,15 @@ pub struct DemoArgs {
     /// wave-variable fallback), which is not yet passive; the stations' default, hc, is used.
     #[arg(long, value_enum, default_value_t = ModeArg::Hc)]
     pub mode: ModeArg,
-    /// One-way delay of the relay in each direction, ms (the round trip is twice this).
-    #[arg(long, value_name = "MS", default_value_t = 300.0)]
+    /// One-way delay of the relay in each direction, ms (the round trip is twice this);
+    /// --down-delay-ms and --up-delay-ms override it for one direction.
+    #[arg(long, value_name = "MS", default_value_t = 300.0, value_parser = parse_ms)]
     pub delay_ms: f64,
-    /// Jitter (normal σ) of the relay in each direction, ms.
-    #[arg(long, value_name = "MS", default_value_t = 0.0)]
-    pub jitter_ms: f64,
-    /// Datagram loss probability of the relay in each direction (0–1).
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
-    pub loss: f64,
+    /// The relay's other impairment options, as `netem` takes them (`--jitter-ms`,
+    /// `--loss 1%`, `--gemodel`, `--reorder`, `--rate-kbit`, …, each with its `--down-*` and
+    /// `--up-*` form), checked by the relay's own parsers and passed on to it.
+    #[command(flatten)]
+    pub netem: ImpairmentBesidesDelay,
     /// Run this many seconds once all three are up, then stop. Default: until Ctrl-C.
     #[arg(long, value_name = "S")]
     pub duration_s: Option<f64>,
@@ -103,12 +119,30 @@ pub struct DemoArgs {
     /// Output folder (created). Default: ./runs/demo-YYYYmmdd-HHMMSS (UTC).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Fixed HTTP ports: the master's API and dashboard on PORT, the slave's on PORT+1, the
+    /// relay's on PORT+2 (all on 127.0.0.1). Default: free ports, new each run.
+    #[arg(long, value_name = "PORT", value_parser = clap::value_parser!(u16).range(1..=65533))]
+    pub ports: Option<u16>,
+    /// Never run cargo: use the slave-station, master-station and netem found beside
+    /// teleop-lab or on PATH as they are (see Binaries below).
+    #[arg(long)]
+    pub no_build: bool,
 }
 
 impl DemoArgs {
     /// The mode's name as the stations spell it.
     pub fn mode_name(&self) -> String {
         value_name(self.mode)
+    }
+
+    /// The relay's jitter σ in each direction, ms ([`super::general_jitter_ms`]).
+    pub fn jitter_ms(&self) -> f64 {
+        super::general_jitter_ms(&self.netem)
+    }
+
+    /// The relay's independent loss in each direction ([`super::general_loss`]).
+    pub fn loss(&self) -> f64 {
+        super::general_loss(&self.netem)
     }
 
     /// The operator's name as master-station spells it.

@@ -4,6 +4,8 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use teleop_control::model::Model;
+use teleop_netem::Loss;
+pub use teleop_netem_relay::cli::{parse_ms, parse_probability, ImpairmentBesidesDelay};
 
 pub mod demo;
 pub mod soak;
@@ -36,8 +38,8 @@ pub struct Cli {
 
 const EXAMPLES: &str = "\
 Examples:
-  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --output foam.csv
-  teleop-lab estimate --input foam.csv --model hc --adaptive --output est.csv
+  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --out foam.csv
+  teleop-lab estimate --input foam.csv --model hc --adaptive --out est.csv
   teleop-lab fit --input foam.csv --model hc
   teleop-lab analyze --slave slave.csv --master master.csv --from-s 10
   teleop-lab export --mcap slave.mcap --out rec
@@ -54,18 +56,18 @@ pub enum Command {
     ///
     /// Runs the estimator of docs/ESTIMATION.md sample by sample and writes
     /// `time_s,k,b,n,lambda,e_est_n` (one row per input sample, values after that sample's
-    /// update; n is `nan` for kv) to --output or stdout. A summary (final parameters, estimation
+    /// update; n is `nan` for kv) to --out or stdout. A summary (final parameters, estimation
     /// RMSE over the gated samples) goes to stderr.
     #[command(
         allow_negative_numbers = true,
-        after_help = "Examples:\n  teleop-lab estimate --input foam.csv --model hc --lambda 0.995\n  teleop-lab estimate --input foam.csv --model hc --adaptive --e-max 0.2 --output est.csv\n  teleop-lab estimate --input foam.csv --model kv --lambda 0.999 --filter-hz 5"
+        after_help = "Examples:\n  teleop-lab estimate --input foam.csv --model hc --lambda 0.995\n  teleop-lab estimate --input foam.csv --model hc --adaptive --e-max 0.2 --out est.csv\n  teleop-lab estimate --input foam.csv --model kv --lambda 0.999 --filter-hz 5"
     )]
     Estimate(EstimateArgs),
     /// Prediction error of a master record against a slave record (thesis §4.2.2).
     ///
     /// For each slave sample, finds the most recent master sample (within 2 s before it) at the
     /// same position moving the same way, and takes e_pred = F_m − F_s. Prints
-    /// `{"prediction_rmse_n":…, "matched":…, "unmatched":…}` on stdout; --output writes
+    /// `{"prediction_rmse_n":…, "matched":…, "unmatched":…}` on stdout; --out writes
     /// `time_s,k_m,e_pred_n` (k_m is the 0-based master row, −1 when unmatched). Both records
     /// must be on one clock; extra columns after the first four are ignored. Give either the
     /// two CSVs (--slave, --master) or the two stations' MCAP recordings (--slave-mcap,
@@ -99,7 +101,7 @@ pub enum Command {
     /// Writes the record CSV that `estimate`, `fit` and `analyze` read.
     #[command(
         allow_negative_numbers = true,
-        after_help = "Examples:\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --output foam.csv\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --switch-at-s 30 --to hc:k=0.15,b=2e-4,n=1.3 --seed 2"
+        after_help = "Examples:\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --seed 1 --out foam.csv\n  teleop-lab synth --env hc:k=0.08,b=1.5e-4,n=1.6 --switch-at-s 30 --to hc:k=0.15,b=2e-4,n=1.3 --seed 2"
     )]
     Synth(SynthArgs),
     /// Run one trial in virtual time: both station cores, the simulated world and netem.
@@ -179,10 +181,13 @@ pub enum Command {
     /// the end; runs --duration-s or until Ctrl-C, which stops every child cleanly.
     #[command(allow_negative_numbers = true, after_help = demo::DEMO_AFTER_HELP)]
     Demo(demo::DemoArgs),
-    /// A long live session at a bad network (default 10 min, 300 ms, 5 % loss), watching for
+    /// A long live session at a bad network (default 600 s, 300 ms, 5 % loss), watching for
     /// leaks: the children's resident memory (start, after warm-up, end, peak), loop overruns
     /// and datagrams lost, in DIR/soak.json; exits 1 if any child's memory grew by more than
     /// --max-growth-mib after the warm-up, or a child died.
+    #[command(
+        after_help = "Examples:\n  teleop-lab soak --duration-s 600 --delay-ms 300 --loss 5% --out runs/soak\n  teleop-lab soak --duration-s 60 --mode direct --max-growth-mib 4"
+    )]
     Soak(soak::SoakArgs),
 }
 
@@ -277,7 +282,7 @@ pub struct EstimateArgs {
     #[arg(long)]
     pub robust: bool,
     /// Where to write the estimate CSV (default: stdout).
-    #[arg(long, value_name = "OUT.csv")]
+    #[arg(long = "out", alias = "output", value_name = "OUT.csv")]
     pub output: Option<PathBuf>,
 }
 
@@ -315,7 +320,7 @@ pub struct AnalyzeArgs {
     #[arg(long, value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
     pub window_s: f64,
     /// Where to write `time_s,k_m,e_pred_n`.
-    #[arg(long, value_name = "E.csv")]
+    #[arg(long = "out", alias = "output", value_name = "E.csv")]
     pub output: Option<PathBuf>,
 }
 
@@ -372,7 +377,7 @@ pub struct SynthArgs {
     #[arg(long)]
     pub seed: u64,
     /// Where to write the record (default: stdout).
-    #[arg(long, value_name = "OUT.csv")]
+    #[arg(long = "out", alias = "output", value_name = "OUT.csv")]
     pub output: Option<PathBuf>,
 }
 
@@ -397,15 +402,40 @@ pub struct Conditions {
     /// Length of each trial, s.
     #[arg(long, value_name = "S", default_value_t = 60.0)]
     pub duration_s: f64,
-    /// Jitter (normal σ) added to the delay in each direction, ms.
-    #[arg(long, value_name = "MS", default_value_t = 0.0)]
-    pub jitter_ms: f64,
-    /// Datagram loss probability in each direction (0–1).
-    #[arg(long, value_name = "P", default_value_t = 0.0)]
-    pub loss: f64,
     /// How the slave sends parameters: `every` sample (200 Hz) or `deadband:R[:MAX_MS]`.
     #[arg(long, value_name = "POLICY", default_value = "every")]
     pub uplink: String,
+    /// The network's impairment besides the delay: the `netem` relay's options (`--jitter-ms`,
+    /// `--loss 1%`, `--gemodel`, `--reorder`, `--rate-kbit`, …, and each one's `--down-*` and
+    /// `--up-*` form), parsed and checked by the relay's own code.
+    #[command(flatten)]
+    pub netem: ImpairmentBesidesDelay,
+}
+
+impl Conditions {
+    /// The jitter σ given for each direction, ms ([`general_jitter_ms`]).
+    pub fn jitter_ms(&self) -> f64 {
+        general_jitter_ms(&self.netem)
+    }
+
+    /// The independent loss given for each direction ([`general_loss`]).
+    pub fn loss(&self) -> f64 {
+        general_loss(&self.netem)
+    }
+}
+
+/// The jitter σ given for each direction (`--jitter-ms`), ms; 0 when not given.
+pub fn general_jitter_ms(netem: &ImpairmentBesidesDelay) -> f64 {
+    netem.0.both.jitter_ms.unwrap_or(0.0)
+}
+
+/// The independent loss probability given for each direction (`--loss`); 0 when not given
+/// or when `--gemodel` gives bursty loss instead.
+pub fn general_loss(netem: &ImpairmentBesidesDelay) -> f64 {
+    match netem.0.both.loss {
+        Some(Loss::Random { probability }) => probability,
+        _ => 0.0,
+    }
 }
 
 /// The operator model.
@@ -440,8 +470,9 @@ pub struct RunArgs {
     /// Feedback mode.
     #[arg(long, value_enum, default_value_t = ModeArg::Hc)]
     pub mode: ModeArg,
-    /// One-way delay in each direction, ms (the round trip is twice this).
-    #[arg(long, value_name = "MS", default_value_t = 300.0)]
+    /// One-way delay in each direction, ms (the round trip is twice this); --down-delay-ms
+    /// and --up-delay-ms override it for one direction.
+    #[arg(long, value_name = "MS", default_value_t = 300.0, value_parser = parse_ms)]
     pub delay_ms: f64,
     /// Seed of the trial (operator, sensor noise, network).
     #[arg(long, default_value_t = 1)]

@@ -1,5 +1,5 @@
 //! `teleop-lab soak`: a long live session (issue 6, point 7) — the real stack
-//! ([`crate::live::demo::stack`]) at a bad network (default 300 ms and 5 % loss) for --minutes —
+//! ([`crate::live::demo::stack`]) at a bad network (default 300 ms and 5 % loss) for --duration-s —
 //! watching the children's resident memory, then reporting it with the loop overruns and the
 //! datagrams lost, in SOAK_DIR/soak.json. Exits non-zero if any child's resident memory grew
 //! by more than --max-growth-mib from the end of the warm-up to the end (a leak), or if a
@@ -109,7 +109,7 @@ pub fn main(args: &SoakArgs) -> anyhow::Result<()> {
     ];
     eprintln!(
         "soak: {} min at {} ms delay, {} loss, mode {}; output in {}",
-        args.minutes,
+        args.duration_s().1 / 60.0,
         args.delay_ms,
         args.loss,
         args.mode,
@@ -118,7 +118,7 @@ pub fn main(args: &SoakArgs) -> anyhow::Result<()> {
     let mut memory: BTreeMap<String, MemoryFigures> = BTreeMap::new();
     let mut failures = Vec::new();
     let started = Instant::now();
-    let run_for = Duration::from_secs_f64(args.minutes * 60.0);
+    let run_for = Duration::from_secs_f64(args.duration_s().1);
     let every = Duration::from_secs_f64(args.sample_every_s);
     let mut next_sample = started;
     while started.elapsed() < run_for && !stop.load(Ordering::Relaxed) {
@@ -244,7 +244,8 @@ pub fn main(args: &SoakArgs) -> anyhow::Result<()> {
 fn check(a: &SoakArgs) -> Result<(), InputError> {
     let positive =
         |name: &str, v: f64| check_arg(name, v, v > 0.0, "a positive number").map(|_| ());
-    positive("--minutes", a.minutes)?;
+    let (option, duration_s) = a.duration_s();
+    positive(option, duration_s)?;
     positive("--sample-every-s", a.sample_every_s)?;
     positive("--max-growth-mib", a.max_growth_mib)?;
     check_arg("--warmup-s", a.warmup_s, a.warmup_s >= 0.0, "seconds >= 0")?;
@@ -329,7 +330,8 @@ t INFO y: link counters at the session's end session=1 datagrams_received=7 data
     #[test]
     fn bad_arguments_are_named() {
         let mut a = SoakArgs {
-            minutes: 10.0,
+            duration_s: None,
+            minutes: Some(10.0),
             delay_ms: 300.0,
             loss: 0.05,
             mode: "hc".into(),
@@ -344,7 +346,12 @@ t INFO y: link counters at the session's end session=1 datagrams_received=7 data
         a.loss = 1.5;
         assert!(check(&a).unwrap_err().to_string().contains("--loss"));
         a.loss = 0.05;
-        a.minutes = 0.0;
+        assert_eq!(a.duration_s(), ("--minutes", 600.0));
+        a.minutes = Some(0.0);
         assert!(check(&a).unwrap_err().to_string().contains("--minutes"));
+        a.duration_s = Some(0.0);
+        assert!(check(&a).unwrap_err().to_string().contains("--duration-s"));
+        a.duration_s = Some(90.0);
+        assert_eq!(a.duration_s(), ("--duration-s", 90.0));
     }
 }

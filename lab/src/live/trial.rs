@@ -112,6 +112,8 @@ pub fn run_live_trial(
         delay_ms: cfg.delay_ms,
         jitter_ms: cfg.jitter_ms,
         loss: cfg.loss,
+        impairment: cfg.impairment.clone(),
+        http_port_base: None,
         seed: cfg.seed,
         out: dir.to_path_buf(),
         certs: certs.to_path_buf(),

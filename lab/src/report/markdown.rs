@@ -16,7 +16,8 @@ use std::path::{Path, PathBuf};
 /// The report's file name inside its directory.
 pub const REPORT_FILE: &str = "report.md";
 
-/// One acceptance target, judged by the caller: rendered as met or **MISSED**, never hidden.
+/// One acceptance target, judged by the caller: rendered as met, **MISSED** or not run, never
+/// hidden.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TargetCheck {
     /// What is checked, e.g. "HC prediction RMSE at 150 ms".
@@ -27,6 +28,10 @@ pub struct TargetCheck {
     pub target: String,
     /// Whether the figure meets the target.
     pub met: bool,
+    /// Whether the trials the target needs were not run (then `met` is false and the figure
+    /// says what to add): shown as "not run", not counted as missed.
+    #[serde(default)]
+    pub not_run: bool,
 }
 
 /// What the caller adds to a report besides the rows.
@@ -105,17 +110,31 @@ fn targets_section(w: &mut String, targets: &[TargetCheck]) {
         line(w, "No target checks were supplied with these results.");
         return;
     }
-    let missed: Vec<&TargetCheck> = targets.iter().filter(|t| !t.met).collect();
-    if missed.is_empty() {
-        line(w, format!("All {} targets met.", targets.len()));
+    let not_run = targets.iter().filter(|t| t.not_run).count();
+    let judged = targets.len() - not_run;
+    let missed: Vec<&TargetCheck> = targets.iter().filter(|t| !t.met && !t.not_run).collect();
+    let not_run_note = match not_run {
+        0 => String::new(),
+        n => format!(
+            " {n} of {} targets not run (their trials are not in these results; the table \
+             says what to add).",
+            targets.len()
+        ),
+    };
+    if judged == 0 {
+        line(w, format!("No target was run.{not_run_note}"));
+    } else if missed.is_empty() && not_run == 0 {
+        line(w, format!("All {judged} targets met."));
+    } else if missed.is_empty() {
+        line(w, format!("All {judged} targets run were met.{not_run_note}"));
     } else {
         let names: Vec<String> = missed.iter().map(|t| one_line(&t.name)).collect();
         line(
             w,
             format!(
-                "**{} of {} targets MISSED:** {}.",
+                "**{} of {judged} targets{} MISSED:** {}.{not_run_note}",
                 missed.len(),
-                targets.len(),
+                if not_run == 0 { "" } else { " run" },
                 names.join("; ")
             ),
         );
@@ -124,7 +143,13 @@ fn targets_section(w: &mut String, targets: &[TargetCheck]) {
     line(w, "| target | status | figure | required |");
     line(w, "|---|---|---:|---:|");
     for t in targets {
-        let status = if t.met { "met" } else { "**MISSED**" };
+        let status = if t.not_run {
+            "not run"
+        } else if t.met {
+            "met"
+        } else {
+            "**MISSED**"
+        };
         line(
             w,
             format!(
@@ -422,12 +447,14 @@ mod tests {
                     figure: "0.245 N".into(),
                     target: "< 0.1 N".into(),
                     met: false,
+                    not_run: false,
                 },
                 TargetCheck {
                     name: "wave passive | all delays".into(),
                     figure: "min E = 0.2 mJ".into(),
                     target: "≥ 0 mJ".into(),
                     met: true,
+                    not_run: false,
                 },
             ],
         }
@@ -471,6 +498,25 @@ mod tests {
         all_met.targets[0].met = true;
         let md = render_report(&rows(), &all_met, &[]);
         assert!(md.contains("All 2 targets met.") && !md.contains("MISSED"));
+        // A target whose trials were not run is neither met nor missed.
+        let mut one_not_run = extras();
+        one_not_run.targets[0].not_run = true;
+        let md = render_report(&rows(), &one_not_run, &[]);
+        assert!(
+            md.contains("All 1 targets run were met. 1 of 2 targets not run"),
+            "{md}"
+        );
+        assert!(md.contains("| HC prediction RMSE at 150 ms | not run |"), "{md}");
+        assert!(!md.contains("MISSED"), "{md}");
+        one_not_run.targets[1].met = false;
+        let md = render_report(&rows(), &one_not_run, &[]);
+        assert!(
+            md.contains("**1 of 1 targets run MISSED:** wave passive | all delays. 1 of 2"),
+            "{md}"
+        );
+        one_not_run.targets[1].not_run = true;
+        let md = render_report(&rows(), &one_not_run, &[]);
+        assert!(md.contains("No target was run. 2 of 2 targets not run"), "{md}");
         let md = render_report(&rows(), &ReportExtras::default(), &[]);
         assert!(md.contains("No target checks were supplied"));
         assert!(md.starts_with("# teleop-lab sweep report\n"));

@@ -167,6 +167,7 @@ mod tests {
                 figure: rows.len().to_string(),
                 target: "2".into(),
                 met: rows.len() == 2,
+                not_run: false,
             }],
             ..Default::default()
         };

@@ -53,6 +53,10 @@ pub struct SweepSettings {
     pub jitter_ms: f64,
     /// Loss probability in each direction.
     pub loss: f64,
+    /// The relay's other options, as given (`--down-delay-ms 20`, `--gemodel 1%,25%`, …;
+    /// absent from sweeps made before them).
+    #[serde(default)]
+    pub netem_options: Vec<String>,
     /// The uplink policy of the main trials.
     pub uplink: String,
     /// The uplink policy the hc trials are repeated with, if any.
@@ -138,7 +142,7 @@ impl SweepSettings {
         let delays: Vec<String> = self.delays_ms.iter().map(|d| fmt_f64(*d)).collect();
         let mut s = format!(
             "teleop-lab sweep --modes {} --delays-ms {} --seeds {} --seed-base {} --env {} \
-             --operator {} --duration-s {} --jitter-ms {} --loss {} --uplink {}",
+             --operator {} --duration-s {} --jitter-ms {}",
             self.modes.join(","),
             delays.join(","),
             self.seeds,
@@ -147,9 +151,16 @@ impl SweepSettings {
             self.operator,
             fmt_f64(self.duration_s),
             fmt_f64(self.jitter_ms),
-            fmt_f64(self.loss),
-            self.uplink
         );
+        // --gemodel takes the place of --loss (one loss model per direction).
+        if !self.netem_options.iter().any(|o| o == "--gemodel") {
+            s.push_str(&format!(" --loss {}", fmt_f64(self.loss)));
+        }
+        for option in &self.netem_options {
+            s.push(' ');
+            s.push_str(option);
+        }
+        s.push_str(&format!(" --uplink {}", self.uplink));
         if let Some(c) = &self.compare_uplink {
             s.push_str(&format!(" --compare-uplink {c}"));
         }
@@ -196,6 +207,12 @@ impl SweepSettings {
             fmt_f64(self.loss),
             self.uplink
         );
+        if !self.netem_options.is_empty() {
+            settings.push_str(&format!(
+                " The network's other options (the relay's, over the above): `{}`.",
+                self.netem_options.join(" ")
+            ));
+        }
         if let Some(c) = &self.compare_uplink {
             settings.push_str(&format!(
                 " The hc trials were also run with uplink `{c}`: their rows are in \
@@ -210,8 +227,8 @@ impl SweepSettings {
             format!(
                 "The force–indentation, force–time and parameter figures show seed {} at {} ms, \
                  the swept delay closest to {} ms. Targets are judged on the mean over seeds; a \
-                 target whose trials are not in this sweep is marked **MISSED** as \"not \
-                 measured in this sweep\". Wall-clock times are in `timing.txt`, not here, so \
+                 target whose trials are not in this sweep is marked \"not run\" (neither met \
+                 nor missed), its figure saying what to add. Wall-clock times are in `timing.txt`, not here, so \
                  that this report is identical for identical inputs.",
                 self.seed_base,
                 fmt_f64(rep),
@@ -238,6 +255,7 @@ pub(crate) mod tests {
             duration_s: 60.0,
             jitter_ms: 0.0,
             loss: 0.0,
+            netem_options: Vec::new(),
             uplink: "every".into(),
             compare_uplink: Some("deadband:0.05".into()),
         }

@@ -45,6 +45,17 @@ fn env_kind(env: &Environment) -> &'static str {
     }
 }
 
+/// The relay's options of a sweep besides `--jitter-ms` and `--loss P` (which its settings
+/// hold as numbers), as the command line gives them.
+fn other_netem_options(netem: &crate::cli::ImpairmentBesidesDelay) -> Vec<String> {
+    let mut rest = netem.0.clone();
+    rest.both.jitter_ms = None;
+    if matches!(rest.both.loss, Some(teleop_netem::Loss::Random { .. })) {
+        rest.both.loss = None;
+    }
+    rest.to_args()
+}
+
 impl Sweep {
     /// The time series of the detail figures for trial `spec`'s output.
     pub fn detail_series(&self, spec: &TrialSpec, out: &TrialOutput) -> DetailSeries {
@@ -149,8 +160,9 @@ impl Sweep {
                 .to_possible_value()
                 .map_or_else(String::new, |v| v.get_name().to_string()),
             duration_s: args.conditions.duration_s,
-            jitter_ms: args.conditions.jitter_ms,
-            loss: args.conditions.loss,
+            jitter_ms: args.conditions.jitter_ms(),
+            loss: args.conditions.loss(),
+            netem_options: other_netem_options(&args.conditions.netem),
             uplink: args.conditions.uplink.clone(),
             compare_uplink: args.compare_uplink.clone(),
         };

@@ -1,8 +1,8 @@
 //! The sweep's acceptance targets, judged from the rows that exist.
 //!
-//! Every target is always listed. One whose trials are not in the rows is marked MISSED with a
-//! figure that starts "not measured in this sweep" and says what to add — a target is never
-//! hidden, and never passed without a measurement. Figures are means over seeds.
+//! Every target is always listed. One whose trials are not in the rows is marked "not run"
+//! (neither met nor missed) with a figure that starts "not measured in this sweep" and says
+//! what to add — a target is never hidden, and never passed without a measurement. Figures are means over seeds.
 //!
 //! | target | rows |
 //! |---|---|
@@ -153,6 +153,7 @@ fn not_measured(name: String, target: String, why: &str) -> TargetCheck {
         figure: format!("{NOT_MEASURED}: {why}"),
         target,
         met: false,
+        not_run: true,
     }
 }
 
@@ -224,6 +225,7 @@ fn rmse_bound(
             figure: n_figure(&s, "N"),
             target,
             met: s.finite > 0 && s.mean <= bound,
+            not_run: false,
         },
     }
 }
@@ -251,6 +253,7 @@ fn robustness(rows: &[TrialSummary], name: String, target: String, env: &str) ->
         figure,
         target,
         met: a.finite > 0 && b.finite > 0 && a.mean <= ROBUST_RATIO * b.mean,
+        not_run: false,
     }
 }
 
@@ -279,6 +282,7 @@ fn ordering(rows: &[TrialSummary], name: String, target: String, env: &str) -> T
         figure,
         target,
         met: means[0].1 < means[1].1 && means[1].1 < means[2].1,
+        not_run: false,
     }
 }
 
@@ -323,6 +327,7 @@ fn passivity(rows: &[TrialSummary], mode: &str) -> TargetCheck {
         figure,
         target,
         met: bad == 0,
+        not_run: false,
     }
 }
 
@@ -443,6 +448,7 @@ fn uplink_targets(
             ),
             target: packets_target.clone(),
             met: pk.iter().all(|p| red(p) >= UPLINK_REDUCTION),
+            not_run: false,
         });
         // RMSE: the largest increase over the delays.
         let inc = |(_, c, b): &(f64, f64, f64)| c / b - 1.0;
@@ -463,6 +469,7 @@ fn uplink_targets(
             ),
             target: rmse_target.clone(),
             met: rm.iter().all(|p| inc(p) <= UPLINK_RMSE_INCREASE),
+            not_run: false,
         });
     }
     out

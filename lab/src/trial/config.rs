@@ -1,7 +1,8 @@
 //! What a trial is made of.
 
 use teleop_master_core::MasterConfig;
-use teleop_netem::{JitterDistribution, LinkConfig, Loss};
+use teleop_netem::{derive_seed, ConfigError, JitterDistribution, LinkConfig, Loss, Netem, PathConfig, Payload};
+use teleop_netem_relay::cli::Impairment;
 use teleop_sim::environment::Environment;
 use teleop_sim::operator::OperatorKind;
 use teleop_slave_core::{SlaveConfig, Uplink};
@@ -47,6 +48,23 @@ impl EnvChoice {
     }
 }
 
+/// The network of a trial or a live stack, per direction: `delay_ms`, `jitter_ms` (normal σ)
+/// and `loss` (independent) in each direction, then the relay's `options` over them, merged as
+/// the `netem` relay merges its own (a direction's own option wins).
+pub fn network_path(delay_ms: f64, jitter_ms: f64, loss: f64, options: &Impairment) -> PathConfig {
+    let each = LinkConfig {
+        jitter_ms,
+        jitter_distribution: JitterDistribution::Normal,
+        loss: if loss > 0.0 {
+            Loss::random(loss)
+        } else {
+            Loss::None
+        },
+        ..LinkConfig::with_delay_ms(delay_ms)
+    };
+    options.path_config_over(PathConfig::symmetric(each))
+}
+
 /// Everything that defines one trial. The same config and seed give the same bytes.
 #[derive(Debug, Clone)]
 pub struct TrialConfig {
@@ -58,6 +76,9 @@ pub struct TrialConfig {
     pub jitter_ms: f64,
     /// Random loss probability in each direction (the control stream is reliable).
     pub loss: f64,
+    /// The relay's options over the above (`--down-delay-ms`, `--up-loss`, `--gemodel`,
+    /// `--rate-kbit`, …, as `netem` takes them); none by default. See [`TrialConfig::path`].
+    pub impairment: Impairment,
     /// The contact environment.
     pub env: EnvChoice,
     /// The operator model.
@@ -91,6 +112,7 @@ impl TrialConfig {
             delay_ms,
             jitter_ms: 0.0,
             loss: 0.0,
+            impairment: Impairment::default(),
             env,
             operator,
             seed,
@@ -108,18 +130,9 @@ impl TrialConfig {
         self
     }
 
-    /// The datagram path's impairment (each direction alike).
-    pub fn datagram_link(&self) -> LinkConfig {
-        LinkConfig {
-            jitter_ms: self.jitter_ms,
-            jitter_distribution: JitterDistribution::Normal,
-            loss: if self.loss > 0.0 {
-                Loss::random(self.loss)
-            } else {
-                Loss::None
-            },
-            ..LinkConfig::with_delay_ms(self.delay_ms)
-        }
+    /// The datagram path's impairment per direction ([`network_path`]).
+    pub fn path(&self) -> PathConfig {
+        network_path(self.delay_ms, self.jitter_ms, self.loss, &self.impairment)
     }
 
     /// Whether the link is cut at `t_us` (inside one of [`TrialConfig::outages_s`]).
@@ -128,11 +141,30 @@ impl TrialConfig {
         self.outages_s.iter().any(|&(a, b)| t >= a && t < b)
     }
 
-    /// The control stream's path: the same delay and jitter, no loss (it is reliable).
-    pub fn stream_link(&self) -> LinkConfig {
+    /// The four impairment models of a trial, each with its own seed (`derive_seed(seed, k)`,
+    /// k = 1 down, 2 up, 3 and 4 the control stream's): the datagram paths of
+    /// [`TrialConfig::path`] and the control stream's ([`TrialConfig::stream_link`]).
+    pub fn netems<T: Payload>(&self) -> Result<[Netem<T>; 4], ConfigError> {
+        let links = self.path();
+        let (down_ctl, up_ctl) = (Self::stream_link(&links.down), Self::stream_link(&links.up));
+        let model = |link: LinkConfig, k| Netem::new(link, derive_seed(self.seed, k));
+        Ok([
+            model(links.down, 1)?,
+            model(links.up, 2)?,
+            model(down_ctl, 3)?,
+            model(up_ctl, 4)?,
+        ])
+    }
+
+    /// The control stream's path in one direction (`datagram` is that direction's
+    /// [`TrialConfig::path`]): the same delay, jitter and rate, but no loss, duplication or
+    /// reordering (it is a reliable, ordered stream).
+    pub fn stream_link(datagram: &LinkConfig) -> LinkConfig {
         LinkConfig {
             loss: Loss::None,
-            ..self.datagram_link()
+            duplicate_probability: 0.0,
+            reorder_probability: 0.0,
+            ..datagram.clone()
         }
     }
 }

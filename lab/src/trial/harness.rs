@@ -65,6 +65,7 @@ pub fn run_observed(
     mut observe: impl FnMut(u64, Ticked, &MasterCore, &SlaveCore),
 ) -> Result<TrialOutput, String> {
     let session = SessionId(cfg.seed);
+    let [down, up, down_ctl, up_ctl] = cfg.netems().map_err(|e| e.to_string())?;
     let mut params = OperatorParams::default();
     if cfg.env.switches() {
         // Chapter 6: insert, palpate, retract in the first material, then again in the second.
@@ -94,13 +95,10 @@ pub fn run_observed(
             session,
         )
         .map_err(|e| e.to_string())?,
-        down: Netem::new(cfg.datagram_link(), derive_seed(cfg.seed, 1))
-            .map_err(|e| e.to_string())?,
-        up: Netem::new(cfg.datagram_link(), derive_seed(cfg.seed, 2)).map_err(|e| e.to_string())?,
-        down_ctl: Netem::new(cfg.stream_link(), derive_seed(cfg.seed, 3))
-            .map_err(|e| e.to_string())?,
-        up_ctl: Netem::new(cfg.stream_link(), derive_seed(cfg.seed, 4))
-            .map_err(|e| e.to_string())?,
+        down,
+        up,
+        down_ctl,
+        up_ctl,
         hand: MasterWorld::new(
             operator,
             HapticDevice::new(DeviceConfig::default()).map_err(|e| e.to_string())?,

@@ -194,12 +194,12 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
         SessionId(link.session),
     )
     .map_err(|x| e(&x))?;
-    let path = |link, seed| Netem::new(link, derive_seed(cfg.seed, seed)).map_err(|x| e(&x));
+    let [down, up, down_ctl, up_ctl] = cfg.netems().map_err(|x| e(&x))?;
     let mut p = Paths {
-        down: path(cfg.datagram_link(), 1)?,
-        up: path(cfg.datagram_link(), 2)?,
-        down_ctl: path(cfg.stream_link(), 3)?,
-        up_ctl: path(cfg.stream_link(), 4)?,
+        down,
+        up,
+        down_ctl,
+        up_ctl,
     };
     let mut device = HapticDevice::new(DeviceConfig::default()).map_err(|x| e(&x))?;
     let mut robot = SlaveRobot::new(RobotConfig {

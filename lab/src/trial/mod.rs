@@ -9,7 +9,7 @@ mod lifecycle;
 mod metrics;
 mod records;
 
-pub use config::{EnvChoice, TrialConfig};
+pub use config::{network_path, EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
 pub use metrics::{master_records, prediction_over, slave_records, slave_records_in, summarize};

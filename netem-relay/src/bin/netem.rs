@@ -78,7 +78,10 @@ fn run(cli: &Cli, config: teleop_netem_relay::RelayConfig) -> anyhow::Result<()>
     };
 
     let mut next_report = stats_every.map(|every| Instant::now() + every);
-    while !term.load(Ordering::Relaxed) {
+    let end = cli
+        .duration_s
+        .map(|s| Instant::now() + Duration::from_secs_f64(s));
+    while !term.load(Ordering::Relaxed) && end.is_none_or(|end| Instant::now() < end) {
         std::thread::sleep(POLL);
         if !relay.is_running() {
             drop(server);

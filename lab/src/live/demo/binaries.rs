@@ -5,6 +5,9 @@
 //! relay of the same build. `cargo run -p teleop-lab` builds only teleop-lab, though: when a
 //! sibling is missing and the executable lives in a cargo target folder under a workspace,
 //! [`Binaries::find_or_build`] runs the one cargo command that builds them (and says so).
+//! An installed teleop-lab (not in a target folder), or `demo --no-build`
+//! ([`Binaries::find_installed`]), never runs cargo: it takes each program from beside itself,
+//! else from PATH.
 
 use anyhow::{bail, Context};
 use std::path::{Path, PathBuf};
@@ -63,10 +66,7 @@ impl Binaries {
         // the workspace when the target folder lies outside it (CARGO_TARGET_DIR).
         let manifest_dir = std::env::var_os("CARGO_MANIFEST_DIR").map(PathBuf::from);
         let Some(build) = BuildPlan::for_profile_dir(&dir, manifest_dir.as_deref()) else {
-            if missing.is_empty() {
-                return Ok(Binaries::in_dir(&dir));
-            }
-            bail!("{}", missing_message(&dir, &missing));
+            return Binaries::installed(&dir, std::env::var_os("PATH").as_deref());
         };
         if missing.is_empty() {
             eprintln!(
@@ -96,6 +96,45 @@ impl Binaries {
             bail!("{}", missing_message(&dir, &still));
         }
         Ok(Binaries::in_dir(&dir))
+    }
+
+    /// The programs as installed, never built: each from beside the running executable, else
+    /// from the first folder on PATH that holds it (`demo --no-build`).
+    pub fn find_installed() -> anyhow::Result<Binaries> {
+        let exe = std::env::current_exe().context("cannot find the path of teleop-lab")?;
+        let dir = exe.parent().context("teleop-lab's path has no folder")?;
+        Binaries::installed(dir, std::env::var_os("PATH").as_deref())
+    }
+
+    /// Each program from `dir`, else from the first folder of `path` (a PATH value) that holds
+    /// it; an error naming the ones found nowhere.
+    pub fn installed(dir: &Path, path: Option<&std::ffi::OsStr>) -> anyhow::Result<Binaries> {
+        let folders: Vec<PathBuf> = std::iter::once(dir.to_path_buf())
+            .chain(path.map(|p| std::env::split_paths(p).collect::<Vec<_>>()).unwrap_or_default())
+            .collect();
+        let find = |p: Program| {
+            folders
+                .iter()
+                .map(|f| exe_path(f, p))
+                .find(|candidate| candidate.is_file())
+        };
+        match (find(SLAVE), find(MASTER), find(NETEM)) {
+            (Some(slave), Some(master), Some(netem)) => Ok(Binaries {
+                slave,
+                master,
+                netem,
+            }),
+            _ => {
+                let missing: Vec<Program> = [SLAVE, MASTER, NETEM]
+                    .into_iter()
+                    .filter(|&p| find(p).is_none())
+                    .collect();
+                bail!(
+                    "{} (nor on PATH; `cargo install --path slave-station`, … installs them)",
+                    missing_message(dir, &missing)
+                )
+            }
+        }
     }
 
     fn in_dir(dir: &Path) -> Binaries {
@@ -295,6 +334,24 @@ mod tests {
             .collect();
         assert!(args.ends_with(&["--target-dir".into(), target.display().to_string()]));
         assert_eq!(cmd.get_current_dir(), Some(root.path()));
+    }
+
+    #[test]
+    fn installed_programs_come_from_beside_the_executable_then_from_path() {
+        let beside = tempfile::tempdir().unwrap();
+        let on_path = tempfile::tempdir().unwrap();
+        let empty = tempfile::tempdir().unwrap();
+        std::fs::write(exe_path(beside.path(), MASTER), "").unwrap();
+        std::fs::write(exe_path(on_path.path(), MASTER), "").unwrap();
+        std::fs::write(exe_path(on_path.path(), SLAVE), "").unwrap();
+        let path = std::env::join_paths([empty.path(), on_path.path()]).unwrap();
+        let err = Binaries::installed(beside.path(), Some(&path)).unwrap_err();
+        assert!(err.to_string().contains("netem is missing"), "{err}");
+        std::fs::write(exe_path(on_path.path(), NETEM), "").unwrap();
+        let bins = Binaries::installed(beside.path(), Some(&path)).unwrap();
+        assert_eq!(bins.master, exe_path(beside.path(), MASTER), "beside wins");
+        assert_eq!(bins.slave, exe_path(on_path.path(), SLAVE));
+        assert_eq!(bins.netem, exe_path(on_path.path(), NETEM));
     }
 
     #[test]

@@ -32,7 +32,11 @@ const POLL: Duration = Duration::from_millis(50);
 /// The whole command.
 pub fn main(args: &DemoArgs) -> anyhow::Result<()> {
     check_args(args)?;
-    let bins = Binaries::find_or_build()?;
+    let bins = if args.no_build {
+        Binaries::find_installed()?
+    } else {
+        Binaries::find_or_build()?
+    };
     let out = match &args.out {
         Some(dir) => dir.clone(),
         None => default_out_dir(Path::new("runs")),
@@ -75,25 +79,15 @@ pub fn main(args: &DemoArgs) -> anyhow::Result<()> {
 /// Range checks that clap's types cannot express; each names the value.
 fn check_args(args: &DemoArgs) -> Result<(), InputError> {
     use crate::io::check_arg;
-    let max = teleop_netem::MAX_DELAY_MS;
-    check_arg(
-        "--delay-ms",
+    // Each impairment option was checked by the relay's own parser; the merged path as the
+    // relay checks it.
+    let path = crate::trial::network_path(
         args.delay_ms,
-        (0.0..=max).contains(&args.delay_ms),
-        &format!("a one-way delay in [0, {max}] ms"),
-    )?;
-    check_arg(
-        "--jitter-ms",
-        args.jitter_ms,
-        (0.0..=max).contains(&args.jitter_ms),
-        &format!("a jitter σ in [0, {max}] ms"),
-    )?;
-    check_arg(
-        "--loss",
-        args.loss,
-        (0.0..=1.0).contains(&args.loss),
-        "a probability in [0, 1]",
-    )?;
+        args.jitter_ms(),
+        args.loss(),
+        &args.netem.0,
+    );
+    crate::run::check_path(&path)?;
     if let Some(d) = args.duration_s {
         check_arg("--duration-s", d, d > 0.0, "seconds > 0")?;
     }
@@ -161,8 +155,10 @@ impl Run {
             env: args.env.clone(),
             operator: args.operator_name(),
             delay_ms: args.delay_ms,
-            jitter_ms: args.jitter_ms,
-            loss: args.loss,
+            jitter_ms: args.jitter_ms(),
+            loss: args.loss(),
+            impairment: args.netem.0.clone(),
+            http_port_base: args.ports,
             seed: args.seed,
             out: out.clone(),
             certs,
@@ -205,8 +201,10 @@ impl Run {
                 .unwrap_or_default(),
         );
         eprintln!(
-            "demo: up — slave on {slave}, netem on {netem} ({} ms each way, jitter {} ms, loss {}), master connected; mode {}, env {}, seed {}",
-            s.delay_ms, s.jitter_ms, s.loss, s.mode, s.env, s.seed
+            "demo: up — slave on {slave}, netem on {netem} ({} ms each way, jitter {} ms, loss {}{}), master connected; mode {}, env {}, seed {}",
+            s.delay_ms, s.jitter_ms, s.loss,
+            if s.netem_options.is_empty() { String::new() } else { format!(", {}", s.netem_options.join(" ")) },
+            s.mode, s.env, s.seed
         );
         let http = self.stack.http();
         for (who, a) in [
@@ -446,14 +444,31 @@ mod tests {
         assert_eq!(a.delay_ms, 300.0);
         assert_eq!(a.duration_s, None);
         assert!(check_args(&a).is_ok());
+        let path = crate::trial::network_path(a.delay_ms, a.jitter_ms(), a.loss(), &a.netem.0);
+        assert_eq!(path, teleop_netem::PathConfig::symmetric(teleop_netem::LinkConfig::with_delay_ms(300.0)));
+        let a = parse(&["--up-delay-ms", "20", "--loss", "2%", "--down-gemodel", "1%,30%"]);
+        let path = crate::trial::network_path(a.delay_ms, a.jitter_ms(), a.loss(), &a.netem.0);
+        assert_eq!((path.down.delay_ms, path.up.delay_ms), (300.0, 20.0));
+        assert_eq!(path.up.loss, teleop_netem::Loss::random(0.02));
+        assert!(matches!(path.down.loss, teleop_netem::Loss::GilbertElliott(_)));
     }
 
     #[test]
     fn bad_values_are_named() {
+        // The impairment options are refused while parsing, by the relay's own parsers.
         for (args, name) in [
             (vec!["--delay-ms", "-1"], "--delay-ms"),
             (vec!["--jitter-ms", "NaN"], "--jitter-ms"),
             (vec!["--loss", "1.5"], "--loss"),
+            (vec!["--up-loss", "101%"], "--up-loss"),
+            (vec!["--down-rate-kbit", "0"], "--down-rate-kbit"),
+        ] {
+            let mut argv = vec!["demo"];
+            argv.extend_from_slice(&args);
+            let err = Wrap::try_parse_from(argv).err().expect("refused").to_string();
+            assert!(err.contains(name) && err.contains(args[1]), "{err}");
+        }
+        for (args, name) in [
             (vec!["--duration-s", "0"], "--duration-s"),
             (vec!["--env", "granite"], "--env"),
             (vec!["--certs", "/nonexistent/certs"], "--certs"),

@@ -57,7 +57,10 @@ use std::process::{ChildStdin, Command};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use crate::trial::network_path;
 use teleop_link::{keygen_with, KeygenOptions};
+use teleop_netem::PathConfig;
+use teleop_netem_relay::cli::{path_config_args, Impairment};
 
 /// How long a child may take to become ready (and to log its HTTP address).
 pub const READY_WITHIN: Duration = Duration::from_secs(30);
@@ -146,6 +149,12 @@ pub struct StackOptions {
     pub jitter_ms: f64,
     /// The relay's loss probability in each direction.
     pub loss: f64,
+    /// The relay's options over the above (`--down-delay-ms`, `--up-loss`, `--gemodel`, …);
+    /// see [`StackOptions::path`].
+    pub impairment: Impairment,
+    /// The HTTP ports: the master's (and the dashboard's) at this port, the slave's at the
+    /// next, the relay's at the one after (None: free ports).
+    pub http_port_base: Option<u16>,
     /// The trial seed ([`ChildSeeds`]).
     pub seed: u64,
     /// Where the logs, the recordings, endpoints.json and the token go (must exist).
@@ -174,6 +183,8 @@ impl StackOptions {
             delay_ms: 300.0,
             jitter_ms: 0.0,
             loss: 0.0,
+            impairment: Impairment::default(),
+            http_port_base: None,
             seed: 1,
             out,
             certs,
@@ -185,6 +196,16 @@ impl StackOptions {
         }
     }
 
+    /// What the relay does to each direction ([`network_path`]).
+    pub fn path(&self) -> PathConfig {
+        network_path(self.delay_ms, self.jitter_ms, self.loss, &self.impairment)
+    }
+
+    /// The HTTP port of the `k`-th child (0 master, 1 slave, 2 relay) with a port base.
+    fn http_port(&self, k: u16) -> Option<u16> {
+        self.http_port_base.map(|base| base.saturating_add(k))
+    }
+
     /// The settings as the summary records them.
     pub fn settings(&self) -> Settings {
         Settings {
@@ -192,6 +213,7 @@ impl StackOptions {
             delay_ms: self.delay_ms,
             jitter_ms: self.jitter_ms,
             loss: self.loss,
+            netem_options: self.impairment.to_args(),
             seed: self.seed,
             env: self.env.clone(),
             operator: self.operator.clone(),
@@ -281,7 +303,10 @@ impl Stack {
         // the origin of the dashboard it serves (their APIs refuse other pages' origins).
         let master_port = if o.http {
             self.token = Some(write_token(&o.out.join(TOKEN_FILE))?);
-            Some(free_loopback_port()?)
+            Some(match o.http_port(0) {
+                Some(port) => port,
+                None => free_loopback_port()?,
+            })
         } else {
             None
         };
@@ -292,7 +317,7 @@ impl Stack {
         let slave_http = self.http_args(
             &self.bins.slave.clone(),
             "slave-station",
-            None,
+            o.http_port(1),
             &master_origin,
         );
 
@@ -334,21 +359,22 @@ impl Stack {
             self.http.slave = Some(wait_http(slave, o.ready_within, stop)?);
         }
 
-        let netem_http = self.http_args(&self.bins.netem.clone(), "netem", None, &master_origin);
+        let netem_http = self.http_args(
+            &self.bins.netem.clone(),
+            "netem",
+            o.http_port(2),
+            &master_origin,
+        );
         let mut netem_args = strings(&[
             "--listen",
             "127.0.0.1:0",
             "--forward",
             &slave_addr.to_string(),
-            "--delay-ms",
-            &o.delay_ms.to_string(),
-            "--jitter-ms",
-            &o.jitter_ms.to_string(),
-            "--loss",
-            &o.loss.to_string(),
             "--seed",
             &seeds.relay.to_string(),
         ]);
+        // Each direction's impairment as its own options: the relay checks them as any.
+        netem_args.extend(path_config_args(&o.path()));
         if let Some(every) = o.netem_stats_every_s {
             netem_args.extend(["--stats-every-s".to_owned(), every.to_string()]);
         }

@@ -44,6 +44,9 @@ pub struct Settings {
     pub jitter_ms: f64,
     /// Loss probability in each direction.
     pub loss: f64,
+    /// The relay's options given besides those (`--down-delay-ms 20`, `--up-gemodel …`), as
+    /// given; empty when none.
+    pub netem_options: Vec<String>,
     /// The seed given to all three children.
     pub seed: u64,
     /// The environment (preset or file).
