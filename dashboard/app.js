@@ -829,6 +829,18 @@
     return String(+v.toPrecision(4));
   }
 
+  function pad2(n) {
+    return String(n).padStart(2, "0");
+  }
+
+  /** A time-axis tick (x in s since the epoch) in ISO 8601's 24-hour form, local time:
+   *  14:03:27 (uPlot's default would be a US-style 2:03:27pm / 1/21). */
+  function timeTick(v) {
+    if (v === null || v === undefined || !Number.isFinite(v)) return "";
+    const d = new Date(v * 1000);
+    return `${pad2(d.getHours())}:${pad2(d.getMinutes())}:${pad2(d.getSeconds())}`;
+  }
+
   const PLOT_HEIGHT = 220;
   const axis = { stroke: "#6a737d", grid: { stroke: "#eceff2", width: 1 }, ticks: { stroke: "#d8dde3", width: 1 } };
 
@@ -846,8 +858,11 @@
         legend: { live: false },
         cursor: { drag: { x: false, y: false } },
         scales: { x: { time: true } },
-        axes: [axis, Object.assign({ size: 64, values: (u, splits) => splits.map(tick) }, axis)],
-        series: [{}].concat(
+        axes: [
+          Object.assign({ values: (u, splits) => splits.map(timeTick) }, axis),
+          Object.assign({ size: 64, values: (u, splits) => splits.map(tick) }, axis),
+        ],
+        series: [{ value: (u, v) => timeTick(v) }].concat(
           spec.series.map((s) => ({
             label: s.label,
             stroke: s.stroke,

@@ -268,19 +268,70 @@ fn a_demo_with_a_duration_runs_the_stack_and_writes_endpoints_summary_and_logs()
     assert!(log.contains("summary.json"), "{log}");
 }
 
+/// A port P with P, P+1 and P+2 free on 127.0.0.1 just now (bounded tries).
+fn three_free_ports() -> u16 {
+    for _ in 0..50 {
+        let first = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let p = first.local_addr().unwrap().port();
+        if p > 65_000 {
+            continue;
+        }
+        drop(first);
+        let all: Vec<_> = (p..p + 3)
+            .map(|q| std::net::TcpListener::bind(("127.0.0.1", q)))
+            .collect();
+        if all.iter().all(Result::is_ok) {
+            return p;
+        }
+    }
+    panic!("no three consecutive free ports on 127.0.0.1");
+}
+
+/// Also: the installed binaries (--no-build: the three built beside teleop-lab), fixed HTTP
+/// ports (--ports), a per-direction delay and a percentage handed to the relay.
 #[test]
 fn a_demo_stopped_by_sigint_still_writes_the_summary_and_leaves_no_child() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let out_s = out.to_str().unwrap();
+    let base = three_free_ports();
+    let base_s = base.to_string();
     let mut demo = Process::start(
         &demo_exe(),
-        &["demo", "--delay-ms", "50", "--out", out_s],
+        &[
+            "demo",
+            "--delay-ms",
+            "50",
+            "--up-delay-ms",
+            "20",
+            "--loss",
+            "1%",
+            "--ports",
+            &base_s,
+            "--no-build",
+            "--out",
+            out_s,
+        ],
         dir.path(),
     );
     let e = wait_for_endpoints(&out, &demo);
     let _orphans = check_endpoints(&e);
     check_http(&e, &out);
+    for (key, port) in [("master_http", base), ("slave_http", base + 1), ("netem_http", base + 2)] {
+        assert_eq!(e[key], format!("http://127.0.0.1:{port}"), "{e}");
+    }
+    let (code, body) = http_get(&format!("http://127.0.0.1:{}/api/netem", base + 2));
+    assert_eq!(code, 200, "{body}");
+    let imp: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(imp["down"]["delay_ms"].as_f64(), Some(50.0), "{imp}");
+    assert_eq!(imp["up"]["delay_ms"].as_f64(), Some(20.0), "{imp}");
+    for d in ["down", "up"] {
+        assert_eq!(imp[d]["loss"].as_f64(), Some(0.01), "{imp}");
+    }
+    assert!(
+        !demo.stderr().join("\n").contains("cargo build"),
+        "--no-build ran cargo"
+    );
     let dashboard = e["dashboard"].as_str().unwrap();
     let printed = format!("open {dashboard} in a browser");
     assert!(
@@ -298,6 +349,12 @@ fn a_demo_stopped_by_sigint_still_writes_the_summary_and_leaves_no_child() {
     let log = demo.stderr().join("\n");
     assert!(status.success(), "demo exited with {status}:\n{log}");
     let s = check_summary(&out, "signal");
+    assert_eq!(s["loss"].as_f64(), Some(0.01), "{s}");
+    assert_eq!(
+        s["netem_options"],
+        serde_json::json!(["--loss", "0.01", "--up-delay-ms", "20"]),
+        "{s}"
+    );
     for who in ["slave", "netem", "master"] {
         let pid = e[who]["pid"].as_u64().unwrap();
         assert!(!alive(pid), "{who} (pid {pid}) still runs:\n{log}");
@@ -310,6 +367,9 @@ fn bad_arguments_exit_2_naming_the_value_and_help_teaches() {
     let exe = demo_exe();
     for (args, named) in [
         (vec!["demo", "--loss", "1.5"], "--loss"),
+        (vec!["demo", "--up-loss", "150%"], "--up-loss"),
+        (vec!["demo", "--down-rate-kbit", "0"], "--down-rate-kbit"),
+        (vec!["demo", "--ports", "70000"], "--ports"),
         (vec!["demo", "--delay-ms", "-5"], "--delay-ms"),
         (vec!["demo", "--env", "granite"], "--env"),
         (vec!["demo", "--mode", "telepathy"], "--mode"),
