@@ -555,7 +555,15 @@ fn short_run(args: &[&str]) -> (serde_json::Value, String) {
 fn out_is_the_spelling_everywhere_and_output_stays_an_alias() {
     let dir = tmp();
     let (new, old) = (dir.path().join("new.csv"), dir.path().join("old.csv"));
-    let synth = ["synth", "--env", "kv:k=0.5,b=0.01", "--seed", "3", "--duration-s", "1"];
+    let synth = [
+        "synth",
+        "--env",
+        "kv:k=0.5,b=0.01",
+        "--seed",
+        "3",
+        "--duration-s",
+        "1",
+    ];
     ok(&[&synth[..], &["--out", p(&new)]].concat());
     ok(&[&synth[..], &["--output", p(&old)]].concat());
     assert_eq!(
@@ -563,10 +571,18 @@ fn out_is_the_spelling_everywhere_and_output_stays_an_alias() {
         std::fs::read(&old).unwrap(),
         "--output is --out"
     );
-    for sub in ["synth", "estimate", "analyze", "export", "run", "sweep", "merge", "keygen", "demo", "soak"] {
+    for sub in [
+        "synth", "estimate", "analyze", "export", "run", "sweep", "merge", "keygen", "demo", "soak",
+    ] {
         let help = String::from_utf8(lab(&[sub, "--help"]).stdout).unwrap();
-        assert!(help.contains("--out <"), "{sub} --help lacks --out:\n{help}");
-        assert!(!help.contains("--output"), "{sub} --help still shows --output");
+        assert!(
+            help.contains("--out <"),
+            "{sub} --help lacks --out:\n{help}"
+        );
+        assert!(
+            !help.contains("--output"),
+            "{sub} --help still shows --output"
+        );
     }
 }
 
@@ -579,9 +595,18 @@ fn probabilities_take_percentages_as_the_relay_does() {
     let (_, lossless) = short_run(&["--delay-ms", "20"]);
     assert_ne!(master_percent, lossless, "the loss is applied");
     // The relay's range and words: 0–1 or 0 %–100 %.
-    refuses(&["run", "--out", "x", "--loss", "150%"], &["--loss", "150%", "[0, 1]"]);
-    refuses(&["sweep", "--out", "x", "--up-reorder", "2"], &["--up-reorder", "'2'", "[0, 1]"]);
-    refuses(&["demo", "--loss", "1.5"], &["--loss", "'1.5'", "(or 0%–100%)"]);
+    refuses(
+        &["run", "--out", "x", "--loss", "150%"],
+        &["--loss", "150%", "[0, 1]"],
+    );
+    refuses(
+        &["sweep", "--out", "x", "--up-reorder", "2"],
+        &["--up-reorder", "'2'", "[0, 1]"],
+    );
+    refuses(
+        &["demo", "--loss", "1.5"],
+        &["--loss", "'1.5'", "(or 0%–100%)"],
+    );
     refuses(&["soak", "--loss", "101%"], &["--loss", "101%", "[0, 1]"]);
 }
 
@@ -604,14 +629,43 @@ fn each_direction_has_its_own_options_checked_by_the_relays_code() {
     assert_ne!(general, up_only);
     // The relay's other options exist here too, per direction, with the relay's ranges.
     for (args, option, value, expected) in [
-        (vec!["--up-rate-kbit", "0"], "--up-rate-kbit", "0", "[1, 100000000] kbit/s"),
-        (vec!["--down-delay-ms", "60001"], "--down-delay-ms", "60001", "[0, 60000]"),
+        (
+            vec!["--up-rate-kbit", "0"],
+            "--up-rate-kbit",
+            "0",
+            "[1, 100000000] kbit/s",
+        ),
+        (
+            vec!["--down-delay-ms", "60001"],
+            "--down-delay-ms",
+            "60001",
+            "[0, 60000]",
+        ),
         (vec!["--gemodel", "0.1"], "--gemodel", "0.1", "P,R"),
-        (vec!["--down-correlation", "1"], "--down-correlation", "1", "[0, 1)"),
-        (vec!["--queue-limit", "0"], "--queue-limit", "0", "[1, 100000]"),
-        (vec!["--jitter-dist", "gamma"], "--jitter-dist", "gamma", "normal"),
+        (
+            vec!["--down-correlation", "1"],
+            "--down-correlation",
+            "1",
+            "[0, 1)",
+        ),
+        (
+            vec!["--queue-limit", "0"],
+            "--queue-limit",
+            "0",
+            "[1, 100000]",
+        ),
+        (
+            vec!["--jitter-dist", "gamma"],
+            "--jitter-dist",
+            "gamma",
+            "normal",
+        ),
     ] {
-        for sub in [vec!["run", "--out", "x"], vec!["sweep", "--out", "x"], vec!["demo"]] {
+        for sub in [
+            vec!["run", "--out", "x"],
+            vec!["sweep", "--out", "x"],
+            vec!["demo"],
+        ] {
             let all = [&sub[..], &args[..]].concat();
             refuses(&all, &[option, &format!("'{value}'"), expected]);
         }
@@ -619,7 +673,12 @@ fn each_direction_has_its_own_options_checked_by_the_relays_code() {
     // The sweep sweeps the delay: it has --delays-ms, no --delay-ms (but both direction forms).
     refuses(&["sweep", "--out", "x", "--delay-ms", "5"], &["--delay-ms"]);
     let help = String::from_utf8(lab(&["sweep", "--help"]).stdout).unwrap();
-    for w in ["--down-delay-ms", "--up-gemodel", "--rate-kbit", "--reorder"] {
+    for w in [
+        "--down-delay-ms",
+        "--up-gemodel",
+        "--rate-kbit",
+        "--reorder",
+    ] {
         assert!(help.contains(w), "sweep --help lacks {w}");
     }
     // Bursty loss in the lab: runs, and differs from no loss.
@@ -632,9 +691,15 @@ fn soak_takes_duration_s_and_still_minutes() {
     // Checked before anything starts: the name given is the one in the message.
     refuses(&["soak", "--duration-s", "0"], &["--duration-s", "0"]);
     refuses(&["soak", "--minutes", "0"], &["--minutes", "0"]);
-    refuses(&["soak", "--minutes", "1", "--duration-s", "60"], &["--minutes", "--duration-s"]);
+    refuses(
+        &["soak", "--minutes", "1", "--duration-s", "60"],
+        &["--minutes", "--duration-s"],
+    );
     let help = String::from_utf8(lab(&["soak", "--help"]).stdout).unwrap();
-    assert!(help.contains("--duration-s") && !help.contains("--minutes"), "{help}");
+    assert!(
+        help.contains("--duration-s") && !help.contains("--minutes"),
+        "{help}"
+    );
 }
 
 #[test]

@@ -65,6 +65,27 @@ fn address_in_use_exits_1() {
 /// Kills the child if a test fails half-way.
 struct Reaper(Child);
 
+impl Reaper {
+    /// Its exit status, polled until `within` passes (then the test fails with `what`).
+    fn wait_within(&mut self, within: Duration, what: &str) -> std::process::ExitStatus {
+        let deadline = Instant::now() + within;
+        loop {
+            if let Some(exit) = self.0.try_wait().unwrap() {
+                return exit;
+            }
+            assert!(Instant::now() < deadline, "{what}");
+            thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+/// All of a child's piped stdout or stderr.
+fn read_all(pipe: Option<impl Read>) -> String {
+    let mut text = String::new();
+    pipe.expect("piped").read_to_string(&mut text).unwrap();
+    text
+}
+
 impl Drop for Reaper {
     fn drop(&mut self) {
         let _ = self.0.kill();
@@ -132,24 +153,10 @@ fn relays_and_prints_final_counters_on_sigterm() {
         .status()
         .unwrap();
     assert!(status.success());
-    let deadline = Instant::now() + Duration::from_secs(5);
-    let exit = loop {
-        if let Some(exit) = child.0.try_wait().unwrap() {
-            break exit;
-        }
-        assert!(Instant::now() < deadline, "netem did not exit on SIGTERM");
-        thread::sleep(Duration::from_millis(10));
-    };
+    let exit = child.wait_within(Duration::from_secs(5), "netem did not exit on SIGTERM");
     assert!(exit.success(), "{exit:?}");
 
-    let mut stdout = String::new();
-    child
-        .0
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut stdout)
-        .unwrap();
+    let stdout = read_all(child.0.stdout.take());
     let stats: serde_json::Value = serde_json::from_str(&stdout).expect("JSON on stdout");
     assert_eq!(stats["seed"], 42);
     assert_eq!(stats["down"]["received"], 1);
@@ -416,24 +423,19 @@ fn duration_s_stops_the_relay_with_its_counters_and_config_sets_the_impairment()
             .unwrap(),
     );
     // Bounded: it ends by itself (no signal is sent), or the test fails after 20 s.
-    let exit = loop {
-        if let Some(exit) = child.0.try_wait().unwrap() {
-            break exit;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(20),
-            "netem did not stop after --duration-s"
-        );
-        thread::sleep(Duration::from_millis(20));
-    };
+    let exit = child.wait_within(
+        Duration::from_secs(20),
+        "netem did not stop after --duration-s",
+    );
     assert!(exit.success(), "{exit:?}");
-    assert!(started.elapsed() >= Duration::from_millis(500), "stopped early");
-    let mut stdout = String::new();
-    child.0.stdout.take().unwrap().read_to_string(&mut stdout).unwrap();
+    assert!(
+        started.elapsed() >= Duration::from_millis(500),
+        "stopped early"
+    );
+    let stdout = read_all(child.0.stdout.take());
     let stats: serde_json::Value = serde_json::from_str(&stdout).expect("the final counters");
     assert_eq!(stats["seed"], 3, "{stats}");
-    let mut stderr = String::new();
-    child.0.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    let stderr = read_all(child.0.stderr.take());
     // The file's impairment is the one the relay started with (its start-up log line).
     assert!(stderr.contains("\"delay_ms\":7.0"), "{stderr}");
     assert!(stderr.contains("0.25"), "{stderr}");

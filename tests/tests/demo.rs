@@ -317,7 +317,11 @@ fn a_demo_stopped_by_sigint_still_writes_the_summary_and_leaves_no_child() {
     let e = wait_for_endpoints(&out, &demo);
     let _orphans = check_endpoints(&e);
     check_http(&e, &out);
-    for (key, port) in [("master_http", base), ("slave_http", base + 1), ("netem_http", base + 2)] {
+    for (key, port) in [
+        ("master_http", base),
+        ("slave_http", base + 1),
+        ("netem_http", base + 2),
+    ] {
         assert_eq!(e[key], format!("http://127.0.0.1:{port}"), "{e}");
     }
     let (code, body) = http_get(&format!("http://127.0.0.1:{}/api/netem", base + 2));

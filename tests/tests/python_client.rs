@@ -42,7 +42,10 @@ fn python() -> Option<PathBuf> {
                  .ci/requirements.txt into a venv and exports TELEOP_PYTHON): {why}",
                 python.display()
             );
-            println!("skipping: {} lacks pytest/pandas/mcap/websockets: {why}", python.display());
+            println!(
+                "skipping: {} lacks pytest/pandas/mcap/websockets: {why}",
+                python.display()
+            );
             None
         }
     }

@@ -126,7 +126,10 @@ fn targets_section(w: &mut String, targets: &[TargetCheck]) {
     } else if missed.is_empty() && not_run == 0 {
         line(w, format!("All {judged} targets met."));
     } else if missed.is_empty() {
-        line(w, format!("All {judged} targets run were met.{not_run_note}"));
+        line(
+            w,
+            format!("All {judged} targets run were met.{not_run_note}"),
+        );
     } else {
         let names: Vec<String> = missed.iter().map(|t| one_line(&t.name)).collect();
         line(
@@ -506,7 +509,10 @@ mod tests {
             md.contains("All 1 targets run were met. 1 of 2 targets not run"),
             "{md}"
         );
-        assert!(md.contains("| HC prediction RMSE at 150 ms | not run |"), "{md}");
+        assert!(
+            md.contains("| HC prediction RMSE at 150 ms | not run |"),
+            "{md}"
+        );
         assert!(!md.contains("MISSED"), "{md}");
         one_not_run.targets[1].met = false;
         let md = render_report(&rows(), &one_not_run, &[]);
@@ -516,7 +522,10 @@ mod tests {
         );
         one_not_run.targets[1].not_run = true;
         let md = render_report(&rows(), &one_not_run, &[]);
-        assert!(md.contains("No target was run. 2 of 2 targets not run"), "{md}");
+        assert!(
+            md.contains("No target was run. 2 of 2 targets not run"),
+            "{md}"
+        );
         let md = render_report(&rows(), &ReportExtras::default(), &[]);
         assert!(md.contains("No target checks were supplied"));
         assert!(md.starts_with("# teleop-lab sweep report\n"));

@@ -1,7 +1,9 @@
 //! What a trial is made of.
 
 use teleop_master_core::MasterConfig;
-use teleop_netem::{derive_seed, ConfigError, JitterDistribution, LinkConfig, Loss, Netem, PathConfig, Payload};
+use teleop_netem::{
+    derive_seed, ConfigError, JitterDistribution, LinkConfig, Loss, Netem, PathConfig, Payload,
+};
 use teleop_netem_relay::cli::Impairment;
 use teleop_sim::environment::Environment;
 use teleop_sim::operator::OperatorKind;

@@ -7,8 +7,8 @@ use clap::ValueEnum;
 use teleop_netem::{LinkConfig, Loss, PathConfig};
 
 use super::{
-    Impairment, LinkArgs, Opt, Scope, CORRELATION, DELAY, DUPLICATE, GEMODEL, JITTER,
-    JITTER_DIST, LOSS, QUEUE, RATE, REORDER,
+    Impairment, LinkArgs, Opt, Scope, CORRELATION, DELAY, DUPLICATE, GEMODEL, JITTER, JITTER_DIST,
+    LOSS, QUEUE, RATE, REORDER,
 };
 use crate::impairment::JitterDist;
 
@@ -67,9 +67,7 @@ impl LinkArgs {
             Some(Loss::Random { probability }) => push(LOSS, num(probability)),
             Some(Loss::GilbertElliott(ge)) => push(
                 GEMODEL,
-                [ge.p, ge.r, ge.loss_bad, ge.loss_good]
-                    .map(num)
-                    .join(","),
+                [ge.p, ge.r, ge.loss_bad, ge.loss_good].map(num).join(","),
             ),
         }
         if let Some(v) = self.reorder {
@@ -124,9 +122,15 @@ mod tests {
     use teleop_netem::{GilbertElliott, JitterDistribution};
 
     fn parse(args: &[String]) -> Cli {
-        let mut argv: Vec<String> = ["netem", "--listen", "127.0.0.1:0", "--forward", "127.0.0.1:9"]
-            .map(String::from)
-            .to_vec();
+        let mut argv: Vec<String> = [
+            "netem",
+            "--listen",
+            "127.0.0.1:0",
+            "--forward",
+            "127.0.0.1:9",
+        ]
+        .map(String::from)
+        .to_vec();
         argv.extend_from_slice(args);
         Cli::try_parse_from(argv).unwrap()
     }
@@ -159,7 +163,10 @@ mod tests {
         let args = path_config_args(&path);
         assert!(args.contains(&"--down-gemodel".to_owned()), "{args:?}");
         assert!(args.contains(&"--up-delay-ms".to_owned()), "{args:?}");
-        assert!(!args.contains(&"--up-jitter-ms".to_owned()), "defaults are left out");
+        assert!(
+            !args.contains(&"--up-jitter-ms".to_owned()),
+            "defaults are left out"
+        );
         assert_eq!(parse(&args).relay_config().unwrap().path, path);
         assert!(path_config_args(&PathConfig::default()).is_empty());
     }
@@ -167,8 +174,18 @@ mod tests {
     #[test]
     fn options_written_back_are_the_options_given() {
         let given: Vec<String> = [
-            "--jitter-ms", "2", "--loss", "1%", "--down-delay-ms", "5", "--up-rate-kbit",
-            "300", "--up-jitter-dist", "uniform", "--queue-limit", "7",
+            "--jitter-ms",
+            "2",
+            "--loss",
+            "1%",
+            "--down-delay-ms",
+            "5",
+            "--up-rate-kbit",
+            "300",
+            "--up-jitter-dist",
+            "uniform",
+            "--queue-limit",
+            "7",
         ]
         .map(String::from)
         .to_vec();

@@ -110,7 +110,10 @@ impl Binaries {
     /// it; an error naming the ones found nowhere.
     pub fn installed(dir: &Path, path: Option<&std::ffi::OsStr>) -> anyhow::Result<Binaries> {
         let folders: Vec<PathBuf> = std::iter::once(dir.to_path_buf())
-            .chain(path.map(|p| std::env::split_paths(p).collect::<Vec<_>>()).unwrap_or_default())
+            .chain(
+                path.map(|p| std::env::split_paths(p).collect::<Vec<_>>())
+                    .unwrap_or_default(),
+            )
             .collect();
         let find = |p: Program| {
             folders

@@ -81,12 +81,8 @@ fn check_args(args: &DemoArgs) -> Result<(), InputError> {
     use crate::io::check_arg;
     // Each impairment option was checked by the relay's own parser; the merged path as the
     // relay checks it.
-    let path = crate::trial::network_path(
-        args.delay_ms,
-        args.jitter_ms(),
-        args.loss(),
-        &args.netem.0,
-    );
+    let path =
+        crate::trial::network_path(args.delay_ms, args.jitter_ms(), args.loss(), &args.netem.0);
     crate::run::check_path(&path)?;
     if let Some(d) = args.duration_s {
         check_arg("--duration-s", d, d > 0.0, "seconds > 0")?;
@@ -445,12 +441,25 @@ mod tests {
         assert_eq!(a.duration_s, None);
         assert!(check_args(&a).is_ok());
         let path = crate::trial::network_path(a.delay_ms, a.jitter_ms(), a.loss(), &a.netem.0);
-        assert_eq!(path, teleop_netem::PathConfig::symmetric(teleop_netem::LinkConfig::with_delay_ms(300.0)));
-        let a = parse(&["--up-delay-ms", "20", "--loss", "2%", "--down-gemodel", "1%,30%"]);
+        assert_eq!(
+            path,
+            teleop_netem::PathConfig::symmetric(teleop_netem::LinkConfig::with_delay_ms(300.0))
+        );
+        let a = parse(&[
+            "--up-delay-ms",
+            "20",
+            "--loss",
+            "2%",
+            "--down-gemodel",
+            "1%,30%",
+        ]);
         let path = crate::trial::network_path(a.delay_ms, a.jitter_ms(), a.loss(), &a.netem.0);
         assert_eq!((path.down.delay_ms, path.up.delay_ms), (300.0, 20.0));
         assert_eq!(path.up.loss, teleop_netem::Loss::random(0.02));
-        assert!(matches!(path.down.loss, teleop_netem::Loss::GilbertElliott(_)));
+        assert!(matches!(
+            path.down.loss,
+            teleop_netem::Loss::GilbertElliott(_)
+        ));
     }
 
     #[test]
@@ -465,7 +474,10 @@ mod tests {
         ] {
             let mut argv = vec!["demo"];
             argv.extend_from_slice(&args);
-            let err = Wrap::try_parse_from(argv).err().expect("refused").to_string();
+            let err = Wrap::try_parse_from(argv)
+                .err()
+                .expect("refused")
+                .to_string();
             assert!(err.contains(name) && err.contains(args[1]), "{err}");
         }
         for (args, name) in [

@@ -49,6 +49,7 @@ use super::endpoints::{
     SlaveEndpoint,
 };
 use super::summary::{ChildEnd, Recordings, Settings};
+use crate::trial::network_path;
 use anyhow::{bail, Context};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -57,7 +58,6 @@ use std::process::{ChildStdin, Command};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use crate::trial::network_path;
 use teleop_link::{keygen_with, KeygenOptions};
 use teleop_netem::PathConfig;
 use teleop_netem_relay::cli::{path_config_args, Impairment};
