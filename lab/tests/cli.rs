@@ -718,3 +718,63 @@ fn demo_ports_and_no_build_are_options_with_ranges() {
         assert!(words.contains(w), "demo --help lacks {w:?}:\n{help}");
     }
 }
+
+#[test]
+fn a_sweep_takes_the_relays_options_and_records_them() {
+    let dir = tmp();
+    let sweep = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "sweep",
+            "--modes",
+            "hc",
+            "--delays-ms",
+            "0",
+            "--duration-s",
+            "3",
+            "--jobs",
+            "1",
+            "--out",
+            p(&out),
+        ];
+        args.extend_from_slice(extra);
+        ok(&args);
+        let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let manifest = std::fs::read_to_string(out.join("sweep.json")).unwrap();
+        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+        (results, manifest, report)
+    };
+    let (plain, plain_manifest, _) = sweep("plain", &[]);
+    let (slow_down, manifest, report) = sweep("down", &["--down-delay-ms", "300", "--loss", "1%"]);
+    let rmse = |csv: &str| {
+        csv.lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .nth(4)
+            .unwrap()
+            .to_owned()
+    };
+    assert_ne!(
+        rmse(&plain),
+        rmse(&slow_down),
+        "the downlink's delay reached the trials"
+    );
+    let m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+    assert_eq!(m["settings"]["loss"].as_f64(), Some(0.01), "{m}");
+    assert_eq!(
+        m["settings"]["netem_options"],
+        serde_json::json!(["--down-delay-ms", "300"]),
+        "{m}"
+    );
+    assert!(
+        plain_manifest.contains("\"netem_options\": []"),
+        "{plain_manifest}"
+    );
+    assert!(
+        report.contains("--jitter-ms 0 --loss 0.01 --down-delay-ms 300 --uplink every"),
+        "the report's command line reproduces it:\n{report}"
+    );
+    // Targets whose trials a one-delay sweep does not run say so.
+    assert!(report.contains("| not run |"), "{report}");
+}

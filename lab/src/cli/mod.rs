@@ -114,7 +114,7 @@ pub enum Command {
     /// DIR/params.csv (the slave's estimates).
     #[command(
         allow_negative_numbers = true,
-        after_help = "Examples:\n  teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300\n  teleop-lab run --mode auto --delay-ms 800 --jitter-ms 20 --loss 0.05 --env foam-to-tissue --out runs/auto\n  teleop-lab run --mode direct --delay-ms 200 --operator sine --out runs/direct"
+        after_help = "Examples:\n  teleop-lab run --mode hc --delay-ms 300 --out runs/hc-300\n  teleop-lab run --mode auto --delay-ms 800 --jitter-ms 20 --loss 5% --env foam-to-tissue --out runs/auto\n  teleop-lab run --mode direct --delay-ms 200 --operator sine --out runs/direct\n  teleop-lab run --mode hc --delay-ms 20 --up-delay-ms 300 --up-gemodel 1%,20% --out runs/asym\n\nThe network is the netem relay's model with the relay's options: --delay-ms (here 300 by\ndefault) and --jitter-ms, --loss (0.01 or 1%), --gemodel, --reorder, --duplicate,\n--rate-kbit, --queue-limit, each with a --down-* (master → slave) and an --up-* form that\noverrides it for one direction (`netem --help`); the same ranges are checked."
     )]
     Run(RunArgs),
     /// Make a private CA and a master and a slave certificate for mutual TLS.
@@ -208,6 +208,10 @@ Examples:
   teleop-lab sweep --modes hc,direct --delays-ms 0,100 --duration-s 10 --live \\
       --compare-lab sweeps/lab --out sweeps/live
 
+  # Only the uplink swept: the downlink fixed at 20 ms; 5 % bursty loss up, as netem takes it.
+  teleop-lab sweep --modes hc,auto --delays-ms 0,300,800 --down-delay-ms 20 \\
+      --up-gemodel 1%,20% --out sweeps/uplink-delay
+
   # The deadband uplink against 200 Hz parameters (judged in the report's targets).
   teleop-lab sweep --modes hc --delays-ms 0,300,2000 --compare-uplink deadband:0.05 \\
       --out sweeps/uplink
@@ -222,6 +226,11 @@ Spreading a sweep over machines (--shard K/N, K = 1..N):
       --out /results/shard-$JOB_COMPLETION_INDEX
   # Then, once every slice is done (e.g. sbatch --dependency=afterok:JOBID):
   teleop-lab merge shards/* --out sweeps/foam
+
+The network: --delays-ms is swept in each direction; the relay's options (--jitter-ms,
+--loss 0.01 or 1%, --gemodel, --reorder, --duplicate, --rate-kbit, --queue-limit, and each
+one's --down-* and --up-* form, including --down-delay-ms and --up-delay-ms) apply to every
+trial, with the ranges `netem` checks (see `netem --help`).
 
 Every slice must be run with the same settings (all options but --shard, --jobs, --out).
 Bad arguments exit with status 2 and name the value and what was expected.";

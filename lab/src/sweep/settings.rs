@@ -309,5 +309,26 @@ pub(crate) mod tests {
         );
         let notes = settings().notes();
         assert!(notes[2].contains("seed 1 at 300 ms"), "{}", notes[2]);
+        // The relay's other options are kept as given; --gemodel replaces --loss.
+        let mut s = settings();
+        s.netem_options = ["--down-delay-ms", "20", "--gemodel", "0.01,0.25,1,0"]
+            .map(String::from)
+            .to_vec();
+        let line = s.command_line();
+        assert!(
+            line.contains("--jitter-ms 0 --down-delay-ms 20 --gemodel 0.01,0.25,1,0 --uplink"),
+            "{line}"
+        );
+        assert!(!line.contains("--loss"), "{line}");
+        assert!(
+            s.notes()[0].contains("`--down-delay-ms 20 --gemodel"),
+            "{}",
+            s.notes()[0]
+        );
+        assert_eq!(
+            s.difference(&settings()).map(|d| d.0),
+            Some("netem_options".to_owned()),
+            "shards with other network options are not one sweep"
+        );
     }
 }
