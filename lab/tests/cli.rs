@@ -572,7 +572,8 @@ fn out_is_the_spelling_everywhere_and_output_stays_an_alias() {
         "--output is --out"
     );
     for sub in [
-        "synth", "estimate", "analyze", "export", "run", "sweep", "merge", "keygen", "demo", "soak",
+        "synth", "estimate", "analyze", "export", "run", "sweep", "merge", "keygen", "demo",
+        "soak", "thesis",
     ] {
         let help = String::from_utf8(lab(&[sub, "--help"]).stdout).unwrap();
         assert!(
