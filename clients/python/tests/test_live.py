@@ -44,6 +44,15 @@ def test_history_is_a_dataframe_of_samples_oldest_first(slave):
     assert err.value.status == 400 and "seconds" in err.value.message
 
 
+def test_history_asked_too_often_waits_for_the_servers_retry_after(slave):
+    # Beyond the per-client burst the server answers 429 with Retry-After; the client waits
+    # and asks again, so every call returns samples (bounded: a few seconds).
+    started = time.monotonic()
+    for _ in range(8):
+        assert len(slave.history(1)) > 0
+    assert time.monotonic() - started < 60
+
+
 def test_the_mode_switches_on_both_and_the_slave_refuses_to_choose(master, slave):
     assert master.mode()["active"] == "hc"
     master.set_mode("kv")
