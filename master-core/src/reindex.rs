@@ -94,7 +94,7 @@ pub fn surface_step_mm(
     dt_s: f64,
 ) -> f64 {
     let rendered_mm = spring.model.surface_mm;
-    if !(spring.model.gain > 0.0) {
+    if spring.model.gain.is_nan() || spring.model.gain <= 0.0 {
         // Nothing felt (faded out: a latch, a silent slave): the offset the hand knows holds.
         return 0.0;
     }
@@ -108,11 +108,11 @@ pub fn surface_step_mm(
     if above_mm > 0.0 {
         return above_mm.min(free_mm);
     }
-    if !(xdot_mm_s >= MIN_INWARD_MM_S) {
+    if xdot_mm_s.is_nan() || xdot_mm_s < MIN_INWARD_MM_S {
         return 0.0;
     }
     let force_n = spring.force_n(x_mm);
-    if !(force_n <= bleed.force_max_n) {
+    if force_n.is_nan() || force_n > bleed.force_max_n {
         return 0.0;
     }
     // No faster than the stylus itself moves in.

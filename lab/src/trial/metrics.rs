@@ -112,7 +112,7 @@ pub fn first_contact(out: &TrialOutput, delay_s: f64, duration_s: f64) -> FirstC
     let first_contact_peak_n = max(&mut insertion().map(|s| s.force_n));
     let deepest = max(&mut insertion().map(|s| s.x_mm));
     let overshoot_mm = insertion()
-        .last()
+        .next_back()
         .map_or(f64::NAN, |s| (deepest - s.x_mm).max(0.0));
     let contact_s = r.slave.iter().find(|s| s.in_contact).map(|s| s.time_s);
     let felt_after_s = contact_s.map_or(f64::NAN, |c| {
