@@ -112,6 +112,41 @@ fn kv_estimates_spell_n_as_nan_and_output_goes_to_the_file() {
 }
 
 #[test]
+fn analyze_lookback_s_sets_the_search_window() {
+    let (slave, master) = (data("switch-10s.csv"), data("master-500hz-10s.csv"));
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "analyze", "--slave", &slave, "--master", &master, "--from-s", "1.0",
+        ];
+        args.extend_from_slice(extra);
+        serde_json::from_slice(&ok(&args).stdout).unwrap()
+    };
+    let reference = run(&[]);
+    assert_eq!(run(&["--lookback-s", "2"]), reference, "2 s is the default");
+    assert_eq!(
+        run(&["--window-s", "2"]),
+        reference,
+        "the old name still works"
+    );
+    let short = run(&["--lookback-s", "0.05"]);
+    assert!(
+        short["unmatched"].as_u64().unwrap() > reference["unmatched"].as_u64().unwrap(),
+        "a 50-ms look-back misses more: {short} vs {reference}"
+    );
+    let out = lab(&[
+        "analyze",
+        "--slave",
+        &slave,
+        "--master",
+        &master,
+        "--lookback-s",
+        "0",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--lookback-s"));
+}
+
+#[test]
 fn analyze_matches_the_independent_reference() {
     let dir = tmp();
     let e = dir.path().join("e.csv");

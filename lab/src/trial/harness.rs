@@ -75,7 +75,7 @@ pub fn run_observed(
     let operator = Operator::new(cfg.operator, derive_seed(cfg.seed, 10), params)
         .map_err(|e| e.to_string())?;
     let x0 = match cfg.operator {
-        OperatorKind::Palpation => params.palpation.start_mm,
+        OperatorKind::Palpation | OperatorKind::Hold => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
     let mut w = World {
@@ -259,6 +259,11 @@ pub fn run_observed(
                 rendered_n: felt_n,
                 energy_mj,
                 blend_hc: w.master.blend_hc(),
+                offset_mm: w.master.offset_mm(),
+                surface_mm: w.master.tank_spring().map_or(f64::NAN, |s| {
+                    s.model.surface_mm - w.master.offset_mm() - surface
+                }),
+                model: w.master.rendered_model_version().is_some(),
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {
