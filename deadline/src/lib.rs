@@ -10,8 +10,9 @@
 //!   [`SPIN_MARGIN`] before it and spinning the rest;
 //! - [`ticker`]: [`Ticker`], a loop thread's ticks on `start + k · period`, and the
 //!   [`PeriodStats`] it measures ([`stats`]);
-//! - [`realtime`]: opt-in `SCHED_FIFO` for a thread (Linux: root or `CAP_SYS_NICE`), and a
-//!   higher nice value for a thread that must yield (the HTTP API's).
+//! - [`realtime`]: opt-in `SCHED_FIFO` for a thread (Linux: root or `CAP_SYS_NICE`) —
+//!   [`RealtimePolicy`]: priority, CPU affinity, `mlockall` — and a higher nice value for a
+//!   thread that must yield (the HTTP API's).
 //!
 //! Why spin: the kernel wakes a sleeping thread 50–100 µs late on an idle machine (timer
 //! slack, scheduling) and tokio's timers round to whole milliseconds. Spinning the last
@@ -30,7 +31,10 @@ pub mod wait;
 
 pub use clock::Clock;
 #[cfg(unix)]
-pub use realtime::{set_current_thread_nice, set_current_thread_realtime, set_thread_realtime};
+pub use realtime::{
+    set_current_thread_nice, set_current_thread_realtime, set_thread_realtime, RealtimeError,
+    RealtimePolicy,
+};
 pub use stats::{PeriodStats, PeriodSummary};
 pub use ticker::{Tick, Ticker};
-pub use wait::{sleep_until, spin_until, SPIN_MARGIN};
+pub use wait::{sleep_then_spin, sleep_until, spin_until, REALTIME_SPIN_MARGIN, SPIN_MARGIN};

@@ -3,7 +3,7 @@
 //! The kernel wakes a sleeping thread 50–100 µs late on an idle machine and tokio's timers
 //! round to whole milliseconds (docs/ARCHITECTURE.md), so a [`Ticker`] sleeps until
 //! [`SPIN_MARGIN`](crate::SPIN_MARGIN) before each deadline and spins on `Instant::now` for the rest
-//! ([`sleep_until`]).
+//! ([`sleep_then_spin`]; the margin is [`Ticker::with_spin_margin`]'s).
 //! Deadlines are absolute — `start + k · period` — so lateness never accumulates into drift.
 //! A tick woken more than one whole period late skips the deadlines it missed instead of
 //! bursting through them (counted as overruns); the loop then sees one longer step, which
@@ -11,7 +11,7 @@
 
 use crate::clock::Clock;
 use crate::stats::{PeriodStats, PeriodSummary};
-use crate::wait::sleep_until;
+use crate::wait::{sleep_then_spin, SPIN_MARGIN};
 use std::time::{Duration, Instant};
 
 /// One tick of a [`Ticker`].
@@ -35,6 +35,7 @@ pub struct Ticker {
     next_index: u64,
     start_us: u64,
     last_wake: Option<Instant>,
+    spin_margin: Duration,
     stats: PeriodStats,
 }
 
@@ -48,8 +49,22 @@ impl Ticker {
             next_index: 0,
             start_us,
             last_wake: None,
+            spin_margin: SPIN_MARGIN,
             stats: PeriodStats::new(period_us),
         }
+    }
+
+    /// The same ticker, sleeping until `margin` before each deadline and spinning the rest
+    /// (default [`SPIN_MARGIN`]; under `SCHED_FIFO`,
+    /// [`REALTIME_SPIN_MARGIN`](crate::REALTIME_SPIN_MARGIN) is enough).
+    pub fn with_spin_margin(mut self, margin: Duration) -> Self {
+        self.spin_margin = margin;
+        self
+    }
+
+    /// How long before each deadline the ticker stops sleeping and spins.
+    pub fn spin_margin(&self) -> Duration {
+        self.spin_margin
     }
 
     /// A ticker at `rate_hz` (rounded to whole µs), starting one period from now.
@@ -72,7 +87,7 @@ impl Ticker {
             self.stats.record_busy(busy);
         }
         let due_us = self.start_us + self.next_index * self.period_us;
-        sleep_until(self.clock.instant_at(due_us));
+        sleep_then_spin(self.clock.instant_at(due_us), self.spin_margin);
         let woke = Instant::now();
         let late_us = self.clock.us_at(woke).saturating_sub(due_us);
         let skipped = late_us / self.period_us;
@@ -114,6 +129,18 @@ mod tests {
         let s = t.take_stats();
         assert_eq!(s.ticks, 19, "periods between 20 wake-ups");
         assert!(s.min_us > 0 && s.max_us >= s.min_us);
+    }
+
+    #[test]
+    fn a_zero_margin_still_never_wakes_early() {
+        let clock = Clock::start();
+        let mut t = Ticker::new(clock, Duration::from_micros(700), clock.now_us() + 700)
+            .with_spin_margin(Duration::ZERO);
+        assert_eq!(t.spin_margin(), Duration::ZERO);
+        for _ in 0..10 {
+            let tick = t.wait();
+            assert!(clock.now_us() >= tick.due_us);
+        }
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Absolute deadlines: sleep until [`SPIN_MARGIN`] before, then spin.
+//! Absolute deadlines: sleep until a margin before ([`SPIN_MARGIN`] by default), then spin.
 
 use std::time::{Duration, Instant};
 
@@ -9,13 +9,27 @@ use std::time::{Duration, Instant};
 /// core at 1 000 wake-ups per second.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(150);
 
+/// The margin for a thread under `SCHED_FIFO` ([`RealtimePolicy`](crate::RealtimePolicy)).
+///
+/// A real-time thread has no timer slack and preempts every ordinary thread, so it wakes
+/// within a few µs of its timer: `station/benches/loop_period.rs` measured the wake-up
+/// lateness of a sleep-only thread under `SCHED_FIFO` on the shared 2-core test machine at
+/// p99.9 ≤ 40 µs (docs/BENCHMARKS.md, "Real-time loop threads"); 50 µs covers it and spins a
+/// third of what [`SPIN_MARGIN`] spins.
+pub const REALTIME_SPIN_MARGIN: Duration = Duration::from_micros(50);
+
 /// Block until `deadline`: sleep until [`SPIN_MARGIN`] before it, then spin.
 ///
 /// Returns at or after `deadline`, typically within a few µs (unless the thread is
 /// preempted during the spin). Returns at once if `deadline` has passed.
 pub fn sleep_until(deadline: Instant) {
+    sleep_then_spin(deadline, SPIN_MARGIN);
+}
+
+/// Block until `deadline`: sleep until `margin` before it, then spin (see [`sleep_until`]).
+pub fn sleep_then_spin(deadline: Instant, margin: Duration) {
     let now = Instant::now();
-    if let Some(coarse) = deadline.checked_sub(SPIN_MARGIN) {
+    if let Some(coarse) = deadline.checked_sub(margin) {
         if coarse > now {
             std::thread::sleep(coarse - now);
         }

@@ -12,12 +12,17 @@
 //!    `SPIN_MARGIN`), as the stations' loops use it;
 //! 3. **Ticker + work**: the same with `--work-us` (default 50) of busy work per tick, a
 //!    stand-in for the master core's step (its status line reports ≤ 200 µs at worst);
-//! 4. **SCHED_FIFO** (where permitted: root or CAP_SYS_NICE): rows 2 and 3 again with the
-//!    loop thread under SCHED_FIFO at `--rt-priority` (default 10), as a real-time option
-//!    for the stations' loops would run it.
+//! 4. **SCHED_FIFO** (where permitted: root or CAP_SYS_NICE), through the stations' own
+//!    [`RealtimePolicy`] at `--rt-priority` (default 80, `[realtime]`'s): the sleep-only
+//!    baseline again (its lateness is the wake-up latency under the policy, which
+//!    [`REALTIME_SPIN_MARGIN`] must cover), rows 2 and 3 with the 150 µs margin, and row 3
+//!    with `REALTIME_SPIN_MARGIN` — what `[realtime] enabled = true` runs.
 //!
 //! Rows are interleaved in rounds (rotating order) so the machine's load falls on all alike.
-//! Targets (issue 4): period error p99 ≤ 100 µs, p99.9 ≤ 300 µs, ≤ 15 % of a core.
+//! Targets (issue 4): period error p99 ≤ 100 µs, p99.9 ≤ 300 µs, ≤ 15 % of a core. Issue 13:
+//! under SCHED_FIFO the real-time loop meets them whenever the baseline thread under the same
+//! policy does, at ≤ 15 % of a core; without it, its p99 is within 1.2 × the sleep-only
+//! baseline's. The last lines print both verdicts and the ratios.
 //!
 //! With `--pid PID` it instead measures the CPU share of a running station's loop thread
 //! (`--thread NAME`, default `haptic-loop`, the master's) over `--seconds S` (default 10).
@@ -37,7 +42,7 @@ use std::path::PathBuf;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use teleop_station::{StationClock, Ticker, SPIN_MARGIN};
+use teleop_station::{RealtimePolicy, StationClock, Ticker, REALTIME_SPIN_MARGIN, SPIN_MARGIN};
 
 const PERIOD: Duration = Duration::from_millis(1);
 const TARGET_P99_US: f64 = 100.0;
@@ -47,8 +52,14 @@ const TARGET_CPU_SHARE: f64 = 0.15;
 /// How a row's loop waits and what it does per tick, and its SCHED_FIFO priority if any.
 #[derive(Debug, Clone, Copy)]
 enum Row {
-    SleepOnly,
-    Ticker { work: Duration, fifo: Option<i32> },
+    SleepOnly {
+        fifo: Option<u8>,
+    },
+    Ticker {
+        work: Duration,
+        fifo: Option<u8>,
+        margin: Duration,
+    },
 }
 
 fn main() {
@@ -76,45 +87,38 @@ fn main() {
     let ticks = number("--ticks", if quick { 500 } else { 2_000 }).max(2);
     let work = Duration::from_micros(number("--work-us", 50));
 
-    let rt_priority = number("--rt-priority", 10).clamp(1, 99) as i32;
+    let rt_priority = number("--rt-priority", 80).clamp(1, 99) as u8;
+    let ticker = |work, fifo, margin| Row::Ticker { work, fifo, margin };
     let mut rows = vec![
-        ("sleep only (OS timer floor)", Row::SleepOnly),
-        (
-            "Ticker, no work",
-            Row::Ticker {
-                work: Duration::ZERO,
-                fifo: None,
-            },
-        ),
-        ("Ticker + work", Row::Ticker { work, fifo: None }),
+        ("sleep only (OS timer floor)", Row::SleepOnly { fifo: None }),
+        ("Ticker, no work", ticker(Duration::ZERO, None, SPIN_MARGIN)),
+        ("Ticker + work", ticker(work, None, SPIN_MARGIN)),
     ];
-    // The same under SCHED_FIFO, where permitted (root or CAP_SYS_NICE): what a real-time
-    // option for the stations' loop threads would give on this machine.
+    // The same under SCHED_FIFO, where permitted (root or CAP_SYS_NICE), through the
+    // stations' own policy.
     let fifo_ok = thread::spawn(move || set_fifo(rt_priority).is_ok())
         .join()
         .unwrap_or(false);
+    let fifo = Some(rt_priority);
     if fifo_ok {
+        rows.push(("sleep only, SCHED_FIFO", Row::SleepOnly { fifo }));
         rows.push((
             "Ticker, no work, SCHED_FIFO",
-            Row::Ticker {
-                work: Duration::ZERO,
-                fifo: Some(rt_priority),
-            },
+            ticker(Duration::ZERO, fifo, SPIN_MARGIN),
         ));
+        rows.push(("Ticker + work, SCHED_FIFO", ticker(work, fifo, SPIN_MARGIN)));
         rows.push((
-            "Ticker + work, SCHED_FIFO",
-            Row::Ticker {
-                work,
-                fifo: Some(rt_priority),
-            },
+            "[realtime] loop + work",
+            ticker(work, fifo, REALTIME_SPIN_MARGIN),
         ));
     } else {
-        println!("(no SCHED_FIFO permission: the real-time row is left out)");
+        println!("(no SCHED_FIFO permission: the real-time rows are left out)");
     }
     println!(
-        "loop period: {rounds} rounds × {ticks} ticks per row at 1 kHz, spin margin {} µs, \
-         work {} µs ({}; load {})",
+        "loop period: {rounds} rounds × {ticks} ticks per row at 1 kHz, spin margin {} µs \
+         ({} µs in the [realtime] row), work {} µs ({}; load {})",
         SPIN_MARGIN.as_micros(),
+        REALTIME_SPIN_MARGIN.as_micros(),
         work.as_micros(),
         machine(),
         loadavg()
@@ -171,12 +175,61 @@ fn main() {
         );
     }
     let floor = &results[0];
-    println!(
-        "baseline (sleep only): p99 {:.0} µs, p99.9 {:.0} µs, CPU {:.1} %",
+    let (floor_p99, floor_p999) = (
         quantile_us(&floor.error_ns, 0.99),
         quantile_us(&floor.error_ns, 0.999),
+    );
+    println!(
+        "baseline (sleep only): p99 {floor_p99:.0} µs, p99.9 {floor_p999:.0} µs, CPU {:.1} %",
         100.0 * floor.cpu_share()
     );
+    // Issue 13, without SCHED_FIFO: the station's loop (Ticker + work) within 1.2 × the
+    // baseline's p99.
+    let plain = quantile_us(&results[2].error_ns, 0.99);
+    println!(
+        "without SCHED_FIFO: Ticker + work p99 / baseline p99 = {plain:.0} / {floor_p99:.0} = \
+         {:.2} (≤ 1.2: {})",
+        plain / floor_p99,
+        verdict(plain <= 1.2 * floor_p99)
+    );
+    if let (Some(base), Some(rt)) = (
+        rows.iter().position(|r| r.0 == "sleep only, SCHED_FIFO"),
+        rows.iter().position(|r| r.0 == "[realtime] loop + work"),
+    ) {
+        let (base, rt) = (&results[base], &results[rt]);
+        let (b99, b999) = (
+            quantile_us(&base.error_ns, 0.99),
+            quantile_us(&base.error_ns, 0.999),
+        );
+        let (r99, r999, cpu) = (
+            quantile_us(&rt.error_ns, 0.99),
+            quantile_us(&rt.error_ns, 0.999),
+            rt.cpu_share(),
+        );
+        println!(
+            "wake-up latency under SCHED_FIFO (sleep only, late): p99 {:.0} µs, p99.9 {:.0} µs, \
+             max {:.0} µs; the [realtime] spin margin is {} µs",
+            quantile_us(&base.late_ns, 0.99),
+            quantile_us(&base.late_ns, 0.999),
+            quantile_us(&base.late_ns, 1.0),
+            REALTIME_SPIN_MARGIN.as_micros()
+        );
+        let baseline_meets = b99 <= TARGET_P99_US && b999 <= TARGET_P999_US;
+        let rt_meets = r99 <= TARGET_P99_US && r999 <= TARGET_P999_US;
+        println!(
+            "with SCHED_FIFO: [realtime] loop p99 {r99:.0} / p99.9 {r999:.0} µs (ratio to the \
+             baseline under SCHED_FIFO, p99 {b99:.0} / p99.9 {b999:.0} µs: {:.2} / {:.2}); \
+             the baseline {} the targets, the loop {} them ({}); CPU {:.1} % (≤ {:.0} %: {})",
+            r99 / b99,
+            r999 / b999,
+            if baseline_meets { "meets" } else { "misses" },
+            if rt_meets { "meets" } else { "misses" },
+            verdict(rt_meets || !baseline_meets),
+            100.0 * cpu,
+            100.0 * TARGET_CPU_SHARE,
+            verdict(cpu <= TARGET_CPU_SHARE)
+        );
+    }
 }
 
 /// Period errors, lateness and CPU time of one or more runs of a row.
@@ -205,23 +258,23 @@ impl Run {
 
 /// Runs `ticks` ticks of `row` on the calling thread.
 fn run_loop(row: Row, ticks: u64) -> Run {
-    if let Row::Ticker {
-        fifo: Some(priority),
-        ..
-    } = row
-    {
+    let (fifo, margin) = match row {
+        Row::SleepOnly { fifo } => (fifo, SPIN_MARGIN),
+        Row::Ticker { fifo, margin, .. } => (fifo, margin),
+    };
+    if let Some(priority) = fifo {
         set_fifo(priority).expect("SCHED_FIFO was permitted a moment ago");
     }
     let mut run = Run::default();
     let clock = StationClock::start();
-    let mut ticker = Ticker::at_rate(clock, 1.0 / PERIOD.as_secs_f64());
+    let mut ticker = Ticker::at_rate(clock, 1.0 / PERIOD.as_secs_f64()).with_spin_margin(margin);
     let start = Instant::now() + PERIOD;
     let cpu_before = thread_cpu_ns();
     let wall = Instant::now();
     let mut last: Option<Instant> = None;
     for k in 0..ticks {
         let (woke, late_ns) = match row {
-            Row::SleepOnly => {
+            Row::SleepOnly { .. } => {
                 let deadline = start + PERIOD * k as u32;
                 let now = Instant::now();
                 if deadline > now {
@@ -254,19 +307,15 @@ fn run_loop(row: Row, ticks: u64) -> Run {
     run
 }
 
-/// Puts the calling thread under SCHED_FIFO at `priority`.
-fn set_fifo(priority: i32) -> std::io::Result<()> {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: `param` is a valid sched_param that outlives the call; pid 0 is the calling
-    // thread.
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(std::io::Error::last_os_error())
+/// Puts the calling thread under SCHED_FIFO at `priority`, as `[realtime]` does (the
+/// stations' [`RealtimePolicy`], without the CPU pin or the memory lock).
+fn set_fifo(priority: u8) -> Result<(), teleop_deadline::RealtimeError> {
+    RealtimePolicy {
+        priority,
+        cpu: None,
+        lock_memory: false,
     }
+    .apply_to_current_thread()
 }
 
 fn ns(d: Duration) -> u64 {

@@ -68,6 +68,15 @@ pub struct Cli<F: RoleFlags> {
     /// addresses. Repeatable; added to [http] allowed_hosts.
     #[arg(long, value_name = "HOST")]
     pub http_allow_host: Vec<teleop_api::AllowedHost>,
+    /// Run the loop thread under SCHED_FIFO at this priority (1-99; Linux, needs root,
+    /// CAP_SYS_NICE or an rtprio limit: docs/DEPLOY.md). Sets [realtime] enabled and
+    /// priority; the station refuses to start, saying how to grant it, when not permitted.
+    #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_priority: Option<u8>,
+    /// Pin the real-time loop thread to this CPU (0-based). Sets [realtime] cpu; needs
+    /// --rt-priority or [realtime] enabled.
+    #[arg(long, value_name = "CPU")]
+    pub rt_cpu: Option<usize>,
 }
 
 impl<F: RoleFlags> Cli<F> {
@@ -163,6 +172,13 @@ impl<F: RoleFlags> Cli<F> {
             .extend(self.http_allow_origin.iter().cloned());
         keys.http_allowed_hosts
             .extend(self.http_allow_host.iter().cloned());
+        if let Some(priority) = self.rt_priority {
+            keys.realtime.enabled = true;
+            keys.realtime.priority = priority;
+        }
+        if let Some(cpu) = self.rt_cpu {
+            keys.realtime.cpu = Some(cpu);
+        }
         if let Some(d) = self.duration_s {
             anyhow::ensure!(
                 d.is_finite() && d > 0.0,

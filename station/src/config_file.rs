@@ -1,9 +1,9 @@
 //! The TOML file of either station: the sections both roles have, the whole-file type each
 //! role declares with `station_file!`, and the loading and validation they share.
 //!
-//! A role's file is `[network] [log] [station] [devices] [record] [http]` plus one section
-//! of its own (`[operator]` on the master, `[environment]` on the slave). `[log]` and
-//! `[record]` are the same on both; `[http]` differs only in its default address (its limits
+//! A role's file is `[network] [log] [realtime] [station] [devices] [record] [http]` plus one
+//! section of its own (`[operator]` on the master, `[environment]` on the slave). `[log]`,
+//! `[realtime]` and `[record]` are the same on both; `[http]` differs only in its default address (its limits
 //! and allow-lists are `teleop_api::http_section`'s); the
 //! others hold the role's own keys (in the role's `config_file`). Every section is
 //! `deny_unknown_fields`, so a misspelt key is refused by name, with the file and line.
@@ -62,6 +62,80 @@ impl LogSection {
     }
 }
 
+/// `[realtime]`: the loop thread under `SCHED_FIFO` (Linux), off by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeSection {
+    /// Run the loop thread under `SCHED_FIFO`.
+    pub enabled: bool,
+    /// Its priority, 1–99.
+    pub priority: u8,
+    /// Pin it to this CPU (0-based); only with `enabled`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    /// `mlockall` the process's memory.
+    pub lock_memory: bool,
+    /// The ticker's spin margin, µs (absent: [`SPIN_MARGIN`](crate::SPIN_MARGIN), or
+    /// [`REALTIME_SPIN_MARGIN`](crate::REALTIME_SPIN_MARGIN) with `enabled`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spin_margin_us: Option<u64>,
+}
+
+impl Default for RealtimeSection {
+    fn default() -> Self {
+        RealtimeSection {
+            enabled: false,
+            priority: 80,
+            cpu: None,
+            lock_memory: true,
+            spin_margin_us: None,
+        }
+    }
+}
+
+/// The longest spin margin `[realtime] spin_margin_us` takes, µs: a whole period of a 1 kHz
+/// loop (the loop would never sleep).
+pub const SPIN_MARGIN_MAX_US: u64 = 1_000;
+
+impl RealtimeSection {
+    /// Checks the priority, the CPU and the margin.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !(1..=99).contains(&self.priority) {
+            bail!(
+                "[realtime] priority = {}: expected a SCHED_FIFO priority 1 to 99",
+                self.priority
+            );
+        }
+        if let (Some(cpu), false) = (self.cpu, self.enabled) {
+            bail!("[realtime] cpu = {cpu}: only with enabled = true (or --rt-priority)");
+        }
+        if let Some(m) = self.spin_margin_us {
+            if m > SPIN_MARGIN_MAX_US {
+                bail!("[realtime] spin_margin_us = {m}: expected 0 to {SPIN_MARGIN_MAX_US} µs");
+            }
+        }
+        Ok(())
+    }
+
+    /// The policy to apply to the loop thread, when enabled.
+    pub fn policy(&self) -> Option<teleop_deadline::RealtimePolicy> {
+        self.enabled.then_some(teleop_deadline::RealtimePolicy {
+            priority: self.priority,
+            cpu: self.cpu,
+            lock_memory: self.lock_memory,
+        })
+    }
+
+    /// The loop ticker's spin margin.
+    pub fn spin_margin(&self) -> std::time::Duration {
+        match (self.spin_margin_us, self.enabled) {
+            (Some(us), _) => std::time::Duration::from_micros(us),
+            (None, true) => crate::REALTIME_SPIN_MARGIN,
+            (None, false) => crate::SPIN_MARGIN,
+        }
+    }
+}
+
 /// The keys both roles' files have, for the command line to override.
 pub struct SharedKeys<'a> {
     /// `[network] cert_dir`.
@@ -80,6 +154,8 @@ pub struct SharedKeys<'a> {
     pub http_allowed_origins: &'a mut Vec<teleop_api::Origin>,
     /// `[http] allowed_hosts`.
     pub http_allowed_hosts: &'a mut Vec<teleop_api::AllowedHost>,
+    /// `[realtime]`.
+    pub realtime: &'a mut RealtimeSection,
 }
 
 /// A role's whole file, as the runtime sees it (implemented by `station_file!`).
@@ -108,6 +184,8 @@ pub trait StationFile:
     fn mode(&self) -> Mode;
     /// `[log]`.
     fn log(&self) -> &LogSection;
+    /// `[realtime]`.
+    fn realtime(&self) -> &RealtimeSection;
     /// `[record]`.
     fn record(&self) -> &RecordSection;
     /// `[http]`.
@@ -135,13 +213,14 @@ pub trait StationFile:
     fn validate(&self) -> anyhow::Result<()> {
         self.validate_role()?;
         self.log().validate()?;
+        self.realtime().validate()?;
         self.http().validate()?;
         Ok(())
     }
 }
 
-/// Declares a role's whole file: the struct (`[network] [log] [station] [devices]`, the
-/// role's own section, `[record] [http]`, in that order) and its [`StationFile`] impl. The
+/// Declares a role's whole file: the struct (`[network] [log] [realtime] [station]
+/// [devices]`, the role's own section, `[record] [http]`, in that order) and its [`StationFile`] impl. The
 /// role implements `validate_role` in a `RoleSections` impl of its own.
 macro_rules! station_file {
     (
@@ -163,6 +242,8 @@ macro_rules! station_file {
             pub network: $network,
             /// `[log]`: the status line.
             pub log: $crate::config_file::LogSection,
+            /// `[realtime]`: the loop thread under SCHED_FIFO.
+            pub realtime: $crate::config_file::RealtimeSection,
             /// `[station]`: the core's configuration.
             pub station: $station,
             /// `[devices]`: simulated or external, and their parameters.
@@ -199,6 +280,10 @@ macro_rules! station_file {
                 &self.log
             }
 
+            fn realtime(&self) -> &$crate::config_file::RealtimeSection {
+                &self.realtime
+            }
+
             fn record(&self) -> &$crate::config_file::RecordSection {
                 &self.record
             }
@@ -217,6 +302,7 @@ macro_rules! station_file {
                     http_listen: &mut self.http.listen,
                     http_allowed_origins: &mut self.http.allowed_origins,
                     http_allowed_hosts: &mut self.http.allowed_hosts,
+                    realtime: &mut self.realtime,
                 }
             }
 
@@ -276,5 +362,63 @@ mod tests {
             assert!(e.starts_with("[log] status_every_s"), "{e}");
         }
         assert_eq!(LogSection::default().status_every_us(), 1_000_000);
+    }
+
+    #[test]
+    fn realtime_is_off_by_default_and_its_values_are_checked() {
+        let off = RealtimeSection::default();
+        off.validate().unwrap();
+        assert_eq!(off.policy(), None);
+        assert_eq!(off.spin_margin(), crate::SPIN_MARGIN);
+        let on = RealtimeSection {
+            enabled: true,
+            cpu: Some(1),
+            ..RealtimeSection::default()
+        };
+        on.validate().unwrap();
+        let policy = on.policy().unwrap();
+        assert_eq!(
+            (policy.priority, policy.cpu, policy.lock_memory),
+            (80, Some(1), true)
+        );
+        assert_eq!(on.spin_margin(), crate::REALTIME_SPIN_MARGIN);
+        let margin = RealtimeSection {
+            spin_margin_us: Some(20),
+            ..on.clone()
+        };
+        assert_eq!(margin.spin_margin(), std::time::Duration::from_micros(20));
+        for (bad, key) in [
+            (
+                RealtimeSection {
+                    priority: 0,
+                    ..on.clone()
+                },
+                "priority = 0",
+            ),
+            (
+                RealtimeSection {
+                    priority: 100,
+                    ..on.clone()
+                },
+                "priority = 100",
+            ),
+            (
+                RealtimeSection {
+                    spin_margin_us: Some(1_001),
+                    ..on.clone()
+                },
+                "spin_margin_us = 1001",
+            ),
+            (
+                RealtimeSection {
+                    cpu: Some(0),
+                    ..off.clone()
+                },
+                "cpu = 0",
+            ),
+        ] {
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.starts_with(&format!("[realtime] {key}")), "{e}");
+        }
     }
 }

@@ -74,7 +74,22 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
         mut api,
     } = ctx;
     let mut tap = Tap::new(record);
-    let mut ticker = Ticker::at_rate(clock, settings.rate_hz());
+    let realtime = settings.realtime();
+    if let Some(policy) = realtime.policy() {
+        policy
+            .apply_to_current_thread()
+            .map_err(|e| anyhow::anyhow!("[realtime] the {}: {e}", R::SPEC.loop_name))?;
+        tracing::info!(
+            priority = policy.priority,
+            cpu = ?policy.cpu,
+            lock_memory = policy.lock_memory,
+            spin_margin_us = realtime.spin_margin().as_micros() as u64,
+            "{} runs under SCHED_FIFO",
+            R::SPEC.loop_name
+        );
+    }
+    let mut ticker =
+        Ticker::at_rate(clock, settings.rate_hz()).with_spin_margin(realtime.spin_margin());
     let start_us = clock.now_us();
     let mut role = R::Loop::new(LoopStart {
         settings: &settings,

@@ -66,4 +66,6 @@ pub use session::serve_link;
 pub use shutdown::Shutdown;
 pub use slave::Slave;
 pub use teleop_deadline::Clock as StationClock;
-pub use teleop_deadline::{PeriodStats, PeriodSummary, Tick, Ticker, SPIN_MARGIN};
+pub use teleop_deadline::{
+    PeriodStats, PeriodSummary, RealtimePolicy, Tick, Ticker, REALTIME_SPIN_MARGIN, SPIN_MARGIN,
+};

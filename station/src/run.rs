@@ -57,6 +57,13 @@ pub fn run<R: Role>(cli: &Cli<FlagsOf<R>>) -> anyhow::Result<()> {
         settings.allow_readable_keys(),
     )?;
     let identity = TlsIdentity::load_dir(settings.cert_dir(), R::SPEC.wire)?;
+    // A real-time loop that cannot be granted is a configuration error: found here, before
+    // anything connects (the loop thread applies it for real).
+    if let Some(policy) = settings.realtime().policy() {
+        policy
+            .check()
+            .map_err(|e| anyhow::anyhow!("[realtime] the {}: {e}", R::SPEC.loop_name))?;
+    }
     let clock = StationClock::start();
     let recording = match &settings.record().path {
         Some(path) => Some(crate::recording::start::<R>(path, &settings, &clock)?),
