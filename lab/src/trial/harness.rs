@@ -65,6 +65,7 @@ pub fn run_observed(
     mut observe: impl FnMut(u64, Ticked, &MasterCore, &SlaveCore),
 ) -> Result<TrialOutput, String> {
     let session = SessionId(cfg.seed);
+    let [down, up, down_ctl, up_ctl] = cfg.netems().map_err(|e| e.to_string())?;
     let mut params = OperatorParams::default();
     if cfg.env.switches() {
         // Chapter 6: insert, palpate, retract in the first material, then again in the second.
@@ -74,7 +75,7 @@ pub fn run_observed(
     let operator = Operator::new(cfg.operator, derive_seed(cfg.seed, 10), params)
         .map_err(|e| e.to_string())?;
     let x0 = match cfg.operator {
-        OperatorKind::Palpation => params.palpation.start_mm,
+        OperatorKind::Palpation | OperatorKind::Hold => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
     let mut env = cfg.env.env.clone();
@@ -96,13 +97,10 @@ pub fn run_observed(
             session,
         )
         .map_err(|e| e.to_string())?,
-        down: Netem::new(cfg.datagram_link(), derive_seed(cfg.seed, 1))
-            .map_err(|e| e.to_string())?,
-        up: Netem::new(cfg.datagram_link(), derive_seed(cfg.seed, 2)).map_err(|e| e.to_string())?,
-        down_ctl: Netem::new(cfg.stream_link(), derive_seed(cfg.seed, 3))
-            .map_err(|e| e.to_string())?,
-        up_ctl: Netem::new(cfg.stream_link(), derive_seed(cfg.seed, 4))
-            .map_err(|e| e.to_string())?,
+        down,
+        up,
+        down_ctl,
+        up_ctl,
         hand: MasterWorld::new(
             operator,
             HapticDevice::new(DeviceConfig::default()).map_err(|e| e.to_string())?,
@@ -263,6 +261,11 @@ pub fn run_observed(
                 rendered_n: felt_n,
                 energy_mj,
                 blend_hc: w.master.blend_hc(),
+                offset_mm: w.master.offset_mm(),
+                surface_mm: w.master.tank_spring().map_or(f64::NAN, |s| {
+                    s.model.surface_mm - w.master.offset_mm() - surface
+                }),
+                model: w.master.rendered_model_version().is_some(),
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {
