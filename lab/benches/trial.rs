@@ -24,10 +24,10 @@
 //! Nothing is asserted (docs/ARCHITECTURE.md#testing): it prints figures. Target (issue 13):
 //! a 60-s trial ≤ 30 ms median on one core.
 
-#[path = "../../tools/bench/host.rs"]
-mod host;
 #[path = "../../tools/bench/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "../../tools/bench/host.rs"]
+mod host;
 
 use counting_alloc::allocations;
 use std::time::Instant;
@@ -121,7 +121,11 @@ fn main() {
     let (_, _, s_ref) = time_trial(&reference);
     let (mut wall_c, mut cpu_c, mut wall_r, mut cpu_r) = (vec![], vec![], vec![], vec![]);
     for round in 0..rounds {
-        let order = if round % 2 == 0 { [false, true] } else { [true, false] };
+        let order = if round % 2 == 0 {
+            [false, true]
+        } else {
+            [true, false]
+        };
         for is_ref in order {
             let cfg = if is_ref { &reference } else { &cached };
             let (w, c, _) = time_trial(cfg);
@@ -158,13 +162,37 @@ fn main() {
     println!("\n| summary field | reference | cached |");
     println!("|---|---|---|");
     let rows = [
-        ("prediction_rmse_n", s_ref.prediction_rmse_n, s_cached.prediction_rmse_n),
-        ("estimation_rmse_n", s_ref.estimation_rmse_n, s_cached.estimation_rmse_n),
+        (
+            "prediction_rmse_n",
+            s_ref.prediction_rmse_n,
+            s_cached.prediction_rmse_n,
+        ),
+        (
+            "estimation_rmse_n",
+            s_ref.estimation_rmse_n,
+            s_cached.estimation_rmse_n,
+        ),
         ("max_force_n", s_ref.max_force_n, s_cached.max_force_n),
-        ("rms_speed_mm_s", s_ref.rms_speed_mm_s, s_cached.rms_speed_mm_s),
-        ("energy_absorbed_mj", s_ref.energy_absorbed_mj, s_cached.energy_absorbed_mj),
-        ("passivity_min_mj", s_ref.passivity_min_mj, s_cached.passivity_min_mj),
-        ("uplink_packets_per_s", s_ref.uplink_packets_per_s, s_cached.uplink_packets_per_s),
+        (
+            "rms_speed_mm_s",
+            s_ref.rms_speed_mm_s,
+            s_cached.rms_speed_mm_s,
+        ),
+        (
+            "energy_absorbed_mj",
+            s_ref.energy_absorbed_mj,
+            s_cached.energy_absorbed_mj,
+        ),
+        (
+            "passivity_min_mj",
+            s_ref.passivity_min_mj,
+            s_cached.passivity_min_mj,
+        ),
+        (
+            "uplink_packets_per_s",
+            s_ref.uplink_packets_per_s,
+            s_cached.uplink_packets_per_s,
+        ),
     ];
     for (name, r, c) in rows {
         println!("| {name} | {r} | {c} |");

@@ -74,7 +74,14 @@ pub struct Foam {
     pub params: FoamParams,
     air: f64,
     t_last_s: Option<f64>,
-    /// p^n_air and pⁿ near the last penetration.
+    /// The caches, boxed (a few hundred bytes, allocated once): the foam stays small inside
+    /// an `Environment`.
+    caches: Box<Caches>,
+}
+
+/// p^n_air and pⁿ near the last penetration, and the inverses of the rate constants.
+#[derive(Debug, Clone, PartialEq)]
+struct Caches {
     pow_air: Power,
     pow: Power,
     inverses: Inverses,
@@ -117,20 +124,22 @@ impl Foam {
             params,
             air: 1.0,
             t_last_s: None,
-            pow_air: Power::default(),
-            pow: Power::default(),
-            inverses: Inverses {
-                of: [f64::NAN; 4],
-                inv: [f64::NAN; 4],
-            },
+            caches: Box::new(Caches {
+                pow_air: Power::default(),
+                pow: Power::default(),
+                inverses: Inverses {
+                    of: [f64::NAN; 4],
+                    inv: [f64::NAN; 4],
+                },
+            }),
         }
     }
 
     /// Every transcendental function exact at every call when `on` (the baseline), the caches
     /// otherwise.
     pub fn set_reference_physics(&mut self, on: bool) {
-        self.pow_air.set_reference(on);
-        self.pow.set_reference(on);
+        self.caches.pow_air.set_reference(on);
+        self.caches.pow.set_reference(on);
     }
 
     /// The air fraction a ∈ [0, 1] (1 = fresh).
@@ -154,7 +163,7 @@ impl Foam {
         }
         let q = &self.params;
         let speed = pdot_mm_s.abs().min(1e3);
-        if self.pow.is_reference() {
+        if self.caches.pow.is_reference() {
             let rel = p_mm.max(0.0) / q.expel_depth_mm;
             let alpha = rel * (1.0 / q.expel_tau_s + speed / q.expel_travel_mm);
             let beta = (1.0 - rel).max(0.0) / q.recover_tau_s;
@@ -167,7 +176,7 @@ impl Foam {
         }
         // The same exact solution without a division: with ȧ = β − rate · a held over dt,
         // a(dt) = a + (β − rate · a) · dt · (1 − e^(−z)) / z,  z = rate · dt.
-        let [inv_pe, inv_tau_e, inv_de, inv_tau_r] = self.inverses.of(q);
+        let [inv_pe, inv_tau_e, inv_de, inv_tau_r] = self.caches.inverses.of(q);
         let rel = p_mm.max(0.0) * inv_pe;
         let alpha = rel * (inv_tau_e + speed * inv_de);
         let beta = (1.0 - rel).max(0.0) * inv_tau_r;
@@ -190,8 +199,8 @@ impl Foam {
         }
         // Both Hunt-Crossley laws (eq. 4.2).
         let law = |k: f64, b: f64, pn: f64| (k * pn + b * pn * xdot_mm_s).max(0.0);
-        let f_air = law(q.k_air, q.b_air, self.pow_air.pow(p, q.n_air));
-        let f_exp = law(q.k, q.b, self.pow.pow(p, q.n));
+        let f_air = law(q.k_air, q.b_air, self.caches.pow_air.pow(p, q.n_air));
+        let f_exp = law(q.k, q.b, self.caches.pow.pow(p, q.n));
         let f = self.air * f_air + (1.0 - self.air) * f_exp;
         if f.is_finite() {
             f
