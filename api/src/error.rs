@@ -26,6 +26,9 @@ pub enum ApiError {
     /// 404: no such resource.
     #[error("{0}")]
     NotFound(String),
+    /// 405: the path exists, the method does not (the `Allow` header lists those that do).
+    #[error("{0}")]
+    MethodNotAllowed(String),
     /// 409: the request conflicts with how the station works (e.g. the slave's mode is the
     /// master's to choose).
     #[error("{0}")]
@@ -40,6 +43,9 @@ pub enum ApiError {
         /// Until a request would be taken.
         retry_after: Duration,
     },
+    /// 426: `GET /api/live` without a WebSocket upgrade the server can take.
+    #[error("{0}")]
+    UpgradeRequired(String),
     /// 503: the server cannot take the request now (the loop's command queue is full, every
     /// connection or WebSocket slot is busy); retrying later may succeed.
     #[error("{0}")]
@@ -54,8 +60,10 @@ impl ApiError {
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict(_) => StatusCode::CONFLICT,
             ApiError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
+            ApiError::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
             ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
         }
     }

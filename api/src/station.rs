@@ -19,8 +19,9 @@ use crate::status::{
 };
 use crate::token::ApiToken;
 use axum::body::Bytes;
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::{ConnectInfo, RawQuery, State, WebSocketUpgrade};
-use axum::http::{header, HeaderMap};
+use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json, Router};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -68,7 +69,8 @@ impl StationState {
     }
 }
 
-/// The OpenAPI document of a station.
+/// The OpenAPI document of a station, as the route table test reads it; a station serves
+/// [`document`], this made its role's.
 #[derive(OpenApi)]
 #[openapi(
     info(
@@ -156,7 +158,8 @@ pub fn parse_seconds(query: Option<&str>, max_s: f64) -> Result<f64, ApiError> {
     responses(
         (status = 200, description = "Samples, oldest first", body = HistoryResponse),
         (status = 400, description = "seconds out of range", body = ErrorBody),
-        (status = 429, description = "This client asked too often: retry after Retry-After seconds", body = ErrorBody)
+        (status = 429, description = "This client asked too often, or has a history request in flight: retry after Retry-After seconds", body = ErrorBody,
+            headers(("Retry-After" = u64, description = "Whole seconds until a request would be taken")))
     )
 )]
 pub async fn get_history(
@@ -432,8 +435,92 @@ pub async fn get_metrics(State(s): State<StationState>) -> Response {
     tag = "station",
     responses((status = 200, description = "The OpenAPI 3.1 document", content_type = "application/json"))
 )]
-pub async fn get_openapi() -> Json<utoipa::openapi::OpenApi> {
-    Json(ApiDoc::openapi())
+pub async fn get_openapi(State(s): State<StationState>, headers: HeaderMap) -> Response {
+    let doc = document(
+        s.feed.role,
+        s.history.max_s(),
+        crate::openapi::host_of(&headers),
+    );
+    Json(doc).into_response()
+}
+
+/// The pattern of a `Sec-WebSocket-Key`: 16 bytes in base64 (RFC 6455 section 4.1).
+pub const WEBSOCKET_KEY_PATTERN: &str = "^[A-Za-z0-9+/]{21}[AQgw]==$";
+
+/// Whether `key` is a `Sec-WebSocket-Key`: [`WEBSOCKET_KEY_PATTERN`].
+pub fn is_websocket_key(key: &[u8]) -> bool {
+    let b64 = |c: &u8| c.is_ascii_alphanumeric() || *c == b'+' || *c == b'/';
+    key.len() == 24
+        && key[..21].iter().all(b64)
+        && matches!(key[21], b'A' | b'Q' | b'g' | b'w')
+        && &key[22..] == b"=="
+}
+
+/// The station's document as `role` serves it (`GET /api/openapi.json`): [`ApiDoc`] with the
+/// role's title, `servers` (the `host` the client reached, [`crate::openapi::served`]),
+/// `seconds` of `/api/history` bounded by `history_max_s`, the WebSocket upgrade's headers
+/// on `/api/live` (a request without them is not this operation's: 426 or 400), and on the
+/// slave `POST /api/mode` as it answers there: 409 (the mode is the master's to choose).
+pub fn document(role: Role, history_max_s: f64, host: Option<&str>) -> serde_json::Value {
+    use crate::openapi::{error_response, operation_mut, served};
+    use serde_json::json;
+    let title = match role {
+        Role::Master => "teleop master-station API",
+        Role::Slave => "teleop slave-station API",
+    };
+    let mut doc = served(&ApiDoc::openapi(), title, host);
+    operation_mut(&mut doc, "get", "/api/history")["parameters"] = json!([{
+        "name": "seconds",
+        "in": "query",
+        "required": false,
+        "description": format!(
+            "How far back, s: 1 to {history_max_s} ([http] history_max_s); default 10 \
+             (or history_max_s if less)"
+        ),
+        "schema": {"type": "number", "minimum": 1, "maximum": history_max_s}
+    }]);
+    let header = |name: &str, description: &str, schema: serde_json::Value| {
+        json!({"name": name, "in": "header", "required": true,
+               "description": description, "schema": schema})
+    };
+    let live = operation_mut(&mut doc, "get", "/api/live");
+    live["parameters"] = json!([
+        header(
+            "Connection",
+            "Contains `upgrade` (any case)",
+            json!({"type": "string", "pattern": "[Uu][Pp][Gg][Rr][Aa][Dd][Ee]"})
+        ),
+        header(
+            "Upgrade",
+            "`websocket` (any case)",
+            json!({"type": "string", "pattern": "^[Ww][Ee][Bb][Ss][Oo][Cc][Kk][Ee][Tt]$"})
+        ),
+        header(
+            "Sec-WebSocket-Version",
+            "13 (RFC 6455)",
+            json!({"type": "string", "enum": ["13"]})
+        ),
+        header(
+            "Sec-WebSocket-Key",
+            "16 random bytes in base64 (RFC 6455 section 4.1)",
+            json!({"type": "string", "pattern": WEBSOCKET_KEY_PATTERN})
+        ),
+    ]);
+    if role == Role::Slave {
+        let mode = operation_mut(&mut doc, "post", "/api/mode");
+        mode["description"] = json!(
+            "On the slave the feedback mode is the master's to choose: a request with the \
+             token and a valid body answers 409 (ask the master)."
+        );
+        let responses = &mut mode["responses"];
+        for code in ["200", "503"] {
+            if let Some(r) = responses.as_object_mut() {
+                r.remove(code);
+            }
+        }
+        responses["409"] = error_response("The mode is the master's to choose: ask the master");
+    }
+    doc
 }
 
 /// The origins this station allows besides its own pages (`[http] allowed_origins`); its
@@ -457,11 +544,44 @@ pub async fn get_origins(State(s): State<StationState>) -> Json<OriginsResponse>
     path = "/api/live",
     tag = "station",
     responses(
-        (status = 101, description = "WebSocket; frames are LiveFrame JSON", body = LiveFrame),
-        (status = 400, description = "Not a WebSocket upgrade request")
+        (status = 101, description = "WebSocket; every text frame is a LiveFrame (components/schemas/LiveFrame)"),
+        (status = 400, description = "Not a WebSocket upgrade request: a header missing or wrong", body = ErrorBody),
+        (status = 426, description = "The connection cannot be upgraded", body = ErrorBody)
     )
 )]
-pub async fn get_live(State(s): State<StationState>, ws: WebSocketUpgrade) -> Response {
+pub async fn get_live(
+    State(s): State<StationState>,
+    headers: HeaderMap,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Response {
+    let ws = match ws {
+        Ok(ws) => ws,
+        Err(rejection) => return upgrade_refused(&rejection).into_response(),
+    };
+    let key = headers
+        .get(header::SEC_WEBSOCKET_KEY)
+        .map_or(&b""[..], |k| k.as_bytes());
+    if !is_websocket_key(key) {
+        return ApiError::BadRequest(format!(
+            "GET /api/live: Sec-WebSocket-Key {:?} is not 16 bytes in base64 (RFC 6455)",
+            String::from_utf8_lossy(key)
+        ))
+        .into_response();
+    }
     let feed = s.feed.clone();
     ws.on_upgrade(move |socket| crate::live::run(socket, feed))
+}
+
+/// A refused WebSocket upgrade as the JSON error every other refusal is.
+fn upgrade_refused(rejection: &WebSocketUpgradeRejection) -> ApiError {
+    let why = format!(
+        "GET /api/live is a WebSocket (Connection: Upgrade, Upgrade: websocket, \
+         Sec-WebSocket-Version: 13, Sec-WebSocket-Key): {}",
+        rejection.body_text()
+    );
+    match rejection.status() {
+        StatusCode::UPGRADE_REQUIRED => ApiError::UpgradeRequired(why),
+        StatusCode::METHOD_NOT_ALLOWED => ApiError::MethodNotAllowed(why),
+        _ => ApiError::BadRequest(why),
+    }
 }

@@ -368,8 +368,8 @@ pub struct LiveFrame {
 /// `POST /api/mode` body.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub struct ModeRequest {
-    /// `direct`, `spring`, `kv`, `hc`, `wave` or `auto`.
-    pub mode: String,
+    /// The mode to switch to.
+    pub mode: ModeName,
 }
 
 /// The answer to an accepted command.

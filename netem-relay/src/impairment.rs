@@ -42,26 +42,34 @@ pub struct PathImpairment {
 #[serde(deny_unknown_fields)]
 pub struct LinkImpairment {
     /// One-way delay, ms, in [0, 60000] (`--delay-ms`).
+    #[schema(minimum = 0, maximum = 60000)]
     pub delay_ms: f64,
     /// Jitter, ms, in [0, 60000]: σ, or the half-width for `uniform` (`--jitter-ms`).
+    #[schema(minimum = 0, maximum = 60000)]
     pub jitter_ms: f64,
     /// Jitter distribution (`--jitter-dist`).
     pub jitter_dist: JitterDist,
     /// Correlation of successive jitter samples, in [0, 1) (`--correlation`).
+    #[schema(minimum = 0, exclusive_maximum = 1)]
     pub correlation: f64,
     /// Independent loss probability, a fraction in [0, 1]; 0 when `gemodel` is in use
     /// (`--loss`).
+    #[schema(minimum = 0, maximum = 1)]
     pub loss: f64,
     /// Gilbert-Elliott bursty loss, or null (`--gemodel`).
     pub gemodel: Option<GeModel>,
     /// Probability that a packet skips the delay and overtakes those in flight, in [0, 1]
     /// (`--reorder`).
+    #[schema(minimum = 0, maximum = 1)]
     pub reorder: f64,
     /// Probability that a packet is delivered twice, in [0, 1] (`--duplicate`).
+    #[schema(minimum = 0, maximum = 1)]
     pub duplicate: f64,
     /// Link rate, kbit/s, in [1, 100000000]; null: unlimited (`--rate-kbit`).
+    #[schema(minimum = 1, maximum = 100000000)]
     pub rate_kbit: Option<f64>,
     /// Most packets held at once, in [1, 100000] (`--queue-limit`).
+    #[schema(minimum = 1, maximum = 100000)]
     pub queue_limit: u64,
 }
 
@@ -70,14 +78,18 @@ pub struct LinkImpairment {
 #[serde(deny_unknown_fields)]
 pub struct GeModel {
     /// P(good → bad) per packet, in [0, 1].
+    #[schema(minimum = 0, maximum = 1)]
     pub p: f64,
     /// P(bad → good) per packet, in (0, 1]; mean burst length 1/r packets.
+    #[schema(exclusive_minimum = 0, maximum = 1)]
     pub r: f64,
     /// Loss probability in the bad state (tc's 1-h), in [0, 1]. Default 1.
     #[serde(default = "one")]
+    #[schema(minimum = 0, maximum = 1, default = 1.0)]
     pub loss_bad: f64,
     /// Loss probability in the good state (tc's 1-k), in [0, 1]. Default 0.
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 1, default = 0.0)]
     pub loss_good: f64,
 }
 
@@ -144,9 +156,11 @@ impl From<&PathConfig> for PathImpairment {
 pub struct PathImpairmentPatch {
     /// Changes to master → slave.
     #[serde(default, deserialize_with = "present")]
+    #[schema(nullable = false)]
     pub down: Option<LinkImpairmentPatch>,
     /// Changes to slave → master.
     #[serde(default, deserialize_with = "present")]
+    #[schema(nullable = false)]
     pub up: Option<LinkImpairmentPatch>,
 }
 
@@ -158,18 +172,23 @@ pub struct PathImpairmentPatch {
 pub struct LinkImpairmentPatch {
     /// One-way delay, ms, in [0, 60000].
     #[serde(default, deserialize_with = "present")]
+    #[schema(minimum = 0, maximum = 60000, nullable = false)]
     pub delay_ms: Option<f64>,
     /// Jitter, ms, in [0, 60000].
     #[serde(default, deserialize_with = "present")]
+    #[schema(minimum = 0, maximum = 60000, nullable = false)]
     pub jitter_ms: Option<f64>,
     /// Jitter distribution.
     #[serde(default, deserialize_with = "present")]
+    #[schema(nullable = false)]
     pub jitter_dist: Option<JitterDist>,
     /// Jitter correlation, in [0, 1).
     #[serde(default, deserialize_with = "present")]
+    #[schema(minimum = 0, exclusive_maximum = 1, nullable = false)]
     pub correlation: Option<f64>,
     /// Independent loss probability, in [0, 1]; > 0 replaces a `gemodel`.
     #[serde(default, deserialize_with = "present")]
+    #[schema(minimum = 0, maximum = 1, nullable = false)]
     pub loss: Option<f64>,
     /// Gilbert-Elliott loss (replaces independent loss), or null for none.
     #[serde(default, deserialize_with = "present")]
@@ -177,16 +196,20 @@ pub struct LinkImpairmentPatch {
     pub gemodel: Option<Option<GeModel>>,
     /// Reorder probability, in [0, 1].
     #[serde(default, deserialize_with = "present")]
+    #[schema(minimum = 0, maximum = 1, nullable = false)]
     pub reorder: Option<f64>,
     /// Duplication probability, in [0, 1].
     #[serde(default, deserialize_with = "present")]
+    #[schema(minimum = 0, maximum = 1, nullable = false)]
     pub duplicate: Option<f64>,
     /// Link rate, kbit/s, in [1, 100000000]; null: unlimited.
     #[serde(default, deserialize_with = "present")]
     #[schema(value_type = Option<f64>)]
+    #[schema(minimum = 1, maximum = 100000000)]
     pub rate_kbit: Option<Option<f64>>,
     /// Most packets held at once, in [1, 100000].
-    #[serde(default, deserialize_with = "present")]
+    #[serde(default, deserialize_with = "present_whole")]
+    #[schema(minimum = 1, maximum = 100000, nullable = false)]
     pub queue_limit: Option<u64>,
 }
 
@@ -194,6 +217,33 @@ pub struct LinkImpairmentPatch {
 /// for a number, `None` for an `Option`). Absent fields are `None` through `default`.
 fn present<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T>, D::Error> {
     T::deserialize(d).map(Some)
+}
+
+/// A present whole number (an integer, or a number without a fraction: JSON Schema's
+/// `integer` includes `1.0`) as `Some`; absent is `None` through `default`.
+fn present_whole<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u64>, D::Error> {
+    struct Whole;
+    impl serde::de::Visitor<'_> for Whole {
+        type Value = u64;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a whole number")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::custom(format!("{v}: expected a whole number ≥ 0")))
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<u64, E> {
+            // 2^64 itself is not a u64; below it, a float without a fraction is exact.
+            if v.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(&v) {
+                Ok(v as u64)
+            } else {
+                Err(E::custom(format!("{v}: expected a whole number ≥ 0")))
+            }
+        }
+    }
+    d.deserialize_any(Whole).map(Some)
 }
 
 /// A bad change: which field, and why (names the value and what was expected).

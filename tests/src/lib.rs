@@ -92,12 +92,27 @@ impl Process {
         Process::spawn(exe, args, cwd, false)
     }
 
+    /// Like [`Process::start`], with `env` added to the child's environment.
+    pub fn start_with_env(exe: &Path, args: &[&str], cwd: &Path, env: &[(&str, &str)]) -> Process {
+        Process::spawn_with(exe, args, cwd, false, env)
+    }
+
     /// Like [`Process::start`], with stdin a pipe that [`Process::send_line`] writes to.
     pub fn start_with_stdin(exe: &Path, args: &[&str], cwd: &Path) -> Process {
         Process::spawn(exe, args, cwd, true)
     }
 
     fn spawn(exe: &Path, args: &[&str], cwd: &Path, stdin: bool) -> Process {
+        Process::spawn_with(exe, args, cwd, stdin, &[])
+    }
+
+    fn spawn_with(
+        exe: &Path,
+        args: &[&str],
+        cwd: &Path,
+        stdin: bool,
+        env: &[(&str, &str)],
+    ) -> Process {
         let name = exe
             .file_name()
             .map_or("?".into(), |n| n.to_string_lossy().into_owned());
@@ -106,6 +121,7 @@ impl Process {
             .cwd(cwd)
             .stdin_pipe(stdin)
             .env("RUST_LOG", "info");
+        let spec = env.iter().fold(spec, |spec, (k, v)| spec.env(*k, *v));
         let inner = teleop_supervisor::Process::spawn(spec)
             .unwrap_or_else(|e| panic!("cannot start {}: {}", exe.display(), error_chain(&e)));
         Process { inner }

@@ -253,6 +253,23 @@ pub async fn get_metrics(State(api): State<NetemApi>) -> Response {
     tag = "netem",
     responses((status = 200, description = "The OpenAPI 3.1 document", content_type = "application/json"))
 )]
-pub async fn get_openapi() -> Json<utoipa::openapi::OpenApi> {
-    Json(ApiDoc::openapi())
+pub async fn get_openapi(headers: HeaderMap) -> Json<serde_json::Value> {
+    Json(document(teleop_api::openapi::host_of(&headers)))
+}
+
+/// The relay's document as it serves it: [`ApiDoc`] with `servers` (the `host` the client
+/// reached, [`teleop_api::openapi::served`]) and the one rule of a patch that no field's
+/// schema can say: `loss` > 0 and a `gemodel` together are two loss models (400).
+pub fn document(host: Option<&str>) -> serde_json::Value {
+    let mut doc = teleop_api::openapi::served(&ApiDoc::openapi(), "teleop netem relay API", host);
+    doc["components"]["schemas"]["LinkImpairmentPatch"]["not"] = serde_json::json!({
+        "description": "One loss model per direction: not `loss` > 0 and a `gemodel` at once",
+        "type": "object",
+        "required": ["loss", "gemodel"],
+        "properties": {
+            "loss": {"type": "number", "exclusiveMinimum": 0},
+            "gemodel": {"type": "object"}
+        }
+    });
+    doc
 }

@@ -32,7 +32,7 @@ use utoipa::OpenApi;
 
 use crate::RelayControl;
 
-pub use handlers::{ApiDoc, DirectionCounters, NetemStats, NetemStatus};
+pub use handlers::{document, ApiDoc, DirectionCounters, NetemStats, NetemStatus};
 
 /// The handlers' shared state.
 #[derive(Debug, Clone)]
