@@ -657,7 +657,7 @@
   /* ----------------------------------------------------------------- netem */
 
   const NETEM_FIELDS = ["delay_ms", "jitter_ms", "loss_pct"];
-  const NETEM_STATS = ["received", "forwarded", "dropped_loss", "dropped_queue", "duplicated", "reordered", "queue_len"];
+  const NETEM_STATS = ["received", "sent", "dropped_loss", "dropped_queue", "duplicated", "reordered", "in_queue"];
   let netemLoaded = false;
 
   function netemValue(dir, field) {

@@ -77,3 +77,7 @@ pub use token::{ApiToken, TokenError, TokenSource, MIN_TOKEN_BITS, TOKEN_ENV};
 
 /// This crate's version, reported as `version` in every status.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The git commit the binary was built from (`api/build.rs`: `git rev-parse HEAD`, or
+/// `unknown` without git), in `teleop_build_info`.
+pub const GIT_COMMIT: &str = env!("TELEOP_GIT_COMMIT");

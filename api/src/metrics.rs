@@ -95,10 +95,11 @@ fn number(v: f64) -> String {
 /// Label pairs of one sample.
 pub type Labels<'a> = &'a [(&'a str, &'a str)];
 
-fn labels(pairs: Labels<'_>, extra: Option<(&str, &str)>) -> String {
-    let all: Vec<String> = pairs
+fn labels(common: &[(String, String)], pairs: Labels<'_>, extra: Option<(&str, &str)>) -> String {
+    let all: Vec<String> = common
         .iter()
-        .copied()
+        .map(|(k, v)| (k.as_str(), v.as_str()))
+        .chain(pairs.iter().copied())
         .chain(extra)
         .map(|(k, v)| {
             let v = v
@@ -119,12 +120,24 @@ fn labels(pairs: Labels<'_>, extra: Option<(&str, &str)>) -> String {
 #[derive(Debug, Default)]
 pub struct Exposition {
     out: String,
+    common: Vec<(String, String)>,
 }
 
 impl Exposition {
     /// An empty document.
     pub fn new() -> Self {
         Exposition::default()
+    }
+
+    /// An empty document whose every sample carries `labels` first (e.g. `role="master"`).
+    pub fn with_labels(labels: Labels<'_>) -> Self {
+        Exposition {
+            out: String::new(),
+            common: labels
+                .iter()
+                .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+                .collect(),
+        }
     }
 
     fn header(&mut self, name: &str, help: &str, kind: &str) {
@@ -147,7 +160,7 @@ impl Exposition {
     ) -> &mut Self {
         self.header(name, help, "counter");
         for (l, v) in samples {
-            let _ = writeln!(self.out, "{name}{} {v}", labels(l, None));
+            let _ = writeln!(self.out, "{name}{} {v}", labels(&self.common, l, None));
         }
         self
     }
@@ -166,7 +179,12 @@ impl Exposition {
     ) -> &mut Self {
         self.header(name, help, "gauge");
         for (l, v) in samples {
-            let _ = writeln!(self.out, "{name}{} {}", labels(l, None), number(*v));
+            let _ = writeln!(
+                self.out,
+                "{name}{} {}",
+                labels(&self.common, l, None),
+                number(*v)
+            );
         }
         self
     }
@@ -180,11 +198,12 @@ impl Exposition {
             let _ = writeln!(
                 self.out,
                 "{name}_bucket{} {c}",
-                labels(&[], Some(("le", &le)))
+                labels(&self.common, &[], Some(("le", &le)))
             );
         }
-        let _ = writeln!(self.out, "{name}_sum {}", number(h.sum));
-        let _ = writeln!(self.out, "{name}_count {}", h.count);
+        let plain = labels(&self.common, &[], None);
+        let _ = writeln!(self.out, "{name}_sum{plain} {}", number(h.sum));
+        let _ = writeln!(self.out, "{name}_count{plain} {}", h.count);
         self
     }
 

@@ -15,37 +15,39 @@ use crate::status::{LoopStatus, Role, Sample, Status};
 use std::sync::Arc;
 use teleop_wire::{WireCounters, PROTOCOL_VERSION};
 
-/// Loop-period histogram bounds, µs.
-pub const PERIOD_BOUNDS_US: &[f64] = &[
-    250.0, 500.0, 750.0, 900.0, 950.0, 990.0, 1_010.0, 1_050.0, 1_100.0, 1_250.0, 1_500.0, 2_000.0,
-    4_000.0, 4_500.0, 4_900.0, 4_990.0, 5_010.0, 5_100.0, 5_500.0, 6_000.0, 7_500.0, 10_000.0,
-    20_000.0,
+/// Loop-period histogram bounds, s: fine around the master's 1 ms and the slave's 5 ms.
+pub const PERIOD_BOUNDS_S: &[f64] = &[
+    0.000_25, 0.000_5, 0.000_75, 0.000_9, 0.000_95, 0.000_99, 0.001_01, 0.001_05, 0.001_1,
+    0.001_25, 0.001_5, 0.002, 0.004, 0.004_5, 0.004_9, 0.004_99, 0.005_01, 0.005_1, 0.005_5, 0.006,
+    0.007_5, 0.01, 0.02,
 ];
-/// RTT histogram bounds, ms.
-pub const RTT_BOUNDS_MS: &[f64] = &[
-    0.1, 0.25, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1_000.0,
+/// RTT histogram bounds, s: 0.1 ms to 10 s (the README sweeps to 2 s one way, 4 s round
+/// trip; a jittered or queued link goes further).
+pub const RTT_BOUNDS_S: &[f64] = &[
+    0.000_1, 0.000_25, 0.000_5, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0,
+    3.0, 4.0, 5.0, 7.5, 10.0,
 ];
-/// One-way latency histogram bounds, ms.
-pub const ONE_WAY_BOUNDS_MS: &[f64] = RTT_BOUNDS_MS;
+/// One-way latency histogram bounds, s.
+pub const ONE_WAY_BOUNDS_S: &[f64] = RTT_BOUNDS_S;
 
-/// The histograms `/metrics` exposes, accumulated since start by the loop.
+/// The histograms `/metrics` exposes, accumulated since start by the loop, in seconds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Histograms {
-    /// Loop wake-up periods, µs.
-    pub period_us: Histogram,
-    /// Heartbeat round trips, ms.
-    pub rtt_ms: Histogram,
+    /// Loop wake-up periods, s.
+    pub period_s: Histogram,
+    /// Heartbeat round trips, s (master).
+    pub rtt_s: Histogram,
     /// One-way latency of received envelopes (peer send time, corrected by the clock
-    /// offset, to arrival), ms.
-    pub one_way_ms: Histogram,
+    /// offset, to arrival), s (master: only it knows the offset).
+    pub one_way_s: Histogram,
 }
 
 impl Default for Histograms {
     fn default() -> Self {
         Histograms {
-            period_us: Histogram::new(PERIOD_BOUNDS_US),
-            rtt_ms: Histogram::new(RTT_BOUNDS_MS),
-            one_way_ms: Histogram::new(ONE_WAY_BOUNDS_MS),
+            period_s: Histogram::new(PERIOD_BOUNDS_S),
+            rtt_s: Histogram::new(RTT_BOUNDS_S),
+            one_way_s: Histogram::new(ONE_WAY_BOUNDS_S),
         }
     }
 }
@@ -251,7 +253,7 @@ impl Publisher {
     /// deadlines.
     pub fn tick(&mut self, wake_us: u64, skipped: u64) {
         if let Some(p) = self.period.tick(wake_us, skipped) {
-            self.histograms.period_us.observe(p as f64);
+            self.histograms.period_s.observe(p as f64 * 1e-6);
         }
         self.loss.roll(wake_us);
         // A snapshot a reader's lock kept out goes in now.
@@ -268,8 +270,8 @@ impl Publisher {
         if let Some(offset) = clock_offset_us {
             let one_way_us = i128::from(now_us) - (i128::from(sent_us) - i128::from(offset));
             self.histograms
-                .one_way_ms
-                .observe(one_way_us.max(0) as f64 / 1000.0);
+                .one_way_s
+                .observe(one_way_us.max(0) as f64 * 1e-6);
         }
     }
 
@@ -278,9 +280,9 @@ impl Publisher {
         self.loss = LossMeter::default();
     }
 
-    /// A new heartbeat round trip, ms.
-    pub fn observe_rtt(&mut self, rtt_ms: f64) {
-        self.histograms.rtt_ms.observe(rtt_ms);
+    /// A new heartbeat round trip, s.
+    pub fn observe_rtt(&mut self, rtt_s: f64) {
+        self.histograms.rtt_s.observe(rtt_s);
     }
 
     /// The loss fraction over the last whole second (`None` before one, or when nothing

@@ -14,8 +14,8 @@ use crate::openapi::{BearerAuth, DocumentedRouter};
 use crate::publish::Feed;
 use crate::status::{
     CommandAccepted, Engagement, EstimatorStatus, HistoryResponse, LatchStatus, LinkStatus,
-    LiveFrame, LoopStatus, ModeName, ModeRequest, ModeState, OriginsResponse, Role, SafetyStatus,
-    Sample, SessionInfo, Status, WatchdogState,
+    LiveFrame, LoopStatus, ModeName, ModeRequest, ModeState, OriginsResponse, PassivityStatus,
+    Role, SafetyStatus, Sample, SessionInfo, Status, WatchdogState,
 };
 use crate::token::ApiToken;
 use axum::body::Bytes;
@@ -92,7 +92,7 @@ impl StationState {
     ),
     components(schemas(
         Status, SessionInfo, ModeState, LinkStatus, EstimatorStatus, SafetyStatus, LatchStatus,
-        Engagement, LoopStatus,
+        Engagement, LoopStatus, PassivityStatus,
         Sample, ModeName, Role, WatchdogState, HistoryResponse, LiveFrame, ModeRequest,
         CommandAccepted, OriginsResponse, ErrorBody
     )),
@@ -286,39 +286,102 @@ pub async fn post_estop_reset(
     command(&s, &headers, "reset", |c| c.reset())
 }
 
-/// The metric names [`render_metrics`] writes (a test checks each is present).
-pub const METRIC_NAMES: &[&str] = &[
-    "teleop_loop_period_us",
-    "teleop_rtt_ms",
-    "teleop_one_way_latency_ms",
-    "teleop_datagrams_sent_total",
-    "teleop_datagrams_received_total",
-    "teleop_datagrams_dropped_total",
-    "teleop_datagrams_invalid_total",
-    "teleop_handshakes_refused_total",
-    "teleop_handshakes_retried_total",
-    "teleop_takeovers_total",
-    "teleop_resource_errors_total",
-    "teleop_watchdog_trips_total",
-    "teleop_limits_hit_total",
-    "teleop_loop_overruns_total",
-    "teleop_lambda",
-    "teleop_k",
-    "teleop_b",
-    "teleop_n",
-    "teleop_e_est_n",
-    "teleop_confidence",
-    "teleop_mode",
-    "teleop_link_connected",
-    "teleop_estop_latched",
-    "teleop_loop_rate_hz",
-    "teleop_uptime_seconds",
+/// A metric family of a station and the roles that export it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MetricFamily {
+    /// The family's name.
+    pub name: &'static str,
+    /// Exported by the master.
+    pub master: bool,
+    /// Exported by the slave.
+    pub slave: bool,
+}
+
+const fn both(name: &'static str) -> MetricFamily {
+    MetricFamily {
+        name,
+        master: true,
+        slave: true,
+    }
+}
+
+const fn master_only(name: &'static str) -> MetricFamily {
+    MetricFamily {
+        name,
+        master: true,
+        slave: false,
+    }
+}
+
+const fn slave_only(name: &'static str) -> MetricFamily {
+    MetricFamily {
+        name,
+        master: false,
+        slave: true,
+    }
+}
+
+/// Every family [`render_metrics`] writes, with the roles it writes it for: nothing a role
+/// cannot measure (the RTT and one-way latency are the master's, take-overs the slave's).
+pub const METRIC_FAMILIES: &[MetricFamily] = &[
+    both("teleop_build_info"),
+    both("teleop_loop_period_seconds"),
+    master_only("teleop_rtt_seconds"),
+    master_only("teleop_one_way_latency_seconds"),
+    both("teleop_datagrams_sent_total"),
+    both("teleop_datagrams_received_total"),
+    both("teleop_datagrams_dropped_total"),
+    both("teleop_datagrams_invalid_total"),
+    both("teleop_handshakes_refused_total"),
+    both("teleop_handshakes_retried_total"),
+    slave_only("teleop_takeovers_total"),
+    master_only("teleop_resource_errors_total"),
+    both("teleop_watchdog_trips_total"),
+    both("teleop_limits_hit_total"),
+    both("teleop_loop_overruns_total"),
+    both("teleop_loss_ratio"),
+    both("teleop_estimate_lambda"),
+    both("teleop_estimate_stiffness"),
+    both("teleop_estimate_damping"),
+    both("teleop_estimate_hc_exponent"),
+    both("teleop_estimate_error_newtons"),
+    both("teleop_estimate_confidence_ratio"),
+    both("teleop_mode"),
+    both("teleop_link_connected"),
+    both("teleop_estop_latched"),
+    both("teleop_loop_rate_hertz"),
+    both("teleop_uptime_seconds"),
+    master_only("teleop_passivity_energy_joules"),
+    master_only("teleop_passivity_energy_debt_joules"),
+    master_only("teleop_passivity_active_ticks_total"),
 ];
 
-/// The Prometheus document of a snapshot.
+/// The families `role` exports.
+pub fn metric_names(role: Role) -> Vec<&'static str> {
+    METRIC_FAMILIES
+        .iter()
+        .filter(|f| match role {
+            Role::Master => f.master,
+            Role::Slave => f.slave,
+        })
+        .map(|f| f.name)
+        .collect()
+}
+
+/// `role` as the `role` label writes it.
+pub fn role_label(role: Role) -> &'static str {
+    match role {
+        Role::Master => "master",
+        Role::Slave => "slave",
+    }
+}
+
+/// The Prometheus document of a snapshot: every sample labelled `role`, only the families
+/// of [`METRIC_FAMILIES`] the role exports.
 pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
     let s = &snapshot.status;
     let h = &snapshot.histograms;
+    let master = s.role == Role::Master;
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let flag = |b: bool| if b { 1.0 } else { 0.0 };
     let active = s.mode.active;
@@ -332,89 +395,181 @@ pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
         .zip(&modes)
         .map(|(l, (_, v))| (&l[..], *v))
         .collect();
-    Exposition::new()
-        .histogram(
-            "teleop_loop_period_us",
-            "Control loop wake-up period, microseconds.",
-            &h.period_us,
+    let role = role_label(s.role);
+    let mut out = Exposition::with_labels(&[("role", role)]);
+    out.gauge_family(
+        "teleop_build_info",
+        "Always 1: the program's version and the git commit it was built from.",
+        &[(
+            &[("version", crate::VERSION), ("commit", crate::GIT_COMMIT)],
+            1.0,
+        )],
+    )
+    .histogram(
+        "teleop_loop_period_seconds",
+        "Control loop wake-up period, seconds.",
+        &h.period_s,
+    );
+    if master {
+        out.histogram(
+            "teleop_rtt_seconds",
+            "Heartbeat round-trip time, seconds.",
+            &h.rtt_s,
         )
         .histogram(
-            "teleop_rtt_ms",
-            "Heartbeat round-trip time, milliseconds (master only).",
-            &h.rtt_ms,
-        )
-        .histogram(
-            "teleop_one_way_latency_ms",
-            "One-way latency of received envelopes from the clock offset, milliseconds (master only).",
-            &h.one_way_ms,
-        )
-        .counter(
-            "teleop_datagrams_sent_total",
-            "Envelopes sent to the peer.",
-            s.link.datagrams_sent,
-        )
-        .counter(
-            "teleop_datagrams_received_total",
-            "Envelopes received and accepted.",
-            s.link.datagrams_received,
-        )
-        .counter(
-            "teleop_datagrams_dropped_total",
-            "Envelopes dropped as stale or by a full exchange.",
-            s.link.datagrams_dropped,
-        )
-        .counter(
-            "teleop_datagrams_invalid_total",
-            "Envelopes that failed to decode or validate.",
-            s.link.invalid,
-        )
-        .counter(
+            "teleop_one_way_latency_seconds",
+            "One-way latency of received envelopes from the clock offset, seconds.",
+            &h.one_way_s,
+        );
+    }
+    out.counter(
+        "teleop_datagrams_sent_total",
+        "Envelopes sent to the peer.",
+        s.link.datagrams_sent,
+    )
+    .counter(
+        "teleop_datagrams_received_total",
+        "Envelopes received and accepted.",
+        s.link.datagrams_received,
+    )
+    .counter(
+        "teleop_datagrams_dropped_total",
+        "Envelopes dropped as stale or by a full exchange.",
+        s.link.datagrams_dropped,
+    )
+    .counter(
+        "teleop_datagrams_invalid_total",
+        "Envelopes that failed to decode or validate.",
+        s.link.invalid,
+    );
+    if master {
+        out.counter(
             "teleop_handshakes_refused_total",
-            "Connection attempts refused (slave: full, failed, timed out or turned away; master: refused by TLS).",
+            "Connection attempts the slave's TLS refused.",
             s.link.handshakes_refused,
         )
         .counter(
             "teleop_handshakes_retried_total",
-            "Master: failed connection attempts, retried; slave: QUIC Retries sent (address validation under load).",
+            "Failed connection attempts, retried with the backoff.",
+            s.link.handshakes_retried,
+        )
+        .counter(
+            "teleop_resource_errors_total",
+            "Connection attempts that failed for want of file descriptors or buffers.",
+            s.link.resource_errors,
+        );
+    } else {
+        out.counter(
+            "teleop_handshakes_refused_total",
+            "Connection attempts refused: too many in flight, failed, timed out or turned away.",
+            s.link.handshakes_refused,
+        )
+        .counter(
+            "teleop_handshakes_retried_total",
+            "QUIC Retries sent (address validation under load).",
             s.link.handshakes_retried,
         )
         .counter(
             "teleop_takeovers_total",
-            "Slave: sessions taken over by a new connection of the same master.",
+            "Sessions taken over by a new connection of the same master.",
             s.link.takeovers,
+        );
+    }
+    let (direction, loss) = if master {
+        ("up", s.link.loss_up)
+    } else {
+        ("down", s.link.loss_down)
+    };
+    out.counter(
+        "teleop_watchdog_trips_total",
+        "Watchdog trips.",
+        s.safety.watchdog_trips,
+    )
+    .counter(
+        "teleop_limits_hit_total",
+        "Samples a safety limit acted on.",
+        s.safety.limits_hit,
+    )
+    .counter(
+        "teleop_loop_overruns_total",
+        "Loop deadlines skipped.",
+        s.loop_timing.overruns,
+    )
+    .gauge_family(
+        "teleop_loss_ratio",
+        "Fraction 0-1 of the peer's envelopes lost over the last second, from sequence gaps \
+         (direction: down = master to slave, measured by the slave; up, by the master).",
+        &[(&[("direction", direction)], nan(loss))],
+    )
+    .gauge(
+        "teleop_estimate_lambda",
+        "Forgetting factor lambda of the estimator (on the master: as last received).",
+        nan(s.estimator.lambda),
+    )
+    .gauge(
+        "teleop_estimate_stiffness",
+        "Estimated stiffness K, N/mm (Kelvin-Voigt) or N/mm^n (Hunt-Crossley).",
+        nan(s.estimator.k),
+    )
+    .gauge(
+        "teleop_estimate_damping",
+        "Estimated damping B, N s/mm (Kelvin-Voigt) or N s/mm^(n+1) (Hunt-Crossley).",
+        nan(s.estimator.b),
+    )
+    .gauge(
+        "teleop_estimate_hc_exponent",
+        "Hunt-Crossley exponent n (NaN for Kelvin-Voigt).",
+        nan(s.estimator.n),
+    )
+    .gauge(
+        "teleop_estimate_error_newtons",
+        "Estimation error e_est, newtons.",
+        nan(s.estimator.e_est_n),
+    )
+    .gauge(
+        "teleop_estimate_confidence_ratio",
+        "Model confidence, 0-1.",
+        nan(s.estimator.confidence),
+    )
+    .gauge_family(
+        "teleop_mode",
+        "1 for the active feedback mode.",
+        &mode_samples,
+    )
+    .gauge(
+        "teleop_link_connected",
+        "1 while the link is up.",
+        flag(s.link.connected),
+    )
+    .gauge(
+        "teleop_estop_latched",
+        "1 while the e-stop is latched.",
+        flag(s.safety.estop_latched),
+    )
+    .gauge(
+        "teleop_loop_rate_hertz",
+        "Measured loop rate, hertz.",
+        s.loop_timing.rate_hz,
+    )
+    .gauge("teleop_uptime_seconds", "Seconds since start.", s.uptime_s);
+    if let (true, Some(p)) = (master, &s.passivity) {
+        out.gauge(
+            "teleop_passivity_energy_joules",
+            "Energy absorbed at the master's port (passivity observer), joules.",
+            p.energy_j,
+        )
+        .gauge(
+            "teleop_passivity_energy_debt_joules",
+            "Energy the rendering created and has not yet repaid by damping, joules.",
+            p.energy_debt_j,
         )
         .counter(
-            "teleop_resource_errors_total",
-            "Master: connection attempts that failed for want of file descriptors or buffers.",
-            s.link.resource_errors,
-        )
-        .counter(
-            "teleop_watchdog_trips_total",
-            "Watchdog trips.",
-            s.safety.watchdog_trips,
-        )
-        .counter(
-            "teleop_limits_hit_total",
-            "Samples a safety limit acted on.",
-            s.safety.limits_hit,
-        )
-        .counter(
-            "teleop_loop_overruns_total",
-            "Loop deadlines skipped.",
-            s.loop_timing.overruns,
-        )
-        .gauge("teleop_lambda", "Forgetting factor lambda.", nan(s.estimator.lambda))
-        .gauge("teleop_k", "Estimated stiffness K.", nan(s.estimator.k))
-        .gauge("teleop_b", "Estimated damping B.", nan(s.estimator.b))
-        .gauge("teleop_n", "Hunt-Crossley exponent n.", nan(s.estimator.n))
-        .gauge("teleop_e_est_n", "Estimation error e_est, newtons.", nan(s.estimator.e_est_n))
-        .gauge("teleop_confidence", "Model confidence 0-1.", nan(s.estimator.confidence))
-        .gauge_family("teleop_mode", "1 for the active feedback mode.", &mode_samples)
-        .gauge("teleop_link_connected", "1 while the link is up.", flag(s.link.connected))
-        .gauge("teleop_estop_latched", "1 while the e-stop is latched.", flag(s.safety.estop_latched))
-        .gauge("teleop_loop_rate_hz", "Measured loop rate, hertz.", s.loop_timing.rate_hz)
-        .gauge("teleop_uptime_seconds", "Seconds since start.", s.uptime_s)
-        .finish()
+            "teleop_passivity_active_ticks_total",
+            "Ticks on which the passivity controller reduced the force.",
+            p.active_ticks,
+        );
+    }
+    out.finish()
 }
 
 /// Prometheus metrics.

@@ -96,6 +96,19 @@ pub struct Status {
     pub loop_timing: LoopStatus,
     /// The newest sample.
     pub sample: Sample,
+    /// The master's passivity observer (`null` on the slave).
+    pub passivity: Option<PassivityStatus>,
+}
+
+/// The passivity observer at the master's port (E(t) = ∫ F_m ẋ_m dt).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct PassivityStatus {
+    /// Energy absorbed at the port since start, J.
+    pub energy_j: f64,
+    /// Energy the rendering created and has not yet repaid by damping, J.
+    pub energy_debt_j: f64,
+    /// Ticks on which the passivity controller reduced the force.
+    pub active_ticks: u64,
 }
 
 /// The session: counted from 1 per connection (0 before the first).
@@ -454,6 +467,11 @@ impl Status {
                 overruns: 0,
             },
             sample: Sample::empty(0.0, mode),
+            passivity: (role == Role::Master).then_some(PassivityStatus {
+                energy_j: 0.0,
+                energy_debt_j: 0.0,
+                active_ticks: 0,
+            }),
         }
     }
 }

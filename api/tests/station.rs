@@ -10,7 +10,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_api::publish::Publisher;
-use teleop_api::station::{self, StationControl, StationState, METRIC_NAMES};
+use teleop_api::station::{self, StationControl, StationState, METRIC_FAMILIES};
 use teleop_api::status::{Role, Status};
 use teleop_api::{check_exposition, ApiError, ApiToken, TokenSource};
 use teleop_wire::Mode;
@@ -327,7 +327,7 @@ fn status_and_metrics_show_what_the_loop_published() {
     }
     let mut keys: Vec<&str> = s.as_object().unwrap().keys().map(String::as_str).collect();
     let mut want = teleop_api::status::STATUS_SECTIONS.to_vec();
-    want.push("role");
+    want.extend(["role", "passivity"]);
     keys.sort_unstable();
     want.sort_unstable();
     assert_eq!(keys, want, "the status document has exactly these sections");
@@ -339,20 +339,30 @@ fn status_and_metrics_show_what_the_loop_published() {
         .unwrap()
         .starts_with("text/plain; version=0.0.4"));
     let samples = check_exposition(&r.body).unwrap_or_else(|e| panic!("{e}\n{}", r.body));
-    for name in METRIC_NAMES {
-        assert!(
-            samples
-                .iter()
-                .any(|s| s.name == *name || s.name.starts_with(&format!("{name}_"))),
-            "{name} missing:\n{}",
-            r.body
-        );
+    // The master's families, and none that is the slave's alone; every sample says its role.
+    for family in METRIC_FAMILIES {
+        let present = samples
+            .iter()
+            .any(|s| s.name == family.name || s.name.starts_with(&format!("{}_", family.name)));
+        assert_eq!(present, family.master, "{}:\n{}", family.name, r.body);
     }
+    assert!(samples
+        .iter()
+        .all(|s| s.labels.first() == Some(&("role".to_owned(), "master".to_owned()))));
     let get = |name: &str| samples.iter().find(|s| s.name == name).unwrap().value;
     assert_eq!(get("teleop_datagrams_sent_total"), 149.0);
-    assert_eq!(get("teleop_k"), 0.25);
-    // 50 ticks = 49 periods of 10 000 µs, all in the +Inf bucket's ≤ 10 000 bound.
-    assert_eq!(get("teleop_loop_period_us_count"), 49.0);
+    assert_eq!(get("teleop_estimate_stiffness"), 0.25);
+    assert_eq!(get("teleop_build_info"), 1.0);
+    // 50 ticks = 49 periods of 10 ms, all within the 0.02 s bound.
+    assert_eq!(get("teleop_loop_period_seconds_count"), 49.0);
+    let within_20ms = samples
+        .iter()
+        .find(|s| {
+            s.name == "teleop_loop_period_seconds_bucket"
+                && s.labels.iter().any(|(k, v)| k == "le" && v == "0.02")
+        })
+        .unwrap();
+    assert_eq!(within_20ms.value, 49.0);
     let hc = samples
         .iter()
         .find(|s| s.name == "teleop_mode" && s.labels.iter().any(|(_, v)| v == "hc"))

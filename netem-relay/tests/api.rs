@@ -351,7 +351,7 @@ fn a_delay_change_moves_the_one_way_delay_of_later_packets() {
     let stats = rig.get_json("/api/netem/stats");
     assert_eq!(stats["down"]["config_changes"], 1);
     assert_eq!(stats["up"]["config_changes"], 0);
-    assert_eq!(stats["down"]["forwarded"], 2 * N);
+    assert_eq!(stats["down"]["sent"], 2 * N);
 }
 
 #[test]
@@ -397,8 +397,8 @@ fn full_upstream_loss_stops_upstream_while_downstream_continues() {
     let up_dropped =
         count(&stats, "up", "dropped_loss") - count(&stats_before, "up", "dropped_loss");
     assert_eq!(up_dropped, u64::from(N));
-    assert_eq!(count(&stats, "up", "forwarded"), 1);
-    assert_eq!(count(&stats, "down", "forwarded"), u64::from(N) + 1);
+    assert_eq!(count(&stats, "up", "sent"), 1);
+    assert_eq!(count(&stats, "down", "sent"), u64::from(N) + 1);
     assert_eq!(count(&stats, "down", "dropped_loss"), 0);
     assert!(count(&stats, "down", "received") > count(&stats_before, "down", "received"));
     assert_eq!(
@@ -420,10 +420,10 @@ fn stats_and_metrics_count_the_traffic() {
         rig.relay.stats().down.sent == u64::from(N)
     });
     let stats = rig.get_json("/api/netem/stats");
-    for key in ["received", "forwarded", "delivered"] {
+    for key in ["received", "sent", "delivered"] {
         assert_eq!(stats["down"][key], N, "{key}: {stats}");
     }
-    assert_eq!(stats["down"]["queue_len"], 0);
+    assert_eq!(stats["down"]["in_queue"], 0);
     assert_eq!(stats["up"]["received"], 0);
 
     let reply = rig.call("GET", "/metrics", None, None);
@@ -441,16 +441,21 @@ fn stats_and_metrics_count_the_traffic() {
         samples
             .iter()
             .find(|s| {
-                s.name == name && s.labels == vec![("direction".to_owned(), direction.to_owned())]
+                s.name == name
+                    && s.labels
+                        == vec![
+                            ("role".to_owned(), "netem".to_owned()),
+                            ("direction".to_owned(), direction.to_owned()),
+                        ]
             })
             .unwrap_or_else(|| panic!("no {name}{{direction=\"{direction}\"}}"))
             .value
     };
     assert_eq!(value("netem_received_total", "down"), f64::from(N));
-    assert_eq!(value("netem_forwarded_total", "down"), f64::from(N));
+    assert_eq!(value("netem_sent_total", "down"), f64::from(N));
     assert_eq!(value("netem_received_total", "up"), 0.0);
     assert_eq!(value("netem_dropped_loss_total", "down"), 0.0);
-    assert_eq!(value("netem_delay_ms", "down"), 0.0);
+    assert_eq!(value("netem_delay_seconds", "down"), 0.0);
     assert_eq!(value("netem_foreign_dropped_total", "down"), 0.0);
 
     // A sender that is not the client: dropped, counted in the stats and the metrics.
@@ -467,7 +472,11 @@ fn stats_and_metrics_count_the_traffic() {
     assert!(samples
         .iter()
         .any(|s| s.name == "netem_foreign_dropped_total"
-            && s.labels == vec![("direction".to_owned(), "down".to_owned())]
+            && s.labels
+                == vec![
+                    ("role".to_owned(), "netem".to_owned()),
+                    ("direction".to_owned(), "down".to_owned())
+                ]
             && s.value == 7.0));
     assert_eq!(rig.relay.stats().down.model.received, u64::from(N));
 
@@ -475,9 +484,13 @@ fn stats_and_metrics_count_the_traffic() {
     assert_eq!(rig.put_netem(r#"{"up":{"delay_ms":33}}"#).status, 200);
     let text = rig.call("GET", "/metrics", None, None).body;
     let samples = teleop_api::check_exposition(&text).unwrap();
-    assert!(samples.iter().any(|s| s.name == "netem_delay_ms"
-        && s.labels == vec![("direction".to_owned(), "up".to_owned())]
-        && s.value == 33.0));
+    assert!(samples.iter().any(|s| s.name == "netem_delay_seconds"
+        && s.labels
+            == vec![
+                ("role".to_owned(), "netem".to_owned()),
+                ("direction".to_owned(), "up".to_owned())
+            ]
+        && (s.value - 0.033).abs() < 1e-12));
 }
 
 #[test]

@@ -97,6 +97,8 @@ pub struct RoleStatus {
     pub safety: SafetyStatus,
     /// The newest sample (see [`Estimate::sample`]).
     pub sample: Sample,
+    /// The master's passivity observer (`None` on the slave).
+    pub passivity: Option<teleop_api::status::PassivityStatus>,
 }
 
 /// The link's datagram counters, as both roles count them, around an unknown link: the
@@ -229,6 +231,7 @@ impl ApiFeed {
             safety: status.safety,
             loop_timing: self.publisher.loop_status(),
             sample: status.sample,
+            passivity: status.passivity,
         };
         self.publisher.publish(now_us, status);
     }

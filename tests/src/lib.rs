@@ -393,3 +393,22 @@ pub fn bridge_addr(p: &Process, within: Duration) -> SocketAddr {
         .and_then(|a| a.parse().ok())
         .unwrap_or_else(|| panic!("no bind= address: {line}"))
 }
+
+/// Prometheus's `promtool` (Debian's `prometheus` package, which `.ci/run` installs), or
+/// `None` (after saying why) when it is missing outside CI; with `CI` set a missing promtool
+/// fails the test.
+pub fn promtool() -> Option<PathBuf> {
+    let found = std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|d| d.join("promtool"))
+            .find(|p| p.is_file())
+    });
+    if found.is_none() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "promtool missing: .ci/run must install it (apt-get install -y prometheus)"
+        );
+        eprintln!("skipped: promtool is not installed (apt-get install -y prometheus)");
+    }
+    found
+}

@@ -273,15 +273,22 @@ fn the_api_reports_both_stations_and_its_commands_reach_both_cores() {
         let (code, text) = call("GET", &format!("{}/metrics", st.base), None, None);
         assert_eq!(code, 200);
         let samples = teleop_api::check_exposition(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
-        for name in teleop_api::station::METRIC_NAMES {
-            assert!(
-                samples.iter().any(|s| s.name.starts_with(name)),
-                "{name} missing:\n{text}"
-            );
+        let role = status(st)["role"].as_str().unwrap().to_owned();
+        let master = role == "master";
+        // The role's families, none of the other role's alone, each sample labelled.
+        for family in teleop_api::station::METRIC_FAMILIES {
+            let present = samples
+                .iter()
+                .any(|s| s.name == family.name || s.name.starts_with(&format!("{}_", family.name)));
+            let expected = if master { family.master } else { family.slave };
+            assert_eq!(present, expected, "{role}: {}:\n{text}", family.name);
         }
+        assert!(samples
+            .iter()
+            .all(|s| s.labels.first() == Some(&("role".to_owned(), role.clone()))));
         let count = samples
             .iter()
-            .find(|s| s.name == "teleop_loop_period_us_count")
+            .find(|s| s.name == "teleop_loop_period_seconds_count")
             .unwrap();
         assert!(count.value > 0.0, "no loop periods counted");
     }

@@ -196,6 +196,38 @@ fn check_http(e: &Value, out: &Path) {
         let v: Value = serde_json::from_str(&body).unwrap_or_else(|e| panic!("{e}: {body}"));
         assert_eq!(v["role"], role, "{body}");
     }
+    check_scrape_config(out, &urls);
+}
+
+/// prometheus.yml in the run folder: one target per API, at the ports endpoints.json names,
+/// each with its program; `promtool check config` accepts it where promtool is installed.
+fn check_scrape_config(out: &Path, urls: &[&str]) {
+    let path = out.join("prometheus.yml");
+    let text =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("no {}: {e}", path.display()));
+    for (url, program) in urls
+        .iter()
+        .zip(["master-station", "slave-station", "netem"])
+    {
+        let target = format!(
+            "- targets: [\"{}\"]\n        labels:\n          program: {program}",
+            url.strip_prefix("http://").unwrap()
+        );
+        assert!(text.contains(&target), "{target} not in:\n{text}");
+    }
+    if let Some(promtool) = teleop_tests::promtool() {
+        let check = Command::new(promtool)
+            .args(["check", "config", "--syntax-only"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            check.status.success(),
+            "promtool check config:\n{}{}",
+            String::from_utf8_lossy(&check.stdout),
+            String::from_utf8_lossy(&check.stderr)
+        );
+    }
 }
 
 /// summary.json: the settings, a finite RMSE or the documented null with its reason, and

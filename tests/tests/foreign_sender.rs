@@ -182,9 +182,9 @@ fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
     eprintln!(
         "foreign flood: {sent} datagrams sent (1-byte, Initial and 1-RTT look-alikes), \
          {foreign_dropped} counted foreign, {stolen} stolen; the master went stale {stale} \
-         times; client bound {} time(s); slave → master forwarded {}",
+         times; client bound {} time(s); slave → master sent {}",
         binds.len(),
-        stats["up"]["forwarded"]
+        stats["up"]["sent"]
     );
     assert_eq!(stolen, 0, "the foreign socket got the slave's datagrams");
     assert_eq!(stale, 0, "{}", mlog.join("\n"));
@@ -202,7 +202,7 @@ fn a_flood_at_the_relay_steals_nothing_and_the_master_never_goes_stale() {
         "{foreign_dropped} of {sent} counted"
     );
     // The session flowed under the flood (200 Hz upstream for over 3 s; a margin for load).
-    assert!(stats["up"]["forwarded"].as_u64().unwrap() > 300, "{stats}");
+    assert!(stats["up"]["sent"].as_u64().unwrap() > 300, "{stats}");
 }
 
 #[test]

@@ -73,16 +73,17 @@ pub struct NetemStats {
     pub up: DirectionCounters,
 }
 
-/// One direction's counters. Every packet received ends up forwarded, dropped (loss or
-/// queue), still queued, or failed to send: `received + duplicated = delivered +
-/// dropped_loss + dropped_queue + queue_len`, and `delivered = forwarded + send_errors +
-/// unreachable + no_peer` (up to a batch being sent).
+/// One direction's counters, under the names the relay's stdout summary and the demo's
+/// `summary.json` use. Every packet received ends up sent, dropped (loss or queue), still
+/// queued, or failed to send: `received + duplicated = delivered + dropped_loss +
+/// dropped_queue + in_queue`, and `delivered = sent + send_errors + unreachable + no_peer`
+/// (up to a batch being sent).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub struct DirectionCounters {
     /// Datagrams that entered the impairment model.
     pub received: u64,
     /// Datagrams sent on to their destination.
-    pub forwarded: u64,
+    pub sent: u64,
     /// Copies the model released (forwarded, or failed to send).
     pub delivered: u64,
     /// Dropped by the loss model (`loss` or `gemodel`).
@@ -94,7 +95,7 @@ pub struct DirectionCounters {
     /// Copies that took the reorder path (`reorder`).
     pub reordered: u64,
     /// Packets held now, waiting for their release time.
-    pub queue_len: u64,
+    pub in_queue: u64,
     /// Sends that failed (other than `unreachable`).
     pub send_errors: u64,
     /// ICMP port-unreachable reports from this direction's destination.
@@ -119,13 +120,13 @@ impl DirectionCounters {
     pub fn new(d: &DirectionStats, config_changes: u64) -> Self {
         Self {
             received: d.model.received,
-            forwarded: d.sent,
+            sent: d.sent,
             delivered: d.model.delivered,
             dropped_loss: d.model.dropped_loss,
             dropped_queue: d.model.dropped_queue,
             duplicated: d.model.duplicated,
             reordered: d.model.reordered,
-            queue_len: d.model.in_queue,
+            in_queue: d.model.in_queue,
             send_errors: d.send_errors,
             unreachable: d.unreachable,
             no_peer: d.no_peer,

@@ -17,7 +17,18 @@ pub(super) fn render(stats: &RelayStats, changes: (u64, u64), config: &PathConfi
     );
     let up = ("up", &stats.up, changes.1, LinkImpairment::from(&config.up));
     let directions = [down, up];
-    let mut out = Exposition::new();
+    let mut out = Exposition::with_labels(&[("role", "netem")]);
+    out.gauge_family(
+        "teleop_build_info",
+        "Always 1: the program's version and the git commit it was built from.",
+        &[(
+            &[
+                ("version", env!("CARGO_PKG_VERSION")),
+                ("commit", teleop_api::GIT_COMMIT),
+            ],
+            1.0,
+        )],
+    );
 
     type Counter = (&'static str, &'static str, fn(&DirectionStats) -> u64);
     let counters: [Counter; 13] = [
@@ -27,7 +38,7 @@ pub(super) fn render(stats: &RelayStats, changes: (u64, u64), config: &PathConfi
             |d| d.model.received,
         ),
         (
-            "netem_forwarded_total",
+            "netem_sent_total",
             "Datagrams sent on to their destination.",
             |d| d.sent,
         ),
@@ -112,21 +123,25 @@ pub(super) fn render(stats: &RelayStats, changes: (u64, u64), config: &PathConfi
     );
     let gauges: [Gauge; 8] = [
         (
-            "netem_queue_len",
+            "netem_in_queue",
             "Packets held now, waiting for their release time.",
             |d, _| d.model.in_queue as f64,
         ),
         (
-            "netem_late_max_us",
-            "Largest lateness of a release against its schedule, µs.",
-            |d, _| d.late_max_us as f64,
+            "netem_late_max_seconds",
+            "Largest lateness of a release against its schedule, seconds.",
+            |d, _| d.late_max_us as f64 * 1e-6,
         ),
-        ("netem_delay_ms", "Configured one-way delay, ms.", |_, i| {
-            i.delay_ms
-        }),
-        ("netem_jitter_ms", "Configured jitter, ms.", |_, i| {
-            i.jitter_ms
-        }),
+        (
+            "netem_delay_seconds",
+            "Configured one-way delay, seconds.",
+            |_, i| i.delay_ms * 1e-3,
+        ),
+        (
+            "netem_jitter_seconds",
+            "Configured jitter, seconds.",
+            |_, i| i.jitter_ms * 1e-3,
+        ),
         (
             "netem_loss_ratio",
             "Configured long-run loss fraction (independent or Gilbert-Elliott mean), 0-1.",
@@ -146,9 +161,9 @@ pub(super) fn render(stats: &RelayStats, changes: (u64, u64), config: &PathConfi
             |_, i| i.duplicate,
         ),
         (
-            "netem_rate_kbit",
-            "Configured link rate, kbit/s (+Inf: unlimited).",
-            |_, i| i.rate_kbit.unwrap_or(f64::INFINITY),
+            "netem_rate_bytes_per_second",
+            "Configured link rate, bytes per second (+Inf: unlimited).",
+            |_, i| i.rate_kbit.map_or(f64::INFINITY, |k| k * 1000.0 / 8.0),
         ),
     ];
     for (name, help, get) in gauges {
@@ -212,18 +227,22 @@ mod tests {
                 .iter()
                 .find(|s| {
                     s.name == name
-                        && s.labels == vec![("direction".to_owned(), direction.to_owned())]
+                        && s.labels
+                            == vec![
+                                ("role".to_owned(), "netem".to_owned()),
+                                ("direction".to_owned(), direction.to_owned()),
+                            ]
                 })
                 .unwrap_or_else(|| panic!("{name}{{direction={direction}}} in\n{text}"))
                 .value
         };
         assert_eq!(get("netem_received_total", "down"), 10.0);
-        assert_eq!(get("netem_forwarded_total", "down"), 8.0);
+        assert_eq!(get("netem_sent_total", "down"), 8.0);
         assert_eq!(get("netem_dropped_loss_total", "down"), 2.0);
         assert_eq!(get("netem_received_total", "up"), 0.0);
         assert_eq!(get("netem_config_changes_total", "down"), 3.0);
-        assert_eq!(get("netem_delay_ms", "down"), 40.0);
+        assert_eq!(get("netem_delay_seconds", "down"), 0.04);
         assert!((get("netem_loss_ratio", "up") - 0.04).abs() < 1e-12);
-        assert_eq!(get("netem_rate_kbit", "up"), f64::INFINITY);
+        assert_eq!(get("netem_rate_bytes_per_second", "up"), f64::INFINITY);
     }
 }

@@ -13,7 +13,9 @@ use super::console::Command;
 use crate::api::{link_counts, ApiCommands, ApiFeed, Estimate, RoleStatus};
 use crate::role::RoleApi;
 use crate::{Exchange, Tick};
-use teleop_api::status::{finite, LinkStatus, ModeState, SafetyStatus, Sample, WatchdogState};
+use teleop_api::status::{
+    finite, LinkStatus, ModeState, PassivityStatus, SafetyStatus, Sample, WatchdogState,
+};
 use teleop_api::ApiError;
 use teleop_master_core::core::{MasterCore, MasterStatus};
 use teleop_wire::{ContactParams, Message, Mode, SessionId};
@@ -111,7 +113,7 @@ impl LoopApi {
         self.stale = stale;
         if s.rtt_us.is_some() && s.rtt_us != self.rtt_us {
             if let Some(rtt) = s.rtt_us {
-                self.feed.publisher.observe_rtt(rtt as f64 / 1000.0);
+                self.feed.publisher.observe_rtt(rtt as f64 * 1e-6);
             }
         }
         self.rtt_us = s.rtt_us;
@@ -179,6 +181,11 @@ impl LoopApi {
                 self.watchdog_trips,
             ),
             sample,
+            passivity: Some(PassivityStatus {
+                energy_j: s.energy_mj * 1e-3,
+                energy_debt_j: s.energy_debt_mj * 1e-3,
+                active_ticks: s.counters.passivity_active,
+            }),
         }
     }
 }

@@ -152,6 +152,7 @@ impl LoopApi {
                 limits.watchdog_trips,
             ),
             sample,
+            passivity: None,
         }
     }
 }

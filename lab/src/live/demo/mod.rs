@@ -12,12 +12,14 @@
 //! | [`status`] | parsing the stations' log lines (`status key=value …`) |
 //! | [`endpoints`] | `endpoints.json`: addresses, ports, PIDs, HTTP URLs, token, logs, recordings |
 //! | [`stack`] | the three children as one piece: start on free ports, wait, stop (also for `sweep --live`) |
+//! | [`scrape`] | `prometheus.yml`: a Prometheus scrape configuration for the run's ports |
 //! | [`summary`] | `summary.json`: the figures of the run, from the recordings or the logs |
 
 pub mod binaries;
 pub mod children;
 pub mod endpoints;
 pub mod run;
+pub mod scrape;
 pub mod stack;
 pub mod status;
 pub mod summary;

@@ -188,6 +188,7 @@ impl Run {
         self.stack
             .endpoints()?
             .write(&self.out.join("endpoints.json"))?;
+        super::scrape::write(&self.out, self.stack.http())?;
         self.say_where_to_look();
         Ok(())
     }
@@ -235,6 +236,7 @@ impl Run {
         }
         eprintln!("demo: files in {}:", self.out.display());
         eprintln!("  endpoints.json   addresses, ports, PIDs, HTTP URLs, token, logs, recordings");
+        eprintln!("  prometheus.yml   a Prometheus scrape configuration for these ports");
         if self.stack.token().is_some() {
             eprintln!("  {TOKEN_FILE:<16} the API token (mode 0600), given to all three");
         }
