@@ -500,38 +500,44 @@ pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
         "Fraction 0-1 of the peer's envelopes lost over the last second, from sequence gaps \
          (direction: down = master to slave, measured by the slave; up, by the master).",
         &[(&[("direction", direction)], nan(loss))],
-    )
-    .gauge(
-        "teleop_estimate_lambda",
-        "Forgetting factor lambda of the estimator (on the master: as last received).",
-        nan(s.estimator.lambda),
-    )
-    .gauge(
-        "teleop_estimate_stiffness",
-        "Estimated stiffness K, N/mm (Kelvin-Voigt) or N/mm^n (Hunt-Crossley).",
-        nan(s.estimator.k),
-    )
-    .gauge(
-        "teleop_estimate_damping",
-        "Estimated damping B, N s/mm (Kelvin-Voigt) or N s/mm^(n+1) (Hunt-Crossley).",
-        nan(s.estimator.b),
-    )
-    .gauge(
-        "teleop_estimate_hc_exponent",
-        "Hunt-Crossley exponent n (NaN for Kelvin-Voigt).",
-        nan(s.estimator.n),
-    )
-    .gauge(
-        "teleop_estimate_error_newtons",
-        "Estimation error e_est, newtons.",
-        nan(s.estimator.e_est_n),
-    )
-    .gauge(
-        "teleop_estimate_confidence_ratio",
-        "Model confidence, 0-1.",
-        nan(s.estimator.confidence),
-    )
-    .gauge_family(
+    );
+    // The estimator (on the master: as last received), NaN when unknown.
+    let estimator: [(&str, &str, Option<f64>); 6] = [
+        (
+            "teleop_estimate_lambda",
+            "Forgetting factor lambda of the estimator (on the master: as last received).",
+            s.estimator.lambda,
+        ),
+        (
+            "teleop_estimate_stiffness",
+            "Estimated stiffness K, N/mm (Kelvin-Voigt) or N/mm^n (Hunt-Crossley).",
+            s.estimator.k,
+        ),
+        (
+            "teleop_estimate_damping",
+            "Estimated damping B, N s/mm (Kelvin-Voigt) or N s/mm^(n+1) (Hunt-Crossley).",
+            s.estimator.b,
+        ),
+        (
+            "teleop_estimate_hc_exponent",
+            "Hunt-Crossley exponent n (NaN for Kelvin-Voigt).",
+            s.estimator.n,
+        ),
+        (
+            "teleop_estimate_error_newtons",
+            "Estimation error e_est, newtons.",
+            s.estimator.e_est_n,
+        ),
+        (
+            "teleop_estimate_confidence_ratio",
+            "Model confidence, 0-1.",
+            s.estimator.confidence,
+        ),
+    ];
+    for (name, help, value) in estimator {
+        out.gauge(name, help, nan(value));
+    }
+    out.gauge_family(
         "teleop_mode",
         "1 for the active feedback mode.",
         &mode_samples,
@@ -667,11 +673,10 @@ pub fn document(role: Role, history_max_s: f64, host: Option<&str>) -> serde_jso
             "On the slave the feedback mode is the master's to choose: a request with the \
              token and a valid body answers 409 (ask the master)."
         );
+        // No 200; the 503 stays, the gate's (the command queue is never reached).
         let responses = &mut mode["responses"];
-        for code in ["200", "503"] {
-            if let Some(r) = responses.as_object_mut() {
-                r.remove(code);
-            }
+        if let Some(r) = responses.as_object_mut() {
+            r.remove("200");
         }
         responses["409"] = error_response("The mode is the master's to choose: ask the master");
     }

@@ -513,3 +513,78 @@ fn the_dashboard_is_served_with_its_content_types() {
     assert_eq!(r.status, 404);
     assert!(r.json()["error"].as_str().is_some());
 }
+
+#[test]
+fn every_error_is_json_a_refused_upgrade_and_a_405_included() {
+    let h = start(false);
+    // GET /api/live without an upgrade: the documented JSON 400, not axum's text.
+    let r = call("GET", &format!("{}/api/live", h.base), &[], None);
+    assert_eq!(r.status, 400, "{}", r.body);
+    assert!(r
+        .header("content-type")
+        .unwrap()
+        .starts_with("application/json"));
+    assert!(
+        r.json()["error"].as_str().unwrap().contains("WebSocket"),
+        "{}",
+        r.body
+    );
+    // An upgrade with a key that is not 16 bytes in base64: 400 JSON too.
+    let upgrade = [
+        ("Connection", "Upgrade"),
+        ("Upgrade", "websocket"),
+        ("Sec-WebSocket-Version", "13"),
+        ("Sec-WebSocket-Key", "not-a-key"),
+    ];
+    let r = call("GET", &format!("{}/api/live", h.base), &upgrade, None);
+    assert_eq!(r.status, 400, "{}", r.body);
+    assert!(r.json()["error"]
+        .as_str()
+        .unwrap()
+        .contains("Sec-WebSocket-Key"));
+    // A method the path does not take: 405, JSON, with Allow.
+    let r = call("PUT", &format!("{}/api/status", h.base), &[], Some("{}"));
+    assert_eq!(r.status, 405, "{}", r.body);
+    assert_eq!(r.header("allow"), Some("GET,HEAD"));
+    assert!(r.json()["error"]
+        .as_str()
+        .unwrap()
+        .contains("PUT /api/status"));
+}
+
+#[test]
+fn each_role_serves_its_own_document_with_its_server_and_its_ranges() {
+    let h = start(false);
+    let r = call("GET", &format!("{}/api/openapi.json", h.base), &[], None);
+    let doc = r.json();
+    let host = h.base.strip_prefix("http://").unwrap();
+    assert_eq!(doc, station::document(Role::Master, 60.0, Some(host)));
+    assert_eq!(doc["info"]["title"], "teleop master-station API");
+    assert_eq!(doc["servers"][0]["url"], h.base);
+    let seconds = &doc["paths"]["/api/history"]["get"]["parameters"][0];
+    assert_eq!(seconds["schema"]["minimum"], 1);
+    assert_eq!(seconds["schema"]["maximum"], 60.0);
+    let mode = &doc["components"]["schemas"]["ModeRequest"]["properties"]["mode"];
+    assert_eq!(mode["$ref"], "#/components/schemas/ModeName");
+    for op in [
+        &doc["paths"]["/api/status"]["get"],
+        &doc["paths"]["/api/mode"]["post"],
+    ] {
+        assert!(op["responses"]["403"].is_object() && op["responses"]["503"].is_object());
+    }
+    // The slave's: its title, and its mode command as the 409 it answers.
+    let slave = station::document(Role::Slave, 30.0, None);
+    assert_eq!(slave["info"]["title"], "teleop slave-station API");
+    assert_eq!(slave["servers"][0]["url"], "/");
+    let codes: Vec<&String> = slave["paths"]["/api/mode"]["post"]["responses"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .collect();
+    assert_eq!(codes, ["400", "401", "403", "409", "503"]);
+    assert_eq!(
+        slave["paths"]["/api/history"]["get"]["parameters"][0]["schema"]["maximum"],
+        30.0
+    );
+    assert_ne!(slave, station::document(Role::Master, 30.0, None));
+}

@@ -501,9 +501,22 @@ fn the_openapi_document_lists_every_route_and_every_route_answers() {
     let mismatches = teleop_api::mismatches(&doc, routes.routes());
     assert!(mismatches.is_empty(), "{mismatches:#?}");
 
-    // The served document is that document.
+    // The served document is that document, completed: its server is the address asked.
     let served = rig.get_json("/api/openapi.json");
-    assert_eq!(served, serde_json::to_value(&doc).unwrap());
+    let host = rig.http.addr.to_string();
+    assert_eq!(served, http::document(Some(&host)));
+    assert_eq!(served["servers"][0]["url"], format!("http://{host}"));
+    assert_eq!(served["info"]["title"], "teleop netem relay API");
+    let patch = &served["components"]["schemas"]["LinkImpairmentPatch"];
+    assert_eq!(patch["properties"]["queue_limit"]["minimum"], 1);
+    assert!(
+        patch["properties"]["delay_ms"].get("oneOf").is_none(),
+        "{patch}"
+    );
+    assert_eq!(
+        served["components"]["schemas"]["PathImpairmentPatch"]["properties"]["down"]["$ref"],
+        "#/components/schemas/LinkImpairmentPatch"
+    );
     assert!(served["components"]["securitySchemes"]["bearer"].is_object());
 
     // Every route is there (none answers 404 or 405), and every answer allows the dashboard's

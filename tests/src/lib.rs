@@ -398,11 +398,7 @@ pub fn bridge_addr(p: &Process, within: Duration) -> SocketAddr {
 /// `None` (after saying why) when it is missing outside CI; with `CI` set a missing promtool
 /// fails the test.
 pub fn promtool() -> Option<PathBuf> {
-    let found = std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths)
-            .map(|d| d.join("promtool"))
-            .find(|p| p.is_file())
-    });
+    let found = on_path("promtool");
     if found.is_none() {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -411,4 +407,13 @@ pub fn promtool() -> Option<PathBuf> {
         eprintln!("skipped: promtool is not installed (apt-get install -y prometheus)");
     }
     found
+}
+
+/// The first file `name` in a folder of `$PATH`.
+pub fn on_path(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|d| d.join(name))
+            .find(|p| p.is_file())
+    })
 }

@@ -44,13 +44,7 @@ fn schemathesis() -> Option<PathBuf> {
         .map(PathBuf::from)
         .and_then(|p| p.parent().map(|d| d.join("schemathesis")))
         .filter(|p| p.is_file());
-    let found = from_venv.or_else(|| {
-        std::env::var_os("PATH").and_then(|paths| {
-            std::env::split_paths(&paths)
-                .map(|d| d.join("schemathesis"))
-                .find(|p| p.is_file())
-        })
-    });
+    let found = from_venv.or_else(|| teleop_tests::on_path("schemathesis"));
     if found.is_none() {
         assert!(
             std::env::var_os("CI").is_none(),
