@@ -31,6 +31,8 @@ Files in DIR (default: ./runs/demo-YYYYmmdd-HHMMSS, UTC):
   endpoints.json                     addresses, ports, PIDs, log and recording paths, and
                                      master_http, slave_http, netem_http, dashboard, token;
                                      written once all three are up
+  prometheus.yml                     a Prometheus scrape configuration for these ports
+                                     (docs/API.md#prometheus-and-grafana)
   api-token                          the API token (mode 0600)
   slave.mcap, master.mcap            the stations' recordings, when they support --record
   summary.json                       at the end: prediction RMSE (over the operator's
