@@ -92,12 +92,27 @@ impl Process {
         Process::spawn(exe, args, cwd, false)
     }
 
+    /// Like [`Process::start`], with `env` added to the child's environment.
+    pub fn start_with_env(exe: &Path, args: &[&str], cwd: &Path, env: &[(&str, &str)]) -> Process {
+        Process::spawn_with(exe, args, cwd, false, env)
+    }
+
     /// Like [`Process::start`], with stdin a pipe that [`Process::send_line`] writes to.
     pub fn start_with_stdin(exe: &Path, args: &[&str], cwd: &Path) -> Process {
         Process::spawn(exe, args, cwd, true)
     }
 
     fn spawn(exe: &Path, args: &[&str], cwd: &Path, stdin: bool) -> Process {
+        Process::spawn_with(exe, args, cwd, stdin, &[])
+    }
+
+    fn spawn_with(
+        exe: &Path,
+        args: &[&str],
+        cwd: &Path,
+        stdin: bool,
+        env: &[(&str, &str)],
+    ) -> Process {
         let name = exe
             .file_name()
             .map_or("?".into(), |n| n.to_string_lossy().into_owned());
@@ -106,6 +121,7 @@ impl Process {
             .cwd(cwd)
             .stdin_pipe(stdin)
             .env("RUST_LOG", "info");
+        let spec = env.iter().fold(spec, |spec, (k, v)| spec.env(*k, *v));
         let inner = teleop_supervisor::Process::spawn(spec)
             .unwrap_or_else(|e| panic!("cannot start {}: {}", exe.display(), error_chain(&e)));
         Process { inner }
@@ -376,4 +392,28 @@ pub fn bridge_addr(p: &Process, within: Duration) -> SocketAddr {
     log_field(&line, "bind")
         .and_then(|a| a.parse().ok())
         .unwrap_or_else(|| panic!("no bind= address: {line}"))
+}
+
+/// Prometheus's `promtool` (Debian's `prometheus` package, which `.ci/run` installs), or
+/// `None` (after saying why) when it is missing outside CI; with `CI` set a missing promtool
+/// fails the test.
+pub fn promtool() -> Option<PathBuf> {
+    let found = on_path("promtool");
+    if found.is_none() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "promtool missing: .ci/run must install it (apt-get install -y prometheus)"
+        );
+        eprintln!("skipped: promtool is not installed (apt-get install -y prometheus)");
+    }
+    found
+}
+
+/// The first file `name` in a folder of `$PATH`.
+pub fn on_path(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|d| d.join(name))
+            .find(|p| p.is_file())
+    })
 }
