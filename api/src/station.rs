@@ -352,8 +352,8 @@ pub const METRIC_FAMILIES: &[MetricFamily] = &[
     both("teleop_loop_rate_hertz"),
     both("teleop_uptime_seconds"),
     master_only("teleop_passivity_energy_joules"),
-    master_only("teleop_passivity_energy_debt_joules"),
-    master_only("teleop_passivity_active_ticks_total"),
+    master_only("teleop_passivity_tank_joules"),
+    master_only("teleop_passivity_deferred_ticks_total"),
 ];
 
 /// The families `role` exports.
@@ -565,14 +565,14 @@ pub fn render_metrics(snapshot: &crate::publish::Snapshot) -> String {
             p.energy_j,
         )
         .gauge(
-            "teleop_passivity_energy_debt_joules",
-            "Energy the rendering created and has not yet repaid by damping, joules.",
-            p.energy_debt_j,
+            "teleop_passivity_tank_joules",
+            "The energy tank's level at the master's port (model changes are paid from it), joules.",
+            p.tank_j,
         )
         .counter(
-            "teleop_passivity_active_ticks_total",
-            "Ticks on which the passivity controller reduced the force.",
-            p.active_ticks,
+            "teleop_passivity_deferred_ticks_total",
+            "Ticks on which the energy tank could not pay the whole change of the rendered model.",
+            p.deferred_ticks,
         );
     }
     out.finish()

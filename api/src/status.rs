@@ -100,15 +100,18 @@ pub struct Status {
     pub passivity: Option<PassivityStatus>,
 }
 
-/// The passivity observer at the master's port (E(t) = ∫ F_m ẋ_m dt).
+/// Passivity at the master's port: the observer (E(t) = ∫ F_m ẋ_m dt) and the energy tank
+/// that pays for every change of the rendered model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct PassivityStatus {
     /// Energy absorbed at the port since start, J.
     pub energy_j: f64,
-    /// Energy the rendering created and has not yet repaid by damping, J.
-    pub energy_debt_j: f64,
-    /// Ticks on which the passivity controller reduced the force.
-    pub active_ticks: u64,
+    /// The energy tank's level, J: model changes are paid from it, the rendering's
+    /// dissipation fills it.
+    pub tank_j: f64,
+    /// Ticks on which the tank could not pay the whole change of the rendered model (the
+    /// rest deferred).
+    pub deferred_ticks: u64,
 }
 
 /// The session: counted from 1 per connection (0 before the first).
@@ -469,8 +472,8 @@ impl Status {
             sample: Sample::empty(0.0, mode),
             passivity: (role == Role::Master).then_some(PassivityStatus {
                 energy_j: 0.0,
-                energy_debt_j: 0.0,
-                active_ticks: 0,
+                tank_j: 0.0,
+                deferred_ticks: 0,
             }),
         }
     }

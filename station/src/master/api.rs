@@ -183,8 +183,8 @@ impl LoopApi {
             sample,
             passivity: Some(PassivityStatus {
                 energy_j: s.energy_mj * 1e-3,
-                energy_debt_j: s.energy_debt_mj * 1e-3,
-                active_ticks: s.counters.passivity_active,
+                tank_j: s.tank_mj * 1e-3,
+                deferred_ticks: s.counters.tank_deferred,
             }),
         }
     }
