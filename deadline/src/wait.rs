@@ -11,11 +11,12 @@ pub const SPIN_MARGIN: Duration = Duration::from_micros(150);
 
 /// The margin for a thread under `SCHED_FIFO` ([`RealtimePolicy`](crate::RealtimePolicy)).
 ///
-/// A real-time thread has no timer slack and preempts every ordinary thread, so it wakes
-/// within a few µs of its timer: `station/benches/loop_period.rs` measured the wake-up
-/// lateness of a sleep-only thread under `SCHED_FIFO` on the shared 2-core test machine at
-/// p99.9 ≤ 40 µs (docs/BENCHMARKS.md, "Real-time loop threads"); 50 µs covers it and spins a
-/// third of what [`SPIN_MARGIN`] spins.
+/// A real-time thread has no timer slack and preempts every ordinary thread, so most of its
+/// wake-ups come within tens of µs of its timer. Measured with
+/// `station/benches/loop_period.rs` on the shared 2-core test machine under load 11–14
+/// (docs/BENCHMARKS.md, "Real-time loop threads"): with 50 µs the loop's period error was
+/// p99 10 µs at 9.8 % of a core, with [`SPIN_MARGIN`] p99 1 µs at 19.6 % — both within the
+/// 100-µs target, and only this one within 15 % of a core.
 pub const REALTIME_SPIN_MARGIN: Duration = Duration::from_micros(50);
 
 /// Block until `deadline`: sleep until [`SPIN_MARGIN`] before it, then spin.
