@@ -10,7 +10,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use teleop_api::publish::Publisher;
-use teleop_api::station::{self, StationControl, StationState, METRIC_NAMES};
+use teleop_api::station::{self, StationControl, StationState, METRIC_FAMILIES};
 use teleop_api::status::{Role, Status};
 use teleop_api::{check_exposition, ApiError, ApiToken, TokenSource};
 use teleop_wire::Mode;
@@ -327,7 +327,7 @@ fn status_and_metrics_show_what_the_loop_published() {
     }
     let mut keys: Vec<&str> = s.as_object().unwrap().keys().map(String::as_str).collect();
     let mut want = teleop_api::status::STATUS_SECTIONS.to_vec();
-    want.push("role");
+    want.extend(["role", "passivity"]);
     keys.sort_unstable();
     want.sort_unstable();
     assert_eq!(keys, want, "the status document has exactly these sections");
@@ -339,20 +339,30 @@ fn status_and_metrics_show_what_the_loop_published() {
         .unwrap()
         .starts_with("text/plain; version=0.0.4"));
     let samples = check_exposition(&r.body).unwrap_or_else(|e| panic!("{e}\n{}", r.body));
-    for name in METRIC_NAMES {
-        assert!(
-            samples
-                .iter()
-                .any(|s| s.name == *name || s.name.starts_with(&format!("{name}_"))),
-            "{name} missing:\n{}",
-            r.body
-        );
+    // The master's families, and none that is the slave's alone; every sample says its role.
+    for family in METRIC_FAMILIES {
+        let present = samples
+            .iter()
+            .any(|s| s.name == family.name || s.name.starts_with(&format!("{}_", family.name)));
+        assert_eq!(present, family.master, "{}:\n{}", family.name, r.body);
     }
+    assert!(samples
+        .iter()
+        .all(|s| s.labels.first() == Some(&("role".to_owned(), "master".to_owned()))));
     let get = |name: &str| samples.iter().find(|s| s.name == name).unwrap().value;
     assert_eq!(get("teleop_datagrams_sent_total"), 149.0);
-    assert_eq!(get("teleop_k"), 0.25);
-    // 50 ticks = 49 periods of 10 000 µs, all in the +Inf bucket's ≤ 10 000 bound.
-    assert_eq!(get("teleop_loop_period_us_count"), 49.0);
+    assert_eq!(get("teleop_estimate_stiffness"), 0.25);
+    assert_eq!(get("teleop_build_info"), 1.0);
+    // 50 ticks = 49 periods of 10 ms, all within the 0.02 s bound.
+    assert_eq!(get("teleop_loop_period_seconds_count"), 49.0);
+    let within_20ms = samples
+        .iter()
+        .find(|s| {
+            s.name == "teleop_loop_period_seconds_bucket"
+                && s.labels.iter().any(|(k, v)| k == "le" && v == "0.02")
+        })
+        .unwrap();
+    assert_eq!(within_20ms.value, 49.0);
     let hc = samples
         .iter()
         .find(|s| s.name == "teleop_mode" && s.labels.iter().any(|(_, v)| v == "hc"))
@@ -502,4 +512,79 @@ fn the_dashboard_is_served_with_its_content_types() {
     let r = call("GET", &format!("{}/nothing/here", h.base), &[], None);
     assert_eq!(r.status, 404);
     assert!(r.json()["error"].as_str().is_some());
+}
+
+#[test]
+fn every_error_is_json_a_refused_upgrade_and_a_405_included() {
+    let h = start(false);
+    // GET /api/live without an upgrade: the documented JSON 400, not axum's text.
+    let r = call("GET", &format!("{}/api/live", h.base), &[], None);
+    assert_eq!(r.status, 400, "{}", r.body);
+    assert!(r
+        .header("content-type")
+        .unwrap()
+        .starts_with("application/json"));
+    assert!(
+        r.json()["error"].as_str().unwrap().contains("WebSocket"),
+        "{}",
+        r.body
+    );
+    // An upgrade with a key that is not 16 bytes in base64: 400 JSON too.
+    let upgrade = [
+        ("Connection", "Upgrade"),
+        ("Upgrade", "websocket"),
+        ("Sec-WebSocket-Version", "13"),
+        ("Sec-WebSocket-Key", "not-a-key"),
+    ];
+    let r = call("GET", &format!("{}/api/live", h.base), &upgrade, None);
+    assert_eq!(r.status, 400, "{}", r.body);
+    assert!(r.json()["error"]
+        .as_str()
+        .unwrap()
+        .contains("Sec-WebSocket-Key"));
+    // A method the path does not take: 405, JSON, with Allow.
+    let r = call("PUT", &format!("{}/api/status", h.base), &[], Some("{}"));
+    assert_eq!(r.status, 405, "{}", r.body);
+    assert_eq!(r.header("allow"), Some("GET,HEAD"));
+    assert!(r.json()["error"]
+        .as_str()
+        .unwrap()
+        .contains("PUT /api/status"));
+}
+
+#[test]
+fn each_role_serves_its_own_document_with_its_server_and_its_ranges() {
+    let h = start(false);
+    let r = call("GET", &format!("{}/api/openapi.json", h.base), &[], None);
+    let doc = r.json();
+    let host = h.base.strip_prefix("http://").unwrap();
+    assert_eq!(doc, station::document(Role::Master, 60.0, Some(host)));
+    assert_eq!(doc["info"]["title"], "teleop master-station API");
+    assert_eq!(doc["servers"][0]["url"], h.base);
+    let seconds = &doc["paths"]["/api/history"]["get"]["parameters"][0];
+    assert_eq!(seconds["schema"]["minimum"], 1);
+    assert_eq!(seconds["schema"]["maximum"], 60.0);
+    let mode = &doc["components"]["schemas"]["ModeRequest"]["properties"]["mode"];
+    assert_eq!(mode["$ref"], "#/components/schemas/ModeName");
+    for op in [
+        &doc["paths"]["/api/status"]["get"],
+        &doc["paths"]["/api/mode"]["post"],
+    ] {
+        assert!(op["responses"]["403"].is_object() && op["responses"]["503"].is_object());
+    }
+    // The slave's: its title, and its mode command as the 409 it answers.
+    let slave = station::document(Role::Slave, 30.0, None);
+    assert_eq!(slave["info"]["title"], "teleop slave-station API");
+    assert_eq!(slave["servers"][0]["url"], "/");
+    let codes: Vec<&String> = slave["paths"]["/api/mode"]["post"]["responses"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .collect();
+    assert_eq!(codes, ["400", "401", "403", "409", "503"]);
+    assert_eq!(
+        slave["paths"]["/api/history"]["get"]["parameters"][0]["schema"]["maximum"],
+        30.0
+    );
+    assert_ne!(slave, station::document(Role::Master, 30.0, None));
 }
