@@ -581,9 +581,24 @@ fn the_master_counts_every_bad_stylus_packet_renders_within_limits_and_zero_when
         targets.iter().all(|&t| (-5.5..=HOLD_MM + 0.5).contains(&t)),
         "the slave's target left the stylus's path: {targets:?}"
     );
+    // The slave follows the stylus less the master's re-indexed offset (the first model
+    // arrived with the stylus inside the foam: the commands carry the tissue depth).
+    let offset_mm: f64 = master
+        .stderr()
+        .iter()
+        .rev()
+        .find(|l| l.contains(" status ") && log_field(l, "link_up") == Some("true"))
+        .and_then(|l| log_field(l, "offset_mm")?.parse().ok())
+        .unwrap_or_else(|| panic!("no offset_mm in the master's status:\n{}", master.stderr().join("\n")));
     assert!(
-        targets.last().is_some_and(|&t| (t - HOLD_MM).abs() < 0.2),
-        "the slave did not follow the held stylus: {targets:?}\n{}",
+        (-0.5..=HOLD_MM + 5.0).contains(&offset_mm),
+        "an offset the stylus's path cannot give: {offset_mm} mm"
+    );
+    assert!(
+        targets
+            .last()
+            .is_some_and(|&t| (t - (HOLD_MM - offset_mm)).abs() < 0.2),
+        "the slave did not follow the held stylus ({HOLD_MM} mm less the offset {offset_mm} mm): {targets:?}\n{}",
         s.join("\n")
     );
     // Silence: zero force (past the 250 ms timeout and the slew), and the slave holds.

@@ -137,7 +137,13 @@ fn a_killed_master_restarted_at_once_takes_its_session_back_within_a_second() {
         std::thread::sleep(Duration::from_millis(50));
     };
     assert_eq!(takeovers, 1);
-    assert!(get("/metrics").contains("teleop_takeovers_total 1"));
+    let metrics = get("/metrics");
+    assert!(
+        metrics
+            .lines()
+            .any(|l| l.starts_with("teleop_takeovers_total{") && l.ends_with(" 1")),
+        "{metrics}"
+    );
     let status = master2.wait(WAIT);
     assert!(status.success(), "{}", master2.stderr().join("\n"));
     assert!(

@@ -274,6 +274,7 @@ impl RoleLoop<Master> for MasterLoop {
             mode = %s.active_mode,
             force_n = format_args!("{:.3}", self.last.felt_n),
             x_mm = format_args!("{:.2}", self.hand.x_mm()),
+            offset_mm = format_args!("{:.2}", self.core.offset_mm()),
             fade = format_args!("{:.2}", s.fade),
             k = format_args!("{:.4}", s.estimate.k),
             b = format_args!("{:.2e}", s.estimate.b),
