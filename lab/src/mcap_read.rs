@@ -16,6 +16,7 @@ use std::path::Path;
 use teleop_control::record::Record;
 use teleop_record::{
     MasterSample, Sample, SlaveSample, MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK,
+    TOPIC_SAFETY,
 };
 
 /// One station's recording as the record format needs it.
@@ -48,6 +49,8 @@ pub struct StationLog {
     pub slave: Vec<SlaveSample>,
     /// `(t_us, clock_offset_us, rtt_us)` from the master's heartbeats.
     pub clock: Vec<(u64, i64, u64)>,
+    /// The safety events (`/safety`), in recording order.
+    pub safety: Vec<SafetyEvent>,
     /// Messages on every topic, by topic name.
     pub counts: BTreeMap<String, u64>,
     /// Why reading ended before the file's footer (a truncated, unfinished file), if it did.
@@ -92,6 +95,19 @@ impl StationLog {
     }
 }
 
+/// One recorded safety event (`/safety`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+pub struct SafetyEvent {
+    /// µs on the station's clock.
+    pub t_us: u64,
+    /// `watchdog`, `estop`, `limit` or `link`.
+    pub kind: String,
+    /// The new state.
+    pub state: String,
+    /// Details.
+    pub detail: String,
+}
+
 #[derive(Deserialize)]
 struct ClockJson {
     t_us: u64,
@@ -105,6 +121,7 @@ enum Kind {
     Master,
     Slave,
     Clock,
+    Safety,
     Other,
 }
 
@@ -146,6 +163,7 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
                     t if t == MasterSample::TOPIC.topic => Kind::Master,
                     t if t == SlaveSample::TOPIC.topic => Kind::Slave,
                     TOPIC_CLOCK => Kind::Clock,
+                    TOPIC_SAFETY => Kind::Safety,
                     _ => Kind::Other,
                 };
                 channels.insert(c.id, (kind, c.topic));
@@ -177,6 +195,9 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
                             serde_json::from_slice(&data).map_err(|e| anyhow::anyhow!(what(e)))?;
                         log.clock.push((c.t_us, c.clock_offset_us, c.rtt_us));
                     }
+                    Kind::Safety => log
+                        .safety
+                        .push(serde_json::from_slice(&data).map_err(|e| anyhow::anyhow!(what(e)))?),
                     Kind::Other => {}
                 }
             }
@@ -253,6 +274,8 @@ mod tests {
             mode: "hc".into(),
             blend_hc: 1.0,
             fade: 1.0,
+            energy_mj: 0.0,
+            phase: Some("palpation".into()),
         }
     }
 

@@ -13,8 +13,12 @@ pub struct TrialSummary {
     pub seed: u64,
     /// Environment name (preset or file stem).
     pub env: String,
-    /// Prediction RMSE over the palpation phase (docs/ESTIMATION.md), N; NaN when nothing matched.
-    pub prediction_rmse_n: f64,
+    /// Prediction RMSE over the slave samples of the operator's palpation phase
+    /// (docs/ESTIMATION.md; the thesis's window), N; NaN when nothing matched.
+    pub prediction_rmse_palpation_n: f64,
+    /// Prediction RMSE over every slave sample of the trial, the first contact included, N;
+    /// NaN when nothing matched.
+    pub prediction_rmse_all_n: f64,
     /// Estimation RMSE of the slave's estimator over its gated samples, N.
     pub estimation_rmse_n: f64,
     /// Largest measured slave force, N.
@@ -32,4 +36,4 @@ pub struct TrialSummary {
 }
 
 /// The `results.csv` header.
-pub const RESULTS_HEADER: &str = "mode,delay_ms,seed,env,prediction_rmse_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,wall_ms";
+pub const RESULTS_HEADER: &str = "mode,delay_ms,seed,env,prediction_rmse_palpation_n,prediction_rmse_all_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,wall_ms";

@@ -38,24 +38,27 @@ fn twenty_percent_loss_and_20_ms_jitter_keep_the_hc_prediction_within_1_5_times_
     bad.jitter_ms = 20.0;
     let (a, b) = (run(&clean).unwrap(), run(&bad).unwrap());
     let (sa, sb) = (summarize(&clean, &a, 0.0), summarize(&bad, &b, 0.0));
-    let ratio = sb.prediction_rmse_n / sa.prediction_rmse_n;
+    let ratio = sb.prediction_rmse_palpation_n / sa.prediction_rmse_palpation_n;
     eprintln!(
         "HC at 50 ms, 60 s: prediction RMSE {:.4} N lossless, {:.4} N at 20 % loss + 20 ms \
          jitter: ratio {ratio:.3}; uplink {:.0} vs {:.0} datagrams/s",
-        sa.prediction_rmse_n,
-        sb.prediction_rmse_n,
+        sa.prediction_rmse_palpation_n,
+        sb.prediction_rmse_palpation_n,
         sa.uplink_packets_per_s,
         sb.uplink_packets_per_s
     );
-    assert!(sa.prediction_rmse_n.is_finite() && sa.prediction_rmse_n > 0.0);
-    assert!(sb.prediction_rmse_n.is_finite());
+    assert!(sa.prediction_rmse_palpation_n.is_finite() && sa.prediction_rmse_palpation_n > 0.0);
+    assert!(sb.prediction_rmse_palpation_n.is_finite());
     assert_eq!(
         a.invalid + b.invalid,
         0,
         "loss and jitter never make a message invalid"
     );
     // The impairment was real: the trials differ.
-    assert_ne!(sa.prediction_rmse_n, sb.prediction_rmse_n);
+    assert_ne!(
+        sa.prediction_rmse_palpation_n,
+        sb.prediction_rmse_palpation_n
+    );
     assert!(ratio <= 1.5, "prediction RMSE ratio {ratio:.3} > 1.5");
 }
 

@@ -180,6 +180,7 @@ fn palpation_is_found_between_the_insertion_and_the_retraction() {
             force_n: x.max(0.0) * 0.4,
             target_mm: x,
             in_contact: x > 0.0,
+            ..Default::default()
         });
     }
     let (from, to) = palpation_window(&rows, (0.005, 17.99)).expect("a palpation phase");

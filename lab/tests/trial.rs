@@ -53,7 +53,7 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         "delay_ms",
         "seed",
         "env",
-        "prediction_rmse_n",
+        "prediction_rmse_palpation_n",
         "estimation_rmse_n",
         "max_force_n",
         "rms_speed_mm_s",
@@ -83,12 +83,15 @@ fn hc_beats_direct_at_300_ms() {
     let direct = trial(Mode::Direct, 300.0, 30.0);
     let s_hc = summarize(&hc, &run(&hc).unwrap(), 0.0);
     let s_direct = summarize(&direct, &run(&direct).unwrap(), 0.0);
-    assert!(s_hc.prediction_rmse_n.is_finite() && s_direct.prediction_rmse_n.is_finite());
     assert!(
-        s_hc.prediction_rmse_n * 3.0 < s_direct.prediction_rmse_n,
+        s_hc.prediction_rmse_palpation_n.is_finite()
+            && s_direct.prediction_rmse_palpation_n.is_finite()
+    );
+    assert!(
+        s_hc.prediction_rmse_palpation_n * 3.0 < s_direct.prediction_rmse_palpation_n,
         "hc {} N vs direct {} N",
-        s_hc.prediction_rmse_n,
-        s_direct.prediction_rmse_n
+        s_hc.prediction_rmse_palpation_n,
+        s_direct.prediction_rmse_palpation_n
     );
     // The operator palpated: forces in the thesis's range, not a runaway.
     assert!(

@@ -900,6 +900,11 @@ impl MasterCore {
         self.blend_hc
     }
 
+    /// The stale-link fade factor (1 = fresh link); a cheap getter for per-tick records.
+    pub fn fade(&self) -> f64 {
+        self.fade
+    }
+
     /// The mode being rendered.
     pub fn active_mode(&self) -> Mode {
         self.active

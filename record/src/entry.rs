@@ -19,6 +19,28 @@ pub enum SafetyKind {
     Link,
 }
 
+/// A `foxglove.Log` level (Foxglove's `foxglove.LogLevel`: the numbers are its values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum LogLevel {
+    /// 1.
+    Debug = 1,
+    /// 2: a mode change, a contact, a session that began, a latch that cleared.
+    Info = 2,
+    /// 3: a watchdog hold, a limit, a stale link, a session that ended.
+    Warning = 3,
+    /// 4: an e-stop, a lost link.
+    Error = 4,
+    /// 5.
+    Fatal = 5,
+}
+
+impl Serialize for LogLevel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(*self as u8)
+    }
+}
+
 /// What the loop hands to the recorder. `S` is the station's loop sample.
 #[derive(Debug, Clone)]
 pub enum Entry<S> {
@@ -54,6 +76,35 @@ pub enum Entry<S> {
         state: String,
         /// Details for a reader.
         detail: String,
+    },
+    /// A line for Foxglove's Log panel ([`crate::TOPIC_LOG`]); its timestamp is `t_us` on
+    /// the wall clock.
+    Log {
+        /// µs on the station clock.
+        t_us: u64,
+        /// How serious.
+        level: LogLevel,
+        /// What speaks: `<role>/<part>`, e.g. `slave/safety`.
+        name: String,
+        /// The line.
+        message: String,
+        /// The source file that logged it.
+        file: &'static str,
+        /// Its line.
+        line: u32,
+    },
+    /// The station's contact detector changed state ([`crate::TOPIC_CONTACT`]).
+    Contact {
+        /// µs on the station clock.
+        t_us: u64,
+        /// In contact from now on.
+        in_contact: bool,
+        /// The station's first contact.
+        first: bool,
+        /// Penetration past the true surface, mm.
+        x_mm: f64,
+        /// Measured force, N.
+        force_n: f64,
     },
     /// A clock sample from the heartbeats.
     Clock {

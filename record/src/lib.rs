@@ -45,7 +45,7 @@ pub mod recorder;
 pub mod slave;
 pub mod topics;
 
-pub use entry::{f64_or_nan, Entry, Motion, SafetyKind, Sample};
+pub use entry::{f64_or_nan, Entry, LogLevel, Motion, SafetyKind, Sample};
 pub use manifest::{git_commit, Manifest, MANIFEST_METADATA, MANIFEST_TOML_KEY};
 pub use master::MasterSample;
 pub use recorder::{
@@ -53,5 +53,6 @@ pub use recorder::{
 };
 pub use slave::SlaveSample;
 pub use topics::{
-    TopicSpec, TOPIC_CLOCK, TOPIC_MODE, TOPIC_RECEIVED, TOPIC_RECORDER, TOPIC_SAFETY, TOPIC_SENT,
+    TopicSpec, FOXGLOVE_LOG_SCHEMA, MESSAGE_SCHEMA, TOPIC_CLOCK, TOPIC_CONTACT, TOPIC_LOG,
+    TOPIC_MODE, TOPIC_RECEIVED, TOPIC_RECORDER, TOPIC_SAFETY, TOPIC_SENT,
 };

@@ -3,7 +3,6 @@
 
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 
 /// The metadata record that holds the manifest.
 pub const MANIFEST_METADATA: &str = "manifest";
@@ -15,7 +14,7 @@ pub const MANIFEST_TOML_KEY: &str = "manifest_toml";
 pub struct Manifest {
     /// `master` or `slave`.
     pub role: String,
-    /// The output of `git rev-parse HEAD` at start-up, or `unknown`.
+    /// The git commit the station was built from ([`git_commit`]), or `unknown`.
     pub git_commit: String,
     /// When the station clock read 0, ns since the Unix epoch.
     pub clock_epoch_unix_ns: u64,
@@ -32,6 +31,7 @@ impl Manifest {
     /// (add the station's own to [`Manifest::versions`]).
     pub fn new(role: &str, config_toml: String) -> Self {
         let mut versions = BTreeMap::new();
+        versions.insert("teleop".to_string(), teleop_build_info::VERSION.to_string());
         versions.insert(
             "teleop-record".to_string(),
             env!("CARGO_PKG_VERSION").to_string(),
@@ -109,29 +109,9 @@ impl Manifest {
     }
 }
 
-/// `git rev-parse HEAD` in the working directory, else beside the executable, else
-/// `unknown`.
+/// The git commit this binary was built from ([`teleop_build_info::GIT_COMMIT`]: `git
+/// rev-parse HEAD` at build time), or `unknown` when it was built without git or outside a
+/// checkout. It does not depend on where the station runs.
 pub fn git_commit() -> String {
-    let mut dirs: Vec<PathBuf> = vec![PathBuf::from(".")];
-    if let Some(dir) = std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf))
-    {
-        dirs.push(dir);
-    }
-    for dir in dirs {
-        let out = std::process::Command::new("git")
-            .args(["rev-parse", "HEAD"])
-            .current_dir(&dir)
-            .stdin(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .output();
-        if let Ok(out) = out {
-            let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
-            if out.status.success() && !text.is_empty() {
-                return text;
-            }
-        }
-    }
-    "unknown".to_string()
+    teleop_build_info::GIT_COMMIT.to_string()
 }

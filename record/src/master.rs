@@ -18,8 +18,10 @@ pub const SAMPLE_TOPIC: TopicSpec = sample_topic!("/master/sample",
         r#""mode": {"type": "string", "description": "The mode being rendered"}"#,
         r#""blend_hc": {"type": ["number", "null"], "description": "auto: the blend weight of HC (1 = pure HC)"}"#,
         r#""fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}"#,
+        r#""energy_mj": {"type": ["number", "null"], "description": "Energy absorbed at the master port so far (passivity observer), mJ"}"#,
+        r#""phase": {"type": ["string", "null"], "enum": ["approach", "insertion", "palpation", "retraction", "done", null], "description": "The simulated operator's protocol phase (null: a real device)"}"#,
     ],
-    required: ["predicted_n", "rendered_n", "mode", "blend_hc", "fade"],
+    required: ["predicted_n", "rendered_n", "mode", "blend_hc", "fade", "energy_mj", "phase"],
 );
 
 /// One haptic loop tick.
@@ -42,6 +44,12 @@ pub struct MasterSample {
     /// Fade factor.
     #[serde(deserialize_with = "f64_or_nan")]
     pub fade: f64,
+    /// Energy absorbed at the port so far, mJ.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub energy_mj: f64,
+    /// The simulated operator's phase (`approach`, `insertion`, `palpation`, `retraction`,
+    /// `done`); `None` with a real device, which has no protocol.
+    pub phase: Option<String>,
 }
 
 sample!(MasterSample, "master", SAMPLE_TOPIC);

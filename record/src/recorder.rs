@@ -2,9 +2,9 @@
 //! its own ([`Recorder`]) that encodes JSON and writes the MCAP file, flushing at least every
 //! [`FLUSH_EVERY`].
 
-use crate::entry::{Entry, SafetyKind, Sample};
+use crate::entry::{Entry, LogLevel, SafetyKind, Sample};
 use crate::manifest::{Manifest, MANIFEST_METADATA};
-use crate::topics::SHARED_TOPICS;
+use crate::topics::{TopicSpec, SHARED_TOPICS};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -130,12 +130,8 @@ impl Recorder {
         let epoch_unix_ns = unix_ns_at(epoch);
         manifest.clock_epoch_unix_ns = epoch_unix_ns;
         let mut writer = open_writer(path)?;
-        let mut channels = Vec::with_capacity(1 + SHARED_TOPICS.len());
-        for spec in std::iter::once(S::TOPIC).chain(SHARED_TOPICS) {
-            let schema =
-                writer.add_schema(spec.schema_name, "jsonschema", spec.schema.as_bytes())?;
-            channels.push(writer.add_channel(schema, spec.topic, "json", &BTreeMap::new())?);
-        }
+        let topics: Vec<TopicSpec> = std::iter::once(S::TOPIC).chain(SHARED_TOPICS).collect();
+        let channels = vec![None; topics.len()];
         writer.write_metadata(&mcap::records::Metadata {
             name: MANIFEST_METADATA.to_string(),
             metadata: manifest.metadata(),
@@ -145,6 +141,7 @@ impl Recorder {
         let dropped = Arc::new(AtomicU64::new(0));
         let thread = Thread {
             writer,
+            topics,
             channels,
             epoch,
             epoch_unix_ns,
@@ -215,11 +212,16 @@ const CH_MODE: usize = 3;
 const CH_SAFETY: usize = 4;
 const CH_CLOCK: usize = 5;
 const CH_RECORDER: usize = 6;
+const CH_LOG: usize = 7;
+const CH_CONTACT: usize = 8;
 
 struct Thread {
     writer: mcap::Writer<BufWriter<File>>,
-    /// Channel ids: the sample topic, then [`SHARED_TOPICS`] in order.
-    channels: Vec<u16>,
+    /// The sample topic, then [`SHARED_TOPICS`] in order.
+    topics: Vec<TopicSpec>,
+    /// Their channel ids, once written: a channel (and its schema) is added with its first
+    /// message, so no channel is empty.
+    channels: Vec<Option<u16>>,
     epoch: Instant,
     epoch_unix_ns: u64,
     dropped: Arc<AtomicU64>,
@@ -229,12 +231,43 @@ struct Thread {
 }
 
 #[derive(Serialize)]
-struct MessageJson<'a> {
+struct MessageJson {
     t_us: u64,
     channel: &'static str,
     seq: u64,
     kind: &'static str,
-    envelope: &'a Envelope,
+    envelope: serde_json::Value,
+}
+
+/// The envelope as JSON, with the 64-bit session id of a `Hello` as its 16 hex digits: a
+/// JSON number above 2^53 loses digits in JavaScript (Foxglove) and in every reader that
+/// parses numbers as doubles.
+fn envelope_json(envelope: &Envelope) -> Result<serde_json::Value, serde_json::Error> {
+    let mut v = serde_json::to_value(envelope)?;
+    if let teleop_wire::Message::Hello(h) = envelope.body {
+        if let Some(id) = v.pointer_mut("/body/Hello/session_id") {
+            *id = serde_json::Value::String(h.session_id.to_string());
+        }
+    }
+    Ok(v)
+}
+
+/// `foxglove.Log`'s message, its timestamp on the wall clock.
+#[derive(Serialize)]
+struct LogJson<'a> {
+    timestamp: Stamp,
+    level: LogLevel,
+    message: &'a str,
+    name: &'a str,
+    file: &'a str,
+    line: u32,
+}
+
+/// Foxglove's `time`: s and ns since the Unix epoch.
+#[derive(Serialize)]
+struct Stamp {
+    sec: u64,
+    nsec: u32,
 }
 
 impl Thread {
@@ -323,7 +356,7 @@ impl Thread {
                         },
                         seq: envelope.seq,
                         kind: envelope.body.name(),
-                        envelope: &envelope,
+                        envelope: envelope_json(&envelope)?,
                     };
                     self.put(if sent { CH_SENT } else { CH_RECEIVED }, t_us, &json)
                 }
@@ -377,6 +410,55 @@ impl Thread {
                     },
                 )
             }
+            Entry::Log {
+                t_us,
+                level,
+                name,
+                message,
+                file,
+                line,
+            } => {
+                let ns = self.log_time(t_us);
+                let json = LogJson {
+                    timestamp: Stamp {
+                        sec: ns / 1_000_000_000,
+                        nsec: (ns % 1_000_000_000) as u32,
+                    },
+                    level,
+                    message: &message,
+                    name: &name,
+                    file,
+                    line,
+                };
+                self.put(CH_LOG, t_us, &json)
+            }
+            Entry::Contact {
+                t_us,
+                in_contact,
+                first,
+                x_mm,
+                force_n,
+            } => {
+                #[derive(Serialize)]
+                struct ContactJson {
+                    t_us: u64,
+                    in_contact: bool,
+                    first: bool,
+                    x_mm: f64,
+                    force_n: f64,
+                }
+                self.put(
+                    CH_CONTACT,
+                    t_us,
+                    &ContactJson {
+                        t_us,
+                        in_contact,
+                        first,
+                        x_mm,
+                        force_n,
+                    },
+                )
+            }
             Entry::Clock {
                 t_us,
                 clock_offset_us,
@@ -401,17 +483,39 @@ impl Thread {
         }
     }
 
+    /// Station time `t_us` on the wall clock, ns since the Unix epoch.
+    fn log_time(&self, t_us: u64) -> u64 {
+        self.epoch_unix_ns
+            .saturating_add(t_us.saturating_mul(1_000))
+    }
+
+    /// Channel number `index`'s id, adding its schema and channel first if this is its
+    /// first message.
+    fn channel(&mut self, index: usize) -> Result<u16, RecordError> {
+        if let Some(id) = self.channels[index] {
+            return Ok(id);
+        }
+        let spec = self.topics[index];
+        let schema =
+            self.writer
+                .add_schema(spec.schema_name, "jsonschema", spec.schema.as_bytes())?;
+        let id = self
+            .writer
+            .add_channel(schema, spec.topic, "json", &BTreeMap::new())?;
+        self.channels[index] = Some(id);
+        Ok(id)
+    }
+
     /// Writes one JSON message on channel number `index` at station time `t_us`.
     fn put<T: Serialize>(&mut self, index: usize, t_us: u64, value: &T) -> Result<(), RecordError> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, value)?;
-        let log_time = self
-            .epoch_unix_ns
-            .saturating_add(t_us.saturating_mul(1_000));
+        let log_time = self.log_time(t_us);
+        let channel_id = self.channel(index)?;
         self.sequence = self.sequence.wrapping_add(1);
         self.writer.write_to_known_channel(
             &mcap::records::MessageHeader {
-                channel_id: self.channels[index],
+                channel_id,
                 sequence: self.sequence,
                 log_time,
                 publish_time: log_time,
@@ -427,8 +531,11 @@ impl Thread {
 mod tests {
     use super::*;
     use crate::manifest::MANIFEST_TOML_KEY;
-    use crate::topics::{TopicSpec, TOPIC_CLOCK, TOPIC_SAFETY, TOPIC_SENT};
-    use teleop_wire::{encode, Message, PositionCommand};
+    use crate::topics::{
+        TopicSpec, TOPIC_CLOCK, TOPIC_CONTACT, TOPIC_LOG, TOPIC_MODE, TOPIC_RECEIVED, TOPIC_SAFETY,
+        TOPIC_SENT,
+    };
+    use teleop_wire::{encode, Hello, Message, PositionCommand, Role, SessionId};
 
     #[derive(Debug, Clone, Serialize)]
     struct TestSample {
@@ -477,6 +584,26 @@ mod tests {
             clock_offset_us: -1234,
             rtt_us: 150,
         });
+        // A session id above 2^53, which a JSON number would not keep.
+        let hello = Message::Hello(Hello {
+            protocol_version: teleop_wire::PROTOCOL_VERSION,
+            session_id: SessionId(0xfedc_ba98_7654_3211),
+            role: Role::Master,
+        });
+        sink.record(Entry::Message {
+            t_us: 10,
+            sent: true,
+            channel: Channel::Stream,
+            bytes: encode(&Envelope::new(43, 10, hello)),
+        });
+        sink.record(Entry::Log {
+            t_us: 1_500_000,
+            level: LogLevel::Error,
+            name: "master/safety".into(),
+            message: "E-STOP latched".into(),
+            file: file!(),
+            line: line!(),
+        });
         assert_eq!(sink.dropped(), 0);
         drop(sink);
         let stats = rec.finish().unwrap();
@@ -491,11 +618,15 @@ mod tests {
             .values()
             .map(|c| c.topic.as_str())
             .collect();
-        for t in ["/test/sample", TOPIC_SENT, TOPIC_CLOCK, TOPIC_SAFETY] {
+        for t in ["/test/sample", TOPIC_SENT, TOPIC_CLOCK, TOPIC_LOG] {
             assert!(topics.contains(&t), "{t} in {topics:?}");
         }
+        // No empty channels: nothing was received and no safety event happened.
+        for t in [TOPIC_SAFETY, TOPIC_RECEIVED, TOPIC_MODE, TOPIC_CONTACT] {
+            assert!(!topics.contains(&t), "{t} has no messages: {topics:?}");
+        }
         let mut samples = 0u64;
-        let mut sent = None;
+        let (mut sent, mut hello, mut log) = (None, None, None);
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
             assert_eq!(m.channel.message_encoding, "json");
@@ -513,7 +644,12 @@ mod tests {
                     assert_eq!(v["x_mm"].as_f64(), Some(samples as f64 * 0.5));
                     samples += 1;
                 }
+                TOPIC_SENT if v["kind"] == "Hello" => hello = Some(v),
                 TOPIC_SENT => sent = Some(v),
+                TOPIC_LOG => {
+                    assert_eq!(schema.name, "foxglove.Log");
+                    log = Some((v, m.log_time));
+                }
                 _ => {}
             }
         }
@@ -526,6 +662,19 @@ mod tests {
             sent["envelope"]["body"]["PositionCommand"]["x_mm"][2].as_f64(),
             Some(1.5)
         );
+        let hello = hello.expect("the hello");
+        assert_eq!(
+            hello["envelope"]["body"]["Hello"]["session_id"],
+            "fedcba9876543211"
+        );
+        let (log, log_time) = log.expect("the log line");
+        assert_eq!(log["level"], 4);
+        assert_eq!(log["message"], "E-STOP latched");
+        assert_eq!(log["name"], "master/safety");
+        assert!(log["file"].as_str().unwrap().ends_with("recorder.rs"));
+        let ns = log["timestamp"]["sec"].as_u64().unwrap() * 1_000_000_000
+            + log["timestamp"]["nsec"].as_u64().unwrap();
+        assert_eq!(ns, log_time, "the timestamp is the message's log time");
         // The manifest metadata record.
         let index = summary
             .metadata_indexes

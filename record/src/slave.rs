@@ -24,8 +24,9 @@ pub const SAMPLE_TOPIC: TopicSpec = sample_topic!("/slave/sample",
         r#""lambda": {"type": ["number", "null"], "description": "Forgetting factor of the last estimator sample"}"#,
         r#""e_est_n": {"type": ["number", "null"], "description": "Estimation error of the last estimator sample, N"}"#,
         r#""confidence": {"type": ["number", "null"], "description": "Model confidence in [0, 1]"}"#,
+        r#""model_version": {"type": "integer", "minimum": 0, "description": "The model's version: estimator updates so far (it grows on the ticks that updated the estimate)"}"#,
     ],
-    required: ["force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence"],
+    required: ["force_n", "target_mm", "surface_mm", "in_contact", "k", "b", "n", "lambda", "e_est_n", "confidence", "model_version"],
 );
 
 /// One control tick.
@@ -63,6 +64,8 @@ pub struct SlaveSample {
     /// Confidence.
     #[serde(deserialize_with = "f64_or_nan")]
     pub confidence: f64,
+    /// Estimator updates so far: the model's version.
+    pub model_version: u64,
 }
 
 sample!(SlaveSample, "slave", SAMPLE_TOPIC);

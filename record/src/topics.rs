@@ -14,6 +14,17 @@ pub const TOPIC_SAFETY: &str = "/safety";
 pub const TOPIC_CLOCK: &str = "/clock";
 /// The recorder's own counters, at each flush: `{t_us, written, dropped}`.
 pub const TOPIC_RECORDER: &str = "/recorder";
+/// Safety events, mode changes, contact and session events and errors as Foxglove's
+/// `foxglove.Log` (its published schema, `record/schemas/foxglove.Log.json`), so they show in
+/// Foxglove's Log panel: `{timestamp: {sec, nsec}, level, message, name, file, line}`.
+pub const TOPIC_LOG: &str = "/log";
+/// Contact onsets and releases as the station's detector sees them: `{t_us, in_contact,
+/// first, x_mm, force_n}` (`first`: the station's first contact).
+pub const TOPIC_CONTACT: &str = "/contact";
+
+/// Foxglove's published JSON Schema of `foxglove.Log`, vendored unchanged
+/// (`record/schemas/README.md` names its source).
+pub const FOXGLOVE_LOG_SCHEMA: &str = include_str!("../schemas/foxglove.Log.json");
 
 /// One topic of a recording: its name and the JSON Schema of its messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,22 +115,13 @@ macro_rules! t_us {
     };
 }
 
-/// [`TOPIC_SENT`] and [`TOPIC_RECEIVED`] share it.
-const MESSAGE_SCHEMA: &str = object_schema!(
-    title: "teleop.Message",
-    description: "One envelope sent or received on the teleop link.",
-    properties: [
-        r#""t_us": {"type": "integer", "description": "When it was sent or handled, µs on this station's clock"}"#,
-        r#""channel": {"type": "string", "enum": ["datagram", "stream"]}"#,
-        r#""seq": {"type": "integer", "description": "The sender's sequence number"}"#,
-        r#""kind": {"type": "string", "description": "The message kind, e.g. PositionCommand"}"#,
-        r#""envelope": {"type": "object", "description": "The envelope: version, seq, sent_us (sender's clock, µs), body"}"#,
-    ],
-    required: ["t_us", "channel", "seq", "kind", "envelope"],
-);
+/// [`TOPIC_SENT`] and [`TOPIC_RECEIVED`] share it: the envelope and every message body,
+/// typed (`record/schemas/teleop.Message.json`).
+pub const MESSAGE_SCHEMA: &str = include_str!("../schemas/teleop.Message.json");
 
-/// The shared topics, in channel order after the station's sample topic.
-pub(crate) const SHARED_TOPICS: [TopicSpec; 6] = [
+/// The shared topics, in order after the station's sample topic. A channel is written with
+/// its first message: a recording has no empty channels.
+pub(crate) const SHARED_TOPICS: [TopicSpec; 8] = [
     TopicSpec {
         topic: TOPIC_SENT,
         schema_name: "teleop.Message",
@@ -143,7 +145,7 @@ pub(crate) const SHARED_TOPICS: [TopicSpec; 6] = [
         title: "teleop.SafetyEvent",
         properties: [
             t_us!(),
-            r#""kind": {"type": "string", "description": "watchdog, estop, limit or link"}"#,
+            r#""kind": {"type": "string", "enum": ["watchdog", "estop", "limit", "link"]}"#,
             r#""state": {"type": "string", "description": "The new state, e.g. holding, latched, force"}"#,
             r#""detail": {"type": "string"}"#,
         ],
@@ -167,6 +169,22 @@ pub(crate) const SHARED_TOPICS: [TopicSpec; 6] = [
         ],
         required: ["t_us", "written", "dropped"],
     ),
+    TopicSpec {
+        topic: TOPIC_LOG,
+        schema_name: "foxglove.Log",
+        schema: FOXGLOVE_LOG_SCHEMA,
+    },
+    topic_spec!(TOPIC_CONTACT,
+        title: "teleop.Contact",
+        properties: [
+            t_us!(),
+            r#""in_contact": {"type": "boolean", "description": "In contact from now on (false: released)"}"#,
+            r#""first": {"type": "boolean", "description": "The station's first contact"}"#,
+            r#""x_mm": {"type": ["number", "null"], "description": "Tool penetration past the true surface, mm"}"#,
+            r#""force_n": {"type": ["number", "null"], "description": "Measured force, N"}"#,
+        ],
+        required: ["t_us", "in_contact", "first", "x_mm", "force_n"],
+    ),
 ];
 
 #[cfg(test)]
@@ -184,13 +202,35 @@ mod tests {
                 TOPIC_MODE,
                 TOPIC_SAFETY,
                 TOPIC_CLOCK,
-                TOPIC_RECORDER
+                TOPIC_RECORDER,
+                TOPIC_LOG,
+                TOPIC_CONTACT
             ]
         );
         for spec in SHARED_TOPICS {
             let schema: serde_json::Value = serde_json::from_str(spec.schema).expect("JSON");
             assert_eq!(schema["title"], spec.schema_name);
             assert_eq!(schema["type"], "object");
+            // Typed: every schema names its properties (no bare `object`), and so does
+            // every object inside it.
+            assert!(schema["properties"]
+                .as_object()
+                .is_some_and(|p| !p.is_empty()));
+            let mut stack = vec![&schema];
+            while let Some(v) = stack.pop() {
+                if v["type"] == "object" {
+                    assert!(
+                        v.get("properties").is_some(),
+                        "{}: untyped object {v}",
+                        spec.topic
+                    );
+                }
+                match v {
+                    serde_json::Value::Object(m) => stack.extend(m.values()),
+                    serde_json::Value::Array(a) => stack.extend(a.iter()),
+                    _ => {}
+                }
+            }
         }
     }
 }

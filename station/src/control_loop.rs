@@ -22,9 +22,9 @@ use crate::role::{
     ApiOf, CommandOf, FileOf, LoopStart, Publish, Role, RoleApi, RoleLoop, SampleOf, SansIoCore,
 };
 use crate::tap::Tap;
-use crate::{Exchange, Inbound, Ring, Shutdown, StationClock, Ticker};
+use crate::{Exchange, Inbound, Ring, SessionEnd, Shutdown, StationClock, Ticker};
 use std::sync::Arc;
-use teleop_record::RecordSink;
+use teleop_record::{LogLevel, RecordSink};
 use teleop_wire::{Channel, SessionCore};
 
 /// The longest the loop ticks on after the stop flag, µs: the master's stop ramp is at most
@@ -102,6 +102,8 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                         a.new_session(s, id);
                     }
                     role.session_up(now, s, peer);
+                    let line = format!("session {id} up with {peer}");
+                    tap.log(now, LogLevel::Info, "link", line);
                 }
                 Inbound::Stream(p) if p.session == session => {
                     role.core().handle_stream(now, &p.bytes);
@@ -116,6 +118,11 @@ fn run<R: Role>(ctx: LoopContext<R>) -> anyhow::Result<()> {
                     link_up = false;
                     role.core().handle_disconnected(now);
                     role.session_down(s, &end);
+                    let level = match end {
+                        SessionEnd::Stopped | SessionEnd::PeerClosed => LogLevel::Info,
+                        SessionEnd::Lost(_) | SessionEnd::Overflow => LogLevel::Error,
+                    };
+                    tap.log(now, level, "link", format!("session ended: {end}"));
                 }
                 Inbound::Down { .. } => {}
             }

@@ -209,11 +209,11 @@ fn check_summary(out: &Path, stopped_by: &str) -> Value {
     assert_eq!(s["env"], "foam", "{s}");
     let source = s["source"].as_str().expect("a source");
     assert!(["status lines", "mcap recordings"].contains(&source), "{s}");
-    match &s["prediction_rmse_n"] {
+    match &s["prediction_rmse_palpation_n"] {
         Value::Number(n) => assert!(n.as_f64().unwrap().is_finite(), "{s}"),
         // The documented fallback: null when no slave sample found a match, with why.
         Value::Null => assert!(!s["evaluated"].as_str().unwrap().is_empty(), "{s}"),
-        other => panic!("prediction_rmse_n = {other}: {s}"),
+        other => panic!("prediction_rmse_palpation_n = {other}: {s}"),
     }
     let max_force = s["max_force_n"].as_f64().expect("a max force");
     assert!(max_force.is_finite() && max_force >= 0.0, "{s}");

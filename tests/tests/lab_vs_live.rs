@@ -183,10 +183,10 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
     );
     let json = analyzed
         .iter()
-        .find(|l| l.contains("prediction_rmse_n"))
+        .find(|l| l.contains("prediction_rmse_palpation_n"))
         .unwrap_or_else(|| panic!("{analyzed:?}"));
     let a: Value = serde_json::from_str(json).unwrap();
-    let lab_rmse = a["prediction_rmse_n"].as_f64().unwrap();
+    let lab_rmse = a["prediction_rmse_palpation_n"].as_f64().unwrap();
     assert!(
         a["matched"].as_u64().unwrap() > 1_000,
         "the lab matched few samples: {a}"
@@ -201,8 +201,8 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
     let run_summary = read_json(&lab.join("summary.json"));
     let sweep_row = csv_row(&lab_sweep.join("results.csv"));
     assert_eq!(
-        run_summary["prediction_rmse_n"].as_f64().unwrap(),
-        field(&sweep_row, "prediction_rmse_n")
+        run_summary["prediction_rmse_palpation_n"].as_f64().unwrap(),
+        field(&sweep_row, "prediction_rmse_palpation_n")
     );
 
     assert!(

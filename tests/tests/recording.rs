@@ -109,7 +109,7 @@ fn both_stations_record_and_the_lab_exports_and_analyzes_the_recordings() {
         ],
     );
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    let rmse = v["prediction_rmse_n"].as_f64();
+    let rmse = v["prediction_rmse_palpation_n"].as_f64();
     assert!(rmse.is_some_and(f64::is_finite), "{out}");
     assert!(v["matched"].as_u64().unwrap() > 0, "{out}");
 }

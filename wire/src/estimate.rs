@@ -21,6 +21,13 @@ pub struct EstimateStatus {
     pub confidence: f64,
 }
 
+impl Default for EstimateStatus {
+    /// [`EstimateStatus::UNKNOWN`].
+    fn default() -> Self {
+        EstimateStatus::UNKNOWN
+    }
+}
+
 impl EstimateStatus {
     /// Nothing known yet.
     pub const UNKNOWN: EstimateStatus = EstimateStatus {

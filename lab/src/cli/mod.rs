@@ -65,7 +65,10 @@ pub enum Command {
     ///
     /// For each slave sample, finds the most recent master sample (within 2 s before it) at the
     /// same position moving the same way, and takes e_pred = F_m − F_s. Prints
-    /// `{"prediction_rmse_n":…, "matched":…, "unmatched":…}` on stdout; --output writes
+    /// `{"prediction_rmse_all_n":…, "matched":…, "unmatched":…, "prediction_rmse_palpation_n":…,
+    /// "palpation_matched":…, "palpation_s":[from, to]}` on stdout (all: every slave sample from
+    /// --from-s; palpation: those of the phase the master record marks, its `phase` column or
+    /// the recorded phase, null when unmarked); --output writes
     /// `time_s,k_m,e_pred_n` (k_m is the 0-based master row, −1 when unmatched). Both records
     /// must be on one clock; extra columns after the first four are ignored. Give either the
     /// two CSVs (--slave, --master) or the two stations' MCAP recordings (--slave-mcap,

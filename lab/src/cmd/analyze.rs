@@ -4,11 +4,13 @@
 use crate::cli::AnalyzeArgs;
 use crate::io::check_arg;
 use crate::io::{fmt_f64, output, read_records};
-use crate::mcap_read::{median_offset_us, read_station_record, to_master_clock};
+use crate::mcap_read::{median_offset_us, read_station_log, to_master_clock};
 use anyhow::{bail, Context};
 use std::io::Write;
 use std::path::Path;
 use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
+use teleop_control::record::Record;
+use teleop_sim::operator::Phase;
 
 /// Writes `time_s,k_m,e_pred_n` (k_m = −1 when unmatched).
 pub fn write_points(w: &mut dyn Write, p: &PredictionError) -> std::io::Result<()> {
@@ -20,12 +22,99 @@ pub fn write_points(w: &mut dyn Write, p: &PredictionError) -> std::io::Result<(
     w.flush()
 }
 
-/// The JSON summary printed on stdout (`prediction_rmse_n` is null when nothing matched).
-pub fn summary_json(p: &PredictionError) -> serde_json::Value {
+/// The palpation phase of a master record, from its phases tick by tick: from the first
+/// tick in `palpation` to the first after it in `retraction` or `done` (the record's last
+/// tick when the phase never ended) — the window the lab's harness marks for
+/// `prediction_rmse_palpation_n`. None when the operator never palpated, or the record does
+/// not say (a real device).
+pub fn palpation_window(
+    phases: impl IntoIterator<Item = (f64, Option<Phase>)>,
+) -> Option<(f64, f64)> {
+    let (mut start, mut last) = (None, None);
+    for (t, phase) in phases {
+        last = Some(t);
+        match (start, phase) {
+            (None, Some(Phase::Palpation)) => start = Some(t),
+            (Some(a), Some(Phase::Retraction | Phase::Done)) => return Some((a, t)),
+            _ => {}
+        }
+    }
+    start.zip(last)
+}
+
+/// The `phase` column of a master CSV ([`crate::trial::MASTER_HEADER`]), if it has one.
+fn read_phases(path: &Path) -> anyhow::Result<Option<Vec<(f64, Option<Phase>)>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else {
+        return Ok(None);
+    };
+    let Some(col) = header.split(',').position(|c| c.trim() == "phase") else {
+        return Ok(None);
+    };
+    let mut out = Vec::new();
+    for line in lines.filter(|l| !l.trim().is_empty()) {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let (Some(t), Some(p)) = (cells.first().and_then(|c| c.parse().ok()), cells.get(col))
+        else {
+            continue;
+        };
+        out.push((t, Phase::from_name(p)));
+    }
+    Ok(Some(out))
+}
+
+/// Both figures of one pair of records, named by their windows.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// Every slave sample from `--from-s` (all of them by default).
+    pub all: PredictionError,
+    /// The slave samples of the operator's palpation phase (from `--from-s`), when the master
+    /// record marks its phase.
+    pub palpation: Option<(PredictionError, (f64, f64))>,
+}
+
+/// The prediction error over every slave sample from `from_s`, and over those of the palpation
+/// window when it is known.
+fn analysis(
+    slave: &[Record],
+    master: &[Record],
+    from_s: f64,
+    window_s: f64,
+    palpation: Option<(f64, f64)>,
+) -> Analysis {
+    let all = prediction_error(slave, master, from_s, window_s);
+    let palpation = palpation.map(|(a, b)| {
+        let a = a.max(from_s);
+        let within: Vec<Record> = slave
+            .iter()
+            .filter(|r| r.time_s >= a && r.time_s <= b)
+            .copied()
+            .collect();
+        (prediction_error(&within, master, a, window_s), (a, b))
+    });
+    Analysis { all, palpation }
+}
+
+/// A figure as JSON: null when nothing matched.
+fn figure(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// The JSON summary printed on stdout: `prediction_rmse_all_n` (every slave sample from
+/// `--from-s`) with its `matched` and `unmatched` counts, and `prediction_rmse_palpation_n`
+/// with `palpation_matched` and `palpation_s` (null when the master record does not mark
+/// the phase). Each is null when nothing matched.
+pub fn summary_json(a: &Analysis) -> serde_json::Value {
+    let p = a.palpation.as_ref();
     serde_json::json!({
-        "prediction_rmse_n": if p.rmse_n.is_finite() { Some(p.rmse_n) } else { None },
-        "matched": p.matched,
-        "unmatched": p.unmatched,
+        "prediction_rmse_all_n": figure(a.all.rmse_n),
+        "matched": a.all.matched,
+        "unmatched": a.all.unmatched,
+        "prediction_rmse_palpation_n": p.and_then(|(e, _)| figure(e.rmse_n)),
+        "palpation_matched": p.map(|(e, _)| e.matched),
+        "palpation_s": p.map(|(_, w)| [w.0, w.1]),
     })
 }
 
@@ -40,7 +129,7 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
     if args.from_s.is_nan() {
         return Err(crate::InputError::whole("--from-s", "NaN", "a time in s").into());
     }
-    let p =
+    let a =
         match (
             &args.slave,
             &args.master,
@@ -49,8 +138,10 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
         ) {
             (Some(slave), Some(master), None, None) => {
                 let slave = read_records(slave)?;
+                let phases = read_phases(master)?;
                 let master = read_records(master)?;
-                prediction_error(&slave, &master, args.from_s, args.window_s)
+                let palpation = phases.and_then(palpation_window);
+                analysis(&slave, &master, args.from_s, args.window_s, palpation)
             }
             (None, None, Some(slave), Some(master)) => {
                 analyze_mcaps_within(slave, master, args.from_s, args.window_s)?
@@ -63,10 +154,10 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
             .into()),
         };
     if let Some(path) = &args.output {
-        write_points(&mut *output(Some(path))?, &p)?;
+        write_points(&mut *output(Some(path))?, &a.all)?;
     }
-    println!("{}", summary_json(&p));
-    if p.points.is_empty() {
+    println!("{}", summary_json(&a));
+    if a.all.points.is_empty() {
         eprintln!(
             "analyze: no slave sample at or after --from-s {}",
             args.from_s
@@ -77,8 +168,9 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
 
 /// The prediction error from the two stations' MCAP recordings, with the default search
 /// window: the slave's times are put on the master's clock with the median clock offset the
-/// master recorded, then as for the CSVs. `from_s` is master time.
-pub fn analyze_mcaps(slave: &Path, master: &Path, from_s: f64) -> anyhow::Result<PredictionError> {
+/// master recorded, then as for the CSVs; the palpation window from the phase the master
+/// recorded. `from_s` is master time.
+pub fn analyze_mcaps(slave: &Path, master: &Path, from_s: f64) -> anyhow::Result<Analysis> {
     analyze_mcaps_within(slave, master, from_s, DEFAULT_WINDOW_S)
 }
 
@@ -88,9 +180,9 @@ pub fn analyze_mcaps_within(
     master: &Path,
     from_s: f64,
     window_s: f64,
-) -> anyhow::Result<PredictionError> {
-    let s = read_station_record(slave)?;
-    let m = read_station_record(master)?;
+) -> anyhow::Result<Analysis> {
+    let s = read_station_log(slave)?;
+    let m = read_station_log(master)?;
     if s.role != "slave" {
         bail!(
             "--slave-mcap {}: a {} recording, expected the slave's",
@@ -105,25 +197,32 @@ pub fn analyze_mcaps_within(
             m.role
         );
     }
-    let offset = median_offset_us(&m.clock_offsets_us).with_context(|| {
+    let offsets: Vec<i64> = m.clock.iter().map(|c| c.1).collect();
+    let offset = median_offset_us(&offsets).with_context(|| {
         format!(
             "--master-mcap {}: no clock offset recorded (the master never completed a \
              heartbeat exchange with the slave), so the clocks cannot be aligned",
             master.display()
         )
     })?;
-    if s.records.is_empty() || m.records.is_empty() {
+    let (s_rec, m_rec) = (s.records(), m.records());
+    if s_rec.is_empty() || m_rec.is_empty() {
         bail!(
             "no samples in {}",
-            if s.records.is_empty() { slave } else { master }.display()
+            if s_rec.is_empty() { slave } else { master }.display()
         );
     }
-    let slave_on_master = to_master_clock(&s.records, offset);
-    Ok(prediction_error(
+    let slave_on_master = to_master_clock(&s_rec, offset);
+    let palpation = palpation_window(m.master.iter().map(|x| {
+        let phase = x.phase.as_deref().and_then(Phase::from_name);
+        (x.motion.t_us as f64 / 1e6, phase)
+    }));
+    Ok(analysis(
         &slave_on_master,
-        &m.records,
+        &m_rec,
         from_s,
         window_s,
+        palpation,
     ))
 }
 
@@ -153,5 +252,27 @@ mod tests {
         half.master = None;
         half.master_mcap = Some("m.mcap".into());
         assert!(main(&half).is_err());
+    }
+
+    #[test]
+    fn the_palpation_window_runs_from_the_first_palpation_tick_to_the_retraction() {
+        use Phase::*;
+        let phases = |p: &[Phase]| -> Vec<(f64, Option<Phase>)> {
+            p.iter()
+                .enumerate()
+                .map(|(i, p)| (i as f64, Some(*p)))
+                .collect()
+        };
+        let w = palpation_window(phases(&[
+            Approach, Insertion, Palpation, Palpation, Retraction, Done,
+        ]));
+        assert_eq!(w, Some((2.0, 4.0)));
+        // A run cut short during palpation: to its last tick.
+        assert_eq!(
+            palpation_window(phases(&[Insertion, Palpation, Palpation])),
+            Some((1.0, 2.0))
+        );
+        assert_eq!(palpation_window(phases(&[Approach, Insertion])), None);
+        assert_eq!(palpation_window(vec![(0.0, None), (1.0, None)]), None);
     }
 }

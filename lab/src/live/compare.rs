@@ -19,7 +19,7 @@ pub const COMPARE_MD: &str = "lab_vs_live.md";
 
 /// The figures compared: (column of results.csv, how it reads).
 pub const FIGURES: [(&str, &str); 5] = [
-    ("prediction_rmse_n", "prediction RMSE, N"),
+    ("prediction_rmse_palpation_n", "prediction RMSE, N"),
     ("estimation_rmse_n", "estimation RMSE, N"),
     ("max_force_n", "max force, N"),
     ("rms_speed_mm_s", "RMS speed, mm/s"),
@@ -28,7 +28,7 @@ pub const FIGURES: [(&str, &str); 5] = [
 
 fn figure(t: &TrialSummary, column: &str) -> f64 {
     match column {
-        "prediction_rmse_n" => t.prediction_rmse_n,
+        "prediction_rmse_palpation_n" => t.prediction_rmse_palpation_n,
         "estimation_rmse_n" => t.estimation_rmse_n,
         "max_force_n" => t.max_force_n,
         "rms_speed_mm_s" => t.rms_speed_mm_s,
@@ -220,11 +220,11 @@ mod tests {
     #[test]
     fn rows_join_on_the_trial_and_ratios_are_live_over_lab() {
         let mut lab = trial("hc", 100.0, 1, "foam");
-        lab.prediction_rmse_n = 0.2;
+        lab.prediction_rmse_palpation_n = 0.2;
         let mut other = trial("hc", 0.0, 1, "foam");
-        other.prediction_rmse_n = 9.0;
+        other.prediction_rmse_palpation_n = 9.0;
         let mut live = trial("hc", 100.0, 1, "foam");
-        live.prediction_rmse_n = 0.25;
+        live.prediction_rmse_palpation_n = 0.25;
         let lone = trial("direct", 100.0, 1, "foam");
         let pairs = pair(&[other, lab.clone()], &[live, lone]);
         assert_eq!(pairs[0].lab.as_ref(), Some(&lab));
@@ -234,9 +234,14 @@ mod tests {
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();
         let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
-        assert_eq!(col("lab_prediction_rmse_n"), "0.2");
-        assert_eq!(col("live_prediction_rmse_n"), "0.25");
-        assert_eq!(col("ratio_prediction_rmse_n").parse::<f64>().unwrap(), 1.25);
+        assert_eq!(col("lab_prediction_rmse_palpation_n"), "0.2");
+        assert_eq!(col("live_prediction_rmse_palpation_n"), "0.25");
+        assert_eq!(
+            col("ratio_prediction_rmse_palpation_n")
+                .parse::<f64>()
+                .unwrap(),
+            1.25
+        );
         let md = to_markdown(&pairs, "lab");
         assert!(md.contains("0.200 → 0.250 (1.25)"), "{md}");
         assert!(md.contains("| direct | 100 | 1 | foam | — | — →"), "{md}");

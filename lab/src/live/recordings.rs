@@ -19,8 +19,8 @@
 //!   where the harness uses the true hand position) and the auto blend weight;
 //! - slave rows: the slave samples put on the master's clock with the median clock offset the
 //!   master measured from the heartbeats (as `teleop-lab analyze --slave-mcap` does);
-//! - estimator rows: the in-contact slave samples with a finite K (the recording does not
-//!   say which samples updated the estimate, so all of them count as updates);
+//! - estimator rows: the in-contact slave samples with a finite K, `updated` where the
+//!   recorded model version grew;
 //! - uplink datagrams: the slave's sent messages (`/messages/sent`, which also holds the few
 //!   control-stream messages) per second of the master's connected recording, times the
 //!   trial's duration.
@@ -30,7 +30,7 @@
 
 use crate::mcap_read::median_offset_us;
 use crate::mcap_read::{read_station_log, StationLog};
-use crate::trial::{MasterRow, ParamsRow, Records, SlaveRow, TrialOutput};
+use crate::trial::{params_rows, MasterRow, ParamsRow, Records, SlaveRow, TrialOutput};
 use anyhow::{bail, Context};
 use std::path::Path;
 use teleop_control::energy::EnergyObserver;
@@ -136,30 +136,14 @@ pub fn from_logs(
         .filter(|(t, r)| {
             *t >= 0.0 && *t <= end_s && r.motion.x_mm.is_finite() && r.force_n.is_finite()
         })
-        .map(|(t, r)| SlaveRow {
-            time_s: t,
-            x_mm: r.motion.x_mm,
-            xdot_mm_s: r.motion.xdot_mm_s,
-            force_n: r.force_n,
-            target_mm: r.target_mm,
-            in_contact: r.in_contact,
-        })
+        .map(|(t, r)| SlaveRow::from_sample(t, r))
         .collect();
-    let params: Vec<ParamsRow> = s
-        .slave
-        .iter()
-        .map(|r| (slave_op_s(r.motion.t_us), r))
-        .filter(|(t, r)| *t >= 0.0 && *t <= end_s && r.in_contact && r.k.is_finite())
-        .map(|(t, r)| ParamsRow {
-            time_s: t,
-            k: r.k,
-            b: r.b,
-            n: r.n,
-            lambda: r.lambda,
-            e_est_n: r.e_est_n,
-            updated: r.e_est_n.is_finite(),
-        })
-        .collect();
+    let params: Vec<ParamsRow> = params_rows(
+        s.slave
+            .iter()
+            .map(|r| (slave_op_s(r.motion.t_us), r))
+            .filter(|(t, _)| *t >= 0.0 && *t <= end_s),
+    );
     // The true surface on the master's clock: the nearest slave sample's.
     let surfaces: Vec<(f64, f64)> = s
         .slave
@@ -189,15 +173,8 @@ pub fn from_logs(
         {
             continue;
         }
-        master_rows.push(MasterRow {
-            time_s: t,
-            x_mm: r.motion.x_mm - surface_at(t),
-            xdot_mm_s: r.motion.xdot_mm_s,
-            force_n: r.predicted_n,
-            rendered_n: r.rendered_n,
-            energy_mj,
-            blend_hc: r.blend_hc,
-        });
+        let x_mm = r.motion.x_mm - surface_at(t);
+        master_rows.push(MasterRow::from_sample(t, x_mm, energy_mj, r));
     }
     let window_s = end_s.min(covered_s);
     let slave_sent = s.counts.get(TOPIC_SENT).copied().unwrap_or(0);
@@ -379,6 +356,8 @@ mod tests {
                 mode: "hc".into(),
                 blend_hc: 1.0,
                 fade: 1.0,
+                energy_mj: 0.0,
+                phase: Some(op.phase().name().into()),
             });
         }
         out

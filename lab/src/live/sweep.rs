@@ -141,7 +141,7 @@ pub fn main(args: &SweepArgs, sweep: &Sweep) -> anyhow::Result<()> {
              same {:.2}–{:.2} s), max force {:.2} N, uplink {:.0} packets/s, palpation {} \
              ({:.1} s wall)",
             k + 1,
-            s.prediction_rmse_n,
+            s.prediction_rmse_palpation_n,
             w.lab_rmse_n,
             w.from_s,
             w.to_s,

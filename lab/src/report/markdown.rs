@@ -402,7 +402,7 @@ mod tests {
             for delay in [150.0, 0.0] {
                 for seed in [2u64, 1] {
                     let mut t = trial(mode, delay, seed, "foam");
-                    t.prediction_rmse_n = base + delay / 1000.0 + seed as f64 * 0.01;
+                    t.prediction_rmse_palpation_n = base + delay / 1000.0 + seed as f64 * 0.01;
                     t.passivity_min_mj = -(delay / 100.0) * seed as f64;
                     t.wall_ms = 1000.0 + seed as f64 * 17.0 + delay; // must not show
                     v.push(t);
@@ -490,7 +490,7 @@ mod tests {
             (r[0].mode.as_str(), r[0].delay_ms, r[0].seed),
             ("hc", 150.0, 1)
         );
-        r[0].prediction_rmse_n = f64::NAN;
+        r[0].prediction_rmse_palpation_n = f64::NAN;
         let md = render_report(&r, &ReportExtras::default(), &[]);
         // One seed left, and its RMSE is NaN.
         assert!(md.contains("| hc | 150 | 1 | — |"), "{md}");

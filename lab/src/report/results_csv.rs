@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// The number of columns of `results.csv`.
-pub const RESULTS_COLUMNS: usize = 12;
+pub const RESULTS_COLUMNS: usize = 13;
 
 fn column_name(col: usize) -> &'static str {
     RESULTS_HEADER.split(',').nth(col - 1).unwrap_or("extra")
@@ -34,12 +34,13 @@ pub fn results_to_string(rows: &[TrialSummary]) -> Result<String, ReportError> {
         check_writable(r)?;
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.mode,
             fmt_f64(r.delay_ms),
             r.seed,
             r.env,
-            fmt_f64(r.prediction_rmse_n),
+            fmt_f64(r.prediction_rmse_palpation_n),
+            fmt_f64(r.prediction_rmse_all_n),
             fmt_f64(r.estimation_rmse_n),
             fmt_f64(r.max_force_n),
             fmt_f64(r.rms_speed_mm_s),
@@ -194,14 +195,15 @@ fn parse_results(source: &str, text: &str) -> Result<Vec<(usize, TrialSummary)>,
             delay_ms,
             seed,
             env: env.to_string(),
-            prediction_rmse_n: metric(5)?,
-            estimation_rmse_n: metric(6)?,
-            max_force_n: metric(7)?,
-            rms_speed_mm_s: metric(8)?,
-            energy_absorbed_mj: metric(9)?,
-            passivity_min_mj: metric(10)?,
-            uplink_packets_per_s: metric(11)?,
-            wall_ms: non_negative(12, "a finite, non-negative wall time in ms")?,
+            prediction_rmse_palpation_n: metric(5)?,
+            prediction_rmse_all_n: metric(6)?,
+            estimation_rmse_n: metric(7)?,
+            max_force_n: metric(8)?,
+            rms_speed_mm_s: metric(9)?,
+            energy_absorbed_mj: metric(10)?,
+            passivity_min_mj: metric(11)?,
+            uplink_packets_per_s: metric(12)?,
+            wall_ms: non_negative(13, "a finite, non-negative wall time in ms")?,
         };
         out.push((ln, row));
     }
@@ -218,7 +220,8 @@ mod tests {
         let bits = |t: &TrialSummary| {
             [
                 t.delay_ms,
-                t.prediction_rmse_n,
+                t.prediction_rmse_palpation_n,
+                t.prediction_rmse_all_n,
                 t.estimation_rmse_n,
                 t.max_force_n,
                 t.rms_speed_mm_s,
@@ -235,7 +238,7 @@ mod tests {
     #[test]
     fn round_trips_bit_for_bit_through_a_file_including_nan_and_inf() {
         let mut a = trial("hc", 150.0, 3, "foam");
-        a.prediction_rmse_n = 1.0 / 3.0;
+        a.prediction_rmse_palpation_n = 1.0 / 3.0;
         a.estimation_rmse_n = f64::NAN;
         a.max_force_n = 2.345_678_901_234_568;
         a.energy_absorbed_mj = -1.5e-300;
@@ -270,8 +273,9 @@ mod tests {
         assert!(read_results_from_str("r", &format!("{RESULTS_HEADER}\n"))
             .unwrap()
             .is_empty());
-        let text =
-            format!("{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8\r\n\n");
+        let text = format!(
+            "{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,0.8\r\n\n"
+        );
         let rows = read_results_from_str("r", &text).unwrap();
         assert_eq!(rows.len(), 1);
         assert_eq!(rows[0].mode, "kv");
@@ -284,7 +288,7 @@ mod tests {
 
     #[test]
     fn every_error_names_file_line_column_found_and_expected() {
-        let ok = "kv,50,1,foam,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8";
+        let ok = "kv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,0.8";
         let row = |col: usize, value: &str| {
             let mut cells: Vec<&str> = ok.split(',').collect();
             cells[col - 1] = value;
@@ -299,8 +303,9 @@ mod tests {
             (3, "-1", "seed"),
             (4, "", "environment name"),
             (5, "x", "a number"),
-            (11, "", "a number"),
-            (12, "nan", "wall time"),
+            (6, "y", "a number"),
+            (12, "", "a number"),
+            (13, "nan", "wall time"),
         ];
         for &(col, value, expected) in cases {
             let e = bad(&row(col, value));
@@ -330,7 +335,7 @@ mod tests {
         assert!(e.found.contains("2 column(s)"), "{e}");
 
         let e = bad(&format!("{RESULTS_HEADER},extra\n"));
-        assert_eq!(e.column, Some((13, "extra".to_string())));
+        assert_eq!(e.column, Some((14, "extra".to_string())));
 
         let e = bad(&format!("\n\n{RESULTS_HEADER}\nkv,50,1\n"));
         assert_eq!(e.line, Some(4));

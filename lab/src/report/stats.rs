@@ -8,7 +8,7 @@ use std::cmp::Ordering;
 /// A per-trial figure of `results.csv` that reports aggregate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Metric {
-    /// `prediction_rmse_n`, N.
+    /// `prediction_rmse_palpation_n`, N.
     PredictionRmse,
     /// `estimation_rmse_n`, N.
     EstimationRmse,
@@ -37,7 +37,7 @@ impl Metric {
     /// The `results.csv` column.
     pub fn column(self) -> &'static str {
         match self {
-            Metric::PredictionRmse => "prediction_rmse_n",
+            Metric::PredictionRmse => "prediction_rmse_palpation_n",
             Metric::EstimationRmse => "estimation_rmse_n",
             Metric::MaxForce => "max_force_n",
             Metric::RmsSpeed => "rms_speed_mm_s",
@@ -73,7 +73,7 @@ impl Metric {
     /// The trial's value of this metric.
     pub fn of(self, t: &TrialSummary) -> f64 {
         match self {
-            Metric::PredictionRmse => t.prediction_rmse_n,
+            Metric::PredictionRmse => t.prediction_rmse_palpation_n,
             Metric::EstimationRmse => t.estimation_rmse_n,
             Metric::MaxForce => t.max_force_n,
             Metric::RmsSpeed => t.rms_speed_mm_s,

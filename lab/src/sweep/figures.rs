@@ -184,6 +184,7 @@ mod tests {
                 rendered_n: 0.0,
                 energy_mj: 0.0,
                 blend_hc: 1.0,
+                ..Default::default()
             });
             if i % 5 == 0 {
                 records.slave.push(SlaveRow {
@@ -193,6 +194,7 @@ mod tests {
                     force_n: x.max(0.0) * 0.31,
                     target_mm: x,
                     in_contact: x > 0.0,
+                    ..Default::default()
                 });
                 records.params.push(ParamsRow {
                     time_s: t,

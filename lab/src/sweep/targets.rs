@@ -156,10 +156,10 @@ fn not_measured(name: String, target: String, why: &str) -> TargetCheck {
     }
 }
 
-/// The statistics of `prediction_rmse_n` over the rows of (env, mode, delay), or why there are
+/// The statistics of `prediction_rmse_palpation_n` over the rows of (env, mode, delay), or why there are
 /// none.
 fn rmse_at(rows: &[TrialSummary], env: &str, mode: &str, delay: f64) -> Result<Stats, String> {
-    metric_at(rows, env, mode, delay, |t| t.prediction_rmse_n)
+    metric_at(rows, env, mode, delay, |t| t.prediction_rmse_palpation_n)
 }
 
 fn metric_at(
@@ -414,7 +414,7 @@ fn uplink_targets(
     let mut out = Vec::new();
     for env in envs {
         let pk = paired(rows, uplink_rows, env, |t| t.uplink_packets_per_s);
-        let rm = paired(rows, uplink_rows, env, |t| t.prediction_rmse_n);
+        let rm = paired(rows, uplink_rows, env, |t| t.prediction_rmse_palpation_n);
         if pk.is_empty() {
             let why = format!("no `every` hc trials on `{env}` to pair the comparison with");
             out.push(not_measured(
@@ -513,7 +513,8 @@ mod tests {
             delay_ms,
             seed,
             env: env.into(),
-            prediction_rmse_n: rmse,
+            prediction_rmse_palpation_n: rmse,
+            prediction_rmse_all_n: 2.0 * rmse,
             estimation_rmse_n: 0.05,
             max_force_n: 2.9,
             rms_speed_mm_s: 10.0,
@@ -548,7 +549,7 @@ mod tests {
             .filter(|t| t.mode == "hc")
             .map(|t| TrialSummary {
                 uplink_packets_per_s: packets,
-                prediction_rmse_n: t.prediction_rmse_n * rmse_factor,
+                prediction_rmse_palpation_n: t.prediction_rmse_palpation_n * rmse_factor,
                 ..t.clone()
             })
             .collect()
@@ -612,10 +613,10 @@ mod tests {
         let mut rows = grid();
         for r in rows.iter_mut().filter(|r| r.env == "foam") {
             if r.mode == "hc" && r.delay_ms == 300.0 {
-                r.prediction_rmse_n = 0.3; // above spring, above 0.05
+                r.prediction_rmse_palpation_n = 0.3; // above spring, above 0.05
             }
             if r.mode == "hc" && r.delay_ms == 2000.0 {
-                r.prediction_rmse_n = 0.1; // > 1.2 × 0.03
+                r.prediction_rmse_palpation_n = 0.1; // > 1.2 × 0.03
             }
             if r.mode == "auto" && r.delay_ms == 2000.0 && r.seed == 2 {
                 r.passivity_min_mj = -2.5;

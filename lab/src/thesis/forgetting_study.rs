@@ -108,7 +108,7 @@ pub struct Material {
     /// Estimation RMSE over the updates during contact, N.
     pub estimation_rmse_n: f64,
     /// Prediction RMSE over palpation, N.
-    pub prediction_rmse_n: f64,
+    pub prediction_rmse_palpation_n: f64,
     /// std of K, B, n over the last 10 s of palpation.
     pub spread: [f64; 3],
     /// Mean λ over the updates during contact.
@@ -251,7 +251,7 @@ pub fn measure(
     let mut offline = view(Source::Offline, &offline_params, cfg, out, false);
     if honoured {
         for (m, o) in offline.materials.iter_mut().zip(&online.materials) {
-            m.prediction_rmse_n = o.prediction_rmse_n;
+            m.prediction_rmse_palpation_n = o.prediction_rmse_palpation_n;
         }
         offline.prediction_peak_n = online.prediction_peak_n;
     }
@@ -281,7 +281,7 @@ fn view(
                 contact_s: None,
                 palpation_s: None,
                 estimation_rmse_n: f64::NAN,
-                prediction_rmse_n: f64::NAN,
+                prediction_rmse_palpation_n: f64::NAN,
                 spread: [f64::NAN; 3],
                 mean_lambda: f64::NAN,
             };
@@ -313,7 +313,7 @@ fn view(
             contact_s: Some(c),
             palpation_s: palp,
             estimation_rmse_n: rmse(upd().map(|p| p.e_est_n)),
-            prediction_rmse_n: pred,
+            prediction_rmse_palpation_n: pred,
             spread,
             mean_lambda: mean_std(&lambdas).0,
         }
@@ -424,9 +424,9 @@ pub fn tables(s: &ForgettingStudy) -> Vec<Table> {
             "Table 6.3 (bottom) — prediction RMSE (N)",
             3,
             [
-                |t| t.materials[0].prediction_rmse_n,
+                |t| t.materials[0].prediction_rmse_palpation_n,
                 |t| t.prediction_peak_n,
-                |t| t.materials[1].prediction_rmse_n,
+                |t| t.materials[1].prediction_rmse_palpation_n,
             ],
         ),
     ];
@@ -506,7 +506,7 @@ pub fn raw_table(s: &ForgettingStudy) -> Table {
             "palpation_from_s",
             "palpation_to_s",
             "estimation_rmse_n",
-            "prediction_rmse_n",
+            "prediction_rmse_palpation_n",
             "std_k",
             "std_b",
             "std_n",
@@ -533,7 +533,7 @@ pub fn raw_table(s: &ForgettingStudy) -> Table {
                 raw(pa),
                 raw(pb),
                 raw(mat.estimation_rmse_n),
-                raw(mat.prediction_rmse_n),
+                raw(mat.prediction_rmse_palpation_n),
                 raw(mat.spread[0]),
                 raw(mat.spread[1]),
                 raw(mat.spread[2]),
@@ -549,7 +549,7 @@ pub fn raw_table(s: &ForgettingStudy) -> Table {
 /// The findings of §6.2.2, each checked against ours.
 pub fn findings(s: &ForgettingStudy) -> Vec<Finding> {
     let est = |i: usize, m: usize| s.mean(i, |t| t.materials[m].estimation_rmse_n);
-    let pred = |i: usize, m: usize| s.mean(i, |t| t.materials[m].prediction_rmse_n);
+    let pred = |i: usize, m: usize| s.mean(i, |t| t.materials[m].prediction_rmse_palpation_n);
     let spread = |i: usize, m: usize, p: usize| s.mean(i, |t| t.materials[m].spread[p]);
     let mut out = Vec::new();
     let argmin = |f: &dyn Fn(usize) -> f64| {

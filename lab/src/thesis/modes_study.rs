@@ -43,7 +43,7 @@ pub struct ModeTrial {
     /// The palpation phase, s (None: the trial ended before palpation began).
     pub palpation_s: Option<(f64, f64)>,
     /// Prediction RMSE, N.
-    pub prediction_rmse_n: f64,
+    pub prediction_rmse_palpation_n: f64,
     /// Estimation RMSE over the updates during palpation, N (kv, hc; NaN otherwise).
     pub estimation_rmse_n: f64,
     /// RMS slave speed during palpation, mm/s.
@@ -125,7 +125,7 @@ pub fn measure(cfg: &TrialConfig, out: &TrialOutput) -> ModeTrial {
         delay_ms: cfg.delay_ms,
         seed: cfg.seed,
         palpation_s: out.palpation_s,
-        prediction_rmse_n: if slave.is_empty() {
+        prediction_rmse_palpation_n: if slave.is_empty() {
             f64::NAN
         } else {
             pred.rmse_n
@@ -171,7 +171,7 @@ impl ModesStudy {
 
     /// Mean prediction RMSE of (mode, delay), N.
     pub fn mean_prediction(&self, mode: Mode, delay_ms: f64) -> f64 {
-        mean_std(&self.values(mode, delay_ms, |t| t.prediction_rmse_n)).0
+        mean_std(&self.values(mode, delay_ms, |t| t.prediction_rmse_palpation_n)).0
     }
 
     /// Whether the slave ran the static λ in every kv/hc trial (None: no such trial).
@@ -216,7 +216,7 @@ pub fn tables(s: &ModesStudy) -> Vec<Table> {
         );
         for (metric, th) in rows.iter() {
             let f: fn(&ModeTrial) -> f64 = match *metric {
-                "Prediction RMSE (N)" => |t| t.prediction_rmse_n,
+                "Prediction RMSE (N)" => |t| t.prediction_rmse_palpation_n,
                 "Estimation RMSE (N)" => |t| t.estimation_rmse_n,
                 "RMS speed of motion (mm/s)" => |t| t.rms_speed_mm_s,
                 "Max. environmental force (N)" => |t| t.max_force_n,
@@ -263,8 +263,14 @@ pub fn tables(s: &ModesStudy) -> Vec<Table> {
                 th.into()
             },
             thesis_mean(&rows[0].1),
-            mean_pm(&s.values(*mode, DELAYS_MS[0], |t| t.prediction_rmse_n), 3),
-            mean_pm(&s.values(*mode, DELAYS_MS[1], |t| t.prediction_rmse_n), 3),
+            mean_pm(
+                &s.values(*mode, DELAYS_MS[0], |t| t.prediction_rmse_palpation_n),
+                3,
+            ),
+            mean_pm(
+                &s.values(*mode, DELAYS_MS[1], |t| t.prediction_rmse_palpation_n),
+                3,
+            ),
         ]);
     }
     out.push(sum);
@@ -282,7 +288,7 @@ pub fn raw_table(s: &ModesStudy) -> Table {
             "seed",
             "palpation_from_s",
             "palpation_to_s",
-            "prediction_rmse_n",
+            "prediction_rmse_palpation_n",
             "estimation_rmse_n",
             "rms_speed_mm_s",
             "max_force_n",
@@ -298,7 +304,7 @@ pub fn raw_table(s: &ModesStudy) -> Table {
             r.seed.to_string(),
             raw(a),
             raw(b),
-            raw(r.prediction_rmse_n),
+            raw(r.prediction_rmse_palpation_n),
             raw(r.estimation_rmse_n),
             raw(r.rms_speed_mm_s),
             raw(r.max_force_n),
@@ -334,7 +340,7 @@ pub fn findings(s: &ModesStudy) -> Vec<Finding> {
         });
     }
     let spread = |mode| {
-        let v = s.values(mode, DELAYS_MS[0], |t| t.prediction_rmse_n);
+        let v = s.values(mode, DELAYS_MS[0], |t| t.prediction_rmse_palpation_n);
         let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         (lo, hi)

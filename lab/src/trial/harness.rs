@@ -192,13 +192,17 @@ pub fn run_observed(
             }
             let ts = t as f64 * 1e-6;
             let surface = w.tool.surface_mm(t);
+            let status = w.slave.status();
             rec.slave.push(SlaveRow {
                 time_s: ts,
                 x_mm: st.x_mm - surface,
                 xdot_mm_s: st.xdot_mm_s,
                 force_n: st.force_n,
                 target_mm: w.tool.target_mm() - surface,
-                in_contact: w.slave.in_contact(),
+                in_contact: status.in_contact,
+                surface_mm: surface,
+                estimate: status.estimate,
+                model_version: status.updates,
             });
             if let Some(e) = w.slave.last_estimate().filter(|_| w.slave.in_contact()) {
                 rec.params.push(ParamsRow::from_estimate(ts, &e));
@@ -261,6 +265,9 @@ pub fn run_observed(
                 rendered_n: felt_n,
                 energy_mj,
                 blend_hc: w.master.blend_hc(),
+                fade: w.master.fade(),
+                mode: w.master.active_mode(),
+                phase: Some(w.hand.phase()),
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {

@@ -57,13 +57,15 @@ pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSum
     let r = &out.records;
     let (from, to) = out.palpation_s.unwrap_or((0.0, cfg.duration_s));
     let pred = prediction_over(out, from, to);
+    let all = prediction_over(out, 0.0, cfg.duration_s);
     let slave: Vec<Record> = slave_records(out, from, to);
     TrialSummary {
         mode: cfg.mode.to_string(),
         delay_ms: cfg.delay_ms,
         seed: cfg.seed,
         env: cfg.env.name.clone(),
-        prediction_rmse_n: pred.rmse_n,
+        prediction_rmse_palpation_n: pred.rmse_n,
+        prediction_rmse_all_n: all.rmse_n,
         estimation_rmse_n: rmse(r.params.iter().filter(|p| p.updated).map(|p| p.e_est_n)),
         max_force_n: r.slave.iter().map(|s| s.force_n).fold(0.0, f64::max),
         rms_speed_mm_s: rmse(slave.iter().map(|s| s.xdot_mm_s)),

@@ -13,4 +13,7 @@ pub use config::{EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
 pub use metrics::{master_records, prediction_over, slave_records, slave_records_in, summarize};
-pub use records::{MasterRow, ParamsRow, Records, SlaveRow};
+pub use records::{
+    params_rows, MasterRow, ParamsRow, Records, SlaveRow, MASTER_HEADER, PARAMS_HEADER,
+    SLAVE_HEADER,
+};

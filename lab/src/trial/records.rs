@@ -1,11 +1,24 @@
-//! What a trial records, sample by sample, and how it is written.
+//! What a trial records, sample by sample, and how it is written: `master.csv`, `slave.csv`
+//! and `params.csv`, the one shape `teleop-lab run` writes for a virtual-time trial and
+//! `teleop-lab export` for a station's recording (which fills the same rows from the
+//! recorded samples, `crate::cmd::export`).
 
 use crate::io::fmt_f64;
 use std::io::Write;
 use teleop_control::estimator::Estimate;
+use teleop_sim::operator::Phase;
+use teleop_wire::Mode;
+
+/// `master.csv`'s header: the record format's four columns, then the rest.
+pub const MASTER_HEADER: &str =
+    "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc,fade,mode,phase";
+/// `slave.csv`'s header: the record format's four columns, then the rest.
+pub const SLAVE_HEADER: &str = "time_s,x_mm,xdot_mm_s,force_n,target_mm,in_contact,surface_mm,k,b,n,lambda,e_est_n,confidence,model_version";
+/// `params.csv`'s header: the estimator output format of docs/ESTIMATION.md plus `updated`.
+pub const PARAMS_HEADER: &str = "time_s,k,b,n,lambda,e_est_n,updated";
 
 /// One master loop tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MasterRow {
     /// Time, s.
     pub time_s: f64,
@@ -21,10 +34,16 @@ pub struct MasterRow {
     pub energy_mj: f64,
     /// The auto blend weight of HC.
     pub blend_hc: f64,
+    /// The stale-link fade factor (1 = fresh link).
+    pub fade: f64,
+    /// The mode being rendered.
+    pub mode: Mode,
+    /// The simulated operator's protocol phase (None: a real device).
+    pub phase: Option<Phase>,
 }
 
 /// One slave sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SlaveRow {
     /// Time, s.
     pub time_s: f64,
@@ -38,6 +57,13 @@ pub struct SlaveRow {
     pub target_mm: f64,
     /// In contact per the slave's detector.
     pub in_contact: bool,
+    /// The true surface, mm (tool-axis coordinate).
+    pub surface_mm: f64,
+    /// The slave's estimate this tick (K, B, n, λ, e_est, confidence), as its status reports
+    /// it.
+    pub estimate: teleop_wire::EstimateStatus,
+    /// Estimator updates so far: the model's version.
+    pub model_version: u64,
 }
 
 /// One estimator sample at the slave.
@@ -74,6 +100,80 @@ impl ParamsRow {
     }
 }
 
+impl MasterRow {
+    /// The row of a station's recorded sample at `time_s`, with the stylus at `x_mm` (raw, or
+    /// as penetration where the true surface is known) and `energy_mj` at the port.
+    pub fn from_sample(
+        time_s: f64,
+        x_mm: f64,
+        energy_mj: f64,
+        s: &teleop_record::MasterSample,
+    ) -> Self {
+        MasterRow {
+            time_s,
+            x_mm,
+            xdot_mm_s: s.motion.xdot_mm_s,
+            force_n: s.predicted_n,
+            rendered_n: s.rendered_n,
+            energy_mj,
+            blend_hc: s.blend_hc,
+            fade: s.fade,
+            mode: s.mode.parse().unwrap_or_default(),
+            phase: s.phase.as_deref().and_then(Phase::from_name),
+        }
+    }
+}
+
+impl SlaveRow {
+    /// The row of a station's recorded sample at `time_s`.
+    pub fn from_sample(time_s: f64, s: &teleop_record::SlaveSample) -> Self {
+        SlaveRow {
+            time_s,
+            x_mm: s.motion.x_mm,
+            xdot_mm_s: s.motion.xdot_mm_s,
+            force_n: s.force_n,
+            target_mm: s.target_mm,
+            in_contact: s.in_contact,
+            surface_mm: s.surface_mm,
+            estimate: teleop_wire::EstimateStatus {
+                k: s.k,
+                b: s.b,
+                n: s.n,
+                lambda: s.lambda,
+                e_est_n: s.e_est_n,
+                confidence: s.confidence,
+            },
+            model_version: s.model_version,
+        }
+    }
+}
+
+/// The estimator rows of recorded slave samples, each at its time: the in-contact samples
+/// with a finite K, as the lab records the estimator's in-contact samples; `updated` where the
+/// model's version grew since the sample before.
+pub fn params_rows<'a>(
+    samples: impl IntoIterator<Item = (f64, &'a teleop_record::SlaveSample)>,
+) -> Vec<ParamsRow> {
+    let mut version = None;
+    let mut rows = Vec::new();
+    for (time_s, s) in samples {
+        let updated = version.is_some_and(|v| s.model_version > v);
+        version = Some(s.model_version);
+        if s.in_contact && s.k.is_finite() {
+            rows.push(ParamsRow {
+                time_s,
+                k: s.k,
+                b: s.b,
+                n: s.n,
+                lambda: s.lambda,
+                e_est_n: s.e_est_n,
+                updated,
+            });
+        }
+    }
+    rows
+}
+
 /// Everything recorded in a trial.
 #[derive(Debug, Clone, Default)]
 pub struct Records {
@@ -86,41 +186,52 @@ pub struct Records {
 }
 
 impl Records {
-    /// `master.csv`: the docs/ESTIMATION.md record format, extra columns after the first four.
+    /// `master.csv` ([`MASTER_HEADER`]): the docs/ESTIMATION.md record format, extra columns
+    /// after the first four; `phase` is empty without a simulated operator.
     pub fn write_master(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        writeln!(
-            w,
-            "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc"
-        )?;
+        writeln!(w, "{MASTER_HEADER}")?;
         for r in &self.master {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{}",
                 fmt_f64(r.time_s),
                 fmt_f64(r.x_mm),
                 fmt_f64(r.xdot_mm_s),
                 fmt_f64(r.force_n),
                 fmt_f64(r.rendered_n),
                 fmt_f64(r.energy_mj),
-                fmt_f64(r.blend_hc)
+                fmt_f64(r.blend_hc),
+                fmt_f64(r.fade),
+                r.mode,
+                r.phase.map_or("", Phase::name)
             )?;
         }
         w.flush()
     }
 
-    /// `slave.csv`: the docs/ESTIMATION.md record format, extra columns after the first four.
+    /// `slave.csv` ([`SLAVE_HEADER`]): the docs/ESTIMATION.md record format, extra columns
+    /// after the first four.
     pub fn write_slave(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        writeln!(w, "time_s,x_mm,xdot_mm_s,force_n,target_mm,in_contact")?;
+        writeln!(w, "{SLAVE_HEADER}")?;
         for r in &self.slave {
+            let e = &r.estimate;
             writeln!(
                 w,
-                "{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 fmt_f64(r.time_s),
                 fmt_f64(r.x_mm),
                 fmt_f64(r.xdot_mm_s),
                 fmt_f64(r.force_n),
                 fmt_f64(r.target_mm),
-                u8::from(r.in_contact)
+                u8::from(r.in_contact),
+                fmt_f64(r.surface_mm),
+                fmt_f64(e.k),
+                fmt_f64(e.b),
+                fmt_f64(e.n),
+                fmt_f64(e.lambda),
+                fmt_f64(e.e_est_n),
+                fmt_f64(e.confidence),
+                r.model_version
             )?;
         }
         w.flush()
@@ -128,7 +239,7 @@ impl Records {
 
     /// `params.csv`: the estimator output format of docs/ESTIMATION.md plus `updated`.
     pub fn write_params(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        writeln!(w, "time_s,k,b,n,lambda,e_est_n,updated")?;
+        writeln!(w, "{PARAMS_HEADER}")?;
         for r in &self.params {
             writeln!(
                 w,

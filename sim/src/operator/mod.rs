@@ -80,6 +80,33 @@ pub enum Phase {
     Done,
 }
 
+impl Phase {
+    /// Its name as serde writes it: `approach`, `insertion`, `palpation`, `retraction`,
+    /// `done` (the recordings' `phase` and the CSVs' `phase` column).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Phase::Approach => "approach",
+            Phase::Insertion => "insertion",
+            Phase::Palpation => "palpation",
+            Phase::Retraction => "retraction",
+            Phase::Done => "done",
+        }
+    }
+
+    /// The phase of a [`Phase::name`].
+    pub fn from_name(name: &str) -> Option<Phase> {
+        [
+            Phase::Approach,
+            Phase::Insertion,
+            Phase::Palpation,
+            Phase::Retraction,
+            Phase::Done,
+        ]
+        .into_iter()
+        .find(|p| p.name() == name)
+    }
+}
+
 /// The stylus motion an operator produces.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HandOutput {

@@ -19,6 +19,7 @@ use teleop_master_core::core::{DeviceSample, MasterCore, MasterForce, MasterStat
 use teleop_master_core::MasterConfig;
 use teleop_record::MasterSample;
 use teleop_record::{Entry, Motion, SafetyKind};
+use teleop_sim::operator::Phase;
 use teleop_wire::{EStopReason, Mode, SessionCore, SessionId};
 use tracing::{info, warn};
 
@@ -44,6 +45,8 @@ struct Rendered {
     force: Option<MasterForce>,
     /// What the device exerts (the last force rendered), N.
     felt_n: f64,
+    /// The simulated operator's phase (None: an external device).
+    phase: Option<Phase>,
 }
 
 /// What the master last recorded beyond the e-stop ([`Tap`] keeps that), to record changes
@@ -78,6 +81,8 @@ impl Recorded {
             mode: s.active_mode.to_string(),
             blend_hc: s.blend_hc,
             fade: s.fade,
+            energy_mj: s.energy_mj,
+            phase: l.phase.map(|p| p.name().to_string()),
         }));
         if self.mode != Some((s.active_mode, s.requested_mode)) {
             self.mode = Some((s.active_mode, s.requested_mode));
@@ -175,6 +180,7 @@ impl RoleLoop<Master> for MasterLoop {
                 },
                 force: None,
                 felt_n: 0.0,
+                phase: None,
             },
             watch: Watch::default(),
             recorded: Recorded::default(),
@@ -233,6 +239,7 @@ impl RoleLoop<Master> for MasterLoop {
         let dt_s = self.period_s * (1 + tick.skipped) as f64;
         let sample = self.hand.read(now_us, dt_s, self.ever_connected);
         self.last.sample = sample;
+        self.last.phase = self.hand.phase();
         self.core.handle_device(now_us, sample);
         self.last.force = self.core.poll_force();
         if let Some(f) = self.last.force {

@@ -44,6 +44,14 @@ impl Devices {
         }
     }
 
+    /// The simulated operator's protocol phase; None with an external device.
+    pub fn phase(&self) -> Option<Phase> {
+        match self {
+            Devices::Sim(hand) => Some(hand.phase()),
+            Devices::Udp(_) => None,
+        }
+    }
+
     /// Applies the core's force; returns what the device exerts, N (the simulated Omni
     /// saturates it; an external device is sent it as it is).
     pub fn render(&mut self, force_n: f64) -> f64 {

@@ -174,6 +174,8 @@ impl RoleLoop<Slave> for SlaveLoop {
 #[derive(Debug, Default)]
 struct Recorded {
     mode: Option<Mode>,
+    /// In contact on the last tick, and whether contact has happened yet.
+    contact: (bool, bool),
     watchdog: Option<Watchdog>,
     limits: LimitHits,
     /// Whether the force, workspace and speed limits acted on the last tick.
@@ -207,7 +209,14 @@ impl Recorded {
             lambda: s.estimate.lambda,
             e_est_n: s.estimate.e_est_n,
             confidence: s.estimate.confidence,
+            model_version: s.updates,
         }));
+        if s.in_contact != self.contact.0 {
+            let first = s.in_contact && !self.contact.1;
+            self.contact = (s.in_contact, self.contact.1 || s.in_contact);
+            let x_mm = sample.x_mm - surface_mm;
+            tap.contact(now, s.in_contact, first, x_mm, sample.force_n);
+        }
         if self.mode != Some(s.mode) {
             self.mode = Some(s.mode);
             tap.mode(now, s.mode, s.pending_mode);

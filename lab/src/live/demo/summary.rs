@@ -70,11 +70,17 @@ pub struct ChildEnd {
 pub struct Figures {
     /// `"status lines"` or `"mcap recordings"`.
     pub source: String,
-    /// Prediction RMSE, N; null when no slave sample found a master match.
-    pub prediction_rmse_n: Option<f64>,
-    /// Slave samples matched.
+    /// Prediction RMSE over the slave samples of the operator's palpation phase, N (the
+    /// window `teleop-lab run`'s `prediction_rmse_palpation_n` evaluates); null when the
+    /// phase is not known (status lines) or no sample found a master match.
+    pub prediction_rmse_palpation_n: Option<f64>,
+    /// Prediction RMSE over every evaluated slave sample (the recordings: the whole run, as
+    /// `teleop-lab run`'s `prediction_rmse_all_n`; the status lines: the samples `evaluated`
+    /// names), N; null when no sample found a master match.
+    pub prediction_rmse_all_n: Option<f64>,
+    /// Slave samples matched (in the palpation window when there is one, else of all).
     pub prediction_matched: usize,
-    /// Slave samples evaluated without a match.
+    /// Slave samples evaluated without a match (likewise).
     pub prediction_unmatched: usize,
     /// Start of the evaluated samples, s after the master connected (null: none evaluated).
     pub evaluated_from_s: Option<f64>,
@@ -245,7 +251,8 @@ pub fn from_status_lines(master_log: &Path, slave_log: &Path) -> Figures {
     let Some(t0) = t0 else {
         return Figures {
             source: "status lines".into(),
-            prediction_rmse_n: None,
+            prediction_rmse_palpation_n: None,
+            prediction_rmse_all_n: None,
             prediction_matched: 0,
             prediction_unmatched: 0,
             evaluated_from_s: None,
@@ -267,6 +274,7 @@ pub fn from_status_lines(master_log: &Path, slave_log: &Path) -> Figures {
     let p = prediction_error(&s, &m, from_s, DEFAULT_WINDOW_S);
     figures(
         "status lines",
+        None,
         &p,
         from_s,
         why,
@@ -282,7 +290,8 @@ pub fn from_status_lines(master_log: &Path, slave_log: &Path) -> Figures {
 #[allow(clippy::too_many_arguments)]
 pub fn figures(
     source: &str,
-    p: &PredictionError,
+    palpation: Option<&PredictionError>,
+    all: &PredictionError,
     from_s: f64,
     evaluated: &str,
     max_force_n: Option<f64>,
@@ -293,9 +302,10 @@ pub fn figures(
 ) -> Figures {
     Figures {
         source: source.to_owned(),
-        prediction_rmse_n: Some(p.rmse_n).filter(|v| v.is_finite()),
-        prediction_matched: p.matched,
-        prediction_unmatched: p.unmatched,
+        prediction_rmse_palpation_n: palpation.map(|p| p.rmse_n).filter(|v| v.is_finite()),
+        prediction_rmse_all_n: Some(all.rmse_n).filter(|v| v.is_finite()),
+        prediction_matched: palpation.unwrap_or(all).matched,
+        prediction_unmatched: palpation.unwrap_or(all).unmatched,
         evaluated_from_s: Some(from_s).filter(|v| v.is_finite()),
         evaluated: evaluated.to_owned(),
         max_force_n,
@@ -342,12 +352,15 @@ pub fn from_recordings(slave: &Path, master: &Path, up_s: f64) -> anyhow::Result
         ),
     };
     let p = crate::trial::prediction_over(out, from_s, to_s);
+    let all = crate::trial::prediction_over(out, 0.0, live.covered_s);
+    let palpation = out.palpation_s.is_some().then_some(&p);
     let max_force_n = s_rec.iter().map(|r| r.force_n).reduce(f64::max);
     let seconds = if up_s > 0.0 { up_s } else { live.covered_s };
     let uplink = (seconds > 0.0).then(|| live.slave_sent as f64 / seconds);
     let mut f = figures(
         "mcap recordings",
-        &p,
+        palpation,
+        &all,
         from_s,
         &why,
         max_force_n,
@@ -373,9 +386,12 @@ impl DemoSummary {
     /// The lines printed at the end.
     pub fn report(&self) -> String {
         let f = &self.figures;
-        let rmse = match f.prediction_rmse_n {
-            Some(v) => format!(
-                "{v:.3} N ({} of {} slave samples matched; {})",
+        let figure = |v: Option<f64>| v.map_or("none".to_string(), |v| format!("{v:.3} N"));
+        let rmse = match f.prediction_rmse_palpation_n.or(f.prediction_rmse_all_n) {
+            Some(_) => format!(
+                "palpation phase {}, all samples {} ({} of {} slave samples matched; {})",
+                figure(f.prediction_rmse_palpation_n),
+                figure(f.prediction_rmse_all_n),
                 f.prediction_matched,
                 f.prediction_matched + f.prediction_unmatched,
                 f.evaluated
@@ -460,7 +476,11 @@ mod tests {
         let f = from_status_lines(&m, &s);
         assert_eq!(f.source, "status lines");
         assert_eq!(f.evaluated_from_s, Some(10.0));
-        let rmse = f.prediction_rmse_n.unwrap();
+        assert_eq!(
+            f.prediction_rmse_palpation_n, None,
+            "the logs do not mark the phase"
+        );
+        let rmse = f.prediction_rmse_all_n.unwrap();
         // e = 0.05 x with x in [0.5, 3.5]: RMSE about 0.05 · rms(x) ≈ 0.11 N.
         assert!((0.05..0.2).contains(&rmse), "{rmse}");
         assert!(f.prediction_matched > 100, "{f:?}");
@@ -477,7 +497,8 @@ mod tests {
         let m = dir.path().join("m.log");
         std::fs::write(&m, line(1.0, "connecting to the slave addr=127.0.0.1:1")).unwrap();
         let f = from_status_lines(&m, &dir.path().join("missing.log"));
-        assert_eq!(f.prediction_rmse_n, None);
+        assert_eq!(f.prediction_rmse_palpation_n, None);
+        assert_eq!(f.prediction_rmse_all_n, None);
         assert!(f.evaluated.contains("never connected"));
     }
 

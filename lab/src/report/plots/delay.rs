@@ -161,13 +161,13 @@ mod tests {
             for delay in [0.0, 50.0, 150.0, 300.0] {
                 for seed in 1..=3u64 {
                     let mut t = trial(mode, delay, seed, "foam");
-                    t.prediction_rmse_n = 0.05 + slope * delay + 0.01 * seed as f64;
+                    t.prediction_rmse_palpation_n = 0.05 + slope * delay + 0.01 * seed as f64;
                     rows.push(t);
                 }
             }
         }
         let mut other = trial("kv", 150.0, 1, "tissue");
-        other.prediction_rmse_n = 99.0;
+        other.prediction_rmse_palpation_n = 99.0;
         rows.push(other);
         rows
     }
@@ -243,7 +243,7 @@ mod tests {
         let (a, b) = (dir.path().join("a.svg"), dir.path().join("b.svg"));
         let mut rows = sweep();
         for t in rows.iter_mut().filter(|t| t.mode == "hc") {
-            t.prediction_rmse_n = f64::NAN;
+            t.prediction_rmse_palpation_n = f64::NAN;
         }
         plot_rmse_vs_delay(&a, &rows, "foam").unwrap();
         plot_rmse_vs_delay(&b, &rows, "foam").unwrap();
