@@ -12,6 +12,7 @@ fn main() -> ExitCode {
         Command::Estimate(a) => cmd::estimate::main(a),
         Command::Analyze(a) => cmd::analyze::main(a),
         Command::Export(a) => cmd::export::main(a),
+        Command::Recover(a) => cmd::recover::main(a),
         Command::Fit(a) => cmd::fit::main(a),
         Command::Synth(a) => cmd::synth::main(a),
         Command::Run(a) => cmd::run::main(a),

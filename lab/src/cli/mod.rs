@@ -78,17 +78,29 @@ pub enum Command {
     Analyze(AnalyzeArgs),
     /// Export a station's MCAP recording (`--record FILE.mcap`) as the record CSV.
     ///
-    /// Writes DIR/master.csv or DIR/slave.csv (by the recording's manifest) in the record
-    /// format, time in s on that station's clock — master: the raw stylus position and the
-    /// predicted force, then rendered_n, blend_hc, fade, mode; slave: the penetration below
-    /// the simulated environment's true surface and the measured force, then target_mm,
-    /// in_contact, k, b, n, lambda, e_est_n, confidence, surface_mm — and DIR/manifest.toml
-    /// (role, git commit, seeds, versions, the configuration). A recording cut short (the
+    /// Writes the files `teleop-lab run` writes, with the same columns, time in s on the
+    /// station's clock: DIR/master.csv for a master's recording (the raw stylus position, the
+    /// predicted force, then rendered_n, energy_mj, blend_hc, fade, mode, phase), DIR/slave.csv
+    /// and DIR/params.csv for a slave's (the penetration below the simulated environment's
+    /// true surface, the measured force, then target_mm, in_contact, surface_mm, k, b, n,
+    /// lambda, e_est_n, confidence, model_version; the estimator's in-contact samples), plus
+    /// DIR/clock.csv (the heartbeats' clock samples), DIR/safety.csv (the safety events) and
+    /// DIR/manifest.toml (role, git commit, seeds, versions, the configuration). A recording cut short (the
     /// station was killed) is read up to its last complete chunk, with a note on stderr.
     #[command(
         after_help = "Examples:\n  teleop-lab export --mcap master.mcap --out rec\n  teleop-lab export --mcap slave.mcap --out rec"
     )]
     Export(ExportArgs),
+    /// Rewrite a killed station's recording as a complete MCAP file.
+    ///
+    /// A station killed with SIGKILL (or a power loss) leaves its recording without the
+    /// summary section and footer, its last chunk half-written: readers that seek to the
+    /// summary (the Python `mcap` package's `make_reader`, Foxglove) refuse it. `recover`
+    /// copies every schema, channel, message and metadata record up to the last complete chunk
+    /// (the recorder completes one at least every 0.5 s) into OUT.mcap, with a summary and
+    /// footer, and prints `{"messages":…, "input_complete":…, "stopped_early":…}`.
+    #[command(after_help = "Example:\n  teleop-lab recover slave.mcap slave-recovered.mcap")]
+    Recover(RecoverArgs),
     /// The optimal solution (thesis §4.2.3): one parameter set fitted to a whole record.
     ///
     /// Fits the in-contact samples (x > 0 mm, F > 0.1 N): kv by linear least squares, hc by
@@ -328,9 +340,21 @@ pub struct ExportArgs {
     /// The station's recording (`master-station --record` or `slave-station --record`).
     #[arg(long, value_name = "FILE.mcap")]
     pub mcap: PathBuf,
-    /// Output folder (created): DIR/master.csv or DIR/slave.csv, and DIR/manifest.toml.
+    /// Output folder (created): DIR/master.csv, or DIR/slave.csv and DIR/params.csv (the
+    /// columns `teleop-lab run` writes), DIR/clock.csv, DIR/safety.csv and DIR/manifest.toml.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+}
+
+/// `teleop-lab recover`.
+#[derive(Debug, Args)]
+pub struct RecoverArgs {
+    /// The damaged recording.
+    #[arg(value_name = "IN.mcap")]
+    pub input: PathBuf,
+    /// The complete file to write (replaced if it exists).
+    #[arg(value_name = "OUT.mcap")]
+    pub output: PathBuf,
 }
 
 /// `teleop-lab fit`.

@@ -7,6 +7,7 @@ pub mod export;
 pub mod fit;
 pub mod keygen;
 pub mod merge;
+pub mod recover;
 pub mod run;
 pub mod sweep;
 pub mod synth;
