@@ -151,7 +151,9 @@ fn analyze_matches_the_independent_reference() {
         json["unmatched"].as_u64().unwrap() as usize,
         rows.len() - matched.len()
     );
-    assert!((json["prediction_rmse_palpation_n"].as_f64().unwrap() - rmse).abs() < 1e-12);
+    assert!((json["prediction_rmse_all_n"].as_f64().unwrap() - rmse).abs() < 1e-12);
+    // A record without the `phase` column does not mark the palpation phase.
+    assert!(json["prediction_rmse_palpation_n"].is_null(), "{json}");
     assert!(
         json["unmatched"].as_u64().unwrap() > 0,
         "the fixture includes misses"

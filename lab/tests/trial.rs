@@ -54,6 +54,7 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         "seed",
         "env",
         "prediction_rmse_palpation_n",
+        "prediction_rmse_all_n",
         "estimation_rmse_n",
         "max_force_n",
         "rms_speed_mm_s",
@@ -67,14 +68,30 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         json.get("wall_ms").is_none(),
         "wall time is not part of the deterministic summary"
     );
-    // The records are in the docs/ESTIMATION.md format: `analyze` reads them as they are.
-    ok(&[
+    // The records are in the docs/ESTIMATION.md format: `analyze` reads them as they are,
+    // and gives the summary's figures — one definition of each, named by its window (the
+    // palpation phase from master.csv's `phase` column).
+    let out = ok(&[
         "analyze",
         "--slave",
         p(&dir.path().join("a/slave.csv")),
         "--master",
         p(&dir.path().join("a/master.csv")),
     ]);
+    let analyzed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["prediction_rmse_palpation_n", "prediction_rmse_all_n"] {
+        let (a, s) = (analyzed[key].as_f64(), json[key].as_f64());
+        assert!(a.is_some_and(f64::is_finite), "{key}: {analyzed}");
+        let (a, s) = (a.unwrap(), s.unwrap());
+        assert!(
+            (a - s).abs() <= 1e-9 * s,
+            "{key}: analyze {a}, summary.json {s}"
+        );
+    }
+    assert_ne!(
+        analyzed["prediction_rmse_palpation_n"], analyzed["prediction_rmse_all_n"],
+        "two windows, two figures"
+    );
 }
 
 #[test]

@@ -234,3 +234,64 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+    use crate::{MasterSample, Sample, SlaveSample};
+
+    /// Every topic path the shipped Foxglove layout (`docs/foxglove-layout.json`) plots or
+    /// shows names a topic the recordings have and, where it names a field, a property of
+    /// that topic's schema.
+    #[test]
+    fn the_foxglove_layout_shows_only_recorded_topics_and_fields() {
+        let text = include_str!("../../docs/foxglove-layout.json");
+        let layout: serde_json::Value = serde_json::from_str(text).expect("the layout is JSON");
+        let specs: Vec<TopicSpec> = [MasterSample::TOPIC, SlaveSample::TOPIC]
+            .into_iter()
+            .chain(SHARED_TOPICS)
+            .collect();
+        let mut paths = Vec::new();
+        for panel in layout["configById"].as_object().expect("panels").values() {
+            for p in panel["paths"].as_array().into_iter().flatten() {
+                paths.push(p["value"].as_str().expect("a path").to_string());
+            }
+            for key in ["topicPath", "topicToRender"] {
+                if let Some(t) = panel[key].as_str() {
+                    paths.push(t.to_string());
+                }
+            }
+        }
+        assert!(paths.len() >= 10, "{paths:?}");
+        for path in paths {
+            let (topic, field) = match path.split_once('.') {
+                Some((t, f)) => (t, Some(f)),
+                None => (path.as_str(), None),
+            };
+            let spec = specs
+                .iter()
+                .find(|s| s.topic == topic)
+                .unwrap_or_else(|| panic!("{path}: no topic {topic}"));
+            if let Some(field) = field {
+                let schema: serde_json::Value = serde_json::from_str(spec.schema).unwrap();
+                assert!(
+                    schema["properties"].get(field).is_some(),
+                    "{path}: {topic} has no field {field}"
+                );
+            }
+        }
+        // Every panel the mosaic places is configured.
+        let mut stack = vec![&layout["layout"]];
+        while let Some(node) = stack.pop() {
+            match node {
+                serde_json::Value::String(id) => {
+                    assert!(
+                        layout["configById"].get(id).is_some(),
+                        "{id} not configured"
+                    )
+                }
+                _ => stack.extend([&node["first"], &node["second"]]),
+            }
+        }
+    }
+}

@@ -209,11 +209,18 @@ fn check_summary(out: &Path, stopped_by: &str) -> Value {
     assert_eq!(s["env"], "foam", "{s}");
     let source = s["source"].as_str().expect("a source");
     assert!(["status lines", "mcap recordings"].contains(&source), "{s}");
-    match &s["prediction_rmse_palpation_n"] {
-        Value::Number(n) => assert!(n.as_f64().unwrap().is_finite(), "{s}"),
-        // The documented fallback: null when no slave sample found a match, with why.
-        Value::Null => assert!(!s["evaluated"].as_str().unwrap().is_empty(), "{s}"),
-        other => panic!("prediction_rmse_palpation_n = {other}: {s}"),
+    // Both figures, named by their windows; the palpation one only where the recordings
+    // mark the operator's phase.
+    for key in ["prediction_rmse_all_n", "prediction_rmse_palpation_n"] {
+        match &s[key] {
+            Value::Number(n) => assert!(n.as_f64().unwrap().is_finite(), "{s}"),
+            // The documented fallback: null when no slave sample found a match, with why.
+            Value::Null => assert!(!s["evaluated"].as_str().unwrap().is_empty(), "{s}"),
+            other => panic!("{key} = {other}: {s}"),
+        }
+    }
+    if source == "status lines" {
+        assert!(s["prediction_rmse_palpation_n"].is_null(), "{s}");
     }
     let max_force = s["max_force_n"].as_f64().expect("a max force");
     assert!(max_force.is_finite() && max_force >= 0.0, "{s}");

@@ -183,10 +183,11 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
     );
     let json = analyzed
         .iter()
-        .find(|l| l.contains("prediction_rmse_palpation_n"))
+        .find(|l| l.contains("prediction_rmse_all_n"))
         .unwrap_or_else(|| panic!("{analyzed:?}"));
     let a: Value = serde_json::from_str(json).unwrap();
-    let lab_rmse = a["prediction_rmse_palpation_n"].as_f64().unwrap();
+    // Every slave sample from --from-s: the twin's window.
+    let lab_rmse = a["prediction_rmse_all_n"].as_f64().unwrap();
     assert!(
         a["matched"].as_u64().unwrap() > 1_000,
         "the lab matched few samples: {a}"

@@ -158,6 +158,8 @@ pub fn main(args: &MergeArgs) -> anyhow::Result<()> {
         shard: None,
         trials: rows.len(),
         uplink_trials: uplink_rows.len(),
+        git_commit: teleop_build_info::GIT_COMMIT.into(),
+        version: teleop_build_info::VERSION.into(),
     };
     // Everything is read and checked: only now is --out touched.
     write_prelude(&args.out, &manifest, &[], &figures)?;

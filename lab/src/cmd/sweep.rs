@@ -98,6 +98,8 @@ pub fn main(args: &SweepArgs) -> anyhow::Result<()> {
         shard: (!sweep.shard.is_whole()).then_some(sweep.shard),
         trials: rows.len(),
         uplink_trials: uplink_rows.len(),
+        git_commit: teleop_build_info::GIT_COMMIT.into(),
+        version: teleop_build_info::VERSION.into(),
     };
     write_prelude(&args.out, &manifest, &details, &[])?;
     let settings = &sweep.settings;

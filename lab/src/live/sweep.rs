@@ -169,6 +169,8 @@ pub fn main(args: &SweepArgs, sweep: &Sweep) -> anyhow::Result<()> {
         shard: (!sweep.shard.is_whole()).then_some(sweep.shard),
         trials: rows.len(),
         uplink_trials: 0,
+        git_commit: teleop_build_info::GIT_COMMIT.into(),
+        version: teleop_build_info::VERSION.into(),
     };
     write_prelude(&out, &manifest, &details, &[])?;
     let mut extras = report_extras(&sweep.settings, &rows, &[]);

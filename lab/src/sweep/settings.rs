@@ -73,6 +73,13 @@ pub struct Manifest {
     pub trials: usize,
     /// Trials in `uplink/results.csv`.
     pub uplink_trials: usize,
+    /// The git commit the lab was built from ([`teleop_build_info::GIT_COMMIT`]; empty in a
+    /// manifest written before it was recorded).
+    #[serde(default)]
+    pub git_commit: String,
+    /// The lab's version ([`teleop_build_info::VERSION`]).
+    #[serde(default)]
+    pub version: String,
 }
 
 impl Manifest {
@@ -263,6 +270,8 @@ pub(crate) mod tests {
             shard: Some(Shard { index: 2, count: 3 }),
             trials: 4,
             uplink_trials: 1,
+            git_commit: teleop_build_info::GIT_COMMIT.into(),
+            version: teleop_build_info::VERSION.into(),
         };
         m.write(dir.path()).unwrap();
         assert_eq!(Manifest::read(dir.path()).unwrap(), m);
