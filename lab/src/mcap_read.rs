@@ -125,15 +125,19 @@ enum Kind {
     Other,
 }
 
-/// Reads a station recording: the manifest, the samples and the clock samples.
-pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
+/// Hands every record of the MCAP file at `path` to `each`, in file order (the records inside
+/// chunks as well), with the sans-IO linear reader that needs neither the summary nor the end
+/// magic. Returns why reading ended before the footer (damage, an unfinished file), if it
+/// did; `each`'s errors end the reading and are returned.
+pub fn for_each_record(
+    path: &Path,
+    mut each: impl FnMut(McapRecord<'_>) -> anyhow::Result<()>,
+) -> anyhow::Result<Option<String>> {
     let name = path.display();
     let mut file =
         std::fs::File::open(path).with_context(|| format!("cannot open the recording {name}"))?;
     let mut reader =
         LinearReader::new_with_options(LinearReaderOptions::default().with_skip_end_magic(true));
-    let mut log = StationLog::default();
-    let mut channels: HashMap<u16, (Kind, String)> = HashMap::new();
     let mut saw_footer = false;
     while let Some(event) = reader.next_event() {
         let (opcode, data) = match event {
@@ -145,18 +149,23 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
                 continue;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
-            Err(e) => {
-                log.stopped_early = Some(e.to_string());
-                break;
-            }
+            Err(e) => return Ok(Some(e.to_string())),
         };
-        let record = match mcap::parse_record(opcode, data) {
-            Ok(r) => r,
-            Err(e) => {
-                log.stopped_early = Some(e.to_string());
-                break;
-            }
-        };
+        match mcap::parse_record(opcode, data) {
+            Ok(McapRecord::Footer(_)) => saw_footer = true,
+            Ok(record) => each(record)?,
+            Err(e) => return Ok(Some(e.to_string())),
+        }
+    }
+    Ok((!saw_footer).then(|| "the file ends without a footer".to_string()))
+}
+
+/// Reads a station recording: the manifest, the samples and the clock samples.
+pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
+    let name = path.display();
+    let mut log = StationLog::default();
+    let mut channels: HashMap<u16, (Kind, String)> = HashMap::new();
+    let stopped_early = for_each_record(path, |record| {
         match record {
             McapRecord::Channel(c) => {
                 let kind = match c.topic.as_str() {
@@ -202,13 +211,11 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
                 }
             }
             McapRecord::Metadata(m) if m.name == MANIFEST_METADATA => log.manifest = m.metadata,
-            McapRecord::Footer(_) => saw_footer = true,
             _ => {}
         }
-    }
-    if log.stopped_early.is_none() && !saw_footer {
-        log.stopped_early = Some("the file ends without a footer".to_string());
-    }
+        Ok(())
+    })?;
+    log.stopped_early = stopped_early;
     log.role = match log.manifest.get("role").map(String::as_str) {
         Some(role @ ("master" | "slave")) => role.to_string(),
         Some(other) => {

@@ -42,8 +42,11 @@ pub fn palpation_window(
     start.zip(last)
 }
 
+/// A master record's phase tick by tick: (time in s, the phase if known).
+pub type Phases = Vec<(f64, Option<Phase>)>;
+
 /// The `phase` column of a master CSV ([`crate::trial::MASTER_HEADER`]), if it has one.
-fn read_phases(path: &Path) -> anyhow::Result<Option<Vec<(f64, Option<Phase>)>>> {
+fn read_phases(path: &Path) -> anyhow::Result<Option<Phases>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();

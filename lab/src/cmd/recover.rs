@@ -7,11 +7,11 @@
 
 use crate::cli::RecoverArgs;
 use anyhow::Context;
+use crate::mcap_read::for_each_record;
 use mcap::records::Record as McapRecord;
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::BTreeSet;
 use std::fs::File;
-use std::io::{BufWriter, Read};
+use std::io::BufWriter;
 use std::path::Path;
 
 /// What [`recover`] copied.
@@ -30,41 +30,14 @@ pub struct Recovered {
 /// Copies what `input` holds up to its first damage into a new, complete `output`: zstd
 /// chunks, the summary and the footer. The schema and channel ids are kept.
 pub fn recover(input: &Path, output: &Path) -> anyhow::Result<Recovered> {
-    let mut file = File::open(input)
-        .with_context(|| format!("cannot open the recording {}", input.display()))?;
-    let out =
-        File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
+    let out = File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
     let mut writer = mcap::WriteOptions::new()
         .profile("")
         .chunk_size(Some(teleop_record::CHUNK_SIZE))
         .create(BufWriter::new(out))?;
-    let mut reader =
-        LinearReader::new_with_options(LinearReaderOptions::default().with_skip_end_magic(true));
     let mut got = Recovered::default();
     let (mut schemas, mut channels) = (BTreeSet::new(), BTreeSet::new());
-    let mut saw_footer = false;
-    while let Some(event) = reader.next_event() {
-        let (opcode, data) = match event {
-            Ok(LinearReadEvent::ReadRequest(need)) => {
-                let n = file
-                    .read(reader.insert(need))
-                    .with_context(|| format!("cannot read {}", input.display()))?;
-                reader.notify_read(n);
-                continue;
-            }
-            Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
-            Err(e) => {
-                got.stopped_early = Some(e.to_string());
-                break;
-            }
-        };
-        let record = match mcap::parse_record(opcode, data) {
-            Ok(r) => r,
-            Err(e) => {
-                got.stopped_early = Some(e.to_string());
-                break;
-            }
-        };
+    let stopped_early = for_each_record(input, |record| {
         match record {
             McapRecord::Schema { header, data } if schemas.insert(header.id) => {
                 writer.add_schema_with_id(header.id, &header.name, &header.encoding, &data)?;
@@ -104,14 +77,11 @@ pub fn recover(input: &Path, output: &Path) -> anyhow::Result<Recovered> {
                 })?;
             }
             // The summary section repeats schemas and channels; nothing else needs copying.
-            McapRecord::DataEnd(_) if got.stopped_early.is_none() => {}
-            McapRecord::Footer(_) => saw_footer = true,
             _ => {}
         }
-    }
-    if got.stopped_early.is_none() && !saw_footer {
-        got.stopped_early = Some("the file ends without a footer".to_string());
-    }
+        Ok(())
+    })?;
+    got.stopped_early = stopped_early;
     writer.finish()?;
     Ok(got)
 }
