@@ -6,8 +6,8 @@
 //! complete recording is copied the same way.
 
 use crate::cli::RecoverArgs;
-use anyhow::Context;
 use crate::mcap_read::for_each_record;
+use anyhow::Context;
 use mcap::records::Record as McapRecord;
 use std::collections::BTreeSet;
 use std::fs::File;
@@ -30,7 +30,8 @@ pub struct Recovered {
 /// Copies what `input` holds up to its first damage into a new, complete `output`: zstd
 /// chunks, the summary and the footer. The schema and channel ids are kept.
 pub fn recover(input: &Path, output: &Path) -> anyhow::Result<Recovered> {
-    let out = File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
+    let out =
+        File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
     let mut writer = mcap::WriteOptions::new()
         .profile("")
         .chunk_size(Some(teleop_record::CHUNK_SIZE))
