@@ -68,9 +68,9 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         json.get("wall_ms").is_none(),
         "wall time is not part of the deterministic summary"
     );
-    // The records are in the docs/ESTIMATION.md format: `analyze` reads them as they are,
-    // and gives the summary's figures — one definition of each, named by its window (the
-    // palpation phase from master.csv's `phase` column).
+    // analyze names its figures by their windows, as summary.json does; the palpation window
+    // comes from master.csv's `phase` column. (Its scoring is the reference one, without the
+    // lab's delay-aware shift and frame mapping: docs/ESTIMATION.md.)
     let out = ok(&[
         "analyze",
         "--slave",
@@ -79,19 +79,16 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         p(&dir.path().join("a/master.csv")),
     ]);
     let analyzed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["prediction_rmse_palpation_n", "prediction_rmse_all_n"] {
-        let (a, s) = (analyzed[key].as_f64(), json[key].as_f64());
-        assert!(a.is_some_and(f64::is_finite), "{key}: {analyzed}");
-        let (a, s) = (a.unwrap(), s.unwrap());
-        assert!(
-            (a - s).abs() <= 1e-9 * s,
-            "{key}: analyze {a}, summary.json {s}"
-        );
-    }
-    assert_ne!(
-        analyzed["prediction_rmse_palpation_n"], analyzed["prediction_rmse_all_n"],
-        "two windows, two figures"
+    assert!(
+        analyzed["prediction_rmse_all_n"]
+            .as_f64()
+            .is_some_and(f64::is_finite),
+        "{analyzed}"
     );
+    let window = analyzed["palpation_s"]
+        .as_array()
+        .expect("the phase is marked");
+    assert!(window[0].as_f64() < window[1].as_f64(), "{analyzed}");
 }
 
 #[test]
@@ -142,4 +139,26 @@ fn mode_switches_while_running_never_jump_the_force() {
         at(20.5)
     );
     assert_eq!(out.invalid, 0, "every message decoded and validated");
+}
+
+#[test]
+fn the_palpation_metric_follows_the_slave_at_long_delays() {
+    // At 2 s one-way the slave shows the palpation D later, and the master's matching crossing
+    // lies more than 2 s back: the reference scoring (no shift, 2-s look-back) leaves a sixth
+    // of the samples unmatched, the lab's delay-aware scoring none but turning points.
+    use teleop_control::metrics::prediction::Scoring;
+    use teleop_lab::trial::{lab_scoring, prediction_over};
+    let c = trial(Mode::Hc, 2000.0, 45.0);
+    let out = run(&c).unwrap();
+    let window = out.palpation_s.expect("the operator palpated");
+    let reference = prediction_over(&out, window, Scoring::REFERENCE);
+    let aware = prediction_over(&out, window, lab_scoring(c.delay_ms));
+    let frac = |p: &teleop_control::metrics::prediction::PredictionError| {
+        p.unmatched as f64 / (p.matched + p.unmatched) as f64
+    };
+    assert!(frac(&reference) > 0.08, "reference {}", frac(&reference));
+    assert!(frac(&aware) < 0.01, "delay-aware {}", frac(&aware));
+    // The summary is scored the lab's way.
+    let s = summarize(&c, &out, 0.0);
+    assert_eq!(s.prediction_rmse_palpation_n, aware.rmse_n);
 }

@@ -65,8 +65,8 @@ pub enum Command {
     Estimate(EstimateArgs),
     /// Prediction error of a master record against a slave record (thesis §4.2.2).
     ///
-    /// For each slave sample, finds the most recent master sample (within 2 s before it) at the
-    /// same position moving the same way, and takes e_pred = F_m − F_s. Prints
+    /// For each slave sample, finds the most recent master sample (within --lookback-s, 2 s,
+    /// before it) at the same position moving the same way, and takes e_pred = F_m − F_s. Prints
     /// `{"prediction_rmse_all_n":…, "matched":…, "unmatched":…, "prediction_rmse_palpation_n":…,
     /// "palpation_matched":…, "palpation_s":[from, to]}` on stdout (all: every slave sample from
     /// --from-s; palpation: those of the phase the master record marks, its `phase` column or
@@ -340,9 +340,12 @@ pub struct AnalyzeArgs {
     /// Evaluate only slave samples at or after this time (s), e.g. the start of palpation.
     #[arg(long, value_name = "T", default_value_t = f64::NEG_INFINITY, hide_default_value = true)]
     pub from_s: f64,
-    /// How far back (s) the search for a matching master sample looks.
-    #[arg(long, value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
-    pub window_s: f64,
+    /// How far back (s) the search for a matching master sample looks (the look-back L of
+    /// docs/ESTIMATION.md, 2 s). Over a link with a one-way delay D, 2D + 0.5 s or more finds
+    /// the master's crossing the slave followed (the lab scores its trials so). `--window-s` is
+    /// the old name.
+    #[arg(long = "lookback-s", alias = "window-s", value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
+    pub lookback_s: f64,
     /// Where to write `time_s,k_m,e_pred_n`.
     #[arg(long = "out", alias = "output", value_name = "E.csv")]
     pub output: Option<PathBuf>,
@@ -431,8 +434,9 @@ pub struct TrialArgs {
 /// The conditions of a trial besides its environment, mode, delay and seed (`run` and `sweep`).
 #[derive(Debug, Args, Clone)]
 pub struct Conditions {
-    /// The operator: a closed-loop palpating hand, or the open-loop eq. 4.11 trajectory. The
-    /// RMSE targets are defined for palpation.
+    /// The operator: a closed-loop palpating hand, the open-loop eq. 4.11 trajectory, or a hand
+    /// that inserts and then holds still at the palpation centre. The RMSE targets are defined
+    /// for palpation.
     #[arg(long, value_enum, default_value_t = OperatorArg::Palpation)]
     pub operator: OperatorArg,
     /// Length of each trial, s.
@@ -481,6 +485,8 @@ pub enum OperatorArg {
     Palpation,
     /// Open-loop eq. 4.11 trajectory (chapter 4).
     Sine,
+    /// Closed-loop hand: insertion to ~2.9 N, then still at the palpation centre.
+    Hold,
 }
 
 /// The feedback mode.

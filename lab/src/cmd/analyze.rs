@@ -124,10 +124,10 @@ pub fn summary_json(a: &Analysis) -> serde_json::Value {
 /// The whole command.
 pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
     check_arg(
-        "--window-s",
-        args.window_s,
-        args.window_s > 0.0,
-        "a window > 0 s",
+        "--lookback-s",
+        args.lookback_s,
+        args.lookback_s > 0.0,
+        "a look-back > 0 s",
     )?;
     if args.from_s.is_nan() {
         return Err(crate::InputError::whole("--from-s", "NaN", "a time in s").into());
@@ -144,10 +144,10 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
                 let phases = read_phases(master)?;
                 let master = read_records(master)?;
                 let palpation = phases.and_then(palpation_window);
-                analysis(&slave, &master, args.from_s, args.window_s, palpation)
+                analysis(&slave, &master, args.from_s, args.lookback_s, palpation)
             }
             (None, None, Some(slave), Some(master)) => {
-                analyze_mcaps_within(slave, master, args.from_s, args.window_s)?
+                analyze_mcaps_within(slave, master, args.from_s, args.lookback_s)?
             }
             _ => return Err(crate::InputError::whole(
                 "the records",
@@ -241,7 +241,7 @@ mod tests {
             slave_mcap: mcap.then(|| "s.mcap".into()),
             master_mcap: mcap.then(|| "m.mcap".into()),
             from_s: f64::NEG_INFINITY,
-            window_s: DEFAULT_WINDOW_S,
+            lookback_s: DEFAULT_WINDOW_S,
             output: None,
         };
         for (csv, mcap) in [(true, true), (false, false)] {

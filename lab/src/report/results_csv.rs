@@ -5,12 +5,12 @@
 use super::order::MODES;
 use super::{write_atomic, ReportError};
 use crate::io::{fmt_f64, InputError};
-use crate::summary::{TrialSummary, RESULTS_HEADER};
+use crate::summary::{FirstContact, TrialSummary, RESULTS_HEADER};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// The number of columns of `results.csv`.
-pub const RESULTS_COLUMNS: usize = 13;
+pub const RESULTS_COLUMNS: usize = 20;
 
 fn column_name(col: usize) -> &'static str {
     RESULTS_HEADER.split(',').nth(col - 1).unwrap_or("extra")
@@ -34,7 +34,7 @@ pub fn results_to_string(rows: &[TrialSummary]) -> Result<String, ReportError> {
         check_writable(r)?;
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.mode,
             fmt_f64(r.delay_ms),
             r.seed,
@@ -47,6 +47,13 @@ pub fn results_to_string(rows: &[TrialSummary]) -> Result<String, ReportError> {
             fmt_f64(r.energy_absorbed_mj),
             fmt_f64(r.passivity_min_mj),
             fmt_f64(r.uplink_packets_per_s),
+            fmt_f64(r.first_contact.unmodelled_peak_n),
+            fmt_f64(r.first_contact.first_contact_peak_n),
+            fmt_f64(r.first_contact.overshoot_mm),
+            fmt_f64(r.first_contact.felt_after_s),
+            fmt_f64(r.first_contact.palpation_surface_error_mm),
+            fmt_f64(r.first_contact.palpation_offset_mm),
+            fmt_f64(r.first_contact.insertion_e_est_max_n),
             fmt_f64(r.wall_ms),
         )
         .expect("writing to a String cannot fail");
@@ -203,7 +210,16 @@ fn parse_results(source: &str, text: &str) -> Result<Vec<(usize, TrialSummary)>,
             energy_absorbed_mj: metric(10)?,
             passivity_min_mj: metric(11)?,
             uplink_packets_per_s: metric(12)?,
-            wall_ms: non_negative(13, "a finite, non-negative wall time in ms")?,
+            first_contact: FirstContact {
+                unmodelled_peak_n: metric(13)?,
+                first_contact_peak_n: metric(14)?,
+                overshoot_mm: metric(15)?,
+                felt_after_s: metric(16)?,
+                palpation_surface_error_mm: metric(17)?,
+                palpation_offset_mm: metric(18)?,
+                insertion_e_est_max_n: metric(19)?,
+            },
+            wall_ms: non_negative(20, "a finite, non-negative wall time in ms")?,
         };
         out.push((ln, row));
     }
@@ -228,6 +244,13 @@ mod tests {
                 t.energy_absorbed_mj,
                 t.passivity_min_mj,
                 t.uplink_packets_per_s,
+                t.first_contact.unmodelled_peak_n,
+                t.first_contact.first_contact_peak_n,
+                t.first_contact.overshoot_mm,
+                t.first_contact.felt_after_s,
+                t.first_contact.palpation_surface_error_mm,
+                t.first_contact.palpation_offset_mm,
+                t.first_contact.insertion_e_est_max_n,
                 t.wall_ms,
             ]
             .map(f64::to_bits)
@@ -244,6 +267,8 @@ mod tests {
         a.energy_absorbed_mj = -1.5e-300;
         a.passivity_min_mj = f64::NEG_INFINITY;
         a.uplink_packets_per_s = f64::INFINITY;
+        a.first_contact.overshoot_mm = f64::NAN;
+        a.first_contact.felt_after_s = 1.0 / 7.0;
         a.wall_ms = 12_345.678_9;
         let mut b = trial("direct", 0.0, u64::MAX, "tissue-2");
         b.delay_ms = 0.1 + 0.2;
@@ -273,9 +298,8 @@ mod tests {
         assert!(read_results_from_str("r", &format!("{RESULTS_HEADER}\n"))
             .unwrap()
             .is_empty());
-        let text = format!(
-            "{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,0.8\r\n\n"
-        );
+        let text =
+            format!("{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8\r\n\n");
         let rows = read_results_from_str("r", &text).unwrap();
         assert_eq!(rows.len(), 1);
         assert_eq!(rows[0].mode, "kv");
@@ -288,7 +312,7 @@ mod tests {
 
     #[test]
     fn every_error_names_file_line_column_found_and_expected() {
-        let ok = "kv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,0.8";
+        let ok = "kv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8";
         let row = |col: usize, value: &str| {
             let mut cells: Vec<&str> = ok.split(',').collect();
             cells[col - 1] = value;
@@ -305,7 +329,9 @@ mod tests {
             (5, "x", "a number"),
             (6, "y", "a number"),
             (12, "", "a number"),
-            (13, "nan", "wall time"),
+            (13, "x", "a number"),
+            (19, "", "a number"),
+            (20, "nan", "wall time"),
         ];
         for &(col, value, expected) in cases {
             let e = bad(&row(col, value));
@@ -335,7 +361,7 @@ mod tests {
         assert!(e.found.contains("2 column(s)"), "{e}");
 
         let e = bad(&format!("{RESULTS_HEADER},extra\n"));
-        assert_eq!(e.column, Some((14, "extra".to_string())));
+        assert_eq!(e.column, Some((21, "extra".to_string())));
 
         let e = bad(&format!("\n\n{RESULTS_HEADER}\nkv,50,1\n"));
         assert_eq!(e.line, Some(4));

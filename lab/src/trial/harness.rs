@@ -75,7 +75,7 @@ pub fn run_observed(
     let operator = Operator::new(cfg.operator, derive_seed(cfg.seed, 10), params)
         .map_err(|e| e.to_string())?;
     let x0 = match cfg.operator {
-        OperatorKind::Palpation => params.palpation.start_mm,
+        OperatorKind::Palpation | OperatorKind::Hold => params.palpation.start_mm,
         OperatorKind::Sine => params.sine.x0_mm,
     };
     let mut w = World {
@@ -266,6 +266,11 @@ pub fn run_observed(
                 fade: w.master.fade(),
                 mode: w.master.active_mode(),
                 phase: Some(w.hand.phase()),
+                offset_mm: w.master.offset_mm(),
+                surface_mm: w.master.tank_spring().map_or(f64::NAN, |s| {
+                    s.model.surface_mm - w.master.offset_mm() - surface
+                }),
+                model: w.master.rendered_model_version().is_some(),
             });
             while let Some(tx) = w.master.poll_transmit() {
                 match tx.channel {

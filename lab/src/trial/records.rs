@@ -11,7 +11,7 @@ use teleop_wire::Mode;
 
 /// `master.csv`'s header: the record format's four columns, then the rest.
 pub const MASTER_HEADER: &str =
-    "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc,fade,mode,phase";
+    "time_s,x_mm,xdot_mm_s,force_n,rendered_n,energy_mj,blend_hc,offset_mm,surface_mm,model,fade,mode,phase";
 /// `slave.csv`'s header: the record format's four columns, then the rest.
 pub const SLAVE_HEADER: &str = "time_s,x_mm,xdot_mm_s,force_n,target_mm,in_contact,surface_mm,k,b,n,lambda,e_est_n,confidence,model_version";
 /// `params.csv`'s header: the estimator output format of docs/ESTIMATION.md plus `updated`.
@@ -34,6 +34,14 @@ pub struct MasterRow {
     pub energy_mj: f64,
     /// The auto blend weight of HC.
     pub blend_hc: f64,
+    /// The master's position offset (master − tissue frame, `master-core/src/reindex.rs`),
+    /// mm: the stylus at `x_mm` is at the tissue depth `x_mm − offset_mm`.
+    pub offset_mm: f64,
+    /// The rendered surface in the tissue frame (less the offset), relative to the true
+    /// surface, mm; NaN while none is rendered.
+    pub surface_mm: f64,
+    /// The master renders a model (the model version its commands carry).
+    pub model: bool,
     /// The stale-link fade factor (1 = fresh link).
     pub fade: f64,
     /// The mode being rendered.
@@ -117,6 +125,10 @@ impl MasterRow {
             rendered_n: s.rendered_n,
             energy_mj,
             blend_hc: s.blend_hc,
+            // The recordings hold no offset: the live rows are in the master's frame.
+            offset_mm: 0.0,
+            surface_mm: f64::NAN,
+            model: false,
             fade: s.fade,
             mode: s.mode.parse().unwrap_or_default(),
             phase: s.phase.as_deref().and_then(Phase::from_name),
@@ -193,7 +205,7 @@ impl Records {
         for r in &self.master {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 fmt_f64(r.time_s),
                 fmt_f64(r.x_mm),
                 fmt_f64(r.xdot_mm_s),
@@ -201,6 +213,9 @@ impl Records {
                 fmt_f64(r.rendered_n),
                 fmt_f64(r.energy_mj),
                 fmt_f64(r.blend_hc),
+                fmt_f64(r.offset_mm),
+                fmt_f64(r.surface_mm),
+                u8::from(r.model),
                 fmt_f64(r.fade),
                 r.mode,
                 r.phase.map_or("", Phase::name)
