@@ -96,6 +96,22 @@ pub struct Status {
     pub loop_timing: LoopStatus,
     /// The newest sample.
     pub sample: Sample,
+    /// The master's passivity observer (`null` on the slave).
+    pub passivity: Option<PassivityStatus>,
+}
+
+/// Passivity at the master's port: the observer (E(t) = ∫ F_m ẋ_m dt) and the energy tank
+/// that pays for every change of the rendered model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct PassivityStatus {
+    /// Energy absorbed at the port since start, J.
+    pub energy_j: f64,
+    /// The energy tank's level, J: model changes are paid from it, the rendering's
+    /// dissipation fills it.
+    pub tank_j: f64,
+    /// Ticks on which the tank could not pay the whole change of the rendered model (the
+    /// rest deferred).
+    pub deferred_ticks: u64,
 }
 
 /// The session: counted from 1 per connection (0 before the first).
@@ -368,8 +384,8 @@ pub struct LiveFrame {
 /// `POST /api/mode` body.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub struct ModeRequest {
-    /// `direct`, `spring`, `kv`, `hc`, `wave` or `auto`.
-    pub mode: String,
+    /// The mode to switch to.
+    pub mode: ModeName,
 }
 
 /// The answer to an accepted command.
@@ -454,6 +470,11 @@ impl Status {
                 overruns: 0,
             },
             sample: Sample::empty(0.0, mode),
+            passivity: (role == Role::Master).then_some(PassivityStatus {
+                energy_j: 0.0,
+                tank_j: 0.0,
+                deferred_ticks: 0,
+            }),
         }
     }
 }

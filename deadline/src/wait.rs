@@ -1,4 +1,4 @@
-//! Absolute deadlines: sleep until [`SPIN_MARGIN`] before, then spin.
+//! Absolute deadlines: sleep until a margin before ([`SPIN_MARGIN`] by default), then spin.
 
 use std::time::{Duration, Instant};
 
@@ -9,13 +9,28 @@ use std::time::{Duration, Instant};
 /// core at 1 000 wake-ups per second.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(150);
 
+/// The margin for a thread under `SCHED_FIFO` ([`RealtimePolicy`](crate::RealtimePolicy)).
+///
+/// A real-time thread has no timer slack and preempts every ordinary thread, so most of its
+/// wake-ups come within tens of µs of its timer. Measured with
+/// `station/benches/loop_period.rs` on the shared 2-core test machine under load 11–14
+/// (docs/BENCHMARKS.md, "Real-time loop threads"): with 50 µs the loop's period error was
+/// p99 10 µs at 9.8 % of a core, with [`SPIN_MARGIN`] p99 1 µs at 19.6 % — both within the
+/// 100-µs target, and only this one within 15 % of a core.
+pub const REALTIME_SPIN_MARGIN: Duration = Duration::from_micros(50);
+
 /// Block until `deadline`: sleep until [`SPIN_MARGIN`] before it, then spin.
 ///
 /// Returns at or after `deadline`, typically within a few µs (unless the thread is
 /// preempted during the spin). Returns at once if `deadline` has passed.
 pub fn sleep_until(deadline: Instant) {
+    sleep_then_spin(deadline, SPIN_MARGIN);
+}
+
+/// Block until `deadline`: sleep until `margin` before it, then spin (see [`sleep_until`]).
+pub fn sleep_then_spin(deadline: Instant, margin: Duration) {
     let now = Instant::now();
-    if let Some(coarse) = deadline.checked_sub(SPIN_MARGIN) {
+    if let Some(coarse) = deadline.checked_sub(margin) {
         if coarse > now {
             std::thread::sleep(coarse - now);
         }

@@ -29,10 +29,16 @@
 //! penetration and velocity held over a step the equation is linear in `a` and is integrated
 //! exactly, so any step size is stable.
 //!
+//! Both laws' pⁿ come from caches and the air state's step from a polynomial without a division
+//! ([`super::transcendental`]): a few parts in 10¹⁵ from the exact functions, at the cost of a
+//! handful of multiplications per 10 kHz sub-step.
+//!
 //! With the defaults (preset `foam`): a gradual ~1 mm/s insertion keeps `a` ≈ 0.75 and reaches
 //! 2.9 N near 7 mm; ten seconds of palpation strokes near that depth bring `a` to ≈ 0.15 and the
 //! force at the same depth drops by about a third (to ≈ 2 N), so the operator presses deeper
 //! (≈ 9 mm) to feel the same force; out of contact the air returns with a 20 s time constant.
+
+use super::transcendental::{one_minus_exp_neg_over_z, Power};
 
 /// Foam parameters. Units: K in N/mm^n, B in N·s/mm^(n+1).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,6 +74,47 @@ pub struct Foam {
     pub params: FoamParams,
     air: f64,
     t_last_s: Option<f64>,
+    /// The caches, boxed (a few hundred bytes, allocated once): the foam stays small inside
+    /// an `Environment`.
+    caches: Box<Caches>,
+}
+
+/// p^n_air and pⁿ near the last penetration, and the inverses of the rate constants.
+#[derive(Debug, Clone, PartialEq)]
+struct Caches {
+    pow_air: Power,
+    pow: Power,
+    inverses: Inverses,
+}
+
+/// 1/p_e, 1/τ_e, 1/d_e, 1/τ_r, computed once per parameter set (the fields are public, so
+/// they are checked on every use). Like [`Power`], not part of the foam's value.
+#[derive(Debug, Clone, Copy)]
+struct Inverses {
+    of: [f64; 4],
+    inv: [f64; 4],
+}
+
+impl PartialEq for Inverses {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Inverses {
+    fn of(&mut self, q: &FoamParams) -> [f64; 4] {
+        let now = [
+            q.expel_depth_mm,
+            q.expel_tau_s,
+            q.expel_travel_mm,
+            q.recover_tau_s,
+        ];
+        if now != self.of {
+            self.of = now;
+            self.inv = now.map(|v| 1.0 / v);
+        }
+        self.inv
+    }
 }
 
 impl Foam {
@@ -77,7 +124,22 @@ impl Foam {
             params,
             air: 1.0,
             t_last_s: None,
+            caches: Box::new(Caches {
+                pow_air: Power::default(),
+                pow: Power::default(),
+                inverses: Inverses {
+                    of: [f64::NAN; 4],
+                    inv: [f64::NAN; 4],
+                },
+            }),
         }
+    }
+
+    /// Every transcendental function exact at every call when `on` (the baseline), the caches
+    /// otherwise.
+    pub fn set_reference_physics(&mut self, on: bool) {
+        self.caches.pow_air.set_reference(on);
+        self.caches.pow.set_reference(on);
     }
 
     /// The air fraction a ∈ [0, 1] (1 = fresh).
@@ -100,14 +162,28 @@ impl Foam {
             return;
         }
         let q = &self.params;
-        let rel = p_mm.max(0.0) / q.expel_depth_mm;
         let speed = pdot_mm_s.abs().min(1e3);
-        let alpha = rel * (1.0 / q.expel_tau_s + speed / q.expel_travel_mm);
-        let beta = (1.0 - rel).max(0.0) / q.recover_tau_s;
+        if self.caches.pow.is_reference() {
+            let rel = p_mm.max(0.0) / q.expel_depth_mm;
+            let alpha = rel * (1.0 / q.expel_tau_s + speed / q.expel_travel_mm);
+            let beta = (1.0 - rel).max(0.0) / q.recover_tau_s;
+            let rate = alpha + beta;
+            if rate > 0.0 {
+                let a_eq = beta / rate;
+                self.air = (a_eq + (self.air - a_eq) * (-rate * dt).exp()).clamp(0.0, 1.0);
+            }
+            return;
+        }
+        // The same exact solution without a division: with ȧ = β − rate · a held over dt,
+        // a(dt) = a + (β − rate · a) · dt · (1 − e^(−z)) / z,  z = rate · dt.
+        let [inv_pe, inv_tau_e, inv_de, inv_tau_r] = self.caches.inverses.of(q);
+        let rel = p_mm.max(0.0) * inv_pe;
+        let alpha = rel * (inv_tau_e + speed * inv_de);
+        let beta = (1.0 - rel).max(0.0) * inv_tau_r;
         let rate = alpha + beta;
         if rate > 0.0 {
-            let a_eq = beta / rate;
-            self.air = (a_eq + (self.air - a_eq) * (-rate * dt).exp()).clamp(0.0, 1.0);
+            let step = dt * one_minus_exp_neg_over_z(rate * dt);
+            self.air = (self.air + (beta - rate * self.air) * step).clamp(0.0, 1.0);
         }
     }
 
@@ -121,14 +197,10 @@ impl Foam {
         if p.is_nan() || p <= 0.0 {
             return 0.0;
         }
-        // Both Hunt-Crossley laws (eq. 4.2) from one logarithm: pⁿ = exp(n ln p).
-        let ln_p = p.ln();
-        let law = |k: f64, b: f64, n: f64| {
-            let pn = (n * ln_p).exp();
-            (k * pn + b * pn * xdot_mm_s).max(0.0)
-        };
-        let f_air = law(q.k_air, q.b_air, q.n_air);
-        let f_exp = law(q.k, q.b, q.n);
+        // Both Hunt-Crossley laws (eq. 4.2).
+        let law = |k: f64, b: f64, pn: f64| (k * pn + b * pn * xdot_mm_s).max(0.0);
+        let f_air = law(q.k_air, q.b_air, self.caches.pow_air.pow(p, q.n_air));
+        let f_exp = law(q.k, q.b, self.caches.pow.pow(p, q.n));
         let f = self.air * f_air + (1.0 - self.air) * f_exp;
         if f.is_finite() {
             f
@@ -169,6 +241,17 @@ mod tests {
         let want = a * hc_force(q.k_air, q.b_air, q.n_air, p, v).max(0.0)
             + (1.0 - a) * hc_force(q.k, q.b, q.n, p, v).max(0.0);
         assert!((f - want).abs() < 1e-12, "{f} vs {want}");
+        // Along a 10 kHz walk the cached powers stay within 1e-12 of the exact ones (air state included).
+        let (mut cached, mut exact) = (Foam::new(q), Foam::new(q));
+        exact.set_reference_physics(true);
+        for k in 1..20_000 {
+            let t = k as f64 * 1e-4;
+            let x = q.surface_mm + 5.0 + 2.0 * (3.0 * t).sin();
+            let v = 6.0 * (3.0 * t).cos();
+            let (a, b) = (cached.force_n(t, x, v), exact.force_n(t, x, v));
+            assert!((a - b).abs() <= 1e-12 * b, "{t}: {a} vs {b}");
+        }
+        assert!((cached.air() - exact.air()).abs() < 1e-12 && cached.air() < 0.99);
         assert_eq!(foam.force_n(0.0, q.surface_mm - 1.0, 5.0), 0.0);
     }
 
