@@ -163,9 +163,9 @@ fn main() {
     println!("|---|---|---|");
     let rows = [
         (
-            "prediction_rmse_n",
-            s_ref.prediction_rmse_n,
-            s_cached.prediction_rmse_n,
+            "prediction_rmse_palpation_n",
+            s_ref.prediction_rmse_palpation_n,
+            s_cached.prediction_rmse_palpation_n,
         ),
         (
             "estimation_rmse_n",

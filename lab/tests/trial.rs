@@ -176,7 +176,11 @@ fn cached_physics_gives_the_figures_of_the_exact_integration() {
         let (sa, sb) = (summarize(&cached, &a, 0.0), summarize(&exact, &b, 0.0));
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * y.abs().max(1e-3);
         for (name, x, y) in [
-            ("prediction", sa.prediction_rmse_n, sb.prediction_rmse_n),
+            (
+                "prediction",
+                sa.prediction_rmse_palpation_n,
+                sb.prediction_rmse_palpation_n,
+            ),
             ("estimation", sa.estimation_rmse_n, sb.estimation_rmse_n),
             ("max force", sa.max_force_n, sb.max_force_n),
             ("energy", sa.energy_absorbed_mj, sb.energy_absorbed_mj),
