@@ -16,6 +16,7 @@ use std::path::Path;
 use teleop_control::record::Record;
 use teleop_record::{
     MasterSample, Sample, SlaveSample, MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK,
+    TOPIC_SAFETY,
 };
 
 /// One station's recording as the record format needs it.
@@ -48,6 +49,8 @@ pub struct StationLog {
     pub slave: Vec<SlaveSample>,
     /// `(t_us, clock_offset_us, rtt_us)` from the master's heartbeats.
     pub clock: Vec<(u64, i64, u64)>,
+    /// The safety events (`/safety`), in recording order.
+    pub safety: Vec<SafetyEvent>,
     /// Messages on every topic, by topic name.
     pub counts: BTreeMap<String, u64>,
     /// Why reading ended before the file's footer (a truncated, unfinished file), if it did.
@@ -92,6 +95,19 @@ impl StationLog {
     }
 }
 
+/// One recorded safety event (`/safety`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+pub struct SafetyEvent {
+    /// µs on the station's clock.
+    pub t_us: u64,
+    /// `watchdog`, `estop`, `limit` or `link`.
+    pub kind: String,
+    /// The new state.
+    pub state: String,
+    /// Details.
+    pub detail: String,
+}
+
 #[derive(Deserialize)]
 struct ClockJson {
     t_us: u64,
@@ -105,18 +121,23 @@ enum Kind {
     Master,
     Slave,
     Clock,
+    Safety,
     Other,
 }
 
-/// Reads a station recording: the manifest, the samples and the clock samples.
-pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
+/// Hands every record of the MCAP file at `path` to `each`, in file order (the records inside
+/// chunks as well), with the sans-IO linear reader that needs neither the summary nor the end
+/// magic. Returns why reading ended before the footer (damage, an unfinished file), if it
+/// did; `each`'s errors end the reading and are returned.
+pub fn for_each_record(
+    path: &Path,
+    mut each: impl FnMut(McapRecord<'_>) -> anyhow::Result<()>,
+) -> anyhow::Result<Option<String>> {
     let name = path.display();
     let mut file =
         std::fs::File::open(path).with_context(|| format!("cannot open the recording {name}"))?;
     let mut reader =
         LinearReader::new_with_options(LinearReaderOptions::default().with_skip_end_magic(true));
-    let mut log = StationLog::default();
-    let mut channels: HashMap<u16, (Kind, String)> = HashMap::new();
     let mut saw_footer = false;
     while let Some(event) = reader.next_event() {
         let (opcode, data) = match event {
@@ -128,24 +149,30 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
                 continue;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
-            Err(e) => {
-                log.stopped_early = Some(e.to_string());
-                break;
-            }
+            Err(e) => return Ok(Some(e.to_string())),
         };
-        let record = match mcap::parse_record(opcode, data) {
-            Ok(r) => r,
-            Err(e) => {
-                log.stopped_early = Some(e.to_string());
-                break;
-            }
-        };
+        match mcap::parse_record(opcode, data) {
+            Ok(McapRecord::Footer(_)) => saw_footer = true,
+            Ok(record) => each(record)?,
+            Err(e) => return Ok(Some(e.to_string())),
+        }
+    }
+    Ok((!saw_footer).then(|| "the file ends without a footer".to_string()))
+}
+
+/// Reads a station recording: the manifest, the samples and the clock samples.
+pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
+    let name = path.display();
+    let mut log = StationLog::default();
+    let mut channels: HashMap<u16, (Kind, String)> = HashMap::new();
+    let stopped_early = for_each_record(path, |record| {
         match record {
             McapRecord::Channel(c) => {
                 let kind = match c.topic.as_str() {
                     t if t == MasterSample::TOPIC.topic => Kind::Master,
                     t if t == SlaveSample::TOPIC.topic => Kind::Slave,
                     TOPIC_CLOCK => Kind::Clock,
+                    TOPIC_SAFETY => Kind::Safety,
                     _ => Kind::Other,
                 };
                 channels.insert(c.id, (kind, c.topic));
@@ -177,17 +204,18 @@ pub fn read_station_log(path: &Path) -> anyhow::Result<StationLog> {
                             serde_json::from_slice(&data).map_err(|e| anyhow::anyhow!(what(e)))?;
                         log.clock.push((c.t_us, c.clock_offset_us, c.rtt_us));
                     }
+                    Kind::Safety => log
+                        .safety
+                        .push(serde_json::from_slice(&data).map_err(|e| anyhow::anyhow!(what(e)))?),
                     Kind::Other => {}
                 }
             }
             McapRecord::Metadata(m) if m.name == MANIFEST_METADATA => log.manifest = m.metadata,
-            McapRecord::Footer(_) => saw_footer = true,
             _ => {}
         }
-    }
-    if log.stopped_early.is_none() && !saw_footer {
-        log.stopped_early = Some("the file ends without a footer".to_string());
-    }
+        Ok(())
+    })?;
+    log.stopped_early = stopped_early;
     log.role = match log.manifest.get("role").map(String::as_str) {
         Some(role @ ("master" | "slave")) => role.to_string(),
         Some(other) => {
@@ -253,6 +281,8 @@ mod tests {
             mode: "hc".into(),
             blend_hc: 1.0,
             fade: 1.0,
+            energy_mj: 0.0,
+            phase: Some("palpation".into()),
         }
     }
 

@@ -53,7 +53,8 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         "delay_ms",
         "seed",
         "env",
-        "prediction_rmse_n",
+        "prediction_rmse_palpation_n",
+        "prediction_rmse_all_n",
         "estimation_rmse_n",
         "max_force_n",
         "rms_speed_mm_s",
@@ -67,14 +68,27 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         json.get("wall_ms").is_none(),
         "wall time is not part of the deterministic summary"
     );
-    // The records are in the docs/ESTIMATION.md format: `analyze` reads them as they are.
-    ok(&[
+    // analyze names its figures by their windows, as summary.json does; the palpation window
+    // comes from master.csv's `phase` column. (Its scoring is the reference one, without the
+    // lab's delay-aware shift and frame mapping: docs/ESTIMATION.md.)
+    let out = ok(&[
         "analyze",
         "--slave",
         p(&dir.path().join("a/slave.csv")),
         "--master",
         p(&dir.path().join("a/master.csv")),
     ]);
+    let analyzed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        analyzed["prediction_rmse_all_n"]
+            .as_f64()
+            .is_some_and(f64::is_finite),
+        "{analyzed}"
+    );
+    let window = analyzed["palpation_s"]
+        .as_array()
+        .expect("the phase is marked");
+    assert!(window[0].as_f64() < window[1].as_f64(), "{analyzed}");
 }
 
 #[test]
@@ -83,12 +97,15 @@ fn hc_beats_direct_at_300_ms() {
     let direct = trial(Mode::Direct, 300.0, 30.0);
     let s_hc = summarize(&hc, &run(&hc).unwrap(), 0.0);
     let s_direct = summarize(&direct, &run(&direct).unwrap(), 0.0);
-    assert!(s_hc.prediction_rmse_n.is_finite() && s_direct.prediction_rmse_n.is_finite());
     assert!(
-        s_hc.prediction_rmse_n * 3.0 < s_direct.prediction_rmse_n,
+        s_hc.prediction_rmse_palpation_n.is_finite()
+            && s_direct.prediction_rmse_palpation_n.is_finite()
+    );
+    assert!(
+        s_hc.prediction_rmse_palpation_n * 3.0 < s_direct.prediction_rmse_palpation_n,
         "hc {} N vs direct {} N",
-        s_hc.prediction_rmse_n,
-        s_direct.prediction_rmse_n
+        s_hc.prediction_rmse_palpation_n,
+        s_direct.prediction_rmse_palpation_n
     );
     // The operator palpated: forces in the thesis's range, not a runaway.
     assert!(
@@ -143,7 +160,7 @@ fn the_palpation_metric_follows_the_slave_at_long_delays() {
     assert!(frac(&aware) < 0.01, "delay-aware {}", frac(&aware));
     // The summary is scored the lab's way.
     let s = summarize(&c, &out, 0.0);
-    assert_eq!(s.prediction_rmse_n, aware.rmse_n);
+    assert_eq!(s.prediction_rmse_palpation_n, aware.rmse_n);
 }
 
 #[test]
@@ -159,7 +176,11 @@ fn cached_physics_gives_the_figures_of_the_exact_integration() {
         let (sa, sb) = (summarize(&cached, &a, 0.0), summarize(&exact, &b, 0.0));
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * y.abs().max(1e-3);
         for (name, x, y) in [
-            ("prediction", sa.prediction_rmse_n, sb.prediction_rmse_n),
+            (
+                "prediction",
+                sa.prediction_rmse_palpation_n,
+                sb.prediction_rmse_palpation_n,
+            ),
             ("estimation", sa.estimation_rmse_n, sb.estimation_rmse_n),
             ("max force", sa.max_force_n, sb.max_force_n),
             ("energy", sa.energy_absorbed_mj, sb.energy_absorbed_mj),

@@ -141,7 +141,7 @@ pub fn main(args: &SweepArgs, sweep: &Sweep) -> anyhow::Result<()> {
              same {:.2}–{:.2} s), max force {:.2} N, uplink {:.0} packets/s, palpation {} \
              ({:.1} s wall)",
             k + 1,
-            s.prediction_rmse_n,
+            s.prediction_rmse_palpation_n,
             w.lab_rmse_n,
             w.from_s,
             w.to_s,
@@ -169,6 +169,8 @@ pub fn main(args: &SweepArgs, sweep: &Sweep) -> anyhow::Result<()> {
         shard: (!sweep.shard.is_whole()).then_some(sweep.shard),
         trials: rows.len(),
         uplink_trials: 0,
+        git_commit: teleop_build_info::GIT_COMMIT.into(),
+        version: teleop_build_info::VERSION.into(),
     };
     write_prelude(&out, &manifest, &details, &[])?;
     let mut extras = report_extras(&sweep.settings, &rows, &[]);

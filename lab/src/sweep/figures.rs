@@ -187,6 +187,7 @@ mod tests {
                 offset_mm: 0.0,
                 surface_mm: f64::NAN,
                 model: false,
+                ..Default::default()
             });
             if i % 5 == 0 {
                 records.slave.push(SlaveRow {
@@ -196,6 +197,7 @@ mod tests {
                     force_n: x.max(0.0) * 0.31,
                     target_mm: x,
                     in_contact: x > 0.0,
+                    ..Default::default()
                 });
                 records.params.push(ParamsRow {
                     time_s: t,

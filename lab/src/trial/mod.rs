@@ -16,4 +16,7 @@ pub use metrics::{
     hold_figures, lab_scoring, master_records, prediction_over, slave_records, slave_records_in,
     summarize, HoldFigures, HOLD_HIGH_PASS_WINDOW_S,
 };
-pub use records::{MasterRow, ParamsRow, Records, SlaveRow};
+pub use records::{
+    params_rows, MasterRow, ParamsRow, Records, SlaveRow, MASTER_HEADER, PARAMS_HEADER,
+    SLAVE_HEADER,
+};
