@@ -75,9 +75,9 @@ pub use server::{
 };
 pub use token::{ApiToken, TokenError, TokenSource, MIN_TOKEN_BITS, TOKEN_ENV};
 
-/// This crate's version, reported as `version` in every status.
-pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The workspace's version, reported as `version` in every status (`teleop-build-info`).
+pub const VERSION: &str = teleop_build_info::VERSION;
 
-/// The git commit the binary was built from (`api/build.rs`: `git rev-parse HEAD`, or
-/// `unknown` without git), in `teleop_build_info`.
-pub const GIT_COMMIT: &str = env!("TELEOP_GIT_COMMIT");
+/// The git commit the binary was built from, in `teleop_build_info` (`teleop-build-info`:
+/// `git rev-parse HEAD` at build time, or `unknown` without git).
+pub const GIT_COMMIT: &str = teleop_build_info::GIT_COMMIT;

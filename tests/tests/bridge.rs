@@ -589,7 +589,12 @@ fn the_master_counts_every_bad_stylus_packet_renders_within_limits_and_zero_when
         .rev()
         .find(|l| l.contains(" status ") && log_field(l, "link_up") == Some("true"))
         .and_then(|l| log_field(l, "offset_mm")?.parse().ok())
-        .unwrap_or_else(|| panic!("no offset_mm in the master's status:\n{}", master.stderr().join("\n")));
+        .unwrap_or_else(|| {
+            panic!(
+                "no offset_mm in the master's status:\n{}",
+                master.stderr().join("\n")
+            )
+        });
     assert!(
         (-0.5..=HOLD_MM + 5.0).contains(&offset_mm),
         "an offset the stylus's path cannot give: {offset_mm} mm"
