@@ -252,6 +252,9 @@ impl<T: Payload> Netem<T> {
             c.start_us = link_free_us.max(c.arrival_us as f64);
             c.done_us = c.start_us + serialise_us(rate, c.bits);
             c.sent_us = (c.done_us.round() as u64).max(c.arrival_us);
+            // The FIFO hold before this copy, as re-timed now: a later re-serialisation
+            // starts from it (the copy's own recorded hold predates this one).
+            c.hold_before_us = hold_us;
             let at_us = match c.delay_us {
                 None => c.sent_us,
                 Some(delay_us) => {

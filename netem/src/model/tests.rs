@@ -522,6 +522,44 @@ fn set_config_keeps_queued_schedules() {
 }
 
 #[test]
+fn a_second_rate_change_holds_behind_the_re_timed_packets_not_their_old_times() {
+    // Found by the model's property test: a packet's FIFO hold was the one recorded when it
+    // was scheduled, so after a first re-serialisation had moved the packet ahead of it
+    // earlier, a second one held it behind that packet's old release time.
+    // 100 bytes = 800 bits: 800 ms at 1 kbit/s, 100 ms at 8 kbit/s.
+    let slow = LinkConfig {
+        rate_kbit: Some(1.0),
+        ..LinkConfig::with_delay_ms(60_000.0)
+    };
+    let mut net = netem(slow, 23);
+    let pkt = |seq| Pkt {
+        seq,
+        sent_us: 0,
+        len: 100,
+    };
+    net.handle_packet(0, pkt(0));
+    // Packet 1 gets no delay, but waits behind packet 0 (FIFO): 60.8 s.
+    let fast_no_delay = |rate| LinkConfig {
+        rate_kbit: rate,
+        ..LinkConfig::default()
+    };
+    net.set_config(0, fast_no_delay(Some(1.0))).unwrap();
+    net.handle_packet(0, pkt(1));
+    assert_eq!(net.poll_timeout(), Some(60_800_000));
+    // 8 kbit/s: packet 0 leaves the link at 100 ms, released at 60.1 s; packet 1 behind it.
+    net.set_config(0, fast_no_delay(Some(8.0))).unwrap();
+    assert_eq!(net.poll_timeout(), Some(60_100_000));
+    // At 150 ms packet 0 has left the link; packet 1 is still on it. Lifting the rate must
+    // hold packet 1 behind packet 0's new time, 60.1 s, not its old 60.8 s.
+    assert_eq!(net.poll_transmit(150_000), None);
+    net.set_config(150_000, fast_no_delay(None)).unwrap();
+    let mut out = Vec::new();
+    drain(&mut net, u64::MAX, &mut out);
+    let got: Vec<(u64, u64)> = out.iter().map(|(at, p)| (*at, p.seq)).collect();
+    assert_eq!(got, vec![(60_100_000, 0), (60_100_000, 1)]);
+}
+
+#[test]
 fn a_rate_change_re_serialises_the_backlog() {
     // 100 bytes = 800 bits: 800 ms each at 1 kbit/s, 100 ms at 8 kbit/s.
     let slow = LinkConfig {
