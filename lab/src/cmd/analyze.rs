@@ -45,27 +45,64 @@ pub fn palpation_window(
 /// A master record's phase tick by tick: (time in s, the phase if known).
 pub type Phases = Vec<(f64, Option<Phase>)>;
 
-/// The `phase` column of a master CSV ([`crate::trial::MASTER_HEADER`]), if it has one.
-fn read_phases(path: &Path) -> anyhow::Result<Option<Phases>> {
+/// The cells of column `name` of a CSV, row by row with the row's time (its first cell), if
+/// the header has that column.
+fn read_column(path: &Path, name: &str) -> anyhow::Result<Option<Vec<(f64, String)>>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
     let Some(header) = lines.next() else {
         return Ok(None);
     };
-    let Some(col) = header.split(',').position(|c| c.trim() == "phase") else {
+    let Some(col) = header.split(',').position(|c| c.trim() == name) else {
         return Ok(None);
     };
     let mut out = Vec::new();
     for line in lines.filter(|l| !l.trim().is_empty()) {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        let (Some(t), Some(p)) = (cells.first().and_then(|c| c.parse().ok()), cells.get(col))
+        let (Some(t), Some(cell)) = (cells.first().and_then(|c| c.parse().ok()), cells.get(col))
         else {
             continue;
         };
-        out.push((t, Phase::from_name(p)));
+        out.push((t, (*cell).to_string()));
     }
     Ok(Some(out))
+}
+
+/// The `phase` column of a master CSV ([`crate::trial::MASTER_HEADER`]), if it has one.
+fn read_phases(path: &Path) -> anyhow::Result<Option<Phases>> {
+    Ok(read_column(path, "phase")?.map(|rows| {
+        rows.into_iter()
+            .map(|(t, p)| (t, Phase::from_name(&p)))
+            .collect()
+    }))
+}
+
+/// A master CSV's positions in the tissue frame: `x_mm − offset_mm` where the record has the
+/// `offset_mm` column (the master's re-indexed offset, docs/ARCHITECTURE.md "First contact";
+/// the lab scores in that frame), as they are otherwise.
+fn to_tissue_frame(path: &Path, mut master: Vec<Record>) -> anyhow::Result<Vec<Record>> {
+    let Some(offsets) = read_column(path, "offset_mm")? else {
+        return Ok(master);
+    };
+    if offsets.len() != master.len() {
+        bail!(
+            "{}: {} rows with an offset_mm, {} records: expected one offset per record",
+            path.display(),
+            offsets.len(),
+            master.len()
+        );
+    }
+    for (r, (t, cell)) in master.iter_mut().zip(&offsets) {
+        let offset: f64 = cell.parse().map_err(|_| {
+            anyhow::anyhow!(
+                "{}: offset_mm {cell:?} at {t} s: expected a number of mm",
+                path.display()
+            )
+        })?;
+        r.x_mm -= offset;
+    }
+    Ok(master)
 }
 
 /// Both figures of one pair of records, named by their windows.
@@ -142,7 +179,7 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
             (Some(slave), Some(master), None, None) => {
                 let slave = read_records(slave)?;
                 let phases = read_phases(master)?;
-                let master = read_records(master)?;
+                let master = to_tissue_frame(master, read_records(master)?)?;
                 let palpation = phases.and_then(palpation_window);
                 analysis(&slave, &master, args.from_s, args.lookback_s, palpation)
             }
