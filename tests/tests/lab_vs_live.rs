@@ -192,10 +192,15 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
         a["matched"].as_u64().unwrap() > 1_000,
         "the lab matched few samples: {a}"
     );
-    // The live run's twin is the lab trial: the same figure (up to the CSV's rounding).
+    // The live run's twin is the lab trial. The twin is scored as the lab scores (delay-aware:
+    // the slave samples shifted by the one-way delay, a longer look-back), `analyze` with the
+    // reference matching of docs/ESTIMATION.md (no shift, 2 s), both in the tissue frame: on
+    // the same records they differ by the shift alone (0.0781 against 0.0796 N here at
+    // 100 ms), so within 5 %; a wrong frame or window misses by far more (330 of 1,685
+    // samples matched, before analyze took the offset off).
     let twin = w["lab_rmse_n"].as_f64().unwrap();
     assert!(
-        (twin - lab_rmse).abs() <= 1e-6 * lab_rmse.max(1e-3),
+        (twin - lab_rmse).abs() <= 0.05 * lab_rmse.max(1e-3),
         "twin {twin} N, lab {lab_rmse} N"
     );
     // And the lab run's palpation figure is the lab sweep's row.
