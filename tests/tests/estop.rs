@@ -226,10 +226,14 @@ fn start_pair(dir: &Path, hand: &UdpSocket) -> (Station, Station, SocketAddr) {
         "0123456789abcdef0123456789abcdef\n",
     )
     .unwrap();
+    // This test is about who may release an e-stop and how the slave re-engages, in the
+    // stylus's own frame: the first-contact re-index (its offset between the stylus and the
+    // commands) is off here; with it, the cores' tests cover the e-stop
+    // (master-core/tests/estop.rs).
     std::fs::write(
         dir.join("master.toml"),
         format!(
-            "[devices]\nkind = \"udp\"\n\n[devices.udp]\nbind = \"127.0.0.1:0\"\npeer = \"{}\"\n\
+            "[station]\nreindex = false\n\n[devices]\nkind = \"udp\"\n\n[devices.udp]\nbind = \"127.0.0.1:0\"\npeer = \"{}\"\n\
              timeout_ms = 250.0\n",
             hand.local_addr().unwrap()
         ),
