@@ -219,7 +219,15 @@ fn a_slave_killed_and_restarted_in_contact_never_makes_the_force_step_beyond_the
     let (mut slave, addr) = start_slave(d, "127.0.0.1:0", &[], WAIT);
     let addr = addr.to_string();
     let mut hand = Hand::bind();
-    let mut master = master_with_hand(d, &mut hand, &addr, "stale_after_ms = 3000.0");
+    // The re-index is off: with it, a model arriving after the restart is put at the still
+    // stylus (nothing felt until the hand presses on), and this test measures force steps
+    // while in contact.
+    let mut master = master_with_hand(
+        d,
+        &mut hand,
+        &addr,
+        "stale_after_ms = 3000.0\nreindex = false",
+    );
     const RUNS: u64 = 10;
     let mut before = Vec::new();
     let mut back_ms = Vec::new();
