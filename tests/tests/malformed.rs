@@ -136,6 +136,8 @@ fn bad_datagram(class: usize, seq: u64, rng: &mut Rng, max_len: usize) -> Vec<u8
                 2 => u16::MAX,
                 _ => (rng.next() as u16) | 2,
             };
+            // Never the version in force (a random one can hit it: 3 since protocol 3).
+            let v = if v == PROTOCOL_VERSION { v ^ 0x8000 } else { v };
             b[..2].copy_from_slice(&v.to_le_bytes());
             b
         }
