@@ -17,6 +17,7 @@
 //! | [`metrics`] | prediction error, estimation RMSE, the optimal solution | §4.2 |
 //! | [`contact`] | contact and surface detection with hysteresis | §6.1.3 |
 //! | [`wave`] | wave-variable transforms (the passive fallback) | eq. 2.18 |
+//! | [`wave_hold`] | passive resampling of a received wave variable (box average, energy-preserving hold) | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
 //! | [`energy`] | the energy observer at the master port | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
 //! | [`slew`] | slew-rate limiting of rendered forces | docs/ARCHITECTURE.md#safety-in-one-place-each |
 //! | [`tank`] | the energy tank that pays for changes of the rendered virtual environment | docs/ARCHITECTURE.md#algorithms-beyond-the-thesis |
@@ -62,5 +63,6 @@ pub mod slew;
 pub mod spring;
 pub mod tank;
 pub mod wave;
+pub mod wave_hold;
 
 pub use error::ConfigError;

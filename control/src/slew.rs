@@ -27,6 +27,15 @@ impl SlewLimiter {
         self.value
     }
 
+    /// Moves the output to `value` at once (a force cut that may not wait for the ramp, e.g.
+    /// a passivity controller's); a non-finite value is ignored.
+    pub fn set(&mut self, value: f64) {
+        if !value.is_finite() {
+            return;
+        }
+        self.value = value;
+    }
+
     /// The current output.
     pub fn value(&self) -> f64 {
         self.value

@@ -87,7 +87,7 @@ fn time_world(env: &str, reference: bool) -> (f64, u64, f64) {
     for k in 2..=ticks {
         let t_s = k as f64 * 5e-3;
         let target = (t_s * 1.5).min(6.0) + 1.5 * (2.0 * std::f64::consts::PI * t_s).sin();
-        w.actuate(target);
+        w.actuate(target, 0.0);
         last = w.sample(k * 5_000).force_n;
     }
     let ns = t0.elapsed().as_nanos() as f64 / ((ticks - 1) * 50) as f64;

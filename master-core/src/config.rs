@@ -38,6 +38,9 @@ pub struct MasterConfig {
     pub fade_in_ms: f64,
     /// Wave impedance b, N·s/mm (must match the slave's).
     pub wave_b: f64,
+    /// The slave's wave-variable period, s (what the first v received counts for; later ones
+    /// count for the time between their send stamps, at most four periods).
+    pub wave_v_period_s: f64,
     /// How fast the rendered surface may migrate to the estimated one, mm/s (see `render`).
     pub surface_migration_mm_s: f64,
     /// The first contact (`crate::reindex`): when a model arrives with the stylus inside its
@@ -96,6 +99,7 @@ impl Default for MasterConfig {
             fade_ms: 50.0,
             fade_in_ms: 200.0,
             wave_b: 0.02,
+            wave_v_period_s: 0.005,
             surface_migration_mm_s: 2.0,
             reindex: true,
             offset_bleed_mm_s: 1.5,
@@ -148,6 +152,7 @@ impl MasterConfig {
             ("fade_ms", self.fade_ms, self.fade_ms > 0.0, "> 0 ms"),
             ("fade_in_ms", self.fade_in_ms, self.fade_in_ms > 0.0, "> 0 ms"),
             ("wave_b", self.wave_b, WAVE_IMPEDANCE_N_S_MM.contains(self.wave_b), "[0.001, 10] N·s/mm"),
+            ("wave_v_period_s", self.wave_v_period_s, self.wave_v_period_s > 0.0 && self.wave_v_period_s <= 1.0, "(0, 1] s"),
             ("surface_migration_mm_s", self.surface_migration_mm_s, self.surface_migration_mm_s > 0.0, "> 0 mm/s"),
             ("offset_bleed_mm_s", self.offset_bleed_mm_s, self.offset_bleed_mm_s >= 0.0 && self.offset_bleed_mm_s.is_finite(), "a finite speed >= 0 mm/s"),
             ("offset_bleed_force_max_n", self.offset_bleed_force_max_n, self.offset_bleed_force_max_n >= 0.0 && self.offset_bleed_force_max_n.is_finite(), "a finite force >= 0 N"),

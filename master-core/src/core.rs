@@ -52,6 +52,7 @@ use teleop_control::slew::SlewLimiter;
 use teleop_control::spring::SpringAdaptor;
 use teleop_control::tank::{EnergyTank, ModelTarget, SpringShape, TankConfig, VirtualSpring};
 use teleop_control::wave::WaveTransform;
+use teleop_control::wave_hold::WaveHold;
 use teleop_control::ConfigError;
 pub use teleop_wire::Transmit;
 use teleop_wire::{
@@ -163,7 +164,8 @@ pub struct MasterCore {
     /// The sequence number of the envelope that brought `params` (the model's version).
     params_seq: Option<u64>,
     force_sample: Option<ForceSample>,
-    wave_v: Option<f64>,
+    /// The received wave v, resampled passively (box average, energy-preserving hold).
+    wave_v: WaveHold,
     // Signal processing.
     filter_x: Option<Butterworth1>,
     filter_xdot: Option<Butterworth1>,
@@ -175,6 +177,10 @@ pub struct MasterCore {
     blend_hc: f64,
     /// How much of auto's wave share is rendered (0–1), as the tank allows.
     wave_share: f64,
+    /// Wave mode's passivity controller: the device's velocity at the last tick, mm/s.
+    wave_xdot_prev: Option<f64>,
+    /// Wave mode's books: the port energy from the force and the device's velocity, mJ.
+    wave_books: EnergyObserver,
     fade: f64,
     slew: SlewLimiter,
     tank: EnergyTank,
@@ -241,11 +247,13 @@ impl MasterCore {
             params: None,
             params_seq: None,
             force_sample: None,
-            wave_v: None,
+            wave_v: WaveHold::new(cfg.wave_v_period_s, 4.0 * cfg.wave_v_period_s),
             slave_force_f: 0.0,
             spring_reference: None,
             blend_hc: 0.0,
             wave_share: 1.0,
+            wave_xdot_prev: None,
+            wave_books: EnergyObserver::default(),
             fade: 0.0,
             tank: EnergyTank::new(TankConfig {
                 initial_mj: cfg.tank_initial_mj,
@@ -501,7 +509,7 @@ impl MasterCore {
             }
             Message::ForceSample(f) => self.force_sample = Some(f),
             Message::WaveVariable(w) if w.direction == WaveDirection::V => {
-                self.wave_v = Some(w.value)
+                self.wave_v.push(env.sent_us, w.value)
             }
             Message::Hello(h) if h.role == Role::Slave => {
                 self.session.peer_hello();
@@ -595,9 +603,8 @@ impl MasterCore {
         // the model; auto is HC weighted by the blend plus wave variables; the others have no
         // model. The wave port uses the device's own velocity: the 3 Hz prediction filter's lag
         // would turn the wave damping b ẋ into something that is not purely dissipative.
-        let f_wave = self
-            .wave
-            .master_force(d.xdot_mm_s, self.wave_v.unwrap_or(0.0));
+        let v = self.wave_v.take(dt);
+        let f_wave = self.wave.master_force(d.xdot_mm_s, v);
         self.wave_share = self.wave_share(f_wave, d.xdot_mm_s);
         let mode_force = |this: &Self, mode: Mode| -> (f64, f64) {
             match mode {
@@ -698,12 +705,16 @@ impl MasterCore {
         // Last, so that nothing — fade, mode switch, a new model, the stop — makes the force
         // jump; the tank and the observer book the force as applied.
         rendered = self.slew.step(self.stop_ramp(now_us, rendered), dt);
+        if self.active == Mode::Wave && self.crossfade.is_none() {
+            rendered = self.wave_passivity(rendered, d);
+        }
         // In direct, spring and wave the tank is not at the port: it books nothing (but while a
-        // cross-fade still renders some model). In auto it books the whole force, wave share
-        // and all, since it pays for the share.
+        // cross-fade still renders some model; wave mode keeps its own books, `wave_books`).
+        // In auto it books the whole force, wave share and all, since it pays for the share.
         let booked = model_weight > 0.0 || matches!(self.active, Mode::Kv | Mode::Hc | Mode::Auto);
         self.tank.hold(if booked { rendered } else { 0.0 });
         self.port.step_position(d.x_mm, rendered);
+        self.wave_books.step(rendered, d.xdot_mm_s, dt);
         self.counters.tank_deferred = self.tank.books().deferred_ticks;
         let predicted_n = if predicted.is_finite() {
             predicted
@@ -740,14 +751,24 @@ impl MasterCore {
                 }),
             );
             if matches!(self.requested, Mode::Wave | Mode::Auto) {
-                let u = self.wave.master_u(d.xdot_mm_s, f_wave);
+                // Wave mode sends the wave of the force actually rendered (saturated, slew
+                // limited, as the tank allowed), so that the port's power F ẋ is what the
+                // channel carries; auto's slave follows the position commands instead.
+                let f_u = if self.active == Mode::Wave && self.crossfade.is_none() {
+                    rendered_n
+                } else {
+                    f_wave
+                };
+                let u = self.wave.master_u(d.xdot_mm_s, f_u);
                 self.session.send(
                     now_us,
                     Channel::Datagram,
                     Message::WaveVariable(WaveVariable {
                         direction: WaveDirection::U,
                         value: u.clamp(-1e5, 1e5),
-                        integral: 0.0,
+                        // Wave mode's port energy: the budget the slave's drift correction
+                        // fades by (`WaveVariable::integral`).
+                        integral: self.wave_books.energy_mj(),
                         x_mm: pos[TOOL_AXIS],
                         b_n_s_mm: self.wave.b,
                     }),
@@ -822,6 +843,31 @@ impl MasterCore {
         } else {
             share
         }
+    }
+
+    /// Wave mode's passivity controller: the port energy absorbed so far (`wave_books`, the
+    /// force rendered times the device's velocity) pays for the work the coming tick gives
+    /// back to the hand, predicted as the force held over the stylus's next step — at the
+    /// present velocity or where the last tick's acceleration carries it, whichever goes
+    /// further out; a force that would take more than half of what is left is cut to what
+    /// half pays for (at once: the slew limit would let it return energy while it ramps).
+    /// Pushing into the force (F ẋ ≥ 0) is never limited: it fills the books.
+    fn wave_passivity(&mut self, force_n: f64, d: DeviceSample) -> f64 {
+        let xdot_prev = self
+            .wave_xdot_prev
+            .replace(d.xdot_mm_s)
+            .unwrap_or(d.xdot_mm_s);
+        // The step to come: at the present velocity, or where the last tick's acceleration
+        // carries it, whichever goes further out.
+        let dx_mm = self.dt_s * d.xdot_mm_s.min(2.0 * d.xdot_mm_s - xdot_prev);
+        let returned = -force_n * dx_mm;
+        let level = self.wave_books.energy_mj().max(0.0);
+        if returned <= 0.5 * level {
+            return force_n;
+        }
+        let cut = (0.5 * level / returned * force_n).clamp(0.0, force_n.max(0.0));
+        self.slew.set(cut);
+        cut
     }
 
     /// The current model (valid updates only), as control-crate parameters, and its surface.

@@ -4,7 +4,10 @@
 //!
 //! ## Controller (thesis §3.3.1, Table 3.5)
 //! - Position loop, P: `v_ref = K_pp (x_cmd − x)`, `K_pp = 6` 1/s, then clamped to the stage's
-//!   speed limit ±92 mm/s (Table 3.1, "constrained in software").
+//!   speed limit ±92 mm/s (Table 3.1, "constrained in software"). A velocity command
+//!   `v_cmd` ([`SlaveRobot::step_velocity`]) enters the velocity loop directly,
+//!   `v_ref = v_cmd + K_pp (x_cmd − x)`: the velocity loop tracks it at its own bandwidth
+//!   (22 Hz, below) and the position loop only corrects what it missed.
 //! - Velocity loop, PI: `u = K_vp (v_ref − ẋ) + K_vi ∫(v_ref − ẋ) dt`, `K_vp = 280`, `K_vi = 1400`.
 //!
 //! The EPOS2 gains are in drive units the thesis does not give. Here the velocity loop's output
@@ -154,6 +157,24 @@ impl SlaveRobot {
     /// A non-finite command holds the last finite one; a non-finite force counts as 0;
     /// `dt_s <= 0` (or non-finite) leaves the state unchanged.
     pub fn step(&mut self, dt_s: f64, x_cmd_mm: f64, f_env_n: f64) -> RobotState {
+        self.step_velocity(dt_s, x_cmd_mm, 0.0, f_env_n)
+    }
+
+    /// [`SlaveRobot::step`] with a velocity command `v_cmd_mm_s` (mm/s) added to the position
+    /// loop's output, ahead of the speed limit: `v_ref = v_cmd + K_pp (x_cmd − x)`. A
+    /// non-finite velocity command counts as 0.
+    pub fn step_velocity(
+        &mut self,
+        dt_s: f64,
+        x_cmd_mm: f64,
+        v_cmd_mm_s: f64,
+        f_env_n: f64,
+    ) -> RobotState {
+        let v_cmd = if v_cmd_mm_s.is_finite() {
+            v_cmd_mm_s
+        } else {
+            0.0
+        };
         if x_cmd_mm.is_finite() {
             self.last_cmd_mm = x_cmd_mm;
         }
@@ -170,7 +191,7 @@ impl SlaveRobot {
         let c = &self.cfg;
         for _ in 0..n {
             // Position loop (P) with the speed limit on its output.
-            let v_ref = (c.k_pp * (x_cmd - self.x_mm)).clamp(-c.v_max_mm_s, c.v_max_mm_s);
+            let v_ref = (c.k_pp * (x_cmd - self.x_mm) + v_cmd).clamp(-c.v_max_mm_s, c.v_max_mm_s);
             // Velocity loop (PI).
             let e_v = v_ref - self.xdot_mm_s;
             self.integral_mm += e_v * h;
@@ -304,6 +325,36 @@ mod tests {
             if k % 50 == 0 {
                 assert!((s1.x_mm - s5.x_mm).abs() < 1e-9, "{s1:?} {s5:?}");
             }
+        }
+    }
+
+    #[test]
+    fn a_velocity_command_is_tracked_by_the_velocity_loop() {
+        // A ramp target at 20 mm/s: through the position loop alone the tool lags by
+        // v / K_pp = 3.3 mm; with the ramp's velocity commanded too, by far less.
+        let (v, secs) = (20.0, 1.0);
+        let mut p = SlaveRobot::new(RobotConfig::default()).unwrap();
+        let mut f = SlaveRobot::new(RobotConfig::default()).unwrap();
+        let n = (secs / DT).round() as usize;
+        let (mut lag_p, mut lag_f) = (0.0, 0.0);
+        for i in 1..=n {
+            let x_cmd = v * i as f64 * DT;
+            lag_p = x_cmd - p.step(DT, x_cmd, 0.0).x_mm;
+            lag_f = x_cmd - f.step_velocity(DT, x_cmd, v, 0.0).x_mm;
+        }
+        assert!((lag_p - v / 6.0).abs() < 0.2, "{lag_p}");
+        assert!(lag_f.abs() < 0.05, "{lag_f}");
+        assert!((f.state().xdot_mm_s - v).abs() < 0.1);
+        // The speed limit holds on the sum; a zero velocity command is `step`.
+        let mut r = SlaveRobot::new(RobotConfig::default()).unwrap();
+        for _ in 0..500 {
+            assert!(r.step_velocity(DT, 0.0, 500.0, 0.0).v_ref_mm_s <= 92.0);
+        }
+        let mut a = SlaveRobot::new(RobotConfig::default()).unwrap();
+        let mut b = SlaveRobot::new(RobotConfig::default()).unwrap();
+        for i in 0..300 {
+            let x = (i as f64 * 0.01).sin();
+            assert_eq!(a.step(DT, x, 0.5), b.step_velocity(DT, x, 0.0, 0.5));
         }
     }
 

@@ -25,14 +25,17 @@ fn a_minute_of_either_world_allocates_nothing_after_its_first_tick() {
         let robot = SlaveRobot::new(RobotConfig::default()).unwrap();
         let sensor = ForceSensor::new(SensorConfig::default(), 3).unwrap();
         let mut w = SlaveWorld::new(Environment::preset(preset).unwrap(), robot, sensor, 0);
-        w.actuate(2.0);
+        w.actuate(2.0, 0.0);
         w.sample(5_000);
         let a0 = allocations();
         let mut felt = 0.0f64;
         for k in 2..=12_000u64 {
             let t_s = k as f64 * 5e-3;
             // In to 6 mm, ±4 mm strokes at 0.5 Hz: out of contact at the top of each.
-            w.actuate((t_s * 1.5).min(6.0) + 4.0 * (std::f64::consts::PI * t_s).sin());
+            w.actuate(
+                (t_s * 1.5).min(6.0) + 4.0 * (std::f64::consts::PI * t_s).sin(),
+                0.0,
+            );
             felt = felt.max(w.sample(k * 5_000).force_n);
         }
         assert_eq!(allocations() - a0, 0, "{preset}: the slave world allocated");

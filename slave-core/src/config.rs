@@ -89,8 +89,17 @@ pub struct SlaveConfig {
     pub min_updates: u32,
     /// Wave impedance b, N·s/mm.
     pub wave_b: f64,
-    /// Wave mode: gain pulling the integrated wave position towards the master's, 1/s.
+    /// Wave mode: gain of the drift correction, 1/s — a velocity towards the master's
+    /// position (as the newest wave variable carries it) of this gain times the distance,
+    /// faded by the master port's energy (`wave_drift_budget_mj`).
     pub wave_drift_gain_per_s: f64,
+    /// Wave mode: the master port's energy (mJ, carried by each u) at and above which the
+    /// drift correction acts at its full gain; below, in proportion, and not at all once the
+    /// hand has put in nothing net (docs/ARCHITECTURE.md, "Wave variables").
+    pub wave_drift_budget_mj: f64,
+    /// Wave mode: the master's wave-variable period, s (what the first u received counts
+    /// for; later ones count for the time between their send stamps, at most four periods).
+    pub wave_u_period_s: f64,
     /// Safety limits and the watchdog.
     pub safety: SafetyConfig,
 }
@@ -186,7 +195,9 @@ impl Default for SlaveConfig {
             confidence_window_s: 0.5,
             min_updates: 20,
             wave_b: 0.02,
-            wave_drift_gain_per_s: 1.0,
+            wave_drift_gain_per_s: 3.0,
+            wave_drift_budget_mj: 1.0,
+            wave_u_period_s: 0.001,
             safety: SafetyConfig::default(),
         }
     }
@@ -281,6 +292,8 @@ impl SlaveConfig {
             ("confidence_window_s", self.confidence_window_s, self.confidence_window_s > 0.0, "> 0 s"),
             ("wave_b", self.wave_b, WAVE_IMPEDANCE_N_S_MM.contains(self.wave_b), "[0.001, 10] N·s/mm"),
             ("wave_drift_gain_per_s", self.wave_drift_gain_per_s, self.wave_drift_gain_per_s >= 0.0, ">= 0 1/s"),
+            ("wave_drift_budget_mj", self.wave_drift_budget_mj, self.wave_drift_budget_mj > 0.0, "> 0 mJ"),
+            ("wave_u_period_s", self.wave_u_period_s, self.wave_u_period_s > 0.0 && self.wave_u_period_s <= 1.0, "(0, 1] s"),
             ("safety.hold_after_ms", s.hold_after_ms, s.hold_after_ms > 0.0, "> 0 ms"),
             ("safety.retract_after_ms", s.retract_after_ms, s.retract_after_ms > s.hold_after_ms, "> hold_after_ms"),
             ("safety.retract_clearance_mm", s.retract_clearance_mm, s.retract_clearance_mm >= 0.0, ">= 0 mm"),

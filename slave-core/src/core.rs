@@ -45,6 +45,7 @@ use teleop_control::estimator::{Estimate, Estimator, Sample};
 use teleop_control::filter::FilterBank;
 use teleop_control::model::{Model, Params};
 use teleop_control::wave::WaveTransform;
+use teleop_control::wave_hold::WaveHold;
 use teleop_control::ConfigError;
 use teleop_wire::validate::POSITION_MM;
 pub use teleop_wire::Transmit;
@@ -71,6 +72,22 @@ pub struct SlaveSample {
 pub struct SlaveActuation {
     /// Position target for the robot's position loop, mm (finite, within the limits).
     pub x_target_mm: f64,
+    /// Velocity command for the robot's velocity loop, mm/s, added to the position loop's
+    /// output (`teleop_sim::robot::SlaveRobot::step_velocity`): in wave mode, while the
+    /// commands are followed, the wave-derived velocity (the target's own rate of change, so
+    /// the position loop only corrects what the velocity loop missed); 0 in every other mode
+    /// and whenever the target holds.
+    pub xdot_mm_s: f64,
+}
+
+impl SlaveActuation {
+    /// A position target held still (no velocity command).
+    pub fn hold(x_target_mm: f64) -> Self {
+        SlaveActuation {
+            x_target_mm,
+            xdot_mm_s: 0.0,
+        }
+    }
 }
 
 /// Counters of the link as seen by the core.
@@ -138,7 +155,12 @@ pub struct SlaveCore {
     /// hold (see `released`).
     watch_from_us: Option<u64>,
     command_x_mm: Option<f64>,
-    wave_u: Option<(f64, f64)>,
+    /// The received wave u, resampled passively (box average, energy-preserving hold).
+    wave_u: WaveHold,
+    /// The master's position the newest wave u carries, mm.
+    wave_x_m_mm: Option<f64>,
+    /// The master port's energy budget the newest wave u carries, mJ.
+    wave_master_mj: f64,
     latest_down_seq: u64,
     /// The newest command says the master renders a model (the first-contact guard is off).
     master_renders_model: bool,
@@ -156,7 +178,11 @@ pub struct SlaveCore {
     publisher: Publisher,
     // Wave variables.
     wave: WaveTransform,
-    wave_x_mm: f64,
+    /// This sample's u (as resampled) and v (as sent).
+    wave_uv: (f64, f64),
+    /// The slave's wave-energy balance this session, E_s = Σ (u² − v²)/2 Δt, mJ: what the
+    /// channel delivered into the slave side, net, while it followed the wave.
+    wave_energy_mj: f64,
     // Safety.
     target_mm: Option<f64>,
     watchdog: Watchdog,
@@ -184,6 +210,7 @@ impl SlaveCore {
             estimator: Self::estimator(&cfg, SlaveConfig::model_for(cfg.mode))?,
             publisher: Publisher::new(cfg.uplink),
             wave: WaveTransform::new(cfg.wave_b)?,
+            wave_u: Self::wave_hold(&cfg),
             mode: cfg.mode,
             cfg,
             session,
@@ -192,14 +219,16 @@ impl SlaveCore {
             counters: SlaveCounters::default(),
             watch_from_us: None,
             command_x_mm: None,
-            wave_u: None,
+            wave_x_m_mm: None,
+            wave_master_mj: 0.0,
             latest_down_seq: 0,
             master_renders_model: false,
             guarding: false,
             pending: None,
             last_estimate: None,
             e_abs_avg_n: 0.0,
-            wave_x_mm: 0.0,
+            wave_uv: (0.0, 0.0),
+            wave_energy_mj: 0.0,
             target_mm: None,
             watchdog: Watchdog::Waiting,
             latches: Latches::NONE,
@@ -224,7 +253,10 @@ impl SlaveCore {
     pub fn handle_connected(&mut self, now_us: u64, session: SessionId) {
         self.command_x_mm = None;
         self.master_renders_model = false;
-        self.wave_u = None;
+        self.wave_u.reset();
+        self.wave_x_m_mm = None;
+        self.wave_master_mj = 0.0;
+        self.wave_energy_mj = 0.0;
         self.latest_down_seq = 0;
         self.commanded = false;
         self.pending = None;
@@ -253,7 +285,7 @@ impl SlaveCore {
     pub fn handle_shutdown(&mut self, _now_us: u64) {
         self.stopping = true;
         if let Some(t) = self.target_mm {
-            self.actuation = Some(SlaveActuation { x_target_mm: t });
+            self.actuation = Some(SlaveActuation::hold(t));
         }
     }
 
@@ -296,6 +328,12 @@ impl SlaveCore {
         Watchdog::from_age(&self.cfg.safety, age_ms)
     }
 
+    /// The hold of the received u: each counts for the time since the one before, at most
+    /// four of the master's periods.
+    fn wave_hold(cfg: &SlaveConfig) -> WaveHold {
+        WaveHold::new(cfg.wave_u_period_s, 4.0 * cfg.wave_u_period_s)
+    }
+
     fn estimator(cfg: &SlaveConfig, model: Model) -> Result<Estimator, ConfigError> {
         Estimator::new(cfg.estimator_config(model, cfg.forgetting()?))
     }
@@ -313,7 +351,9 @@ impl SlaveCore {
                 self.command_arrived(now_us, env.seq);
             }
             Message::WaveVariable(w) if w.direction == WaveDirection::U => {
-                self.wave_u = Some((w.value, w.x_mm));
+                self.wave_u.push(env.sent_us, w.value);
+                self.wave_x_m_mm = Some(w.x_mm);
+                self.wave_master_mj = w.integral;
                 self.command_arrived(now_us, env.seq);
             }
             Message::Hello(h) if h.role == Role::Master => {
@@ -455,12 +495,15 @@ impl SlaveCore {
         if !(s.x_mm.is_finite() && s.xdot_mm_s.is_finite() && s.force_n.is_finite()) {
             self.counters.invalid_samples += 1;
             if let Some(t) = self.target_mm {
-                self.actuation = Some(SlaveActuation { x_target_mm: t });
+                self.actuation = Some(SlaveActuation::hold(t));
             }
             return;
         }
         self.apply_pending_mode(now_us);
         let (estimate, surface) = self.estimate(&s);
+        // This sample's u, resampled from what arrived since the last; the matched slave's v
+        // carries the measured force back.
+        self.wave_uv = (self.wave_u.take(self.dt_s), self.wave.slave_v(s.force_n));
         self.publish(now_us, &s, estimate, surface);
         self.actuate(now_us, &s, surface);
     }
@@ -587,7 +630,7 @@ impl SlaveCore {
                 }),
             ),
             _ if wave_needed => {
-                let v = self.wave.slave_v(s.force_n);
+                let v = self.wave_uv.1;
                 self.session.send(
                     now_us,
                     Channel::Datagram,
@@ -630,6 +673,11 @@ impl SlaveCore {
         }
         let following = self.engagement.following();
         self.guarding = false;
+        let wave_following = self.mode == Mode::Wave
+            && watchdog == Watchdog::Tracking
+            && following
+            && !latched
+            && !self.stopping;
         let goal = if latched || self.stopping {
             target
         } else {
@@ -643,7 +691,7 @@ impl SlaveCore {
                     })
                 }
                 Watchdog::Tracking if !following => target,
-                Watchdog::Tracking if self.mode == Mode::Wave => self.wave_goal(s),
+                Watchdog::Tracking if self.mode == Mode::Wave => self.wave_goal(s, target),
                 Watchdog::Tracking => {
                     // The first-contact guard (`crate::guard`): no deeper past the surface
                     // while the master renders no model.
@@ -660,8 +708,10 @@ impl SlaveCore {
                 }
             }
         };
-        if self.mode != Mode::Wave || watchdog != Watchdog::Tracking || !following {
-            self.wave_x_mm = target;
+        if wave_following {
+            // The channel delivered (u² − v²)/2 into the slave side over the sample.
+            let (u, v) = self.wave_uv;
+            self.wave_energy_mj += 0.5 * (u * u - v * v) * self.dt_s;
         }
         let before = self.limits;
         let new_target = limit_target(
@@ -676,6 +726,12 @@ impl SlaveCore {
         self.target_mm = Some(new_target);
         self.actuation = Some(SlaveActuation {
             x_target_mm: new_target,
+            // The velocity loop tracks the target's motion, limits and all.
+            xdot_mm_s: if wave_following {
+                (new_target - target) / self.dt_s
+            } else {
+                0.0
+            },
         });
         self.announce(now_us);
     }
@@ -688,20 +744,33 @@ impl SlaveCore {
         Some((x - target_mm).abs())
     }
 
-    /// Wave mode: integrate the velocity the wave commands, pulled towards the master's position
-    /// (drift correction).
-    fn wave_goal(&mut self, s: &SlaveSample) -> f64 {
-        let Some((u, x_m)) = self.wave_u else {
-            return self.wave_x_mm;
+    /// Wave mode: the target one sample on at the velocity the matched slave's wave
+    /// commands from this sample's u and the measured force, ẋ = (√(2b) u − F)/(2b), plus the
+    /// drift correction towards the master's position, k (x_m − x_s), faded by the master
+    /// port's energy the newest u carries: at full gain while it holds at least
+    /// `wave_drift_budget_mj`, in proportion below, none once the hand has put in nothing
+    /// net (the correction's work comes back to the master through v, where its passivity
+    /// controller pays for it). The robot's velocity loop tracks it
+    /// ([`SlaveActuation::xdot_mm_s`]).
+    fn wave_goal(&mut self, s: &SlaveSample, target_mm: f64) -> f64 {
+        let Some(x_m) = self.wave_x_m_mm else {
+            return target_mm;
         };
-        let xdot = self.wave.slave_velocity(u, s.force_n)
-            + self.cfg.wave_drift_gain_per_s * (x_m - self.wave_x_mm);
+        let fade = (self.wave_master_mj / self.cfg.wave_drift_budget_mj).clamp(0.0, 1.0);
+        let xdot = self.wave.slave_velocity(self.wave_uv.0, s.force_n)
+            + fade * self.cfg.wave_drift_gain_per_s * (x_m - s.x_mm);
         let xdot = xdot.clamp(
             -self.cfg.safety.speed_max_mm_s,
             self.cfg.safety.speed_max_mm_s,
         );
-        self.wave_x_mm += xdot * self.dt_s;
-        self.wave_x_mm
+        target_mm + xdot * self.dt_s
+    }
+
+    /// The slave's wave-energy balance this session, E_s = Σ (u² − v²)/2 Δt while it follows
+    /// the wave, mJ: what the channel delivered into the slave side, net (negative: the slave
+    /// side returned more than it received).
+    pub fn wave_energy_mj(&self) -> f64 {
+        self.wave_energy_mj
     }
 
     /// A limit event when a limit starts holding the target back, and when it stops.

@@ -134,8 +134,10 @@ pub struct WaveVariable {
     pub direction: WaveDirection,
     /// The wave value in √(N·mm/s).
     pub value: f64,
-    /// The time integral of the value since wave mode began, in √(N·mm·s): lets the
-    /// receiver reconstruct the sender's position and correct drift passively.
+    /// u: the energy the master port has absorbed so far, mJ — the budget the slave's drift
+    /// correction fades by (docs/ARCHITECTURE.md, "Wave variables"); v: 0. (The field kept
+    /// its name, bounds and place from the wave integral it once was meant to carry, so the
+    /// bytes on the wire did not change.)
     pub integral: f64,
     /// The sender's tool-tip position, a tool-axis coordinate in mm, for position-drift
     /// correction.

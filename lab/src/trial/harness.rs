@@ -188,7 +188,7 @@ pub fn run_observed(
                 },
             );
             if let Some(a) = w.slave.poll_actuation() {
-                w.tool.actuate(a.x_target_mm);
+                w.tool.actuate(a.x_target_mm, a.xdot_mm_s);
             }
             let ts = t as f64 * 1e-6;
             let surface = w.tool.surface_mm(t);

@@ -211,7 +211,7 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
     .map_err(|x| e(&x))?;
     let mut sensor =
         ForceSensor::new(SensorConfig::default(), derive_seed(cfg.seed, 5)).map_err(|x| e(&x))?;
-    let (mut felt_n, mut target_mm) = (0.0, x0);
+    let (mut felt_n, mut target_mm, mut xdot_cmd_mm_s) = (0.0, x0, 0.0);
     let mut hand = Hand {
         last: HandOutput {
             x_mm: x0,
@@ -285,7 +285,7 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
                 let st = robot.state();
                 let f = env.force_n(ts, st.x_mm, st.xdot_mm_s);
                 reading = sensor.push(f).or(reading);
-                robot.step(sub_us as f64 * 1e-6, target_mm, f);
+                robot.step_velocity(sub_us as f64 * 1e-6, target_mm, xdot_cmd_mm_s, f);
                 physics_us += sub_us;
             }
             let st = robot.state();
@@ -300,6 +300,7 @@ pub fn run_scenario(sc: &Scenario) -> Result<ScenarioOutput, String> {
             );
             if let Some(a) = slave.poll_actuation() {
                 target_mm = a.x_target_mm;
+                xdot_cmd_mm_s = a.xdot_mm_s;
             }
             let s = slave.status();
             out.slave.push(SlaveTick {

@@ -30,6 +30,8 @@ pub struct SlaveWorld {
     /// One physics step, µs: the sensor's raw sample period.
     step_us: u64,
     target_mm: f64,
+    /// The velocity command, mm/s (0 but in wave mode).
+    velocity_mm_s: f64,
     force_n: f64,
 }
 
@@ -46,6 +48,7 @@ impl SlaveWorld {
             physics_us: start_us,
             step_us,
             target_mm,
+            velocity_mm_s: 0.0,
             force_n: 0.0,
         }
     }
@@ -62,7 +65,8 @@ impl SlaveWorld {
             if let Some(reading) = self.sensor.push(f_n) {
                 self.force_n = reading;
             }
-            self.robot.step(h_s, self.target_mm, f_n);
+            self.robot
+                .step_velocity(h_s, self.target_mm, self.velocity_mm_s, f_n);
             self.physics_us += self.step_us;
         }
         let st = self.robot.state();
@@ -73,9 +77,11 @@ impl SlaveWorld {
         }
     }
 
-    /// The robot's new position target, mm.
-    pub fn actuate(&mut self, x_target_mm: f64) {
+    /// The robot's new position target, mm, and velocity command, mm/s
+    /// ([`SlaveRobot::step_velocity`]; 0 for a position target alone).
+    pub fn actuate(&mut self, x_target_mm: f64, velocity_mm_s: f64) {
         self.target_mm = x_target_mm;
+        self.velocity_mm_s = velocity_mm_s;
     }
 
     /// The robot's position target, mm.
@@ -112,7 +118,7 @@ mod tests {
         let mut robot = SlaveRobot::new(RobotConfig::default()).unwrap();
         let mut sensor = ForceSensor::new(SensorConfig::default(), 7).unwrap();
         let mut env = Environment::preset("foam").unwrap();
-        w.actuate(8.0);
+        w.actuate(8.0, 0.0);
         let mut reading = 0.0;
         for tick in 1..=200u64 {
             let got = w.sample(tick * 5_000);
@@ -136,7 +142,7 @@ mod tests {
         let mut w = world(3.0);
         assert_eq!(w.target_mm(), 3.0);
         assert_eq!(w.sample(0).force_n, 0.0, "no physics yet");
-        w.actuate(5.0);
+        w.actuate(5.0, 0.0);
         let full = w.sample(5_000).force_n;
         assert!(full > 0.1, "3 mm deep in foam, one block: {full} N");
         assert_eq!(

@@ -108,7 +108,7 @@ impl RoleLoop<Slave> for SlaveLoop {
 
     fn after_transmit(&mut self) {
         if let Some(a) = self.core.poll_actuation() {
-            self.world.actuate(a.x_target_mm);
+            self.world.actuate(a.x_target_mm, a.xdot_mm_s);
         }
     }
 
