@@ -50,7 +50,7 @@ impl Devices {
     }
 
     /// The robot's new position target, mm, and velocity command, mm/s (0 but in wave mode;
-    /// the bridge's `Command` carries both, docs/BRIDGE.md).
+    /// the bridge's `Command` carries the target only, docs/BRIDGE.md).
     pub fn actuate(&mut self, x_target_mm: f64, xdot_mm_s: f64) {
         match self {
             Devices::Sim(world) => world.actuate(x_target_mm, xdot_mm_s),
