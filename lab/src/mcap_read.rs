@@ -13,6 +13,7 @@ use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};
 use std::io::Read;
 use std::path::Path;
+use teleop_control::metrics::prediction::TissueFrame;
 use teleop_control::record::Record;
 use teleop_record::{
     MasterSample, Sample, SlaveSample, MANIFEST_METADATA, MANIFEST_TOML_KEY, TOPIC_CLOCK,
@@ -25,7 +26,8 @@ pub struct StationRecord {
     /// `master` or `slave` (from the manifest).
     pub role: String,
     /// The loop samples as records, time in s on the station's clock. Master: x is the raw
-    /// stylus position, force the predicted force; slave: x is the penetration below the
+    /// stylus position (see [`StationLog::master_frame`] for the tissue frame), force the
+    /// predicted force; slave: x is the penetration below the
     /// simulated environment's true surface, force the measured force. Samples with a
     /// non-finite value are left out.
     pub records: Vec<Record>,
@@ -63,6 +65,31 @@ impl StationLog {
         self.manifest
             .get(MANIFEST_TOML_KEY)
             .map_or("", String::as_str)
+    }
+
+    /// A master's loop samples as records in the tissue frame: the stylus less the position
+    /// offset it recorded, the re-index steps as breaks ([`TissueFrame`]); the samples with a
+    /// non-finite value left out, as in [`StationLog::records`].
+    pub fn master_frame(&self) -> TissueFrame {
+        TissueFrame::new(
+            self.master
+                .iter()
+                .map(|s| {
+                    let r = Record {
+                        time_s: s.motion.t_us as f64 / 1e6,
+                        x_mm: s.motion.x_mm,
+                        xdot_mm_s: s.motion.xdot_mm_s,
+                        force_n: s.predicted_n,
+                    };
+                    (r, s.offset_mm)
+                })
+                .filter(|(r, o)| {
+                    r.x_mm.is_finite()
+                        && r.xdot_mm_s.is_finite()
+                        && r.force_n.is_finite()
+                        && o.is_finite()
+                }),
+        )
     }
 
     /// The loop samples as records (see [`StationRecord::records`]).
@@ -283,6 +310,10 @@ mod tests {
             fade: 1.0,
             energy_mj: 0.0,
             phase: Some("palpation".into()),
+            operator_s: Some(k as f64 * 1e-3),
+            offset_mm: 1.5,
+            rendered_surface_mm: Some(2.0),
+            model_version: Some(k),
         }
     }
 

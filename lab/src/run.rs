@@ -102,11 +102,20 @@ pub fn run_trial(cfg: &TrialConfig) -> anyhow::Result<(trial::TrialOutput, Trial
 }
 
 /// `summary.json`: every figure of the trial except its wall time, so that it is identical for
-/// identical arguments.
-pub fn summary_json(s: &TrialSummary) -> serde_json::Value {
+/// identical arguments; with the `scoring` of its prediction errors and the `network` it ran
+/// over (each direction as the `netem` relay's configuration, every option of the relay).
+pub fn summary_json(s: &TrialSummary, cfg: &TrialConfig) -> serde_json::Value {
     let mut v = serde_json::to_value(s).expect("plain data");
     if let Some(o) = v.as_object_mut() {
         o.remove("wall_ms");
+        o.insert(
+            "scoring".into(),
+            crate::cmd::analyze::scoring_json(trial::lab_scoring(s.delay_ms)),
+        );
+        o.insert(
+            "network".into(),
+            serde_json::to_value(cfg.path()).expect("plain data"),
+        );
         for (_, x) in o.iter_mut() {
             if x.is_null() {
                 *x = serde_json::Value::Null;
@@ -121,9 +130,10 @@ pub fn write_trial(
     dir: &Path,
     out: &trial::TrialOutput,
     summary: &TrialSummary,
+    cfg: &TrialConfig,
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let json = serde_json::to_string_pretty(&summary_json(summary))?;
+    let json = serde_json::to_string_pretty(&summary_json(summary, cfg))?;
     std::fs::write(dir.join("summary.json"), json + "\n")
         .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
     out.records

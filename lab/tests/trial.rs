@@ -68,17 +68,38 @@ fn the_same_seed_gives_byte_identical_summary_json() {
         json.get("wall_ms").is_none(),
         "wall time is not part of the deterministic summary"
     );
+    // The network it ran over, every option of the relay per direction.
+    for d in ["down", "up"] {
+        assert_eq!(
+            json["network"][d]["delay_ms"].as_f64(),
+            Some(100.0),
+            "{json}"
+        );
+        assert_eq!(
+            json["network"][d]["jitter_ms"].as_f64(),
+            Some(5.0),
+            "{json}"
+        );
+    }
+    assert_eq!(json["scoring"]["shift_s"].as_f64(), Some(0.1), "{json}");
     // analyze names its figures by their windows, as summary.json does; the palpation window
-    // comes from master.csv's `phase` column. (Its scoring is the reference one, without the
-    // lab's delay-aware shift and frame mapping: docs/ESTIMATION.md.)
+    // comes from master.csv's `phase` column; with the trial's one-way delay it scores as the
+    // lab does (delay-aware, tissue frame), so it reproduces summary.json's figures.
     let out = ok(&[
         "analyze",
         "--slave",
         p(&dir.path().join("a/slave.csv")),
         "--master",
         p(&dir.path().join("a/master.csv")),
+        "--delay-ms",
+        "100",
     ]);
     let analyzed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["prediction_rmse_palpation_n", "prediction_rmse_all_n"] {
+        let (a, b) = (json[key].as_f64().unwrap(), analyzed[key].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * a, "{key}: run {a}, analyze {b}");
+    }
+    assert_eq!(analyzed["scoring"], json["scoring"]);
     assert!(
         analyzed["prediction_rmse_all_n"]
             .as_f64()

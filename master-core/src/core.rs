@@ -123,6 +123,11 @@ pub struct MasterStatus {
     pub fade: f64,
     /// The rendered surface, mm.
     pub surface_mm: Option<f64>,
+    /// The position offset the first contact re-indexed, mm ([`MasterCore::offset_mm`]): the
+    /// stylus at x is at the tissue depth x − offset.
+    pub offset_mm: f64,
+    /// The version of the model felt now ([`MasterCore::rendered_model_version`]).
+    pub model_version: Option<u64>,
     /// Energy absorbed at the port, Σ F·Δx over the device's readings, mJ.
     pub energy_mj: f64,
     /// The energy tank's level T, mJ (starts at `tank_initial_mj`; model changes are paid
@@ -969,6 +974,8 @@ impl MasterCore {
             blend_hc: self.blend_hc,
             fade: self.fade,
             surface_mm: self.tank.spring().map(|s| s.model.surface_mm),
+            offset_mm: self.offset_mm(),
+            model_version: self.rendered_model_version(),
             energy_mj: self.port.energy_mj(),
             tank_mj: self.tank.level_mj(),
             estop: self.latches().first().map(|r| r.code()),

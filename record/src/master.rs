@@ -20,8 +20,12 @@ pub const SAMPLE_TOPIC: TopicSpec = sample_topic!("/master/sample",
         r#""fade": {"type": ["number", "null"], "description": "Stale-link fade factor (1 = fresh link)"}"#,
         r#""energy_mj": {"type": ["number", "null"], "description": "Energy absorbed at the master port so far (passivity observer), mJ"}"#,
         r#""phase": {"type": ["string", "null"], "enum": ["approach", "insertion", "palpation", "retraction", "done", null], "description": "The simulated operator's protocol phase (null: a real device)"}"#,
+        r#""operator_s": {"type": ["number", "null"], "minimum": 0, "description": "The simulated operator's clock (the lab's trial time), s; null with a real device and before the operator starts"}"#,
+        r#""offset_mm": {"type": "number", "description": "The master-slave position offset the first contact re-indexed, mm: the stylus at x_mm is at the tissue depth x_mm - offset_mm"}"#,
+        r#""rendered_surface_mm": {"type": ["number", "null"], "description": "The surface of the environment the master renders, in its own frame, mm; null while none is"}"#,
+        r#""model_version": {"type": ["integer", "null"], "minimum": 0, "description": "Version (envelope sequence number) of the environment model felt now; null while none is"}"#,
     ],
-    required: ["predicted_n", "rendered_n", "mode", "blend_hc", "fade", "energy_mj", "phase"],
+    required: ["predicted_n", "rendered_n", "mode", "blend_hc", "fade", "energy_mj", "phase", "operator_s", "offset_mm", "rendered_surface_mm", "model_version"],
 );
 
 /// One haptic loop tick.
@@ -50,6 +54,20 @@ pub struct MasterSample {
     /// The simulated operator's phase (`approach`, `insertion`, `palpation`, `retraction`,
     /// `done`); `None` with a real device, which has no protocol.
     pub phase: Option<String>,
+    /// The simulated operator's clock, s (the lab's trial time); `None` with a real device and
+    /// before the operator starts. Analysis aligns lab and live by it, without replaying.
+    #[serde(default)]
+    pub operator_s: Option<f64>,
+    /// The re-indexed position offset, mm: the stylus at `x_mm` is at the tissue depth
+    /// `x_mm − offset_mm` (0 in recordings made before it was recorded).
+    #[serde(default)]
+    pub offset_mm: f64,
+    /// The rendered surface in the master's frame, mm; `None` while none is.
+    #[serde(default)]
+    pub rendered_surface_mm: Option<f64>,
+    /// The version of the model felt now; `None` while none is.
+    #[serde(default)]
+    pub model_version: Option<u64>,
 }
 
 sample!(MasterSample, "master", SAMPLE_TOPIC);

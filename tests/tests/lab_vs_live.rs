@@ -90,9 +90,6 @@ const SAME_TRIAL: [&str; 6] = [
 ];
 
 #[test]
-#[ignore = "known regression since the first-contact re-index: the master's MCAP sample carries \
-            no offset_mm, so the live records are scored in the master's frame (live 0.40 N \
-            against the lab's 0.080 N at 100 ms); record the offset, then run this again"]
 fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
     let exe = lab_exe();
     let dir = tempfile::tempdir().unwrap();
@@ -181,6 +178,8 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
             lab.join("master.csv").to_str().unwrap(),
             "--from-s",
             &from,
+            "--delay-ms",
+            "100",
         ],
         d,
     );
@@ -195,17 +194,17 @@ fn a_live_hc_session_at_100_ms_predicts_within_25_percent_of_the_lab() {
         a["matched"].as_u64().unwrap() > 1_000,
         "the lab matched few samples: {a}"
     );
-    // The live run's twin is the lab trial. The twin is scored as the lab scores (delay-aware:
-    // the slave samples shifted by the one-way delay, a longer look-back), `analyze` with the
-    // reference matching of docs/ESTIMATION.md (no shift, 2 s), both in the tissue frame: on
-    // the same records they differ by the shift alone (0.0781 against 0.0796 N here at
-    // 100 ms), so within 5 %; a wrong frame or window misses by far more (330 of 1,685
-    // samples matched, before analyze took the offset off).
+    // The live run's twin is the lab trial, scored as the lab scores (delay-aware: the slave
+    // samples shifted by the one-way delay, a longer look-back), and `analyze --delay-ms 100`
+    // scores the same way, both in the tissue frame: one definition, so the same figure to
+    // rounding (a wrong frame, shift or window misses by far more: 330 of 1,685 samples
+    // matched in the master's frame).
     let twin = w["lab_rmse_n"].as_f64().unwrap();
     assert!(
-        (twin - lab_rmse).abs() <= 0.05 * lab_rmse.max(1e-3),
+        (twin - lab_rmse).abs() <= 1e-6 * lab_rmse.max(1e-3),
         "twin {twin} N, lab {lab_rmse} N"
     );
+    assert_eq!(a["scoring"]["shift_s"].as_f64(), Some(0.1), "{a}");
     // And the lab run's palpation figure is the lab sweep's row.
     let run_summary = read_json(&lab.join("summary.json"));
     let sweep_row = csv_row(&lab_sweep.join("results.csv"));

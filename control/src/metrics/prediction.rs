@@ -57,6 +57,48 @@ impl Scoring {
     }
 }
 
+/// An offset step larger than this between two master samples, mm, is a re-index of the
+/// position offset, not its bleed (the bleed moves it at ≤ a few mm/s: micrometres per tick).
+pub const REINDEX_STEP_MM: f64 = 0.05;
+
+/// A master record in the *tissue frame*: each position less the master's position offset at
+/// that sample (the stylus at x is at the tissue depth x − offset), with the samples at which
+/// the offset was re-indexed as [`prediction_error_with_breaks`]'s breaks.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TissueFrame {
+    /// The records, x in the tissue frame.
+    pub records: Vec<Record>,
+    /// Sorted indices j where the offset stepped by more than [`REINDEX_STEP_MM`] since j − 1.
+    pub breaks: Vec<usize>,
+}
+
+impl TissueFrame {
+    /// From master records in the master's frame, each with its position offset, mm.
+    pub fn new(master: impl IntoIterator<Item = (Record, f64)>) -> Self {
+        let mut out = TissueFrame::default();
+        let mut last: Option<f64> = None;
+        for (mut r, offset_mm) in master {
+            if last.is_some_and(|o| (offset_mm - o).abs() > REINDEX_STEP_MM) {
+                out.breaks.push(out.records.len());
+            }
+            last = Some(offset_mm);
+            r.x_mm -= offset_mm;
+            out.records.push(r);
+        }
+        out
+    }
+
+    /// The prediction error of `slave` against this record ([`prediction_error_with_breaks`]).
+    pub fn prediction_error(
+        &self,
+        slave: &[Record],
+        from_s: f64,
+        window_s: f64,
+    ) -> PredictionError {
+        prediction_error_with_breaks(slave, &self.records, &self.breaks, from_s, window_s)
+    }
+}
+
 /// sgn with sgn(0) = 0 (and NaN mapped to 0, though validated records hold none).
 #[inline]
 fn sgn(v: f64) -> i8 {
@@ -94,15 +136,25 @@ pub struct PredictionError {
 }
 
 /// Finds k_m for slave sample `s` among master rows `[lo, hi]` (all candidates), scanning the
-/// pairs (j−1, j) backwards from j = hi (eq. 4.10).
+/// pairs (j−1, j) backwards from j = hi (eq. 4.10); the search ends at a pair whose j is in
+/// `breaks` (sorted): no crossing, and what lies before it was under another mapping.
 #[inline]
-fn match_one(master: &[Record], lo: usize, hi: usize, s: &Record) -> Option<usize> {
+fn match_one(
+    master: &[Record],
+    breaks: &[usize],
+    lo: usize,
+    hi: usize,
+    s: &Record,
+) -> Option<usize> {
     let want = sgn(s.xdot_mm_s);
     let mut j = hi;
     while j > lo {
         let (a, b) = (&master[j - 1], &master[j]);
         let da = a.x_mm - s.x_mm;
         let db = b.x_mm - s.x_mm;
+        if !breaks.is_empty() && breaks.binary_search(&j).is_ok() {
+            return None;
+        }
         if da * db <= 0.0 {
             // Brackets x_s: pick the closer endpoint, j on a tie.
             let pick = if da.abs() < db.abs() { j - 1 } else { j };
@@ -116,10 +168,29 @@ fn match_one(master: &[Record], lo: usize, hi: usize, s: &Record) -> Option<usiz
 }
 
 /// The prediction error of `slave` against `master` (both sorted by time, on one clock), for
-/// the slave samples at or after `from_s`, searching back `window_s` seconds.
+/// the slave samples at or after `from_s`, searching back `window_s` seconds: the reference
+/// (docs/ESTIMATION.md).
 pub fn prediction_error(
     slave: &[Record],
     master: &[Record],
+    from_s: f64,
+    window_s: f64,
+) -> PredictionError {
+    prediction_error_with_breaks(slave, master, &[], from_s, window_s)
+}
+
+/// [`prediction_error`] against a master record with `breaks`: the sorted indices j at which
+/// the record jumps, as a master record in the tissue frame does where its position offset
+/// was re-indexed ([`TissueFrame`]). The search looks back no further than the newest break
+/// before the slave sample: the pair (j−1, j) is no crossing (the master never passed
+/// through the depths between), and the crossings before it were made under the old
+/// master–slave mapping (with a quantised stylus velocity the reference search would
+/// otherwise fall back to the approach before the first contact, which passed through the
+/// same depths with no model). With no breaks, the reference.
+pub fn prediction_error_with_breaks(
+    slave: &[Record],
+    master: &[Record],
+    breaks: &[usize],
     from_s: f64,
     window_s: f64,
 ) -> PredictionError {
@@ -135,7 +206,7 @@ pub fn prediction_error(
             start += 1;
         }
         let k_m = if end >= start + 2 {
-            match_one(master, start, end - 1, s)
+            match_one(master, breaks, start, end - 1, s)
         } else {
             None
         };
@@ -274,6 +345,46 @@ mod tests {
         let p = prediction_error(&slave, &master, 0.7, 2.0);
         assert_eq!(p.points.len(), 1);
         assert_eq!(p.points[0].time_s, 1.0);
+    }
+
+    #[test]
+    fn a_re_indexed_offset_is_no_crossing() {
+        // The stylus moves inward at 1 mm/s; at 1 s the offset is re-indexed by 2 mm, so the
+        // tissue-frame record jumps back from 1.0 to -1.0 mm, then moves on.
+        let rows: Vec<(Record, f64)> = (0..3000)
+            .map(|i| {
+                let t = i as f64 * 0.001;
+                (r(t, t, 1.0, t), if t >= 1.0 { 2.0 } else { 0.0 })
+            })
+            .collect();
+        let frame = TissueFrame::new(rows.iter().copied());
+        assert_eq!(frame.breaks, vec![1000]);
+        assert_eq!(frame.records[1500].x_mm, 1.5 - 2.0);
+        // At 2.5 s, a slave at 0.2 mm moving inward whose own crossing (at 2.2 s) is refused
+        // (its velocity sign differs there): only the jump pair still brackets 0.2 mm.
+        let mut m = frame.clone();
+        m.records[2200].xdot_mm_s = 0.0;
+        m.records[2201].xdot_mm_s = 0.0;
+        m.records[2199].xdot_mm_s = 0.0;
+        let s = [r(2.5, 0.2, 1.0, 0.0)];
+        let with = m.prediction_error(&s, 0.0, 2.0);
+        assert_eq!(with.matched, 0, "{:?}", with.points);
+        let without = prediction_error(&s, &m.records, 0.0, 2.0);
+        assert_eq!(
+            without.points[0].k_m,
+            Some(999),
+            "the jump pair, matched without the break"
+        );
+        // Nor does it fall back to the crossing before the re-index (0.2 mm at 0.2 s, inside
+        // a 2.9-s look-back), which skipping the jump pair alone would pick.
+        let s = [r(2.5, 0.2001, 1.0, 0.0)];
+        assert_eq!(m.prediction_error(&s, 0.0, 2.9).points[0].k_m, None);
+        // An unbroken crossing is found as in the reference.
+        let s = [r(2.5, 1.4, 1.0, 0.0)];
+        assert_eq!(
+            frame.prediction_error(&s, 0.0, 2.0).points[0].k_m,
+            prediction_error(&s, &frame.records, 0.0, 2.0).points[0].k_m
+        );
     }
 
     #[test]

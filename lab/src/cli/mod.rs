@@ -340,12 +340,17 @@ pub struct AnalyzeArgs {
     /// Evaluate only slave samples at or after this time (s), e.g. the start of palpation.
     #[arg(long, value_name = "T", default_value_t = f64::NEG_INFINITY, hide_default_value = true)]
     pub from_s: f64,
+    /// The session's one-way delay D, ms: score delay-aware, as `teleop-lab run`, `sweep`
+    /// and `demo` score their trials — the slave samples of each window shifted by D (the
+    /// slave is there D later) and a look-back of max(2 s, 2D + 0.5 s). 0 (the default) is the
+    /// reference scoring of docs/ESTIMATION.md.
+    #[arg(long = "delay-ms", value_name = "D", default_value_t = 0.0)]
+    pub delay_ms: f64,
     /// How far back (s) the search for a matching master sample looks (the look-back L of
-    /// docs/ESTIMATION.md, 2 s). Over a link with a one-way delay D, 2D + 0.5 s or more finds
-    /// the master's crossing the slave followed (the lab scores its trials so). `--window-s` is
-    /// the old name.
-    #[arg(long = "lookback-s", alias = "window-s", value_name = "S", default_value_t = teleop_control::metrics::prediction::DEFAULT_WINDOW_S)]
-    pub lookback_s: f64,
+    /// docs/ESTIMATION.md): overrides the one `--delay-ms` implies (2 s at 0 ms).
+    /// `--window-s` is the old name.
+    #[arg(long = "lookback-s", alias = "window-s", value_name = "S")]
+    pub lookback_s: Option<f64>,
     /// Where to write `time_s,k_m,e_pred_n`.
     #[arg(long = "out", alias = "output", value_name = "E.csv")]
     pub output: Option<PathBuf>,

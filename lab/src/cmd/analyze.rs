@@ -8,7 +8,7 @@ use crate::mcap_read::{median_offset_us, read_station_log, to_master_clock};
 use anyhow::{bail, Context};
 use std::io::Write;
 use std::path::Path;
-use teleop_control::metrics::prediction::{prediction_error, PredictionError, DEFAULT_WINDOW_S};
+use teleop_control::metrics::prediction::{PredictionError, Scoring, TissueFrame};
 use teleop_control::record::Record;
 use teleop_sim::operator::Phase;
 
@@ -81,9 +81,9 @@ fn read_phases(path: &Path) -> anyhow::Result<Option<Phases>> {
 /// A master CSV's positions in the tissue frame: `x_mm − offset_mm` where the record has the
 /// `offset_mm` column (the master's re-indexed offset, docs/ARCHITECTURE.md "First contact";
 /// the lab scores in that frame), as they are otherwise.
-fn to_tissue_frame(path: &Path, mut master: Vec<Record>) -> anyhow::Result<Vec<Record>> {
+fn to_tissue_frame(path: &Path, master: Vec<Record>) -> anyhow::Result<TissueFrame> {
     let Some(offsets) = read_column(path, "offset_mm")? else {
-        return Ok(master);
+        return Ok(TissueFrame::new(master.into_iter().map(|r| (r, 0.0))));
     };
     if offsets.len() != master.len() {
         bail!(
@@ -93,48 +93,71 @@ fn to_tissue_frame(path: &Path, mut master: Vec<Record>) -> anyhow::Result<Vec<R
             master.len()
         );
     }
-    for (r, (t, cell)) in master.iter_mut().zip(&offsets) {
+    let mut rows = Vec::with_capacity(master.len());
+    for (r, (t, cell)) in master.into_iter().zip(&offsets) {
         let offset: f64 = cell.parse().map_err(|_| {
             anyhow::anyhow!(
                 "{}: offset_mm {cell:?} at {t} s: expected a number of mm",
                 path.display()
             )
         })?;
-        r.x_mm -= offset;
+        rows.push((r, offset));
     }
-    Ok(master)
+    Ok(TissueFrame::new(rows))
 }
 
 /// Both figures of one pair of records, named by their windows.
 #[derive(Debug, Clone)]
 pub struct Analysis {
-    /// Every slave sample from `--from-s` (all of them by default).
+    /// How the slave samples were scored (shift and look-back).
+    pub scoring: Scoring,
+    /// Every slave sample from `--from-s` (from the master record's start by default), shifted
+    /// by the scoring.
     pub all: PredictionError,
-    /// The slave samples of the operator's palpation phase (from `--from-s`), when the master
-    /// record marks its phase.
+    /// The slave samples of the operator's palpation phase (from `--from-s`) shifted by the
+    /// scoring, when the master record marks its phase.
     pub palpation: Option<(PredictionError, (f64, f64))>,
 }
 
 /// The prediction error over every slave sample from `from_s`, and over those of the palpation
-/// window when it is known.
+/// window when it is known, each window's slave samples shifted by `scoring` (the master
+/// windows are on the master's clock).
 fn analysis(
     slave: &[Record],
-    master: &[Record],
+    master: &TissueFrame,
     from_s: f64,
-    window_s: f64,
+    scoring: Scoring,
     palpation: Option<(f64, f64)>,
 ) -> Analysis {
-    let all = prediction_error(slave, master, from_s, window_s);
-    let palpation = palpation.map(|(a, b)| {
-        let a = a.max(from_s);
-        let within: Vec<Record> = slave
+    let within = |(a, b): (f64, f64)| -> Vec<Record> {
+        slave
             .iter()
             .filter(|r| r.time_s >= a && r.time_s <= b)
             .copied()
-            .collect();
-        (prediction_error(&within, master, a, window_s), (a, b))
+            .collect()
+    };
+    // The window starts at --from-s, or where the master record does (operator time 0 of a
+    // lab trial), as `run` scores its window (0, duration).
+    let start_s = if from_s.is_finite() {
+        from_s
+    } else {
+        master.records.first().map_or(from_s, |r| r.time_s)
+    };
+    let (from, _) = scoring.slave_window((start_s, f64::INFINITY));
+    let all = master.prediction_error(slave, from, scoring.lookback_s);
+    let palpation = palpation.map(|(a, b)| {
+        let a = a.max(from_s);
+        let w = scoring.slave_window((a, b));
+        (
+            master.prediction_error(&within(w), w.0, scoring.lookback_s),
+            (a, b),
+        )
     });
-    Analysis { all, palpation }
+    Analysis {
+        scoring,
+        all,
+        palpation,
+    }
 }
 
 /// A figure as JSON: null when nothing matched.
@@ -149,6 +172,7 @@ fn figure(v: f64) -> Option<f64> {
 pub fn summary_json(a: &Analysis) -> serde_json::Value {
     let p = a.palpation.as_ref();
     serde_json::json!({
+        "scoring": scoring_json(a.scoring),
         "prediction_rmse_all_n": figure(a.all.rmse_n),
         "matched": a.all.matched,
         "unmatched": a.all.unmatched,
@@ -158,14 +182,33 @@ pub fn summary_json(a: &Analysis) -> serde_json::Value {
     })
 }
 
+/// How a figure was scored, as every summary states it: `shift_s` (how far after the master
+/// window the slave samples scored lie: the one-way delay, 0 for the reference) and
+/// `lookback_s`.
+pub fn scoring_json(s: Scoring) -> serde_json::Value {
+    serde_json::json!({ "shift_s": s.shift_s, "lookback_s": s.lookback_s })
+}
+
+/// The scoring the arguments ask for: delay-aware for `--delay-ms`, the look-back overridden
+/// by `--lookback-s`.
+fn scoring(args: &AnalyzeArgs) -> anyhow::Result<Scoring> {
+    check_arg(
+        "--delay-ms",
+        args.delay_ms,
+        args.delay_ms.is_finite() && args.delay_ms >= 0.0,
+        "a one-way delay ≥ 0 ms",
+    )?;
+    let mut s = Scoring::delay_aware(args.delay_ms / 1000.0);
+    if let Some(l) = args.lookback_s {
+        check_arg("--lookback-s", l, l > 0.0, "a look-back > 0 s")?;
+        s.lookback_s = l;
+    }
+    Ok(s)
+}
+
 /// The whole command.
 pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
-    check_arg(
-        "--lookback-s",
-        args.lookback_s,
-        args.lookback_s > 0.0,
-        "a look-back > 0 s",
-    )?;
+    let scoring = scoring(args)?;
     if args.from_s.is_nan() {
         return Err(crate::InputError::whole("--from-s", "NaN", "a time in s").into());
     }
@@ -181,10 +224,10 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
                 let phases = read_phases(master)?;
                 let master = to_tissue_frame(master, read_records(master)?)?;
                 let palpation = phases.and_then(palpation_window);
-                analysis(&slave, &master, args.from_s, args.lookback_s, palpation)
+                analysis(&slave, &master, args.from_s, scoring, palpation)
             }
             (None, None, Some(slave), Some(master)) => {
-                analyze_mcaps_within(slave, master, args.from_s, args.lookback_s)?
+                analyze_mcaps_within(slave, master, args.from_s, scoring)?
             }
             _ => return Err(crate::InputError::whole(
                 "the records",
@@ -206,20 +249,20 @@ pub fn main(args: &AnalyzeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The prediction error from the two stations' MCAP recordings, with the default search
-/// window: the slave's times are put on the master's clock with the median clock offset the
+/// The prediction error from the two stations' MCAP recordings, scored as the reference
+/// (docs/ESTIMATION.md): the slave's times are put on the master's clock with the median clock offset the
 /// master recorded, then as for the CSVs; the palpation window from the phase the master
 /// recorded. `from_s` is master time.
 pub fn analyze_mcaps(slave: &Path, master: &Path, from_s: f64) -> anyhow::Result<Analysis> {
-    analyze_mcaps_within(slave, master, from_s, DEFAULT_WINDOW_S)
+    analyze_mcaps_within(slave, master, from_s, Scoring::REFERENCE)
 }
 
-/// [`analyze_mcaps`] with a search window of `window_s`.
+/// [`analyze_mcaps`] scored by `scoring`.
 pub fn analyze_mcaps_within(
     slave: &Path,
     master: &Path,
     from_s: f64,
-    window_s: f64,
+    scoring: Scoring,
 ) -> anyhow::Result<Analysis> {
     let s = read_station_log(slave)?;
     let m = read_station_log(master)?;
@@ -245,8 +288,8 @@ pub fn analyze_mcaps_within(
             master.display()
         )
     })?;
-    let (s_rec, m_rec) = (s.records(), m.records());
-    if s_rec.is_empty() || m_rec.is_empty() {
+    let (s_rec, m_rec) = (s.records(), m.master_frame());
+    if s_rec.is_empty() || m_rec.records.is_empty() {
         bail!(
             "no samples in {}",
             if s_rec.is_empty() { slave } else { master }.display()
@@ -261,7 +304,7 @@ pub fn analyze_mcaps_within(
         &slave_on_master,
         &m_rec,
         from_s,
-        window_s,
+        scoring,
         palpation,
     ))
 }
@@ -278,7 +321,8 @@ mod tests {
             slave_mcap: mcap.then(|| "s.mcap".into()),
             master_mcap: mcap.then(|| "m.mcap".into()),
             from_s: f64::NEG_INFINITY,
-            lookback_s: DEFAULT_WINDOW_S,
+            delay_ms: 0.0,
+            lookback_s: None,
             output: None,
         };
         for (csv, mcap) in [(true, true), (false, false)] {

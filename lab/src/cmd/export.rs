@@ -31,7 +31,7 @@ pub fn records(log: &StationLog) -> Records {
         .filter(|s| {
             s.motion.x_mm.is_finite() && s.motion.xdot_mm_s.is_finite() && s.predicted_n.is_finite()
         })
-        .map(|s| MasterRow::from_sample(seconds(s.motion.t_us), s.motion.x_mm, s.energy_mj, s))
+        .map(|s| MasterRow::from_sample(seconds(s.motion.t_us), 0.0, s.energy_mj, s))
         .collect();
     let slave_ok = |s: &&teleop_record::SlaveSample| {
         s.motion.x_mm.is_finite() && s.motion.xdot_mm_s.is_finite() && s.force_n.is_finite()

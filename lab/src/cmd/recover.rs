@@ -131,6 +131,10 @@ mod tests {
             fade: 1.0,
             energy_mj: 0.0,
             phase: None,
+            operator_s: None,
+            offset_mm: 0.0,
+            rendered_surface_mm: None,
+            model_version: None,
         }
     }
 

@@ -4,17 +4,15 @@
 //!
 //! The lab's trial clock is *operator time*: 0 is when the simulated surgeon starts to move.
 //! The live master's operator rests until the master first connects, then starts; the
-//! recording does not mark that tick, nor the protocol phase. Both are recovered by replaying
-//! the operator: the master's manifest holds its configuration (operator kind, seed and
-//! parameters, the device, the loop rate), and the operator is a deterministic function of
-//! the force it felt, which is recorded (`rendered_n`) tick by tick. The start tick is the
-//! one from which the replayed stylus readings match the recorded ones (searched over the
-//! ticks before the first recorded movement); the replay from there gives the palpation
-//! phase in operator time, exactly as the harness marks it.
+//! master records its clock with every sample (`operator_s`, null before the start) and the
+//! protocol phase (`phase`), so operator time 0 on the master's clock and the palpation
+//! window are read from the recording, without replaying anything.
 //!
 //! Then, on the master's clock shifted to operator time:
 //! - master rows: the stylus reading (x less the true surface the slave recorded nearest in
-//!   time), the predicted force, the rendered force, the energy at the master port
+//!   time) with the recorded position offset, so the metrics score them at the tissue depth
+//!   x − offset as the lab does; the rendered surface and whether a model was felt (the
+//!   first-contact figures); the predicted force, the rendered force, the energy at the master port
 //!   (Σ F_rendered(k−1) · (x(k) − x(k−1)), the harness's sum, over the stylus *reading*,
 //!   where the harness uses the true hand position) and the auto blend weight;
 //! - slave rows: the slave samples put on the master's clock with the median clock offset the
@@ -35,25 +33,15 @@ use anyhow::{bail, Context};
 use std::path::Path;
 use teleop_control::energy::EnergyObserver;
 use teleop_record::{MasterSample, TOPIC_SENT};
-use teleop_sim::device::HapticDevice;
-use teleop_sim::operator::{Operator, Phase};
-use teleop_station::master::config_file::MasterFile;
+use teleop_sim::operator::Phase;
 
-/// Ticks before the first recorded movement among which the start is searched.
-const START_SEARCH_TICKS: usize = 400;
-/// Ticks over which a candidate start's replay is compared with the recording.
-const MATCH_TICKS: usize = 2_000;
-
-/// Where the operator started, as recovered from the master's recording.
+/// Where the operator started, as the master's recording says.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OperatorStart {
-    /// Index of the first master sample with the operator moving.
+    /// Index of the first master sample with the operator started (an `operator_s`).
     pub index: usize,
-    /// Operator time 0 on the master's clock, µs (one tick before that sample).
-    pub t0_us: u64,
-    /// Mean |replayed − recorded| stylus reading over the compared ticks, mm (0 when the
-    /// replay reproduces the recording exactly).
-    pub mismatch_mm: f64,
+    /// Operator time 0 on the master's clock, µs (that sample's time less its `operator_s`).
+    pub t0_us: i64,
 }
 
 /// A live run as the lab's trial output, with how it was aligned.
@@ -107,11 +95,6 @@ pub fn from_logs(
     m: &StationLog,
     duration_s: Option<f64>,
 ) -> anyhow::Result<LiveRecords> {
-    let config = m
-        .manifest
-        .get("config_toml")
-        .context("the master's manifest has no config_toml")?;
-    let settings = MasterFile::parse(config, "the master recording's manifest")?;
     let offsets: Vec<i64> = m.clock.iter().map(|c| c.1).collect();
     let offset = median_offset_us(&offsets).context(
         "no clock offset in the master's recording (the master never completed a heartbeat \
@@ -121,11 +104,10 @@ pub fn from_logs(
     if samples.len() < 2 {
         bail!("the master's recording holds {} samples", samples.len());
     }
-    let period_us = period_us(settings.station.rate_hz);
-    let start = find_start(&settings, samples, period_us)?;
-    let replay = replay(&settings, samples, start.index, samples.len(), period_us)?;
+    let start = operator_start(samples)?;
     let end_s = duration_s.unwrap_or(f64::INFINITY);
     let op_s = |t_us: u64| (t_us as f64 - start.t0_us as f64) * 1e-6;
+    let palpation = palpation(samples, op_s);
     let slave_op_s = |t_us: u64| (t_us as f64 - offset as f64 - start.t0_us as f64) * 1e-6;
     let covered_s = op_s(samples[samples.len() - 1].motion.t_us);
 
@@ -173,8 +155,7 @@ pub fn from_logs(
         {
             continue;
         }
-        let x_mm = r.motion.x_mm - surface_at(t);
-        master_rows.push(MasterRow::from_sample(t, x_mm, energy_mj, r));
+        master_rows.push(MasterRow::from_sample(t, surface_at(t), energy_mj, r));
     }
     let window_s = end_s.min(covered_s);
     let slave_sent = s.counts.get(TOPIC_SENT).copied().unwrap_or(0);
@@ -184,11 +165,10 @@ pub fn from_logs(
         0
     };
     // As the harness marks it: a phase that begins after the trial's end was not reached.
-    let palpation_s = replay
-        .palpation
+    let palpation_s = palpation
         .0
         .filter(|&a| a <= window_s)
-        .map(|a| (a, replay.palpation.1.unwrap_or(window_s).min(window_s)));
+        .map(|a| (a, palpation.1.unwrap_or(window_s).min(window_s)));
     Ok(LiveRecords {
         output: TrialOutput {
             records: Records {
@@ -224,112 +204,58 @@ fn epoch_offset_us(s: &StationLog, m: &StationLog) -> Option<i64> {
     i64::try_from(d).ok()
 }
 
-/// The haptic loop's period, µs, as the station's ticker computes it.
-fn period_us(rate_hz: f64) -> u64 {
-    u64::try_from(std::time::Duration::from_secs_f64(1.0 / rate_hz).as_micros()).unwrap_or(1_000)
-}
-
-/// What a replay from one start gives.
-struct Replay {
-    /// Σ |replayed − recorded reading| and the ticks compared.
-    mismatch_mm: f64,
-    compared: usize,
-    /// Palpation start and end, operator time, s.
-    palpation: (Option<f64>, Option<f64>),
-}
-
-/// Replays the operator from sample `start` (its first moving tick) to `upto`, feeding it
-/// the recorded felt force, as `SimHand::read` and `SimHand::render` drive it.
-fn replay(
-    settings: &MasterFile,
-    samples: &[MasterSample],
-    start: usize,
-    upto: usize,
-    period_us: u64,
-) -> anyhow::Result<Replay> {
-    let o = &settings.operator;
-    let mut op = Operator::new(o.kind, o.seed, o.params())
-        .map_err(|e| anyhow::anyhow!("[operator] in the master's manifest: {e}"))?;
-    let mut device = HapticDevice::new(settings.devices.omni)
-        .map_err(|e| anyhow::anyhow!("[devices.omni] in the master's manifest: {e}"))?;
-    // The ticks before the start: the operator at rest, the device read at time 0.
-    let rest = op.step(0.0, 0.0, 0.0);
-    device.read(0.0, rest.x_mm, rest.xdot_mm_s);
-    let dt_s = period_us as f64 * 1e-6;
-    let mut t_s = 0.0;
-    let mut out = Replay {
-        mismatch_mm: 0.0,
-        compared: 0,
-        palpation: (None, None),
-    };
-    for k in start.max(1)..upto.min(samples.len()) {
-        let gap = samples[k]
-            .motion
-            .t_us
-            .saturating_sub(samples[k - 1].motion.t_us);
-        let ticks = ((gap + period_us / 2) / period_us).max(1);
-        let dt = dt_s * ticks as f64;
-        t_s += dt;
-        let felt = samples[k - 1].rendered_n;
-        let hand = op.step(t_s - dt, dt, if felt.is_finite() { felt } else { 0.0 });
-        let reading = device.read(t_s, hand.x_mm, hand.xdot_mm_s);
-        if samples[k].motion.x_mm.is_finite() {
-            out.mismatch_mm += (reading.x_mm - samples[k].motion.x_mm).abs();
-            out.compared += 1;
-        }
-        let t_op = (samples[k].motion.t_us - samples[start.max(1) - 1].motion.t_us) as f64 * 1e-6;
-        match op.phase() {
-            Phase::Palpation if out.palpation.0.is_none() => out.palpation.0 = Some(t_op),
-            Phase::Retraction | Phase::Done
-                if out.palpation.0.is_some() && out.palpation.1.is_none() =>
-            {
-                out.palpation.1 = Some(t_op)
-            }
-            _ => {}
-        }
-    }
-    Ok(out)
-}
-
-/// The operator's first moving tick: among the ticks up to the first recorded movement, the
-/// one from which the replay reproduces the recorded stylus best.
-fn find_start(
-    settings: &MasterFile,
-    samples: &[MasterSample],
-    period_us: u64,
-) -> anyhow::Result<OperatorStart> {
-    let x0 = samples[0].motion.x_mm;
-    let moved = samples
+/// The first sample with the operator started, and operator time 0 on the master's clock.
+fn operator_start(samples: &[MasterSample]) -> anyhow::Result<OperatorStart> {
+    let (index, r) = samples
         .iter()
-        .position(|s| s.motion.x_mm.is_finite() && (s.motion.x_mm - x0).abs() > 1e-9)
-        .context("the master's stylus never moved: the operator never started (no connection?)")?;
-    let first = moved.saturating_sub(START_SEARCH_TICKS).max(1);
-    let mut best: Option<OperatorStart> = None;
-    for start in first..=moved {
-        let upto = (start + MATCH_TICKS).min(samples.len());
-        let r = replay(settings, samples, start, upto, period_us)?;
-        if r.compared == 0 {
-            continue;
-        }
-        let mean = r.mismatch_mm / r.compared as f64;
-        if best.is_none_or(|b| mean < b.mismatch_mm) {
-            best = Some(OperatorStart {
-                index: start,
-                t0_us: samples[start - 1].motion.t_us,
-                mismatch_mm: mean,
-            });
-        }
+        .enumerate()
+        .find_map(|(k, r)| r.operator_s.map(|o| (k, o)))
+        .context(
+            "no master sample has an operator time (`operator_s`): the simulated operator never \
+             started (no connection?), the master ran an external device, or the recording was \
+             made before stations recorded it",
+        )?;
+    if index == 0 {
+        bail!(
+            "the master's recording begins with the operator already started (operator_s \
+             {r} s): expected it to record the rest before the start"
+        );
     }
-    best.context("no master samples after the operator's start")
+    Ok(OperatorStart {
+        index,
+        t0_us: samples[index].motion.t_us as i64 - (r * 1e6).round() as i64,
+    })
+}
+
+/// The palpation window in operator time, s, from the recorded phases: its first sample,
+/// and the first retraction (or end of protocol) after it, as the harness marks them.
+fn palpation(samples: &[MasterSample], op_s: impl Fn(u64) -> f64) -> (Option<f64>, Option<f64>) {
+    let phase = |r: &MasterSample| r.phase.as_deref().and_then(Phase::from_name);
+    let Some(a) = samples
+        .iter()
+        .position(|r| phase(r) == Some(Phase::Palpation))
+    else {
+        return (None, None);
+    };
+    let end = samples[a..]
+        .iter()
+        .find(|r| matches!(phase(r), Some(Phase::Retraction | Phase::Done)))
+        .map(|r| op_s(r.motion.t_us));
+    (Some(op_s(samples[a].motion.t_us)), end)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use teleop_sim::device::HapticDevice;
+    use teleop_sim::operator::Operator;
+    use teleop_station::master::config_file::MasterFile;
 
-    /// A master recording made by driving the operator as the live loop does: rest for
-    /// `rest` ticks, then move, the device rendering a spring force.
-    fn recording(rest: usize, ticks: usize, settings: &MasterFile) -> Vec<MasterSample> {
+    /// A master recording made as the live loop makes it: the operator rests for `rest` ticks
+    /// (no operator time), then moves, the device rendering a spring force; the samples carry
+    /// the operator's clock and phase, and a position offset of 1.5 mm.
+    fn recording(rest: usize, ticks: usize) -> Vec<MasterSample> {
+        let settings = MasterFile::default();
         let o = &settings.operator;
         let mut op = Operator::new(o.kind, o.seed, o.params()).unwrap();
         let mut dev = HapticDevice::new(settings.devices.omni).unwrap();
@@ -358,20 +284,23 @@ mod tests {
                 fade: 1.0,
                 energy_mj: 0.0,
                 phase: Some(op.phase().name().into()),
+                operator_s: (k >= rest).then_some(t_s),
+                offset_mm: 1.5,
+                rendered_surface_mm: Some(1.5),
+                model_version: Some(7),
             });
         }
         out
     }
 
     #[test]
-    fn the_start_tick_and_the_palpation_phase_are_recovered_by_replay() {
-        let settings = MasterFile::default();
-        let samples = recording(1_234, 9_000, &settings);
-        let start = find_start(&settings, &samples, 1_000).unwrap();
+    fn the_start_and_the_palpation_phase_are_read_from_the_recording() {
+        let samples = recording(1_234, 9_000);
+        let start = operator_start(&samples).unwrap();
         assert_eq!(start.index, 1_234, "{start:?}");
-        assert_eq!(start.mismatch_mm, 0.0, "{start:?}");
-        assert_eq!(start.t0_us, samples[1_233].motion.t_us);
+        assert_eq!(start.t0_us, samples[1_233].motion.t_us as i64);
         // The same operator driven directly enters palpation at the same operator time.
+        let settings = MasterFile::default();
         let o = &settings.operator;
         let mut op = Operator::new(o.kind, o.seed, o.params()).unwrap();
         let mut dev = HapticDevice::new(settings.devices.omni).unwrap();
@@ -386,16 +315,29 @@ mod tests {
                 break;
             }
         }
-        let r = replay(&settings, &samples, start.index, samples.len(), 1_000).unwrap();
-        let (a, b) = (r.palpation.0.unwrap(), palp.unwrap());
-        assert!((a - b).abs() < 1e-9, "replay {a} s, direct {b} s");
+        let op_s = |t_us: u64| (t_us as f64 - start.t0_us as f64) * 1e-6;
+        let (a, b) = (palpation(&samples, op_s).0.unwrap(), palp.unwrap());
+        assert!((a - b).abs() < 1e-9, "recorded {a} s, direct {b} s");
     }
 
     #[test]
-    fn a_stylus_that_never_moves_is_an_error() {
-        let settings = MasterFile::default();
-        let samples = recording(5_000, 100, &settings);
-        let e = find_start(&settings, &samples, 1_000).unwrap_err();
-        assert!(e.to_string().contains("never moved"), "{e}");
+    fn the_rows_carry_the_offset_the_rendered_surface_and_the_model() {
+        let r = &recording(0, 1)[0];
+        let row = MasterRow::from_sample(0.0, 0.25, 0.0, r);
+        assert_eq!(row.offset_mm, 1.5);
+        assert!((row.x_mm - (r.motion.x_mm - 0.25)).abs() < 1e-12);
+        // Rendered at 1.5 mm in the master's frame = 0 mm in the tissue's, 0.25 mm above truth.
+        assert!((row.surface_mm + 0.25).abs() < 1e-12, "{}", row.surface_mm);
+        assert!(row.model);
+    }
+
+    #[test]
+    fn a_recording_without_operator_time_is_an_error_naming_it() {
+        let mut samples = recording(5_000, 100);
+        let e = operator_start(&samples).unwrap_err();
+        assert!(e.to_string().contains("operator_s"), "{e}");
+        samples.iter_mut().for_each(|s| s.operator_s = Some(1.0));
+        let e = operator_start(&samples).unwrap_err();
+        assert!(e.to_string().contains("already started"), "{e}");
     }
 }

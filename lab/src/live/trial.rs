@@ -171,13 +171,12 @@ pub fn run_live_trial(
     }
     let summary = summarize(cfg, &records.output, wall_ms);
     let window = same_window(cfg, &records.output)?;
-    let mut json = crate::run::summary_json(&summary);
+    let mut json = crate::run::summary_json(&summary, cfg);
     if let Some(o) = json.as_object_mut() {
         o.insert(
             "live".into(),
             serde_json::json!({
                 "operator_start_us": records.start.t0_us,
-                "operator_start_mismatch_mm": records.start.mismatch_mm,
                 "clock_offset_us": records.clock_offset_us,
                 "epoch_offset_us": records.epoch_offset_us,
                 "same_window": window,

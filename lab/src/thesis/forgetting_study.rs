@@ -13,13 +13,13 @@ use super::tables::{fixed, mean_pm, mean_std, raw, sci, thesis, Table};
 use super::{thin, Finding};
 use crate::report::{plot_params, ParamsTrace, ReportError};
 use crate::trial::{
-    master_records, slave_records_in, EnvChoice, ParamsRow, SlaveRow, TrialConfig, TrialOutput,
+    master_frame, slave_records_in, EnvChoice, ParamsRow, SlaveRow, TrialConfig, TrialOutput,
 };
 use std::path::Path;
 use teleop_control::estimator::{Estimator, Sample};
 use teleop_control::filter::FilterBank;
 use teleop_control::forgetting::Forgetting;
-use teleop_control::metrics::prediction::{prediction_error, DEFAULT_WINDOW_S};
+use teleop_control::metrics::prediction::DEFAULT_WINDOW_S;
 use teleop_control::metrics::rmse;
 use teleop_control::model::Model;
 use teleop_sim::environment::presets::FOAM_TO_TISSUE_AT_S;
@@ -272,7 +272,7 @@ fn view(
     with_prediction: bool,
 ) -> View {
     let r = &out.records;
-    let master = master_records(&r.master);
+    let master = master_frame(&r.master);
     let slave_in = |w: (f64, f64)| slave_records_in(&r.slave, w);
     let contacts = contact_windows(&r.slave);
     let material = |c: Option<(f64, f64)>| -> Material {
@@ -294,7 +294,9 @@ fn view(
         };
         let pred = match palp {
             Some(w) if with_prediction => {
-                prediction_error(&slave_in(w), &master, w.0, DEFAULT_WINDOW_S).rmse_n
+                master
+                    .prediction_error(&slave_in(w), w.0, DEFAULT_WINDOW_S)
+                    .rmse_n
             }
             _ => f64::NAN,
         };
@@ -327,7 +329,7 @@ fn view(
                 .map(|p| (p.time_s, p.e_est_n))
                 .collect();
             let pred = if with_prediction {
-                let pe = prediction_error(&slave_in(c), &master, c.0, DEFAULT_WINDOW_S);
+                let pe = master.prediction_error(&slave_in(c), c.0, DEFAULT_WINDOW_S);
                 let pts: Vec<(f64, f64)> = pe
                     .points
                     .iter()

@@ -4,7 +4,7 @@ use super::config::TrialConfig;
 use super::harness::TrialOutput;
 use super::records::{MasterRow, SlaveRow};
 use crate::summary::{FirstContact, TrialSummary};
-use teleop_control::metrics::prediction::{prediction_error, PredictionError, Scoring};
+use teleop_control::metrics::prediction::{PredictionError, Scoring, TissueFrame};
 use teleop_control::metrics::rmse;
 use teleop_control::record::Record;
 
@@ -30,17 +30,20 @@ pub fn slave_records_in(slave: &[SlaveRow], (from, to): (f64, f64)) -> Vec<Recor
 /// The whole master record, as records (the predicted force, before saturation), in the
 /// tissue frame: the stylus position less the master's position offset
 /// ([`MasterRow::offset_mm`]), so that the prediction error compares forces at the same tissue
-/// depth once the first contact re-indexed the offset (0 where there is none).
-pub fn master_records(master: &[MasterRow]) -> Vec<Record> {
-    master
-        .iter()
-        .map(|m| Record {
-            time_s: m.time_s,
-            x_mm: m.x_mm - m.offset_mm,
-            xdot_mm_s: m.xdot_mm_s,
-            force_n: m.force_n,
-        })
-        .collect()
+/// depth once the first contact re-indexed the offset (0 where there is none); the re-index
+/// itself is a break, not a crossing ([`TissueFrame`]).
+pub fn master_frame(master: &[MasterRow]) -> TissueFrame {
+    TissueFrame::new(master.iter().map(|m| {
+        (
+            Record {
+                time_s: m.time_s,
+                x_mm: m.x_mm,
+                xdot_mm_s: m.xdot_mm_s,
+                force_n: m.force_n,
+            },
+            m.offset_mm,
+        )
+    }))
 }
 
 /// The prediction error (docs/ESTIMATION.md) over the window `from ≤ t ≤ to` of operator time,
@@ -51,11 +54,9 @@ pub fn prediction_over(
     (from, to): (f64, f64),
     scoring: Scoring,
 ) -> PredictionError {
-    let master = master_records(&out.records.master);
     let (from, to) = scoring.slave_window((from, to));
-    prediction_error(
+    master_frame(&out.records.master).prediction_error(
         &slave_records(out, from, to),
-        &master,
         from,
         scoring.lookback_s,
     )

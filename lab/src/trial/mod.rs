@@ -13,7 +13,7 @@ pub use config::{network_path, EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
 pub use metrics::{
-    hold_figures, lab_scoring, master_records, prediction_over, slave_records, slave_records_in,
+    hold_figures, lab_scoring, master_frame, prediction_over, slave_records, slave_records_in,
     summarize, HoldFigures, HOLD_HIGH_PASS_WINDOW_S,
 };
 pub use records::{

@@ -109,26 +109,29 @@ impl ParamsRow {
 }
 
 impl MasterRow {
-    /// The row of a station's recorded sample at `time_s`, with the stylus at `x_mm` (raw, or
-    /// as penetration where the true surface is known) and `energy_mj` at the port.
+    /// The row of a station's recorded sample at `time_s`, with `energy_mj` at the port;
+    /// positions relative to `surface_mm`, the true surface at that moment where it is known
+    /// (the slave's record; 0 keeps them raw). The recorded offset carries over, so the row's
+    /// tissue depth is `x_mm − offset_mm` as in the lab's rows.
     pub fn from_sample(
         time_s: f64,
-        x_mm: f64,
+        surface_mm: f64,
         energy_mj: f64,
         s: &teleop_record::MasterSample,
     ) -> Self {
         MasterRow {
             time_s,
-            x_mm,
+            x_mm: s.motion.x_mm - surface_mm,
             xdot_mm_s: s.motion.xdot_mm_s,
             force_n: s.predicted_n,
             rendered_n: s.rendered_n,
             energy_mj,
             blend_hc: s.blend_hc,
-            // The recordings hold no offset: the live rows are in the master's frame.
-            offset_mm: 0.0,
-            surface_mm: f64::NAN,
-            model: false,
+            offset_mm: s.offset_mm,
+            surface_mm: s
+                .rendered_surface_mm
+                .map_or(f64::NAN, |r| r - s.offset_mm - surface_mm),
+            model: s.model_version.is_some(),
             fade: s.fade,
             mode: s.mode.parse().unwrap_or_default(),
             phase: s.phase.as_deref().and_then(Phase::from_name),

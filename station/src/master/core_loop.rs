@@ -47,6 +47,8 @@ struct Rendered {
     felt_n: f64,
     /// The simulated operator's phase (None: an external device).
     phase: Option<Phase>,
+    /// The simulated operator's clock, s (None: an external device, or not started).
+    operator_s: Option<f64>,
 }
 
 /// What the master last recorded beyond the e-stop ([`Tap`] keeps that), to record changes
@@ -83,6 +85,10 @@ impl Recorded {
             fade: s.fade,
             energy_mj: s.energy_mj,
             phase: l.phase.map(|p| p.name().to_string()),
+            operator_s: l.operator_s,
+            offset_mm: s.offset_mm,
+            rendered_surface_mm: s.surface_mm,
+            model_version: s.model_version,
         }));
         if self.mode != Some((s.active_mode, s.requested_mode)) {
             self.mode = Some((s.active_mode, s.requested_mode));
@@ -181,6 +187,7 @@ impl RoleLoop<Master> for MasterLoop {
                 force: None,
                 felt_n: 0.0,
                 phase: None,
+                operator_s: None,
             },
             watch: Watch::default(),
             recorded: Recorded::default(),
@@ -240,6 +247,7 @@ impl RoleLoop<Master> for MasterLoop {
         let sample = self.hand.read(now_us, dt_s, self.ever_connected);
         self.last.sample = sample;
         self.last.phase = self.hand.phase();
+        self.last.operator_s = self.hand.operator_s();
         self.core.handle_device(now_us, sample);
         self.last.force = self.core.poll_force();
         if let Some(f) = self.last.force {

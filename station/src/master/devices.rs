@@ -52,6 +52,15 @@ impl Devices {
         }
     }
 
+    /// The simulated operator's clock, s, once it has started (None before, and with an
+    /// external device): the lab's trial time, recorded so that analysis never replays.
+    pub fn operator_s(&self) -> Option<f64> {
+        match self {
+            Devices::Sim(hand) => hand.operator_s(),
+            Devices::Udp(_) => None,
+        }
+    }
+
     /// Applies the core's force; returns what the device exerts, N (the simulated Omni
     /// saturates it; an external device is sent it as it is).
     pub fn render(&mut self, force_n: f64) -> f64 {
@@ -136,5 +145,10 @@ impl SimHand {
     /// The protocol phase the operator is in.
     pub fn phase(&self) -> Phase {
         self.world.phase()
+    }
+
+    /// Operator time, s, once the operator has started (None while it waits for the link).
+    pub fn operator_s(&self) -> Option<f64> {
+        self.started.then_some(self.t_s)
     }
 }

@@ -7,10 +7,9 @@
 //! - `"mcap recordings"`: both stations recorded (`--record`). The prediction error is
 //!   the lab's (`teleop-lab analyze --slave-mcap … --master-mcap …` matching): every 200 Hz
 //!   slave sample against the 1 kHz master samples, the slave's times put on the master's
-//!   clock with the offset the master measured. The recordings do not mark the palpation
-//!   phase; it is recovered by replaying the master's operator from its manifest and the
-//!   recorded felt force ([`crate::live::recordings`]), and the slave samples of that phase
-//!   are evaluated — the window `teleop-lab run` evaluates. The largest force is over
+//!   clock with the offset the master measured. The master's recording marks the operator's
+//!   clock and its phase ([`crate::live::recordings`]), and the slave samples of the
+//!   palpation phase are evaluated — the window `teleop-lab run` evaluates. The largest force is over
 //!   every slave sample; the uplink rate is the slave's `/messages/sent` count over the time
 //!   the stack was up.
 //! - `"status lines"`: the stations' once-a-second status lines in their logs. The master's
@@ -325,7 +324,7 @@ pub fn figures(
 /// The figures from the two recordings; `up_s` is how long the stack was up (the
 /// denominator of the uplink rate; the master's recording span when 0). The recordings
 /// become the lab's trial output ([`crate::live::recordings`]: operator time from the
-/// operator's replayed start, the palpation phase from the replayed operator) and the lab's
+/// operator's recorded clock, the palpation phase from its recorded phase) and the lab's
 /// own metric code ([`crate::trial::summarize`]) computes the prediction error over the
 /// palpation phase — the window `teleop-lab run` evaluates, scored as it does for the one-way
 /// `delay_ms` ([`crate::trial::lab_scoring`]). When the operator never reached palpation (a
@@ -351,7 +350,7 @@ pub fn from_recordings(
             b,
             format!(
                 "slave samples of the operator's palpation phase, {a:.2}–{b:.2} s of operator \
-                 time (from the replayed operator, as `teleop-lab run` evaluates it)"
+                 time (from the recorded phase, as `teleop-lab run` evaluates it)"
             ),
         ),
         None => (
