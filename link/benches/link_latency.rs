@@ -3,7 +3,7 @@
 //! A sender thread paced like the master's haptic loop (1 kHz, absolute deadlines, sleep and
 //! then spin the last 150 µs) sends one position-command envelope per tick; a receiver in the
 //! same process notes when it has it. Both ends read one clock (`Instant`, ns), through side
-//! tables indexed by sequence number, so no clock offset enters. Three transports, each
+//! tables indexed by sequence number, so no clock offset enters. Five transports, each
 //! given the same number of commands of the same encoded size:
 //!
 //! 1. **raw UDP** (baseline): `std::net::UdpSocket`, encode + `send`; a blocking receiver
@@ -13,12 +13,20 @@
 //! 3. **QUIC link**: `Link::send_datagram` from the sender thread (it encodes and validates);
 //!    `Link::recv_datagram` in a task on the slave's own 2-worker runtime (decodes,
 //!    validates, drops stale). QUIC with mutual TLS over 127.0.0.1, DATAGRAM frames.
+//! 4. **QUIC link, 1-thread runtimes**: the same `Link`, but each station's endpoint driver,
+//!    connection driver and receiving task share one current-thread tokio runtime on one
+//!    dedicated thread (no wake-up crosses between runtime workers).
+//! 5. **sans-IO link** (`teleop_link::sansio::DirectLink`): quinn-proto driven from one
+//!    network thread per station that owns the socket; the sender thread builds, encrypts
+//!    and sends the packet itself; the slave's network thread decrypts, filters and records
+//!    the arrival (its sink). Same TLS configurations and transport parameters.
 //!
 //! Runs are interleaved — every round runs each transport once, in a rotating order — so
 //! that the machine's load falls on all of them alike. Printed: p50/p99/p99.9/max per
 //! transport over all rounds, the link/raw ratios against the targets (p50 ≤ 1.5 ×,
-//! p99 ≤ 2 ×), the per-round p50 ratio, and the CPU share of the sender thread (the loop's
-//! cost of sending) and of the whole process during each transport's runs.
+//! p99 ≤ 2 ×), the per-round p50 ratio, the CPU share of the sender thread (the loop's
+//! cost of sending) and of the whole process during each transport's runs, and the process's
+//! CPU per command (both sides) beyond raw UDP's (target ≤ 25 µs).
 //!
 //! ```text
 //! cargo bench -p teleop-link --bench link_latency              # 10 rounds × 1000 each
@@ -38,7 +46,8 @@ use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use teleop_link::{KeygenOptions, Link, Pki};
+use teleop_link::sansio::DirectLink;
+use teleop_link::{KeygenOptions, Link, LinkConfig, Pki, TlsIdentity};
 use teleop_wire::{decode, encode, Envelope, Message, PositionCommand, Role};
 
 const RATE_HZ: u64 = 1_000;
@@ -50,9 +59,19 @@ const WARM_UP_N: u64 = 200;
 const DRAIN: Duration = Duration::from_millis(100);
 const TARGET_P50_RATIO: f64 = 1.5;
 const TARGET_P99_RATIO: f64 = 2.0;
+/// CPU per command, both sides, beyond raw UDP's, µs.
+const TARGET_CPU_PER_COMMAND_US: f64 = 25.0;
 
 /// The transports, in table order.
-const TRANSPORTS: [&str; 3] = ["raw UDP (baseline)", "tokio UDP (diagnostic)", "QUIC link"];
+const TRANSPORTS: [&str; 5] = [
+    "raw UDP (baseline)",
+    "tokio UDP (diagnostic)",
+    "QUIC link",
+    "QUIC link, 1-thread rt",
+    "sans-IO link",
+];
+/// The QUIC transports (indices into `TRANSPORTS`).
+const LINKS: [usize; 3] = [2, 3, 4];
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -84,7 +103,7 @@ fn main() {
     );
 
     let mut results: Vec<Samples> = TRANSPORTS.iter().map(|_| Samples::default()).collect();
-    let mut round_p50_ratio = Vec::new();
+    let mut round_p50_ratio: Vec<Vec<f64>> = LINKS.iter().map(|_| Vec::new()).collect();
     for (t, result) in results.iter_mut().enumerate() {
         bench.run(t, WARM_UP_N, result, false);
     }
@@ -97,12 +116,14 @@ fn main() {
             p50[t] = this_round.percentile_us(0.50);
             results[t].absorb(this_round);
         }
-        round_p50_ratio.push(p50[2] / p50[0]);
+        for (l, &t) in LINKS.iter().enumerate() {
+            round_p50_ratio[l].push(p50[t] / p50[0]);
+        }
     }
     println!("load after: {}", loadavg());
 
     println!(
-        "\n{:<24} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>8} {:>11} {:>12}",
+        "\n{:<24} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>8} {:>11} {:>12} {:>12}",
         "transport",
         "n",
         "lost",
@@ -112,11 +133,12 @@ fn main() {
         "max µs",
         "mean µs",
         "sender CPU",
-        "process CPU"
+        "process CPU",
+        "µs CPU/cmd"
     );
     for (name, r) in TRANSPORTS.iter().zip(&results) {
         println!(
-            "{name:<24} {:>6} {:>5} {:>8.1} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>10.1}% {:>11.1}%",
+            "{name:<24} {:>6} {:>5} {:>8.1} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>10.1}% {:>11.1}% {:>12.1}",
             r.latency_ns.len(),
             r.lost,
             r.percentile_us(0.50),
@@ -126,32 +148,45 @@ fn main() {
             r.mean_us(),
             100.0 * r.sender_cpu_share(),
             100.0 * r.process_cpu_share(),
+            r.cpu_per_command_us(),
         );
     }
-    let (raw, link) = (&results[0], &results[2]);
+    let raw = &results[0];
     let verdict = |ratio: f64, target: f64| if ratio <= target { "met" } else { "MISSED" };
-    let p50 = link.percentile_us(0.50) / raw.percentile_us(0.50);
-    let p99 = link.percentile_us(0.99) / raw.percentile_us(0.99);
-    let p999 = link.percentile_us(0.999) / raw.percentile_us(0.999);
-    println!("\nQUIC link / raw UDP:");
-    println!(
-        "  p50   {p50:.2} ×  (target ≤ {TARGET_P50_RATIO} ×: {})",
-        verdict(p50, TARGET_P50_RATIO)
-    );
-    println!(
-        "  p99   {p99:.2} ×  (target ≤ {TARGET_P99_RATIO} ×: {})",
-        verdict(p99, TARGET_P99_RATIO)
-    );
-    println!("  p99.9 {p999:.2} ×");
     let tokio = &results[1];
-    println!(
-        "  of the p50 excess over raw UDP, the tokio wake-up alone (tokio UDP − raw) is \
-         {:.1} µs of {:.1} µs",
-        tokio.percentile_us(0.50) - raw.percentile_us(0.50),
-        link.percentile_us(0.50) - raw.percentile_us(0.50)
-    );
-    let rounds_text: Vec<String> = round_p50_ratio.iter().map(|r| format!("{r:.2}")).collect();
-    println!("  p50 ratio per round: {}", rounds_text.join(" "));
+    for (l, &t) in LINKS.iter().enumerate() {
+        let link = &results[t];
+        let p50 = link.percentile_us(0.50) / raw.percentile_us(0.50);
+        let p99 = link.percentile_us(0.99) / raw.percentile_us(0.99);
+        let p999 = link.percentile_us(0.999) / raw.percentile_us(0.999);
+        let cpu = link.cpu_per_command_us() - raw.cpu_per_command_us();
+        println!("\n{} / raw UDP:", TRANSPORTS[t]);
+        println!(
+            "  p50   {p50:.2} ×  (target ≤ {TARGET_P50_RATIO} ×: {})",
+            verdict(p50, TARGET_P50_RATIO)
+        );
+        println!(
+            "  p99   {p99:.2} ×  (target ≤ {TARGET_P99_RATIO} ×: {})",
+            verdict(p99, TARGET_P99_RATIO)
+        );
+        println!("  p99.9 {p999:.2} ×");
+        println!(
+            "  CPU per command beyond raw UDP (both sides) {cpu:.1} µs  (target ≤ \
+             {TARGET_CPU_PER_COMMAND_US} µs: {})",
+            verdict(cpu, TARGET_CPU_PER_COMMAND_US)
+        );
+        println!(
+            "  of the p50 excess over raw UDP, the tokio wake-up alone (tokio UDP − raw) is \
+             {:.1} µs of {:.1} µs",
+            tokio.percentile_us(0.50) - raw.percentile_us(0.50),
+            link.percentile_us(0.50) - raw.percentile_us(0.50)
+        );
+        let rounds_text: Vec<String> = round_p50_ratio[l]
+            .iter()
+            .map(|r| format!("{r:.2}"))
+            .collect();
+        println!("  p50 ratio per round: {}", rounds_text.join(" "));
+    }
     println!("  link counters: {}", bench.link_counters());
     bench.stop();
 }
@@ -201,6 +236,7 @@ fn ns_since(epoch: Instant) -> u64 {
 enum Sender {
     Udp(UdpSocket),
     Link(Link),
+    Direct(DirectLink),
 }
 
 impl Sender {
@@ -211,6 +247,10 @@ impl Sender {
                 let _ = socket.send(&encode(envelope));
             }
             Sender::Link(link) => {
+                // Err only when the connection is gone; the samples then count as lost.
+                let _ = link.send_datagram(envelope);
+            }
+            Sender::Direct(link) => {
                 // Err only when the connection is gone; the samples then count as lost.
                 let _ = link.send_datagram(envelope);
             }
@@ -229,6 +269,10 @@ struct Bench {
     receivers: Vec<thread::JoinHandle<()>>,
     /// The slave's end of the link (its counters).
     slave_link: Link,
+    /// The slave's end of the link on 1-thread runtimes.
+    slave_link_1rt: Link,
+    /// The slave's end of the sans-IO link.
+    slave_direct: DirectLink,
     _runtimes: Vec<tokio::runtime::Runtime>,
 }
 
@@ -320,6 +364,8 @@ impl Bench {
             ))
             .expect("the master connects");
         let (listener, slave) = slave_rt.block_on(accepted).expect("the accept task");
+        let (master_1rt, slave_link_1rt) = one_thread_links(&pki, Arc::clone(&tables[3]), epoch);
+        let (master_direct, slave_direct) = direct_links(&pki, Arc::clone(&tables[4]), epoch);
         let slave_link = slave.clone();
         {
             let table = Arc::clone(&tables[2]);
@@ -338,11 +384,15 @@ impl Bench {
                 Arc::new(Sender::Udp(raw_tx)),
                 Arc::new(Sender::Udp(tokio_tx)),
                 Arc::new(Sender::Link(master)),
+                Arc::new(Sender::Link(master_1rt)),
+                Arc::new(Sender::Direct(master_direct)),
             ],
             next_seq: TRANSPORTS.iter().map(|_| AtomicU64::new(0)).collect(),
             stop,
             receivers: vec![raw_receiver],
             slave_link,
+            slave_link_1rt,
+            slave_direct,
             _runtimes: vec![tokio_rt, slave_rt, master_rt],
         }
     }
@@ -399,26 +449,49 @@ impl Bench {
         out.sender_wall_ns += count * 1_000_000_000 / RATE_HZ;
         out.process_cpu_ns += process_cpu_ns;
         out.process_wall_ns += wall_ns;
+        out.commands += count;
     }
 
-    /// Where the link's missing commands went: the master's send queue displaced them, or
+    /// Where the links' missing commands went: the master's send queue displaced them, or
     /// the slave dropped them as stale (reordered), or neither (lost on the way).
     fn link_counters(&self) -> String {
-        let Sender::Link(master) = &*self.senders[2] else {
-            return String::new();
-        };
-        let (m, s) = (master.stats(), self.slave_link.stats());
-        format!(
-            "sent {} (displaced from the send queue {}), received {} (stale {}, invalid {}), \
-             QUIC packets sent {} lost {}",
-            m.datagrams_sent,
-            m.datagrams_displaced,
-            s.datagrams_received,
-            s.datagrams_stale,
-            s.datagrams_invalid,
-            m.sent_packets,
-            m.lost_packets
-        )
+        let mut out = Vec::new();
+        for (t, slave) in [(2, &self.slave_link), (3, &self.slave_link_1rt)] {
+            let Sender::Link(master) = &*self.senders[t] else {
+                continue;
+            };
+            let (m, s) = (master.stats(), slave.stats());
+            out.push(format!(
+                "{}: sent {} (displaced from the send queue {}), received {} (stale {}, \
+                 invalid {}), QUIC packets sent {} lost {}",
+                TRANSPORTS[t],
+                m.datagrams_sent,
+                m.datagrams_displaced,
+                s.datagrams_received,
+                s.datagrams_stale,
+                s.datagrams_invalid,
+                m.sent_packets,
+                m.lost_packets
+            ));
+        }
+        if let Sender::Direct(master) = &*self.senders[4] {
+            let (m, s) = (master.stats(), self.slave_direct.stats());
+            out.push(format!(
+                "{}: sent {} (by the sender thread itself {}, refused {}), received {} \
+                 (stale {}, invalid {}), QUIC packets sent {} lost {}; slave sent {} packets",
+                TRANSPORTS[4],
+                m.datagrams_sent,
+                m.datagrams_sent_inline,
+                m.datagrams_refused,
+                s.datagrams_received,
+                s.datagrams_stale,
+                s.datagrams_invalid,
+                m.sent_packets,
+                m.lost_packets,
+                s.sent_packets
+            ));
+        }
+        out.join("\n  ")
     }
 
     fn stop(self) {
@@ -426,10 +499,89 @@ impl Bench {
         for r in self.receivers {
             let _ = r.join();
         }
-        if let Sender::Link(link) = &*self.senders[2] {
-            link.close();
+        for sender in &self.senders {
+            if let Sender::Link(link) = &**sender {
+                link.close();
+            }
         }
     }
+}
+
+/// The link on two current-thread runtimes, one dedicated thread per station: the master's
+/// thread connects and then drives its connection; the slave's accepts and receives,
+/// recording arrivals in `table`. Returns (master, slave).
+fn one_thread_links(pki: &Pki, table: Arc<Table>, epoch: Instant) -> (Link, Link) {
+    let one_thread = || {
+        tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("a current-thread runtime")
+    };
+    let identity = |role| pki.identity(role).expect("an identity");
+    let (slave_id, master_id) = (identity(Role::Slave), identity(Role::Master));
+    let (slave_tx, slave_rx) = std::sync::mpsc::channel();
+    let (addr_tx, addr_rx) = std::sync::mpsc::channel();
+    let rt = one_thread();
+    thread::Builder::new()
+        .name("bench-slave-1rt".into())
+        .spawn(move || {
+            rt.block_on(async move {
+                let listener =
+                    Link::listen("127.0.0.1:0".parse().unwrap(), &slave_id).expect("listen");
+                addr_tx.send(listener.local_addr().unwrap()).unwrap();
+                let slave = listener.accept().await.expect("accept");
+                slave_tx.send(slave.clone()).unwrap();
+                while let Ok(e) = slave.recv_datagram().await {
+                    table.arrived(epoch, e.seq);
+                }
+            })
+        })
+        .expect("spawn the slave's thread");
+    let slave_addr = addr_rx.recv().expect("the slave's address");
+    let (master_tx, master_rx) = std::sync::mpsc::channel();
+    let rt = one_thread();
+    thread::Builder::new()
+        .name("bench-master-1rt".into())
+        .spawn(move || {
+            rt.block_on(async move {
+                let master = Link::connect(slave_addr, &master_id, "slave")
+                    .await
+                    .expect("connect");
+                master_tx.send(master.clone()).unwrap();
+                master.closed().await;
+            })
+        })
+        .expect("spawn the master's thread");
+    (
+        master_rx.recv().expect("the master's link"),
+        slave_rx.recv().expect("the slave's link"),
+    )
+}
+
+/// The sans-IO link: the slave's network thread records arrivals in `table`. Returns
+/// (master, slave).
+fn direct_links(pki: &Pki, table: Arc<Table>, epoch: Instant) -> (DirectLink, DirectLink) {
+    let identity = |role| -> TlsIdentity { pki.identity(role).expect("an identity") };
+    let config = LinkConfig::default();
+    let slave = DirectLink::listen(
+        "127.0.0.1:0".parse().unwrap(),
+        &identity(Role::Slave),
+        &config,
+        Box::new(move |e| table.arrived(epoch, e.seq)),
+    )
+    .expect("the sans-IO slave listens");
+    let master = DirectLink::connect(
+        slave.local_addr().unwrap(),
+        &identity(Role::Master),
+        "slave",
+        &config,
+        Box::new(|_| {}),
+    )
+    .expect("the sans-IO master connects");
+    slave
+        .wait_established(config.handshake_timeout)
+        .expect("the sans-IO slave accepts");
+    (master, slave)
 }
 
 /// Sleeps until `SPIN_MARGIN` before `deadline`, then spins to it (the master loop's way).
@@ -454,6 +606,8 @@ struct Samples {
     sender_wall_ns: u64,
     process_cpu_ns: u64,
     process_wall_ns: u64,
+    /// Commands sent (counted or not).
+    commands: u64,
 }
 
 impl Samples {
@@ -464,6 +618,7 @@ impl Samples {
         self.sender_wall_ns += other.sender_wall_ns;
         self.process_cpu_ns += other.process_cpu_ns;
         self.process_wall_ns += other.process_wall_ns;
+        self.commands += other.commands;
     }
 
     /// The `q` quantile (nearest rank), µs; NaN without samples.
@@ -484,6 +639,12 @@ impl Samples {
 
     fn sender_cpu_share(&self) -> f64 {
         self.sender_cpu_ns as f64 / self.sender_wall_ns.max(1) as f64
+    }
+
+    /// The whole process's CPU time per command sent, µs (both sides, the sender's spin
+    /// included: subtract raw UDP's for the transport's own).
+    fn cpu_per_command_us(&self) -> f64 {
+        self.process_cpu_ns as f64 / self.commands.max(1) as f64 / 1_000.0
     }
 
     fn process_cpu_share(&self) -> f64 {

@@ -110,6 +110,18 @@ fn server_endpoint(
     let socket = std::net::UdpSocket::bind(addr)?;
     let runtime = quinn::default_runtime()
         .ok_or_else(|| std::io::Error::other("no tokio runtime to run the QUIC endpoint on"))?;
+    Endpoint::new(
+        server_endpoint_config(identity),
+        Some(server_config),
+        socket,
+        runtime,
+    )
+}
+
+/// The slave's endpoint configuration: stateless resets and connection IDs keyed by secrets
+/// derived from its private key (see [`server_endpoint`]); also used by the sans-IO driver
+/// ([`sansio`](crate::sansio)).
+pub(crate) fn server_endpoint_config(identity: &TlsIdentity) -> quinn::EndpointConfig {
     let secret = identity.derived_secret(b"quic stateless reset");
     let reset_key = ring::hmac::Key::new(ring::hmac::HMAC_SHA256, &secret);
     let cid_secret = identity.derived_secret(b"quic connection id");
@@ -119,7 +131,7 @@ fn server_endpoint(
         Box::new(quinn_proto::HashedConnectionIdGenerator::from_key(cid_key))
             as Box<dyn quinn::ConnectionIdGenerator>
     });
-    Endpoint::new(endpoint_config, Some(server_config), socket, runtime)
+    endpoint_config
 }
 
 /// The slave's way in: [`Link::listen`], here beside the listener it makes.

@@ -775,7 +775,7 @@ impl Drop for CloseIfInterrupted<'_> {
     }
 }
 
-fn check_outgoing(envelope: &Envelope, channel: Channel) -> Result<(), LinkError> {
+pub(crate) fn check_outgoing(envelope: &Envelope, channel: Channel) -> Result<(), LinkError> {
     if envelope.body.channel() != channel {
         return Err(LinkError::WrongChannel {
             kind: envelope.body.name(),

@@ -57,6 +57,7 @@ pub mod datagrams;
 pub mod endpoint;
 pub mod purpose;
 pub mod reconnect;
+pub mod sansio;
 pub mod tls;
 
 pub use accept::{AcceptStats, Listener};

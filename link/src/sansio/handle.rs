@@ -1,0 +1,337 @@
+//! [`DirectLink`]: one station's end of a sans-IO link, its network thread, and the calls the
+//! loop thread makes.
+
+use super::core::{Core, Counters, Sink, State};
+use super::mailbox::mailbox;
+use super::thread::{self, Shared};
+use crate::endpoint::{check_outgoing, get, CloseCode, LinkConfig, LinkError};
+use crate::tls::{TlsIdentity, ALPN};
+use quinn_proto::crypto::rustls::HandshakeData;
+use quinn_proto::{Endpoint, EndpointConfig};
+use std::net::{Ipv4Addr, Ipv6Addr, SocketAddr, UdpSocket};
+use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use teleop_wire::codec::encode;
+use teleop_wire::envelope::Envelope;
+use teleop_wire::message::{Channel, Role};
+
+/// How often a waiting [`DirectLink::wait_established`] looks.
+const HANDSHAKE_POLL: Duration = Duration::from_millis(1);
+
+/// One station's end of a link driven by its own network thread. Dropping it closes the
+/// connection and ends the thread.
+pub struct DirectLink {
+    shared: Arc<Shared>,
+    counters: Arc<Counters>,
+    role: Role,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for DirectLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DirectLink")
+            .field("role", &self.role)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A [`DirectLink`]'s counters.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct DirectStats {
+    /// Datagrams handed to QUIC.
+    pub datagrams_sent: u64,
+    /// Of those, sent by the calling thread itself (no hand-off to the network thread).
+    pub datagrams_sent_inline: u64,
+    /// Datagrams refused because the network thread held the connection and the mailbox was
+    /// full.
+    pub datagrams_refused: u64,
+    /// Datagrams received, valid and newest (given to the sink).
+    pub datagrams_received: u64,
+    /// Received but stale.
+    pub datagrams_stale: u64,
+    /// Received but invalid.
+    pub datagrams_invalid: u64,
+    /// QUIC packets sent.
+    pub sent_packets: u64,
+    /// QUIC packets declared lost.
+    pub lost_packets: u64,
+}
+
+impl DirectLink {
+    /// The master's end: binds a socket, starts the handshake with the slave at `remote`
+    /// (its certificate must name `server_name`) and waits up to
+    /// [`LinkConfig::handshake_timeout`] for it to finish. Received datagrams go to `sink`.
+    pub fn connect(
+        remote: SocketAddr,
+        identity: &TlsIdentity,
+        server_name: &str,
+        config: &LinkConfig,
+        sink: Sink,
+    ) -> Result<DirectLink, LinkError> {
+        let local: SocketAddr = match remote {
+            SocketAddr::V4(_) => (Ipv4Addr::UNSPECIFIED, 0).into(),
+            SocketAddr::V6(_) => (Ipv6Addr::UNSPECIFIED, 0).into(),
+        };
+        let socket = bind(local)?;
+        let mut endpoint = Endpoint::new(Arc::new(EndpointConfig::default()), None, false, None);
+        let (ch, conn) = endpoint
+            .connect(
+                Instant::now(),
+                config.client_config(identity)?,
+                remote,
+                server_name,
+            )
+            .map_err(|source| LinkError::Connect {
+                peer: remote,
+                server_name: server_name.to_owned(),
+                source,
+            })?;
+        let link = DirectLink::start(
+            Role::Master,
+            endpoint,
+            None,
+            Some((ch, conn)),
+            socket,
+            config,
+            sink,
+        )?;
+        link.wait_established(config.handshake_timeout)?;
+        Ok(link)
+    }
+
+    /// The slave's end: binds `addr` and waits there for one master (see
+    /// [`DirectLink::wait_established`]); anyone else is refused. Received datagrams go to
+    /// `sink`.
+    pub fn listen(
+        addr: SocketAddr,
+        identity: &TlsIdentity,
+        config: &LinkConfig,
+        sink: Sink,
+    ) -> Result<DirectLink, LinkError> {
+        let server_config = Arc::new(config.server_config(identity)?);
+        let socket = bind(addr)?;
+        let endpoint = Endpoint::new(
+            Arc::new(crate::accept::server_endpoint_config(identity)),
+            Some(Arc::clone(&server_config)),
+            false,
+            None,
+        );
+        DirectLink::start(
+            Role::Slave,
+            endpoint,
+            Some(server_config),
+            None,
+            socket,
+            config,
+            sink,
+        )
+    }
+
+    fn start(
+        role: Role,
+        endpoint: Endpoint,
+        server_config: Option<Arc<quinn_proto::ServerConfig>>,
+        conn: Option<(quinn_proto::ConnectionHandle, quinn_proto::Connection)>,
+        socket: UdpSocket,
+        config: &LinkConfig,
+        sink: Sink,
+    ) -> Result<DirectLink, LinkError> {
+        let local = socket.local_addr().map_err(|source| LinkError::Bind {
+            addr: socket.local_addr().unwrap_or(([0, 0, 0, 0], 0).into()),
+            source,
+        })?;
+        let bind_err = |source| LinkError::Bind {
+            addr: local,
+            source,
+        };
+        let counters = Arc::new(Counters::default());
+        let (mailbox, taker) = mailbox(config.datagram_send_slots);
+        let socket_fd = socket.as_raw_fd();
+        let mut core = Core::new(
+            endpoint,
+            server_config,
+            conn,
+            socket,
+            sink,
+            taker,
+            Arc::clone(&counters),
+        );
+        // The master's first Initial packet goes out now.
+        core.process(Instant::now());
+        let shared = Arc::new(Shared {
+            core: Mutex::new(core),
+            mailbox,
+            socket_fd,
+            wake: thread::eventfd().map_err(bind_err)?,
+            sleeping_until_ns: AtomicU64::new(0),
+            epoch: Instant::now(),
+            stop: AtomicBool::new(false),
+        });
+        let thread = {
+            let shared = Arc::clone(&shared);
+            std::thread::Builder::new()
+                .name(format!("link-{role}"))
+                .spawn(move || thread::run(&shared))
+                .map_err(bind_err)?
+        };
+        Ok(DirectLink {
+            shared,
+            counters,
+            role,
+            thread: Some(thread),
+        })
+    }
+
+    /// Waits (polling every ms) until the QUIC/TLS handshake is done and ALPN
+    /// [`ALPN`] negotiated; the handshake's error if it failed.
+    pub fn wait_established(&self, timeout: Duration) -> Result<(), LinkError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            {
+                let core = self.shared.lock();
+                let peer = core
+                    .connection()
+                    .map_or(([0, 0, 0, 0], 0).into(), |c| c.remote_address());
+                match core.state() {
+                    State::Established => {
+                        let alpn = core.connection().and_then(|c| {
+                            c.crypto_session()
+                                .handshake_data()?
+                                .downcast::<HandshakeData>()
+                                .ok()?
+                                .protocol
+                        });
+                        return match alpn {
+                            Some(p) if p == ALPN => Ok(()),
+                            got => Err(LinkError::Alpn {
+                                peer,
+                                got: got.map(|p| String::from_utf8_lossy(&p).into_owned()),
+                            }),
+                        };
+                    }
+                    State::Closed(reason) => {
+                        return Err(LinkError::Handshake {
+                            peer,
+                            source: reason.clone(),
+                        })
+                    }
+                    State::Handshaking if Instant::now() >= deadline => {
+                        return Err(LinkError::HandshakeTimeout { peer, timeout })
+                    }
+                    State::Handshaking => {}
+                }
+            }
+            std::thread::sleep(HANDSHAKE_POLL);
+        }
+    }
+
+    /// This side's role.
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    /// The socket's local address.
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.shared.lock().local_addr()
+    }
+
+    /// Sends a real-time envelope as one datagram, without ever waiting: from the calling
+    /// thread when the connection is free, else through the mailbox (the network thread holds
+    /// the connection and sends it when it lets go). Counted as refused, and `Ok`, when the
+    /// mailbox is full (newer data follows within a period).
+    pub fn send_datagram(&self, envelope: &Envelope) -> Result<(), LinkError> {
+        check_outgoing(envelope, Channel::Datagram)?;
+        let bytes = bytes::Bytes::from(encode(envelope));
+        let shared = &self.shared;
+        if let Ok(mut core) = shared.core.try_lock() {
+            if let State::Closed(reason) = core.state() {
+                return Err(LinkError::ConnectionLost(reason.clone()));
+            }
+            core.drain_mailbox();
+            core.queue_datagram(bytes).map_err(send_error)?;
+            core.process(Instant::now());
+            crate::endpoint::bump(&self.counters.datagrams_sent_inline);
+            shared.wake_if_sooner(&mut core);
+            return Ok(());
+        }
+        if !shared.mailbox.put(bytes) {
+            crate::endpoint::bump(&self.counters.datagrams_refused);
+            return Ok(());
+        }
+        // The network thread may have let go between the two: then nobody else will look.
+        if let Ok(mut core) = shared.core.try_lock() {
+            core.drain_mailbox();
+            core.process(Instant::now());
+            shared.wake_if_sooner(&mut core);
+        }
+        Ok(())
+    }
+
+    /// Where the connection stands.
+    pub fn state(&self) -> State {
+        self.shared.lock().state().clone()
+    }
+
+    /// The counters, and the connection's packet counts.
+    pub fn stats(&self) -> DirectStats {
+        let c = &self.counters;
+        let (sent_packets, lost_packets) = self.shared.lock().connection().map_or((0, 0), |conn| {
+            let s = conn.stats();
+            (s.path.sent_packets, s.path.lost_packets)
+        });
+        DirectStats {
+            datagrams_sent: get(&c.datagrams_sent),
+            datagrams_sent_inline: get(&c.datagrams_sent_inline),
+            datagrams_refused: get(&c.datagrams_refused),
+            datagrams_received: get(&c.datagrams_received),
+            datagrams_stale: get(&c.datagrams_stale),
+            datagrams_invalid: get(&c.datagrams_invalid),
+            sent_packets,
+            lost_packets,
+        }
+    }
+
+    /// Closes the connection with `code` (the peer sees it at once).
+    pub fn close_with(&self, code: CloseCode, reason: &str) {
+        let mut core = self.shared.lock();
+        core.close(
+            Instant::now(),
+            quinn_proto::VarInt::from(code).into_inner() as u32,
+            reason,
+        );
+        self.shared.wake();
+    }
+}
+
+impl Drop for DirectLink {
+    fn drop(&mut self) {
+        self.close_with(CloseCode::Normal, "");
+        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.wake();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn bind(addr: SocketAddr) -> Result<UdpSocket, LinkError> {
+    let socket = UdpSocket::bind(addr).map_err(|source| LinkError::Bind { addr, source })?;
+    socket
+        .set_nonblocking(true)
+        .map_err(|source| LinkError::Bind { addr, source })?;
+    Ok(socket)
+}
+
+fn send_error(e: quinn_proto::SendDatagramError) -> LinkError {
+    use quinn_proto::SendDatagramError as E;
+    LinkError::SendDatagram(match e {
+        E::UnsupportedByPeer => quinn::SendDatagramError::UnsupportedByPeer,
+        E::Disabled => quinn::SendDatagramError::Disabled,
+        E::TooLarge => quinn::SendDatagramError::TooLarge,
+        // Only a send that may not drop queued datagrams is ever blocked; every send here
+        // may (as quinn's own `send_datagram`, which treats it as unreachable).
+        E::Blocked(_) => quinn::SendDatagramError::TooLarge,
+    })
+}
