@@ -123,7 +123,7 @@ fn main() {
     println!("load after: {}", loadavg());
 
     println!(
-        "\n{:<24} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>8} {:>11} {:>12} {:>12}",
+        "\n{:<24} {:>6} {:>5} {:>8} {:>8} {:>9} {:>8} {:>8} {:>11} {:>12} {:>12} {:>8}",
         "transport",
         "n",
         "lost",
@@ -134,11 +134,12 @@ fn main() {
         "mean µs",
         "sender CPU",
         "process CPU",
-        "µs CPU/cmd"
+        "µs CPU/cmd",
+        "send µs"
     );
     for (name, r) in TRANSPORTS.iter().zip(&results) {
         println!(
-            "{name:<24} {:>6} {:>5} {:>8.1} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>10.1}% {:>11.1}% {:>12.1}",
+            "{name:<24} {:>6} {:>5} {:>8.1} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>10.1}% {:>11.1}% {:>12.1} {:>8.1}",
             r.latency_ns.len(),
             r.lost,
             r.percentile_us(0.50),
@@ -149,6 +150,7 @@ fn main() {
             100.0 * r.sender_cpu_share(),
             100.0 * r.process_cpu_share(),
             r.cpu_per_command_us(),
+            r.send_us(),
         );
     }
     let raw = &results[0];
@@ -408,10 +410,11 @@ impl Bench {
         );
         let process_cpu_before = process_cpu_ns();
         let wall = Instant::now();
-        let sender_cpu_ns = thread::Builder::new()
+        let (sender_cpu_ns, send_ns) = thread::Builder::new()
             .name("bench-sender".into())
             .spawn(move || {
                 let cpu_before = thread_cpu_ns();
+                let mut send_ns = 0u64;
                 let period = Duration::from_nanos(1_000_000_000 / RATE_HZ);
                 let start = Instant::now() + period;
                 for k in 0..count {
@@ -420,8 +423,9 @@ impl Bench {
                     let sent = ns_since(epoch);
                     table.sent_ns[seq as usize].store(sent, Ordering::Release);
                     sender.send(&command(seq, sent / 1_000));
+                    send_ns += ns_since(epoch).saturating_sub(sent);
                 }
-                thread_cpu_ns().saturating_sub(cpu_before)
+                (thread_cpu_ns().saturating_sub(cpu_before), send_ns)
             })
             .expect("spawn the sender")
             .join()
@@ -450,6 +454,7 @@ impl Bench {
         out.process_cpu_ns += process_cpu_ns;
         out.process_wall_ns += wall_ns;
         out.commands += count;
+        out.send_ns += send_ns;
     }
 
     /// Where the links' missing commands went: the master's send queue displaced them, or
@@ -478,7 +483,8 @@ impl Bench {
             let (m, s) = (master.stats(), self.slave_direct.stats());
             out.push(format!(
                 "{}: sent {} (by the sender thread itself {}, refused {}), received {} \
-                 (stale {}, invalid {}), QUIC packets sent {} lost {}; slave sent {} packets",
+                 (stale {}, invalid {}), QUIC packets sent {} lost {}; slave sent {} packets; \
+                 network-thread wake-ups master {} (asked for {}), slave {}",
                 TRANSPORTS[4],
                 m.datagrams_sent,
                 m.datagrams_sent_inline,
@@ -488,7 +494,10 @@ impl Bench {
                 s.datagrams_invalid,
                 m.sent_packets,
                 m.lost_packets,
-                s.sent_packets
+                s.sent_packets,
+                m.network_wakeups,
+                m.wake_requests,
+                s.network_wakeups
             ));
         }
         out.join("\n  ")
@@ -608,6 +617,8 @@ struct Samples {
     process_wall_ns: u64,
     /// Commands sent (counted or not).
     commands: u64,
+    /// Wall time inside the sender's `send` calls, ns.
+    send_ns: u64,
 }
 
 impl Samples {
@@ -619,6 +630,7 @@ impl Samples {
         self.process_cpu_ns += other.process_cpu_ns;
         self.process_wall_ns += other.process_wall_ns;
         self.commands += other.commands;
+        self.send_ns += other.send_ns;
     }
 
     /// The `q` quantile (nearest rank), µs; NaN without samples.
@@ -645,6 +657,11 @@ impl Samples {
     /// included: subtract raw UDP's for the transport's own).
     fn cpu_per_command_us(&self) -> f64 {
         self.process_cpu_ns as f64 / self.commands.max(1) as f64 / 1_000.0
+    }
+
+    /// Mean wall time of one `send` call on the sender thread, µs.
+    fn send_us(&self) -> f64 {
+        self.send_ns as f64 / self.commands.max(1) as f64 / 1_000.0
     }
 
     fn process_cpu_share(&self) -> f64 {

@@ -28,7 +28,9 @@ pub type Sink = Box<dyn FnMut(Envelope) + Send>;
 pub enum State {
     /// No connection yet (a slave waiting for its master), or its handshake is under way.
     Handshaking,
-    /// The QUIC/TLS handshake is done: datagrams flow.
+    /// The QUIC/TLS handshake is done and confirmed — on the master, the slave's
+    /// HANDSHAKE_DONE has arrived, i.e. the slave accepted the master's certificate (TLS lets
+    /// a client finish before the server has checked it): datagrams flow.
     Established,
     /// The connection ended, for this reason.
     Closed(ConnectionError),
@@ -49,6 +51,10 @@ pub struct Counters {
     pub datagrams_stale: AtomicU64,
     /// Received but not a valid envelope.
     pub datagrams_invalid: AtomicU64,
+    /// Times the network thread woke (a packet, a timer, a wake-up).
+    pub network_wakeups: AtomicU64,
+    /// Wake-ups other threads asked for (an inline send armed an earlier timer, a close).
+    pub wake_requests: AtomicU64,
 }
 
 /// The endpoint, its connection, the socket and what the received datagrams go through.
@@ -61,6 +67,8 @@ pub struct Core {
     /// quinn-proto writes outgoing packets here.
     tx_buf: Vec<u8>,
     state: State,
+    /// quinn-proto reported `Connected` (TLS finished on this side).
+    connected: bool,
     filter: DatagramFilter,
     sink: Sink,
     mailbox: MailboxTaker,
@@ -86,6 +94,7 @@ impl Core {
             socket,
             tx_buf: Vec::with_capacity(1500),
             state: State::Handshaking,
+            connected: false,
             filter: DatagramFilter::new(),
             sink,
             mailbox,
@@ -113,7 +122,9 @@ impl Core {
         self.conn.as_mut().and_then(|(_, c)| c.poll_timeout())
     }
 
-    /// Reads every UDP datagram waiting on the socket and handles each; `Ok(n)` datagrams.
+    /// Reads every UDP datagram waiting on the socket and handles each, [`Core::process`]ing
+    /// it before reading the next (so a received datagram reaches the sink before the next
+    /// `recv` call); `Ok(n)` datagrams.
     pub fn receive_all(&mut self, now: Instant, rx_buf: &mut [u8]) -> io::Result<usize> {
         let mut n = 0;
         loop {
@@ -121,6 +132,7 @@ impl Core {
                 Ok((len, from)) => {
                     n += 1;
                     self.handle_udp(now, from, BytesMut::from(&rx_buf[..len]));
+                    self.process(now);
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(n),
                 // An ICMP error from an earlier send (port unreachable): QUIC's own timers
@@ -162,6 +174,7 @@ impl Core {
                             debug!(peer = %from, "sans-IO link: handshake started");
                             self.conn = Some((ch, conn));
                             self.state = State::Handshaking;
+                            self.connected = false;
                             self.filter = DatagramFilter::new();
                         }
                         Err(e) => {
@@ -228,10 +241,7 @@ impl Core {
         }
         while let Some(event) = conn.poll() {
             match event {
-                Event::Connected => {
-                    debug!(peer = %conn.remote_address(), "sans-IO link established");
-                    self.state = State::Established;
-                }
+                Event::Connected => self.connected = true,
                 Event::ConnectionLost { reason } => {
                     debug!(peer = %conn.remote_address(), "sans-IO link lost: {reason}");
                     self.state = State::Closed(reason);
@@ -242,6 +252,13 @@ impl Core {
                 | Event::HandshakeDataReady
                 | Event::Stream(_) => {}
             }
+        }
+        if self.connected
+            && self.state == State::Handshaking
+            && (conn.side().is_server() || conn.stats().frame_rx.handshake_done > 0)
+        {
+            debug!(peer = %conn.remote_address(), "sans-IO link established");
+            self.state = State::Established;
         }
         while let Some(bytes) = conn.datagrams().recv() {
             match self.filter.accept(&bytes) {

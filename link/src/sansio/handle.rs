@@ -7,7 +7,7 @@ use super::thread::{self, Shared};
 use crate::endpoint::{check_outgoing, get, CloseCode, LinkConfig, LinkError};
 use crate::tls::{TlsIdentity, ALPN};
 use quinn_proto::crypto::rustls::HandshakeData;
-use quinn_proto::{Endpoint, EndpointConfig};
+use quinn_proto::{AckFrequencyConfig, Endpoint, EndpointConfig, TransportConfig, VarInt};
 use std::net::{Ipv4Addr, Ipv6Addr, SocketAddr, UdpSocket};
 use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -19,6 +19,22 @@ use teleop_wire::message::{Channel, Role};
 
 /// How often a waiting [`DirectLink::wait_established`] looks.
 const HANDSHAKE_POLL: Duration = Duration::from_millis(1);
+
+/// The peer is asked (QUIC ACK-frequency extension) to acknowledge every this many
+/// ack-eliciting packets rather than every second one: at 1 kHz one ACK per 10 ms instead of
+/// 2 ms, each of which costs both sides a wake-up, an encryption and a decryption. Loss
+/// detection needs no more for unreliable datagrams.
+const ACK_ELICITING_THRESHOLD: u32 = 10;
+
+/// The same transport as [`Link`](crate::Link)'s ([`LinkConfig::transport_config`]), with
+/// acknowledgements every [`ACK_ELICITING_THRESHOLD`] packets.
+fn transport(config: &LinkConfig, local: Role) -> Result<Arc<TransportConfig>, LinkError> {
+    let mut t = config.transport_config(local)?;
+    let mut ack = AckFrequencyConfig::default();
+    ack.ack_eliciting_threshold(VarInt::from_u32(ACK_ELICITING_THRESHOLD));
+    t.ack_frequency_config(Some(ack));
+    Ok(Arc::new(t))
+}
 
 /// One station's end of a link driven by its own network thread. Dropping it closes the
 /// connection and ends the thread.
@@ -53,6 +69,10 @@ pub struct DirectStats {
     pub datagrams_stale: u64,
     /// Received but invalid.
     pub datagrams_invalid: u64,
+    /// Times the network thread woke.
+    pub network_wakeups: u64,
+    /// Of those, asked for by another thread.
+    pub wake_requests: u64,
     /// QUIC packets sent.
     pub sent_packets: u64,
     /// QUIC packets declared lost.
@@ -76,13 +96,10 @@ impl DirectLink {
         };
         let socket = bind(local)?;
         let mut endpoint = Endpoint::new(Arc::new(EndpointConfig::default()), None, false, None);
+        let mut client_config = config.client_config(identity)?;
+        client_config.transport_config(transport(config, Role::Master)?);
         let (ch, conn) = endpoint
-            .connect(
-                Instant::now(),
-                config.client_config(identity)?,
-                remote,
-                server_name,
-            )
+            .connect(Instant::now(), client_config, remote, server_name)
             .map_err(|source| LinkError::Connect {
                 peer: remote,
                 server_name: server_name.to_owned(),
@@ -110,7 +127,9 @@ impl DirectLink {
         config: &LinkConfig,
         sink: Sink,
     ) -> Result<DirectLink, LinkError> {
-        let server_config = Arc::new(config.server_config(identity)?);
+        let mut server_config = config.server_config(identity)?;
+        server_config.transport_config(transport(config, Role::Slave)?);
+        let server_config = Arc::new(server_config);
         let socket = bind(addr)?;
         let endpoint = Endpoint::new(
             Arc::new(crate::accept::server_endpoint_config(identity)),
@@ -168,6 +187,7 @@ impl DirectLink {
             sleeping_until_ns: AtomicU64::new(0),
             epoch: Instant::now(),
             stop: AtomicBool::new(false),
+            counters: Arc::clone(&counters),
         });
         let thread = {
             let shared = Arc::clone(&shared);
@@ -288,9 +308,20 @@ impl DirectLink {
             datagrams_received: get(&c.datagrams_received),
             datagrams_stale: get(&c.datagrams_stale),
             datagrams_invalid: get(&c.datagrams_invalid),
+            network_wakeups: get(&c.network_wakeups),
+            wake_requests: get(&c.wake_requests),
             sent_packets,
             lost_packets,
         }
+    }
+
+    /// (datagrams sent, of which inline), without the connection's lock.
+    #[cfg(test)]
+    fn stats_without_lock(&self) -> (u64, u64) {
+        (
+            get(&self.counters.datagrams_sent),
+            get(&self.counters.datagrams_sent_inline),
+        )
     }
 
     /// Closes the connection with `code` (the peer sees it at once).
@@ -334,4 +365,72 @@ fn send_error(e: quinn_proto::SendDatagramError) -> LinkError {
         // may (as quinn's own `send_datagram`, which treats it as unreachable).
         E::Blocked(_) => quinn::SendDatagramError::TooLarge,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tls::{KeygenOptions, Pki};
+    use std::sync::mpsc::sync_channel;
+    use teleop_wire::message::{Message, PositionCommand};
+
+    fn command(seq: u64) -> Envelope {
+        Envelope::new(
+            seq,
+            seq,
+            Message::PositionCommand(PositionCommand {
+                x_mm: [0.0, 0.0, 1.0],
+                xdot_mm_s: [0.0; 3],
+                model_version: None,
+            }),
+        )
+    }
+
+    /// While another thread holds the master's connection, `send_datagram` returns at once
+    /// (through the mailbox, not inline), and the network thread sends it once let go.
+    #[test]
+    fn a_send_while_the_connection_is_held_goes_through_the_mailbox_without_waiting() {
+        let pki = Pki::generate(&KeygenOptions::default()).unwrap();
+        let config = LinkConfig::default();
+        let (tx, at_slave) = sync_channel(16);
+        let slave = DirectLink::listen(
+            "127.0.0.1:0".parse().unwrap(),
+            &pki.identity(Role::Slave).unwrap(),
+            &config,
+            Box::new(move |e| {
+                let _ = tx.try_send(e);
+            }),
+        )
+        .unwrap();
+        let master = DirectLink::connect(
+            slave.local_addr().unwrap(),
+            &pki.identity(Role::Master).unwrap(),
+            "slave",
+            &config,
+            Box::new(|_| {}),
+        )
+        .unwrap();
+        slave.wait_established(Duration::from_secs(5)).unwrap();
+
+        let held = master.shared.lock();
+        let started = Instant::now();
+        master.send_datagram(&command(1)).unwrap();
+        assert!(
+            started.elapsed() < Duration::from_millis(100),
+            "send_datagram waited for the lock"
+        );
+        let stats = master.stats_without_lock();
+        assert_eq!(
+            (stats.0, stats.1),
+            (0, 0),
+            "nothing sent yet, nothing inline"
+        );
+        drop(held);
+        assert_eq!(
+            at_slave.recv_timeout(Duration::from_secs(5)).unwrap(),
+            command(1)
+        );
+        let s = master.stats();
+        assert_eq!((s.datagrams_sent, s.datagrams_sent_inline), (1, 0));
+    }
 }

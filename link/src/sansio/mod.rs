@@ -29,4 +29,5 @@ pub mod handle;
 pub mod mailbox;
 pub mod thread;
 
+pub use self::core::{Sink, State};
 pub use handle::{DirectLink, DirectStats};

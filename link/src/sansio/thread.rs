@@ -2,17 +2,22 @@
 //! a UDP datagram arrives, the connection's next timer is due, or the handle wakes it (an
 //! earlier timer armed by an inline send, a close); then it handles all of it in one go.
 
-use super::core::Core;
+use super::core::{Core, Counters};
 use super::mailbox::Mailbox;
+use crate::endpoint::bump;
 use std::io;
 use std::os::fd::{AsRawFd, OwnedFd, RawFd};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use tracing::error;
 
-/// The longest the thread sleeps without a timer (it then only checks for a stop).
-const MAX_SLEEP: Duration = Duration::from_millis(100);
+/// The longest the thread sleeps without a timer (it then only checks for a stop). Shorter
+/// than the earliest timer a send can arm (a probe timeout is at least QUIC's 25 ms
+/// `max_ack_delay` away), so that a send need not wake the thread (measured: one eventfd
+/// wake-up per two commands with 100 ms, docs/BENCHMARKS.md#link-latency); 50 idle
+/// wake-ups a second cost nothing measurable.
+const MAX_SLEEP: Duration = Duration::from_millis(20);
 
 /// What the network thread and the handle share.
 pub struct Shared {
@@ -30,6 +35,8 @@ pub struct Shared {
     pub epoch: Instant,
     /// Set to end the thread.
     pub stop: AtomicBool,
+    /// The link's counters (wake-ups).
+    pub counters: Arc<Counters>,
 }
 
 impl Shared {
@@ -41,6 +48,7 @@ impl Shared {
 
     /// Wakes the network thread.
     pub fn wake(&self) {
+        bump(&self.counters.wake_requests);
         let one: u64 = 1;
         // SAFETY: writes 8 bytes from a live u64 to an eventfd this struct owns.
         let _ = unsafe {
@@ -103,6 +111,7 @@ pub fn run(shared: &Shared) {
             return;
         }
         shared.sleeping_until_ns.store(0, Ordering::SeqCst);
+        bump(&shared.counters.network_wakeups);
         let mut core = shared.lock();
         let now = Instant::now();
         if let Err(e) = core.receive_all(now, &mut rx_buf) {
