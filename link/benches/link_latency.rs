@@ -482,13 +482,15 @@ impl Bench {
         if let Sender::Direct(master) = &*self.senders[4] {
             let (m, s) = (master.stats(), self.slave_direct.stats());
             out.push(format!(
-                "{}: sent {} (by the sender thread itself {}, refused {}), received {} \
+                "{}: sent {} (by the sender thread itself {}, displaced {}), received {} \
                  (stale {}, invalid {}), QUIC packets sent {} lost {}; slave sent {} packets; \
-                 network-thread wake-ups master {} (asked for {}), slave {}",
+                 network-thread wake-ups master {} (asked for {}), slave {}\n  sans-IO \
+                 per packet, µs: master inline send {:.1} (of it send_to {:.1}); slave from \
+                 recv to handled {:.1}",
                 TRANSPORTS[4],
                 m.datagrams_sent,
                 m.datagrams_sent_inline,
-                m.datagrams_refused,
+                m.datagrams_displaced,
                 s.datagrams_received,
                 s.datagrams_stale,
                 s.datagrams_invalid,
@@ -497,7 +499,10 @@ impl Bench {
                 s.sent_packets,
                 m.network_wakeups,
                 m.wake_requests,
-                s.network_wakeups
+                s.network_wakeups,
+                per_us(m.inline_send_ns, m.datagrams_sent_inline),
+                per_us(m.send_syscall_ns, m.udp_sent),
+                per_us(s.receive_work_ns, s.udp_received),
             ));
         }
         out.join("\n  ")
@@ -591,6 +596,11 @@ fn direct_links(pki: &Pki, table: Arc<Table>, epoch: Instant) -> (DirectLink, Di
         .wait_established(config.handshake_timeout)
         .expect("the sans-IO slave accepts");
     (master, slave)
+}
+
+/// `ns / n` in µs.
+fn per_us(ns: u64, n: u64) -> f64 {
+    ns as f64 / n.max(1) as f64 / 1_000.0
 }
 
 /// Sleeps until `SPIN_MARGIN` before `deadline`, then spins to it (the master loop's way).

@@ -83,7 +83,7 @@ fn datagrams_cross_both_ways_stale_ones_are_dropped_and_a_close_reaches_the_peer
     assert_eq!((s.datagrams_received, s.datagrams_stale), (11, 2));
     let m = master.stats();
     assert_eq!(m.datagrams_sent, 13);
-    assert_eq!(m.datagrams_refused, 0);
+    assert_eq!(m.datagrams_displaced, 0);
     assert!(m.datagrams_sent_inline >= 1, "{m:?}");
 
     // Upstream, through the master's sink.

@@ -3,7 +3,7 @@
 //! it takes input (a UDP datagram, the time, an application datagram), lets quinn-proto act
 //! on it, and sends what quinn-proto has to send.
 
-use super::mailbox::MailboxTaker;
+use super::mailbox::Mailbox;
 use crate::datagrams::{log_this_one, DatagramFilter, DatagramRejection};
 use crate::endpoint::bump;
 use bytes::{Bytes, BytesMut};
@@ -13,7 +13,7 @@ use quinn_proto::{
 };
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::atomic::AtomicU64;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 use teleop_wire::envelope::Envelope;
@@ -41,10 +41,13 @@ pub enum State {
 pub struct Counters {
     /// Datagrams handed to quinn-proto.
     pub datagrams_sent: AtomicU64,
-    /// Datagrams the loop thread could not hand over (the mailbox was full).
-    pub datagrams_refused: AtomicU64,
+    /// Datagrams displaced from the mailbox by newer ones (the network thread held the
+    /// connection for longer than the mailbox's slots last).
+    pub datagrams_displaced: AtomicU64,
     /// Datagrams sent by the calling thread itself (no hand-off).
     pub datagrams_sent_inline: AtomicU64,
+    /// Time in those inline sends, ns in all.
+    pub inline_send_ns: AtomicU64,
     /// Received, valid and newest: given to the sink.
     pub datagrams_received: AtomicU64,
     /// Received but older than one of its kind already delivered.
@@ -55,6 +58,15 @@ pub struct Counters {
     pub network_wakeups: AtomicU64,
     /// Wake-ups other threads asked for (an inline send armed an earlier timer, a close).
     pub wake_requests: AtomicU64,
+    /// UDP datagrams received.
+    pub udp_received: AtomicU64,
+    /// Time from each `recv` returning to its datagram handled (decrypted, filtered, given
+    /// to the sink, any ACK sent), ns in all: quinn-proto's receive work and ours.
+    pub receive_work_ns: AtomicU64,
+    /// UDP datagrams sent.
+    pub udp_sent: AtomicU64,
+    /// Time inside the `send_to` calls, ns in all.
+    pub send_syscall_ns: AtomicU64,
 }
 
 /// The endpoint, its connection, the socket and what the received datagrams go through.
@@ -71,7 +83,7 @@ pub struct Core {
     connected: bool,
     filter: DatagramFilter,
     sink: Sink,
-    mailbox: MailboxTaker,
+    mailbox: Arc<Mailbox>,
     counters: Arc<Counters>,
 }
 
@@ -84,7 +96,7 @@ impl Core {
         conn: Option<(ConnectionHandle, quinn_proto::Connection)>,
         socket: UdpSocket,
         sink: Sink,
-        mailbox: MailboxTaker,
+        mailbox: Arc<Mailbox>,
         counters: Arc<Counters>,
     ) -> Core {
         Core {
@@ -131,8 +143,11 @@ impl Core {
             match self.socket.recv_from(rx_buf) {
                 Ok((len, from)) => {
                     n += 1;
+                    let started = Instant::now();
                     self.handle_udp(now, from, BytesMut::from(&rx_buf[..len]));
                     self.process(now);
+                    bump(&self.counters.udp_received);
+                    add_elapsed(&self.counters.receive_work_ns, started);
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(n),
                 // An ICMP error from an earlier send (port unreachable): QUIC's own timers
@@ -180,17 +195,19 @@ impl Core {
                         Err(e) => {
                             debug!(peer = %from, "sans-IO link: refused: {}", e.cause);
                             if let Some(t) = e.response {
-                                send(&self.socket, &self.tx_buf, &t);
+                                send(&self.socket, &self.tx_buf, &t, &self.counters);
                             }
                         }
                     }
                 } else {
                     // One connection per station: anyone else is refused.
                     let t = self.endpoint.refuse(incoming, &mut self.tx_buf);
-                    send(&self.socket, &self.tx_buf, &t);
+                    send(&self.socket, &self.tx_buf, &t, &self.counters);
                 }
             }
-            Some(DatagramEvent::Response(t)) => send(&self.socket, &self.tx_buf, &t),
+            Some(DatagramEvent::Response(t)) => {
+                send(&self.socket, &self.tx_buf, &t, &self.counters)
+            }
             None => {}
         }
     }
@@ -219,7 +236,7 @@ impl Core {
 
     /// Queues every datagram waiting in the mailbox.
     pub fn drain_mailbox(&mut self) {
-        while let Some(bytes) = self.mailbox.take() {
+        for bytes in self.mailbox.take_all() {
             // A datagram that no longer fits (the path shrank) or has no connection is
             // dropped: datagrams are unreliable, the next one follows within a period.
             let _ = self.queue_datagram(bytes);
@@ -287,7 +304,7 @@ impl Core {
             let Some(t) = conn.poll_transmit(now, 1, &mut self.tx_buf) else {
                 break;
             };
-            send(&self.socket, &self.tx_buf, &t);
+            send(&self.socket, &self.tx_buf, &t, &self.counters);
         }
         if drained {
             self.conn = None;
@@ -308,10 +325,20 @@ impl Core {
 }
 
 /// Sends one transmit; a full socket buffer drops it (QUIC recovers what must arrive).
-fn send(socket: &UdpSocket, buf: &[u8], t: &Transmit) {
-    if let Err(e) = socket.send_to(&buf[..t.size], t.destination) {
+fn send(socket: &UdpSocket, buf: &[u8], t: &Transmit, counters: &Counters) {
+    let started = Instant::now();
+    let sent = socket.send_to(&buf[..t.size], t.destination);
+    add_elapsed(&counters.send_syscall_ns, started);
+    bump(&counters.udp_sent);
+    if let Err(e) = sent {
         if e.kind() != io::ErrorKind::WouldBlock {
             debug!(to = %t.destination, "sans-IO link: send failed: {e}");
         }
     }
+}
+
+/// Adds the time since `started` to `counter`, ns.
+pub(crate) fn add_elapsed(counter: &AtomicU64, started: Instant) {
+    let ns = u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
+    counter.fetch_add(ns, Ordering::Relaxed);
 }

@@ -1,8 +1,8 @@
 //! [`DirectLink`]: one station's end of a sans-IO link, its network thread, and the calls the
 //! loop thread makes.
 
-use super::core::{Core, Counters, Sink, State};
-use super::mailbox::mailbox;
+use super::core::{add_elapsed, Core, Counters, Sink, State};
+use super::mailbox::Mailbox;
 use super::thread::{self, Shared};
 use crate::endpoint::{check_outgoing, get, CloseCode, LinkConfig, LinkError};
 use crate::tls::{TlsIdentity, ALPN};
@@ -60,9 +60,12 @@ pub struct DirectStats {
     pub datagrams_sent: u64,
     /// Of those, sent by the calling thread itself (no hand-off to the network thread).
     pub datagrams_sent_inline: u64,
-    /// Datagrams refused because the network thread held the connection and the mailbox was
-    /// full.
-    pub datagrams_refused: u64,
+    /// Time in the inline sends, from the call to its return, ns in all (the `send_to`
+    /// call included: see `send_syscall_ns`).
+    pub inline_send_ns: u64,
+    /// Datagrams displaced from the mailbox by newer ones while the network thread held the
+    /// connection.
+    pub datagrams_displaced: u64,
     /// Datagrams received, valid and newest (given to the sink).
     pub datagrams_received: u64,
     /// Received but stale.
@@ -73,6 +76,14 @@ pub struct DirectStats {
     pub network_wakeups: u64,
     /// Of those, asked for by another thread.
     pub wake_requests: u64,
+    /// UDP datagrams received.
+    pub udp_received: u64,
+    /// Time from each `recv` returning to its datagram handled, ns in all.
+    pub receive_work_ns: u64,
+    /// UDP datagrams sent.
+    pub udp_sent: u64,
+    /// Time inside `send_to`, ns in all.
+    pub send_syscall_ns: u64,
     /// QUIC packets sent.
     pub sent_packets: u64,
     /// QUIC packets declared lost.
@@ -166,7 +177,7 @@ impl DirectLink {
             source,
         };
         let counters = Arc::new(Counters::default());
-        let (mailbox, taker) = mailbox(config.datagram_send_slots);
+        let mailbox = Arc::new(Mailbox::new(config.datagram_send_slots));
         let socket_fd = socket.as_raw_fd();
         let mut core = Core::new(
             endpoint,
@@ -174,7 +185,7 @@ impl DirectLink {
             conn,
             socket,
             sink,
-            taker,
+            Arc::clone(&mailbox),
             Arc::clone(&counters),
         );
         // The master's first Initial packet goes out now.
@@ -259,9 +270,10 @@ impl DirectLink {
 
     /// Sends a real-time envelope as one datagram, without ever waiting: from the calling
     /// thread when the connection is free, else through the mailbox (the network thread holds
-    /// the connection and sends it when it lets go). Counted as refused, and `Ok`, when the
-    /// mailbox is full (newer data follows within a period).
+    /// the connection and sends it when it lets go). A full mailbox drops its oldest datagram
+    /// for this one (counted as displaced).
     pub fn send_datagram(&self, envelope: &Envelope) -> Result<(), LinkError> {
+        let started = Instant::now();
         check_outgoing(envelope, Channel::Datagram)?;
         let bytes = bytes::Bytes::from(encode(envelope));
         let shared = &self.shared;
@@ -274,11 +286,11 @@ impl DirectLink {
             core.process(Instant::now());
             crate::endpoint::bump(&self.counters.datagrams_sent_inline);
             shared.wake_if_sooner(&mut core);
+            add_elapsed(&self.counters.inline_send_ns, started);
             return Ok(());
         }
-        if !shared.mailbox.put(bytes) {
-            crate::endpoint::bump(&self.counters.datagrams_refused);
-            return Ok(());
+        if shared.mailbox.put(bytes) {
+            crate::endpoint::bump(&self.counters.datagrams_displaced);
         }
         // The network thread may have let go between the two: then nobody else will look.
         if let Ok(mut core) = shared.core.try_lock() {
@@ -304,12 +316,17 @@ impl DirectLink {
         DirectStats {
             datagrams_sent: get(&c.datagrams_sent),
             datagrams_sent_inline: get(&c.datagrams_sent_inline),
-            datagrams_refused: get(&c.datagrams_refused),
+            inline_send_ns: get(&c.inline_send_ns),
+            datagrams_displaced: get(&c.datagrams_displaced),
             datagrams_received: get(&c.datagrams_received),
             datagrams_stale: get(&c.datagrams_stale),
             datagrams_invalid: get(&c.datagrams_invalid),
             network_wakeups: get(&c.network_wakeups),
             wake_requests: get(&c.wake_requests),
+            udp_received: get(&c.udp_received),
+            receive_work_ns: get(&c.receive_work_ns),
+            udp_sent: get(&c.udp_sent),
+            send_syscall_ns: get(&c.send_syscall_ns),
             sent_packets,
             lost_packets,
         }

@@ -24,7 +24,7 @@ pub struct Shared {
     /// The QUIC state: the network thread `lock`s it, other threads only `try_lock`.
     pub core: Mutex<Core>,
     /// Datagrams another thread could not send itself.
-    pub mailbox: Mailbox,
+    pub mailbox: Arc<Mailbox>,
     /// The socket's descriptor (owned by the core), for `ppoll`.
     pub socket_fd: RawFd,
     /// An eventfd that wakes the thread.
