@@ -18,11 +18,15 @@
 //! envelope not newer than the newest of its kind ([`NewestWins`]): late, duplicated and
 //! replayed datagrams. What it returns is safe to act on.
 
+use crate::endpoint::bump;
+use std::net::SocketAddr;
+use std::sync::atomic::AtomicU64;
 use teleop_wire::codec::decode;
 use teleop_wire::envelope::Envelope;
 use teleop_wire::error::DecodeError;
 use teleop_wire::message::Channel;
 use teleop_wire::sequence::NewestWins;
+use tracing::warn;
 
 /// An upper bound on the encoded size of every real-time envelope, bytes. The largest today
 /// is a Hunt-Crossley `ParameterUpdate` at 91 bytes; a unit test keeps this bound honest.
@@ -108,6 +112,47 @@ impl DatagramFilter {
 /// thousand a second, while the counters keep the exact number.
 pub(crate) const fn log_this_one(count: u64) -> bool {
     count.is_power_of_two()
+}
+
+/// Where a receiver counts the filter's verdicts.
+pub(crate) struct ReceiveCounters<'a> {
+    pub received: &'a AtomicU64,
+    pub stale: &'a AtomicU64,
+    pub invalid: &'a AtomicU64,
+}
+
+impl ReceiveCounters<'_> {
+    /// Counts `verdict` on the datagram of `len` bytes from `peer` (an invalid one is also
+    /// logged, throttled) and gives the envelope if it was accepted.
+    pub(crate) fn tally(
+        &self,
+        verdict: Result<Envelope, DatagramRejection>,
+        peer: SocketAddr,
+        len: usize,
+    ) -> Option<Envelope> {
+        match verdict {
+            Ok(envelope) => {
+                bump(self.received);
+                Some(envelope)
+            }
+            Err(DatagramRejection::Stale { .. }) => {
+                bump(self.stale);
+                None
+            }
+            Err(rejection) => {
+                let count = bump(self.invalid);
+                if log_this_one(count) {
+                    warn!(
+                        %peer,
+                        len,
+                        invalid_so_far = count,
+                        "dropped datagram: {rejection}"
+                    );
+                }
+                None
+            }
+        }
+    }
 }
 
 #[cfg(test)]

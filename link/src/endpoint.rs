@@ -17,7 +17,7 @@
 
 use crate::congestion::CongestionControl;
 use crate::control_stream::{encode_frame, FrameDecoder, FrameError, PREFACE};
-use crate::datagrams::{buffer_bytes, log_this_one, DatagramFilter, DatagramRejection};
+use crate::datagrams::{buffer_bytes, DatagramFilter, ReceiveCounters};
 use crate::tls::{TlsError, TlsIdentity, ALPN};
 use quinn::crypto::rustls::{HandshakeData, QuicClientConfig, QuicServerConfig};
 use quinn::{
@@ -574,25 +574,15 @@ impl Link {
                 .lock()
                 .unwrap_or_else(|poisoned| poisoned.into_inner())
                 .accept(&bytes);
-            match verdict {
-                Ok(envelope) => {
-                    bump(&inner.counters.datagrams_received);
-                    return Ok(envelope);
-                }
-                Err(DatagramRejection::Stale { .. }) => {
-                    bump(&inner.counters.datagrams_stale);
-                }
-                Err(rejection) => {
-                    let count = bump(&inner.counters.datagrams_invalid);
-                    if log_this_one(count) {
-                        warn!(
-                            peer = %inner.conn.remote_address(),
-                            len = bytes.len(),
-                            invalid_so_far = count,
-                            "dropped datagram: {rejection}"
-                        );
-                    }
-                }
+            let counters = ReceiveCounters {
+                received: &inner.counters.datagrams_received,
+                stale: &inner.counters.datagrams_stale,
+                invalid: &inner.counters.datagrams_invalid,
+            };
+            if let Some(envelope) =
+                counters.tally(verdict, inner.conn.remote_address(), bytes.len())
+            {
+                return Ok(envelope);
             }
         }
     }

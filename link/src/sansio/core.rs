@@ -4,7 +4,7 @@
 //! on it, and sends what quinn-proto has to send.
 
 use super::mailbox::Mailbox;
-use crate::datagrams::{log_this_one, DatagramFilter, DatagramRejection};
+use crate::datagrams::{DatagramFilter, ReceiveCounters};
 use crate::endpoint::bump;
 use bytes::{Bytes, BytesMut};
 use quinn_proto::{
@@ -17,10 +17,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 use teleop_wire::envelope::Envelope;
-use tracing::{debug, warn};
+use tracing::debug;
 
-/// Where a received, accepted datagram goes: runs on the network thread, must not block
-/// (put it in a bounded exchange).
+/// Where a received, accepted datagram goes: runs on the network thread while it holds the
+/// connection, so it must not block (put the value in a bounded exchange) and must not call
+/// back into its [`DirectLink`](super::DirectLink).
 pub type Sink = Box<dyn FnMut(Envelope) + Send>;
 
 /// Where the connection stands.
@@ -278,25 +279,14 @@ impl Core {
             self.state = State::Established;
         }
         while let Some(bytes) = conn.datagrams().recv() {
-            match self.filter.accept(&bytes) {
-                Ok(envelope) => {
-                    bump(&self.counters.datagrams_received);
-                    (self.sink)(envelope);
-                }
-                Err(DatagramRejection::Stale { .. }) => {
-                    bump(&self.counters.datagrams_stale);
-                }
-                Err(rejection) => {
-                    let count = bump(&self.counters.datagrams_invalid);
-                    if log_this_one(count) {
-                        warn!(
-                            peer = %conn.remote_address(),
-                            len = bytes.len(),
-                            invalid_so_far = count,
-                            "dropped datagram: {rejection}"
-                        );
-                    }
-                }
+            let counters = ReceiveCounters {
+                received: &self.counters.datagrams_received,
+                stale: &self.counters.datagrams_stale,
+                invalid: &self.counters.datagrams_invalid,
+            };
+            let verdict = self.filter.accept(&bytes);
+            if let Some(envelope) = counters.tally(verdict, conn.remote_address(), bytes.len()) {
+                (self.sink)(envelope);
             }
         }
         loop {
