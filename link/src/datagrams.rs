@@ -18,7 +18,7 @@
 //! envelope not newer than the newest of its kind ([`NewestWins`]): late, duplicated and
 //! replayed datagrams. What it returns is safe to act on.
 
-use crate::endpoint::bump;
+use crate::counters::bump;
 use std::net::SocketAddr;
 use std::sync::atomic::AtomicU64;
 use teleop_wire::codec::decode;

@@ -27,7 +27,7 @@ use quinn::{
 use rustls::pki_types::CertificateDer;
 use std::fmt;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use teleop_wire::codec::{decode, encode};
@@ -412,15 +412,7 @@ struct Counters {
     control_invalid: AtomicU64,
 }
 
-/// Adds one to a counter; the new count.
-pub(crate) fn bump(counter: &AtomicU64) -> u64 {
-    counter.fetch_add(1, Ordering::Relaxed) + 1
-}
-
-/// A counter's value.
-pub(crate) fn get(counter: &AtomicU64) -> u64 {
-    counter.load(Ordering::Relaxed)
-}
+pub(crate) use crate::counters::{bump, get};
 
 struct ControlTx {
     stream: SendStream,

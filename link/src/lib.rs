@@ -53,6 +53,7 @@ pub mod clock;
 pub mod congestion;
 pub mod connector;
 pub mod control_stream;
+mod counters;
 pub mod datagrams;
 pub mod endpoint;
 pub mod purpose;

@@ -4,8 +4,8 @@
 //! on it, and sends what quinn-proto has to send.
 
 use super::mailbox::Mailbox;
+use crate::counters::bump;
 use crate::datagrams::{DatagramFilter, ReceiveCounters};
-use crate::endpoint::bump;
 use bytes::{Bytes, BytesMut};
 use quinn_proto::{
     ConnectionError, ConnectionHandle, DatagramEvent, Endpoint, Event, SendDatagramError,

@@ -4,7 +4,8 @@
 use super::core::{add_elapsed, Core, Counters, Sink, State};
 use super::mailbox::Mailbox;
 use super::thread::{self, Shared};
-use crate::endpoint::{check_outgoing, get, CloseCode, LinkConfig, LinkError};
+use crate::counters::{bump, get};
+use crate::endpoint::{check_outgoing, CloseCode, LinkConfig, LinkError};
 use crate::tls::{TlsIdentity, ALPN};
 use quinn_proto::crypto::rustls::HandshakeData;
 use quinn_proto::{AckFrequencyConfig, Endpoint, EndpointConfig, TransportConfig, VarInt};
@@ -284,13 +285,13 @@ impl DirectLink {
             core.drain_mailbox();
             core.queue_datagram(bytes).map_err(send_error)?;
             core.process(Instant::now());
-            crate::endpoint::bump(&self.counters.datagrams_sent_inline);
+            bump(&self.counters.datagrams_sent_inline);
             shared.wake_if_sooner(&mut core);
             add_elapsed(&self.counters.inline_send_ns, started);
             return Ok(());
         }
         if shared.mailbox.put(bytes) {
-            crate::endpoint::bump(&self.counters.datagrams_displaced);
+            bump(&self.counters.datagrams_displaced);
         }
         // The network thread may have let go between the two: then nobody else will look.
         if let Ok(mut core) = shared.core.try_lock() {

@@ -4,7 +4,7 @@
 
 use super::core::{Core, Counters};
 use super::mailbox::Mailbox;
-use crate::endpoint::bump;
+use crate::counters::bump;
 use std::io;
 use std::os::fd::{AsRawFd, OwnedFd, RawFd};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
