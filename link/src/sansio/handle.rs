@@ -119,6 +119,7 @@ impl DirectLink {
             })?;
         let link = DirectLink::start(
             Role::Master,
+            local,
             endpoint,
             None,
             Some((ch, conn)),
@@ -151,6 +152,7 @@ impl DirectLink {
         );
         DirectLink::start(
             Role::Slave,
+            addr,
             endpoint,
             Some(server_config),
             None,
@@ -160,8 +162,11 @@ impl DirectLink {
         )
     }
 
+    /// Starts the network thread on `socket` (bound to `local`, as asked).
+    #[allow(clippy::too_many_arguments)]
     fn start(
         role: Role,
+        local: SocketAddr,
         endpoint: Endpoint,
         server_config: Option<Arc<quinn_proto::ServerConfig>>,
         conn: Option<(quinn_proto::ConnectionHandle, quinn_proto::Connection)>,
@@ -169,10 +174,6 @@ impl DirectLink {
         config: &LinkConfig,
         sink: Sink,
     ) -> Result<DirectLink, LinkError> {
-        let local = socket.local_addr().map_err(|source| LinkError::Bind {
-            addr: socket.local_addr().unwrap_or(([0, 0, 0, 0], 0).into()),
-            source,
-        })?;
         let bind_err = |source| LinkError::Bind {
             addr: local,
             source,
@@ -380,7 +381,8 @@ fn send_error(e: quinn_proto::SendDatagramError) -> LinkError {
         E::Disabled => quinn::SendDatagramError::Disabled,
         E::TooLarge => quinn::SendDatagramError::TooLarge,
         // Only a send that may not drop queued datagrams is ever blocked; every send here
-        // may (as quinn's own `send_datagram`, which treats it as unreachable).
+        // may (quinn's own `send_datagram` treats it as unreachable). Named as what it would
+        // mean: the datagram did not fit.
         E::Blocked(_) => quinn::SendDatagramError::TooLarge,
     })
 }
