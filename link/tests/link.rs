@@ -2,6 +2,9 @@
 //! datagrams (newest wins), the control stream, keep-alive, reconnecting, and congestion
 //! control through a lossy, delaying UDP proxy. Every test is bounded by a timeout.
 
+mod common;
+use common::command;
+
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::future::Future;
@@ -23,7 +26,7 @@ use teleop_link::{
 };
 use teleop_wire::{
     EStop, EStopReason, Envelope, ForceSample, Heartbeat, HeartbeatEcho, Hello, Message, Mode,
-    ModeSwitch, PositionCommand, Role, SeqCounter, SessionId, PROTOCOL_VERSION,
+    ModeSwitch, Role, SeqCounter, SessionId, PROTOCOL_VERSION,
 };
 
 const LOCALHOST: &str = "127.0.0.1:0";
@@ -100,18 +103,6 @@ async fn attempt(
     let listener = Link::listen(localhost(), slave).unwrap();
     let addr = listener.local_addr().unwrap();
     tokio::join!(Link::connect(addr, master, "slave"), listener.accept())
-}
-
-fn command(seq: u64) -> Envelope {
-    Envelope::new(
-        seq,
-        seq * 1_000,
-        Message::PositionCommand(PositionCommand {
-            x_mm: [seq as f64 * 0.01, 0.0, 1.0],
-            xdot_mm_s: [0.0, 0.0, 2.0],
-            model_version: None,
-        }),
-    )
 }
 
 fn certs(pem: &str) -> Vec<CertificateDer<'static>> {

@@ -2,11 +2,14 @@
 //! TLS, datagrams both ways through the sinks, the stale filter, refusal of a stranger, and a
 //! close the peer sees.
 
+mod common;
+use common::command;
+
 use std::sync::mpsc::{sync_channel, Receiver};
 use std::time::{Duration, Instant};
 use teleop_link::sansio::{DirectLink, Sink, State};
 use teleop_link::{KeygenOptions, LinkConfig, LinkError, Pki, TlsIdentity};
-use teleop_wire::{Envelope, ForceSample, Message, PositionCommand, Role, SeqCounter};
+use teleop_wire::{Envelope, ForceSample, Message, Role, SeqCounter};
 
 const WAIT: Duration = Duration::from_secs(5);
 
@@ -22,18 +25,6 @@ fn sink() -> (Sink, Receiver<Envelope>) {
             let _ = tx.try_send(e);
         }),
         rx,
-    )
-}
-
-fn command(seq: u64) -> Envelope {
-    Envelope::new(
-        seq,
-        seq * 1_000,
-        Message::PositionCommand(PositionCommand {
-            x_mm: [seq as f64 * 0.01, 0.0, 1.0],
-            xdot_mm_s: [0.0, 0.0, 2.0],
-            model_version: None,
-        }),
     )
 }
 
