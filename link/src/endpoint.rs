@@ -17,7 +17,7 @@
 
 use crate::congestion::CongestionControl;
 use crate::control_stream::{encode_frame, FrameDecoder, FrameError, PREFACE};
-use crate::datagrams::{buffer_bytes, log_this_one, DatagramFilter, DatagramRejection};
+use crate::datagrams::{buffer_bytes, DatagramFilter, ReceiveCounters};
 use crate::tls::{TlsError, TlsIdentity, ALPN};
 use quinn::crypto::rustls::{HandshakeData, QuicClientConfig, QuicServerConfig};
 use quinn::{
@@ -27,7 +27,7 @@ use quinn::{
 use rustls::pki_types::CertificateDer;
 use std::fmt;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use teleop_wire::codec::{decode, encode};
@@ -412,15 +412,7 @@ struct Counters {
     control_invalid: AtomicU64,
 }
 
-/// Adds one to a counter; the new count.
-pub(crate) fn bump(counter: &AtomicU64) -> u64 {
-    counter.fetch_add(1, Ordering::Relaxed) + 1
-}
-
-/// A counter's value.
-pub(crate) fn get(counter: &AtomicU64) -> u64 {
-    counter.load(Ordering::Relaxed)
-}
+pub(crate) use crate::counters::{bump, get};
 
 struct ControlTx {
     stream: SendStream,
@@ -574,25 +566,15 @@ impl Link {
                 .lock()
                 .unwrap_or_else(|poisoned| poisoned.into_inner())
                 .accept(&bytes);
-            match verdict {
-                Ok(envelope) => {
-                    bump(&inner.counters.datagrams_received);
-                    return Ok(envelope);
-                }
-                Err(DatagramRejection::Stale { .. }) => {
-                    bump(&inner.counters.datagrams_stale);
-                }
-                Err(rejection) => {
-                    let count = bump(&inner.counters.datagrams_invalid);
-                    if log_this_one(count) {
-                        warn!(
-                            peer = %inner.conn.remote_address(),
-                            len = bytes.len(),
-                            invalid_so_far = count,
-                            "dropped datagram: {rejection}"
-                        );
-                    }
-                }
+            let counters = ReceiveCounters {
+                received: &inner.counters.datagrams_received,
+                stale: &inner.counters.datagrams_stale,
+                invalid: &inner.counters.datagrams_invalid,
+            };
+            if let Some(envelope) =
+                counters.tally(verdict, inner.conn.remote_address(), bytes.len())
+            {
+                return Ok(envelope);
             }
         }
     }
@@ -775,7 +757,7 @@ impl Drop for CloseIfInterrupted<'_> {
     }
 }
 
-fn check_outgoing(envelope: &Envelope, channel: Channel) -> Result<(), LinkError> {
+pub(crate) fn check_outgoing(envelope: &Envelope, channel: Channel) -> Result<(), LinkError> {
     if envelope.body.channel() != channel {
         return Err(LinkError::WrongChannel {
             kind: envelope.body.name(),
