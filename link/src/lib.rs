@@ -53,10 +53,12 @@ pub mod clock;
 pub mod congestion;
 pub mod connector;
 pub mod control_stream;
+mod counters;
 pub mod datagrams;
 pub mod endpoint;
 pub mod purpose;
 pub mod reconnect;
+pub mod sansio;
 pub mod tls;
 
 pub use accept::{AcceptStats, Listener};
