@@ -2,10 +2,12 @@
 //! error, in exactly the order of operations of `docs/ESTIMATION.md`.
 //!
 //! Per sample k:
-//! 1. λₖ = the static value, or λ(e_last) (eq. 6.7 with a one-sample delay);
+//! 1. λₖ = the static value, or λ(e_last) (eq. 6.7 with a one-sample delay); with the
+//!    drift option ([`crate::drift`]) λ(max(|e_last|, g·max(0, |ē| − e₀)));
 //! 2. if the sample passes the gate: (θ̂, P) ← EWRLS(θ̂, P, φₖ, yₖ, λₖ) (eq. 4.5);
 //! 3. e_est[k] = F[k] − F_model(x[k], ẋ[k]; θ̂ after step 2) in newtons (eq. 4.8);
-//! 4. if the sample passed the gate: e_last = e_est[k].
+//! 4. if the sample passed the gate: e_last = e_est[k] (and, with the drift option,
+//!    ē ← ē + (e_est[k] − ē)/N).
 //!
 //! With [`RobustOptions`] off (the reference mode) nothing else happens.
 
@@ -117,6 +119,8 @@ pub struct Estimator {
     state: State,
     /// e_est of the most recent gated sample, N; starts at 0 so the first update uses λ(0) = 1.
     e_last_n: f64,
+    /// ē, the drift option's mean gated error, N (0 without the option).
+    e_mean_n: f64,
     updates: u64,
 }
 
@@ -135,6 +139,7 @@ impl Estimator {
             config,
             state,
             e_last_n: 0.0,
+            e_mean_n: 0.0,
             updates: 0,
         })
     }
@@ -142,6 +147,11 @@ impl Estimator {
     /// The configuration this estimator runs with.
     pub fn config(&self) -> &EstimatorConfig {
         &self.config
+    }
+
+    /// ē, the drift option's mean gated estimation error, N ([`crate::drift`]; 0 without it).
+    pub fn drift_mean_n(&self) -> f64 {
+        self.e_mean_n
     }
 
     /// Number of samples that passed the gate so far.
@@ -177,7 +187,13 @@ impl Estimator {
     /// Processes one sample in the order of `docs/ESTIMATION.md` and reports the result.
     pub fn step(&mut self, s: &Sample) -> Estimate {
         // 1. λₖ from the last gated error (one-sample delay closes eq. 6.2's circularity).
-        let lambda = self.config.forgetting.lambda(self.e_last_n);
+        let lambda = match self.config.robust.drift {
+            None => self.config.forgetting.lambda(self.e_last_n),
+            Some(d) => self
+                .config
+                .forgetting
+                .lambda(d.effective_error_n(self.e_last_n, self.e_mean_n)),
+        };
         // 2. Gate, then EWRLS.
         let mut updated = self.config.gate.in_contact(s.x_mm, s.xdot_mm_s, s.force_n);
         let trace_max = self.config.robust.covariance_trace_max;
@@ -212,6 +228,9 @@ impl Estimator {
         // 4. Remember it for the next λ, on gated samples only.
         if updated {
             self.e_last_n = e_est_n;
+            if let Some(d) = self.config.robust.drift {
+                self.e_mean_n = d.step_mean(self.e_mean_n, e_est_n);
+            }
             self.updates += 1;
         }
         Estimate {

@@ -47,6 +47,7 @@
 #![warn(missing_docs)]
 
 pub mod contact;
+pub mod drift;
 pub mod energy;
 pub mod error;
 pub mod estimator;

@@ -7,7 +7,10 @@
 //! - A **passivity projection**: only physical parameters are published (K > 0, B ≥ 0, n in a
 //!   configured range), so the master's virtual environment never injects energy.
 //! - The **validity gate** of eq. 2.22a lives in [`crate::gate`].
+//! - **Drift-aware forgetting**: λ also answers a persistent signed error, the sign of a
+//!   changing material ([`crate::drift`]).
 
+use crate::drift::DriftForgetting;
 use crate::model::{Model, Params};
 use crate::ConfigError;
 use nalgebra::SMatrix;
@@ -25,6 +28,8 @@ pub struct RobustOptions {
     /// θ1 = B/K cannot shut the gate on every sample (and so freeze the estimate that is
     /// wrong). With 0.005 s/mm, motions slower than 20 mm/s always pass.
     pub hc_validity_bk_max_s_mm: f64,
+    /// Drift-aware forgetting ([`crate::drift`]): the adaptive λ also answers the mean error.
+    pub drift: Option<DriftForgetting>,
 }
 
 impl Default for RobustOptions {
@@ -34,6 +39,7 @@ impl Default for RobustOptions {
             passivity: None,
             hc_validity_gate: false,
             hc_validity_bk_max_s_mm: 0.005,
+            drift: None,
         }
     }
 }
@@ -47,6 +53,7 @@ impl RobustOptions {
             passivity: Some(PassivityProjection::default()),
             hc_validity_gate: true,
             hc_validity_bk_max_s_mm: 0.005,
+            drift: None,
         }
     }
 
@@ -64,6 +71,9 @@ impl RobustOptions {
             self.hc_validity_bk_max_s_mm > 0.0,
             "> 0 s/mm",
         )?;
+        if let Some(d) = self.drift {
+            d.validate()?;
+        }
         Ok(())
     }
 }

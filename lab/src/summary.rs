@@ -18,6 +18,10 @@ pub struct TrialSummary {
     /// max(2 s, 2D + 0.5 s) (`teleop_control::metrics::prediction::Scoring`; the reference at
     /// 0 ms); NaN when nothing matched.
     pub prediction_rmse_palpation_n: f64,
+    /// The mean signed prediction error over the same samples, scored as
+    /// `prediction_rmse_palpation_n` is, N: > 0 when the master renders the material stiffer
+    /// than the slave meets it; NaN when nothing matched.
+    pub prediction_bias_palpation_n: f64,
     /// Prediction RMSE over every slave sample of the trial, the first contact included,
     /// scored as `prediction_rmse_palpation_n` is, N; NaN when nothing matched.
     pub prediction_rmse_all_n: f64,
@@ -81,4 +85,4 @@ impl Default for FirstContact {
 }
 
 /// The `results.csv` header.
-pub const RESULTS_HEADER: &str = "mode,delay_ms,seed,env,prediction_rmse_palpation_n,prediction_rmse_all_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,unmodelled_peak_n,first_contact_peak_n,overshoot_mm,felt_after_s,palpation_surface_error_mm,palpation_offset_mm,insertion_e_est_max_n,wall_ms";
+pub const RESULTS_HEADER: &str = "mode,delay_ms,seed,env,prediction_rmse_palpation_n,prediction_bias_palpation_n,prediction_rmse_all_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,unmodelled_peak_n,first_contact_peak_n,overshoot_mm,felt_after_s,palpation_surface_error_mm,palpation_offset_mm,insertion_e_est_max_n,wall_ms";

@@ -69,7 +69,7 @@ fn sweep_writes_one_row_per_trial_a_report_with_targets_and_figures() {
     let mut lines = results.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "mode,delay_ms,seed,env,prediction_rmse_palpation_n,prediction_rmse_all_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,unmodelled_peak_n,first_contact_peak_n,overshoot_mm,felt_after_s,palpation_surface_error_mm,palpation_offset_mm,insertion_e_est_max_n,wall_ms"
+        "mode,delay_ms,seed,env,prediction_rmse_palpation_n,prediction_bias_palpation_n,prediction_rmse_all_n,estimation_rmse_n,max_force_n,rms_speed_mm_s,energy_absorbed_mj,passivity_min_mj,uplink_packets_per_s,unmodelled_peak_n,first_contact_peak_n,overshoot_mm,felt_after_s,palpation_surface_error_mm,palpation_offset_mm,insertion_e_est_max_n,wall_ms"
     );
     let keys: Vec<String> = lines
         .map(|l| l.split(',').take(4).collect::<Vec<_>>().join(","))

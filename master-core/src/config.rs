@@ -1,5 +1,6 @@
 //! The master station's configuration: validated, with units and defaults in the docs.
 
+use crate::trend::TrendConfig;
 use serde::{Deserialize, Serialize};
 use teleop_control::ConfigError;
 use teleop_wire::validate::WAVE_IMPEDANCE_N_S_MM;
@@ -70,6 +71,23 @@ pub struct MasterConfig {
     /// Largest damping coefficient rendered (B for KV, B pⁿ for HC), N·s/mm: the estimator's
     /// start-up transient can publish a damping the 1 kHz loop cannot render stably.
     pub damping_max_n_s_mm: f64,
+    /// The model's trend (`crate::trend`, beyond the thesis): the time constant over which
+    /// the rate of the received model is estimated, s; the rendered model is extrapolated
+    /// along it over the round trip and the estimator's lag. 0 = off (the model as sent).
+    pub trend_window_s: f64,
+    /// The trend: the longest extrapolation horizon, ms.
+    pub trend_horizon_max_ms: f64,
+    /// The trend: the largest relative softening of the rendered force (a fraction).
+    pub trend_soften_max: f64,
+    /// The trend: the largest relative stiffening of the rendered force (a fraction). 0 (the
+    /// default): only a softening is extrapolated — a stiffening extrapolated over a long
+    /// round trip overshoots while the estimate still converges (on `tissue` at 1000 ms,
+    /// +7 % palpation RMSE with 0.15; docs/BENCHMARKS.md), and a softer model is free for
+    /// the energy tank.
+    pub trend_stiffen_max: f64,
+    /// The trend: the model is extrapolated only while the slave's mean estimation error is
+    /// beyond this, N, of the sign the trend corrects.
+    pub trend_dead_band_n: f64,
     /// Spring adaptor cap K_max, N/mm (eq. 5.3: 0.5).
     pub spring_k_max: f64,
     /// Send a position command every this many loop ticks (1 = every tick).
@@ -108,6 +126,11 @@ impl Default for MasterConfig {
             ramp_min_mm: 0.5,
             position_resolution_mm: 0.055,
             damping_max_n_s_mm: 0.02,
+            trend_window_s: 0.5,
+            trend_horizon_max_ms: 2000.0,
+            trend_soften_max: 0.15,
+            trend_stiffen_max: 0.0,
+            trend_dead_band_n: 0.01,
             spring_k_max: 0.5,
             command_every: 1,
             heartbeat_ms: 100.0,
@@ -159,6 +182,11 @@ impl MasterConfig {
             ("ramp_min_mm", self.ramp_min_mm, self.ramp_min_mm > 0.0, "> 0 mm"),
             ("position_resolution_mm", self.position_resolution_mm, self.position_resolution_mm >= 0.0, ">= 0 mm"),
             ("damping_max_n_s_mm", self.damping_max_n_s_mm, self.damping_max_n_s_mm >= 0.0, ">= 0 N·s/mm"),
+            ("trend_window_s", self.trend_window_s, self.trend_window_s >= 0.0 && self.trend_window_s <= 60.0, "a time constant in [0, 60] s (0 = off)"),
+            ("trend_horizon_max_ms", self.trend_horizon_max_ms, self.trend_horizon_max_ms >= 0.0 && self.trend_horizon_max_ms <= 10_000.0, "a horizon in [0, 10000] ms"),
+            ("trend_dead_band_n", self.trend_dead_band_n, self.trend_dead_band_n >= 0.0 && self.trend_dead_band_n.is_finite(), "a finite error >= 0 N"),
+            ("trend_soften_max", self.trend_soften_max, self.trend_soften_max >= 0.0 && self.trend_soften_max < 1.0, "a fraction in [0, 1)"),
+            ("trend_stiffen_max", self.trend_stiffen_max, self.trend_stiffen_max >= 0.0 && self.trend_stiffen_max <= 1.0, "a fraction in [0, 1]"),
             ("spring_k_max", self.spring_k_max, self.spring_k_max >= 0.0, ">= 0 N/mm"),
             ("command_every", f64::from(self.command_every), self.command_every >= 1, ">= 1"),
             ("heartbeat_ms", self.heartbeat_ms, self.heartbeat_ms > 0.0, "> 0 ms"),
@@ -169,5 +197,16 @@ impl MasterConfig {
             ConfigError::check(name, value, ok, expected)?;
         }
         Ok(())
+    }
+
+    /// The trend's settings (`crate::trend`), `None` when it is off.
+    pub fn trend(&self) -> Option<TrendConfig> {
+        (self.trend_window_s > 0.0).then(|| TrendConfig {
+            window_s: self.trend_window_s,
+            horizon_max_s: self.trend_horizon_max_ms / 1000.0,
+            soften_max: self.trend_soften_max,
+            stiffen_max: self.trend_stiffen_max,
+            dead_band_n: self.trend_dead_band_n,
+        })
     }
 }

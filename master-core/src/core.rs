@@ -43,6 +43,7 @@
 use crate::config::MasterConfig;
 use crate::event::MasterEvent;
 use crate::reindex::{reindexed_surface_mm, surface_step_mm, OffsetBleed};
+use crate::trend::Trend;
 use serde::Serialize;
 use teleop_control::contact::{ContactConfig, ContactDetector};
 use teleop_control::energy::EnergyObserver;
@@ -162,6 +163,10 @@ pub struct MasterCore {
     params: Option<ParameterUpdate>,
     /// The sequence number of the envelope that brought `params` (the model's version).
     params_seq: Option<u64>,
+    /// The model's trend (`crate::trend`), when configured.
+    trend: Option<Trend>,
+    /// `params`' model extrapolated along the trend (None: render it as sent).
+    extrapolated: Option<Params>,
     force_sample: Option<ForceSample>,
     wave_v: Option<f64>,
     // Signal processing.
@@ -240,6 +245,8 @@ impl MasterCore {
             last_upstream_us: None,
             params: None,
             params_seq: None,
+            trend: cfg.trend().map(Trend::new),
+            extrapolated: None,
             force_sample: None,
             wave_v: None,
             slave_force_f: 0.0,
@@ -277,6 +284,10 @@ impl MasterCore {
         self.awaiting_ack = None;
         self.pending_render = None;
         self.reset_sent = false;
+        // The slave's clock (its update times) restarts with the session.
+        if let Some(t) = &mut self.trend {
+            t.reset();
+        }
         self.session.connect(session);
         self.send_hello(now_us);
         self.request_mode(now_us, self.requested);
@@ -498,6 +509,7 @@ impl MasterCore {
             Message::ParameterUpdate(p) => {
                 self.params = Some(p);
                 self.params_seq = Some(env.seq);
+                self.follow_trend(&p, env.sent_us);
             }
             Message::ForceSample(f) => self.force_sample = Some(f),
             Message::WaveVariable(w) if w.direction == WaveDirection::V => {
@@ -633,6 +645,9 @@ impl MasterCore {
         // as far as it can pay. The fade (down when the slave is silent or the e-stop is
         // latched) moved in `handle_timeout`.
         self.tank.observe(d.x_mm, d.xdot_mm_s * dt);
+        if let (Some(t), Some(s)) = (&mut self.trend, self.tank.spring()) {
+            t.observe_depth(x - s.model.surface_mm, dt);
+        }
         // The first contact (`crate::reindex`): a first model is rendered on the stylus if it
         // is inside, and the surface closes on the estimated one only as far as that is free
         // or paid; the commands carry the difference, the offset.
@@ -824,14 +839,39 @@ impl MasterCore {
         }
     }
 
-    /// The current model (valid updates only), as control-crate parameters, and its surface.
+    /// The current model (valid updates only), as control-crate parameters — extrapolated
+    /// along its trend when that is on (`crate::trend`) — and its surface.
     fn model(&self) -> Option<(Params, f64)> {
         let p = self.params.filter(|p| p.valid)?;
-        let params = match p.params {
+        let params = self.extrapolated.unwrap_or_else(|| Self::params_of(&p));
+        Some((params, p.surface_mm))
+    }
+
+    /// An update's model as control-crate parameters.
+    fn params_of(p: &ParameterUpdate) -> Params {
+        match p.params {
             ContactParams::Kv { k, b } => Params::kv(k, b),
             ContactParams::Hc { k, b, n } => Params::hc(k, b, n),
-        };
-        Some((params, p.surface_mm))
+        }
+    }
+
+    /// A new update `p` sent at `sent_us` (slave clock): the trend takes it, and the model to
+    /// render is it extrapolated over the round trip, its wait at the slave and the
+    /// estimator's lag (`crate::trend`); an invalid update ends the trend.
+    fn follow_trend(&mut self, p: &ParameterUpdate, sent_us: u64) {
+        self.extrapolated = None;
+        let Some(trend) = &mut self.trend else { return };
+        if !p.valid {
+            trend.reset();
+            return;
+        }
+        let params = Self::params_of(p);
+        trend.observe(p.sample_us as f64 / 1e6, &params, p.lambda, p.e_est_n);
+        if let Some(c) = self.clock {
+            let waited_s = sent_us.saturating_sub(p.sample_us) as f64 / 1e6;
+            let h = trend.horizon_s(c.rtt_us as f64 / 1e6, waited_s);
+            self.extrapolated = Some(trend.extrapolate(params, h));
+        }
     }
 
     /// The rendered virtual environment's force at the stylus `x_mm` moving at `xdot_mm_s`

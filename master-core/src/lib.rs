@@ -17,6 +17,7 @@ pub mod config;
 pub mod core;
 pub mod event;
 pub mod reindex;
+pub mod trend;
 
 pub use crate::config::MasterConfig;
 pub use crate::core::{

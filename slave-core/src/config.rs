@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use teleop_control::contact::ContactConfig;
+use teleop_control::drift::DriftForgetting;
 use teleop_control::estimator::EstimatorConfig;
 use teleop_control::forgetting::{AdaptiveLambda, Forgetting};
 use teleop_control::model::Model;
@@ -71,6 +72,14 @@ pub struct SlaveConfig {
     pub e_max_n: f64,
     /// Adaptive forgetting: steepness SF.
     pub sf: f64,
+    /// Drift-aware forgetting (`teleop_control::drift`, beyond the thesis): the adaptive λ
+    /// also answers the mean estimation error ē, as eq. 6.7 at g · max(0, |ē| − e₀); this
+    /// is g (0 = off, λ exactly eq. 6.7's). Ignored with `lambda_static`.
+    pub lambda_drift_gain: f64,
+    /// Drift-aware forgetting: the time constant of the mean error ē over gated samples, s.
+    pub lambda_drift_window_s: f64,
+    /// Drift-aware forgetting: the dead band e₀, N (a mean error within it is noise).
+    pub lambda_drift_dead_band_n: f64,
     /// Upper bound on trace(P) (no windup when excitation is poor).
     pub covariance_trace_max: f64,
     /// Smallest and largest published Hunt-Crossley exponent.
@@ -178,6 +187,9 @@ impl Default for SlaveConfig {
             lambda_min: AdaptiveLambda::DEFAULT_LAMBDA_MIN,
             e_max_n: AdaptiveLambda::DEFAULT_E_MAX_N,
             sf: AdaptiveLambda::DEFAULT_SF,
+            lambda_drift_gain: 8.0,
+            lambda_drift_window_s: 0.5,
+            lambda_drift_dead_band_n: 0.01,
             covariance_trace_max: 10.0,
             n_range: [1.0, 3.0],
             uplink: Uplink::Every,
@@ -220,8 +232,18 @@ impl SlaveConfig {
             }),
             hc_validity_gate: true,
             hc_validity_bk_max_s_mm: 0.005,
+            drift: self.drift(),
         };
         e
+    }
+
+    /// The drift-aware forgetting option (`teleop_control::drift`), `None` when its gain is 0.
+    pub fn drift(&self) -> Option<DriftForgetting> {
+        (self.lambda_drift_gain > 0.0).then(|| DriftForgetting {
+            window_samples: (self.lambda_drift_window_s * self.rate_hz).max(1.0),
+            gain: self.lambda_drift_gain,
+            dead_band_n: self.lambda_drift_dead_band_n,
+        })
     }
 
     /// The model estimated in a mode: Kelvin-Voigt in `kv`, Hunt-Crossley otherwise.
@@ -258,6 +280,9 @@ impl SlaveConfig {
         #[rustfmt::skip]
         let estimator = [
             ("covariance_trace_max", self.covariance_trace_max, self.covariance_trace_max > 0.0, "> 0"),
+            ("lambda_drift_gain", self.lambda_drift_gain, self.lambda_drift_gain >= 0.0 && self.lambda_drift_gain.is_finite(), "a finite gain >= 0 (0 = off)"),
+            ("lambda_drift_window_s", self.lambda_drift_window_s, self.lambda_drift_window_s > 0.0 && self.lambda_drift_window_s <= 60.0, "a time constant in (0, 60] s"),
+            ("lambda_drift_dead_band_n", self.lambda_drift_dead_band_n, self.lambda_drift_dead_band_n >= 0.0 && self.lambda_drift_dead_band_n.is_finite(), "a finite error >= 0 N"),
             ("n_range[0]", n[0], n[0] > 0.0, "> 0"),
             ("n_range[1]", n[1], n[1] >= n[0] && n[1] <= 5.0, "n_range[0] <= n_range[1] <= 5"),
         ];

@@ -87,6 +87,9 @@ pub struct PredictionError {
     pub points: Vec<PredictionPoint>,
     /// RMSE of e_pred over matched samples, N (NaN when none matched).
     pub rmse_n: f64,
+    /// Mean of e_pred over the same samples, N (NaN when none matched): the signed bias, > 0
+    /// when the master renders stiffer than the slave measures.
+    pub bias_n: f64,
     /// Number of matched slave samples.
     pub matched: usize,
     /// Number of slave samples with no match.
@@ -146,7 +149,18 @@ pub fn prediction_error(
         });
     }
     let matched = points.iter().filter(|p| p.k_m.is_some()).count();
+    let bias_n = if matched == 0 {
+        f64::NAN
+    } else {
+        points
+            .iter()
+            .filter(|p| p.k_m.is_some())
+            .map(|p| p.e_pred_n)
+            .sum::<f64>()
+            / matched as f64
+    };
     PredictionError {
+        bias_n,
         rmse_n: rmse(
             points
                 .iter()
@@ -219,7 +233,34 @@ mod tests {
         let p = prediction_error(&slave_out, &master, 0.0, 2.0);
         assert_eq!(p.points[0].k_m, Some(3));
         assert!((p.rmse_n - 0.1).abs() < 1e-12);
+        assert!(
+            (p.bias_n - 0.1).abs() < 1e-12,
+            "F_m 1.5 − F_s 1.4: {}",
+            p.bias_n
+        );
         assert_eq!((p.matched, p.unmatched), (1, 0));
+    }
+
+    #[test]
+    fn the_bias_is_the_signed_mean_over_the_matched_samples() {
+        let master = [
+            r(0.0, 0.0, 1.0, 0.0),
+            r(0.1, 1.0, 1.0, 1.0),
+            r(0.2, 2.0, 1.0, 2.0),
+        ];
+        // Matched at rows 1 and 2: e = 1.0 − 0.8 = +0.2 and 2.0 − 2.1 = −0.1; one unmatched.
+        let slave = [
+            r(1.0, 1.0, 1.0, 0.8),
+            r(1.0, 2.0, 1.0, 2.1),
+            r(1.0, 1.0, -1.0, 5.0),
+        ];
+        let p = prediction_error(&slave, &master, 0.0, 2.0);
+        assert_eq!((p.matched, p.unmatched), (2, 1));
+        assert!((p.bias_n - 0.05).abs() < 1e-12, "{}", p.bias_n);
+        assert!((p.rmse_n - (0.025f64).sqrt()).abs() < 1e-12, "{}", p.rmse_n);
+        assert!(prediction_error(&slave[2..], &master, 0.0, 2.0)
+            .bias_n
+            .is_nan());
     }
 
     #[test]

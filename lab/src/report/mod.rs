@@ -83,6 +83,7 @@ pub(crate) mod testutil {
             seed,
             env: env.to_string(),
             prediction_rmse_palpation_n: 0.1 + delay_ms / 1000.0 + 0.001 * s,
+            prediction_bias_palpation_n: 0.02 - 0.001 * s,
             prediction_rmse_all_n: 0.2 + delay_ms / 1000.0 + 0.001 * s,
             estimation_rmse_n: 0.05 + 0.001 * s,
             max_force_n: 2.5 + 0.01 * s,

@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// The number of columns of `results.csv`.
-pub const RESULTS_COLUMNS: usize = 20;
+pub const RESULTS_COLUMNS: usize = 21;
 
 fn column_name(col: usize) -> &'static str {
     RESULTS_HEADER.split(',').nth(col - 1).unwrap_or("extra")
@@ -34,12 +34,13 @@ pub fn results_to_string(rows: &[TrialSummary]) -> Result<String, ReportError> {
         check_writable(r)?;
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.mode,
             fmt_f64(r.delay_ms),
             r.seed,
             r.env,
             fmt_f64(r.prediction_rmse_palpation_n),
+            fmt_f64(r.prediction_bias_palpation_n),
             fmt_f64(r.prediction_rmse_all_n),
             fmt_f64(r.estimation_rmse_n),
             fmt_f64(r.max_force_n),
@@ -203,23 +204,24 @@ fn parse_results(source: &str, text: &str) -> Result<Vec<(usize, TrialSummary)>,
             seed,
             env: env.to_string(),
             prediction_rmse_palpation_n: metric(5)?,
-            prediction_rmse_all_n: metric(6)?,
-            estimation_rmse_n: metric(7)?,
-            max_force_n: metric(8)?,
-            rms_speed_mm_s: metric(9)?,
-            energy_absorbed_mj: metric(10)?,
-            passivity_min_mj: metric(11)?,
-            uplink_packets_per_s: metric(12)?,
+            prediction_bias_palpation_n: metric(6)?,
+            prediction_rmse_all_n: metric(7)?,
+            estimation_rmse_n: metric(8)?,
+            max_force_n: metric(9)?,
+            rms_speed_mm_s: metric(10)?,
+            energy_absorbed_mj: metric(11)?,
+            passivity_min_mj: metric(12)?,
+            uplink_packets_per_s: metric(13)?,
             first_contact: FirstContact {
-                unmodelled_peak_n: metric(13)?,
-                first_contact_peak_n: metric(14)?,
-                overshoot_mm: metric(15)?,
-                felt_after_s: metric(16)?,
-                palpation_surface_error_mm: metric(17)?,
-                palpation_offset_mm: metric(18)?,
-                insertion_e_est_max_n: metric(19)?,
+                unmodelled_peak_n: metric(14)?,
+                first_contact_peak_n: metric(15)?,
+                overshoot_mm: metric(16)?,
+                felt_after_s: metric(17)?,
+                palpation_surface_error_mm: metric(18)?,
+                palpation_offset_mm: metric(19)?,
+                insertion_e_est_max_n: metric(20)?,
             },
-            wall_ms: non_negative(20, "a finite, non-negative wall time in ms")?,
+            wall_ms: non_negative(21, "a finite, non-negative wall time in ms")?,
         };
         out.push((ln, row));
     }
@@ -237,6 +239,7 @@ mod tests {
             [
                 t.delay_ms,
                 t.prediction_rmse_palpation_n,
+                t.prediction_bias_palpation_n,
                 t.prediction_rmse_all_n,
                 t.estimation_rmse_n,
                 t.max_force_n,
@@ -299,7 +302,7 @@ mod tests {
             .unwrap()
             .is_empty());
         let text =
-            format!("{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8\r\n\n");
+            format!("{RESULTS_HEADER}\r\n\r\nkv,50,1,foam,0.1,-0.05,0.15,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8\r\n\n");
         let rows = read_results_from_str("r", &text).unwrap();
         assert_eq!(rows.len(), 1);
         assert_eq!(rows[0].mode, "kv");
@@ -312,7 +315,7 @@ mod tests {
 
     #[test]
     fn every_error_names_file_line_column_found_and_expected() {
-        let ok = "kv,50,1,foam,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8";
+        let ok = "kv,50,1,foam,0.1,-0.05,0.15,0.2,0.3,0.4,0.5,0.6,0.7,1,2,3,4,5,6,7,0.8";
         let row = |col: usize, value: &str| {
             let mut cells: Vec<&str> = ok.split(',').collect();
             cells[col - 1] = value;
@@ -331,7 +334,8 @@ mod tests {
             (12, "", "a number"),
             (13, "x", "a number"),
             (19, "", "a number"),
-            (20, "nan", "wall time"),
+            (20, "", "a number"),
+            (21, "nan", "wall time"),
         ];
         for &(col, value, expected) in cases {
             let e = bad(&row(col, value));
@@ -361,7 +365,7 @@ mod tests {
         assert!(e.found.contains("2 column(s)"), "{e}");
 
         let e = bad(&format!("{RESULTS_HEADER},extra\n"));
-        assert_eq!(e.column, Some((21, "extra".to_string())));
+        assert_eq!(e.column, Some((22, "extra".to_string())));
 
         let e = bad(&format!("\n\n{RESULTS_HEADER}\nkv,50,1\n"));
         assert_eq!(e.line, Some(4));

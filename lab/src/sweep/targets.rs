@@ -522,6 +522,7 @@ mod tests {
             seed,
             env: env.into(),
             prediction_rmse_palpation_n: rmse,
+            prediction_bias_palpation_n: 0.5 * rmse,
             prediction_rmse_all_n: 2.0 * rmse,
             estimation_rmse_n: 0.05,
             max_force_n: 2.9,

@@ -80,6 +80,7 @@ pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSum
         seed: cfg.seed,
         env: cfg.env.name.clone(),
         prediction_rmse_palpation_n: pred.rmse_n,
+        prediction_bias_palpation_n: pred.bias_n,
         prediction_rmse_all_n: all.rmse_n,
         estimation_rmse_n: rmse(r.params.iter().filter(|p| p.updated).map(|p| p.e_est_n)),
         max_force_n: r.slave.iter().map(|s| s.force_n).fold(0.0, f64::max),
