@@ -92,8 +92,8 @@ fn sweep_writes_one_row_per_trial_a_report_with_targets_and_figures() {
     let uplink = rows_without_wall(&out.join("uplink/results.csv"));
     assert_eq!(uplink.len(), 4);
     assert!(uplink.iter().all(|r| r.starts_with("hc,")));
-    // uplink_packets_per_s, the 12th column.
-    let packets = |r: &str| r.split(',').nth(11).unwrap().parse::<f64>().unwrap();
+    // uplink_packets_per_s, the 13th column.
+    let packets = |r: &str| r.split(',').nth(12).unwrap().parse::<f64>().unwrap();
     let every: Vec<f64> = rows_without_wall(&out.join("results.csv"))[4..]
         .iter()
         .map(|r| packets(r))

@@ -16,8 +16,10 @@
 //! exponentially weighted least-squares line (weights e^(−(t − tᵢ)/τ), τ = `trend_window_s`)
 //! through yᵢ = ln Kᵢ and through nᵢ (Hunt-Crossley) gives the slopes ρ_K = d ln K/dt and
 //! ρ_n = dn/dt. The rendered force's log then changes at the depth p by
-//! r(p) = ρ_K + ρ_n ln p (Kelvin-Voigt: ρ_K alone), the same for the elastic and the damping
-//! term.
+//! r(p) = ρ_K + ρ_n ln p, the same for the elastic and the damping term. Hunt-Crossley only:
+//! a Kelvin-Voigt model's own error on a non-linear material is signed and persistent by
+//! construction (a line through a curve), not the sign of a changing material — with it a
+//! still hand on `tissue` sank (`lab/tests/hold.rs`, kv at 1000 ms).
 //!
 //! **Extrapolation.** The model the master renders is the newest update's with K and B
 //! scaled by s = exp(clamp(h · r(p̄), ln(1 − c₋), ln(1 + c₊))), n unchanged — the newest
@@ -159,10 +161,13 @@ impl Trend {
     /// older than the newest, of another model, after a gap of more than τ, or with a
     /// non-positive or non-finite K restarts the line at it.
     pub fn observe(&mut self, t_s: f64, params: &Params, lambda: f64, e_est_n: f64) {
+        // Hunt-Crossley only: Kelvin-Voigt's own error on a non-linear material is signed and
+        // persistent by construction (a line through a curve), not the sign of a drift.
         let ok = params.k > 0.0
             && params.k.is_finite()
             && t_s.is_finite()
-            && (params.model == Model::Kv || params.n.is_finite());
+            && params.model == Model::Hc
+            && params.n.is_finite();
         if !ok {
             self.reset();
             return;
@@ -344,7 +349,7 @@ mod tests {
         let mut t = fed(-0.05, -0.05, 2.0);
         t.observe(2.0, &Params::hc(f64::NAN, 1e-4, 1.5), 0.99, -0.05);
         assert_eq!(t.rate_per_s(), None);
-        // A model of the other kind restarts it too.
+        // A Kelvin-Voigt model ends it (its error is signed by construction).
         let mut t = fed(-0.05, -0.05, 2.0);
         t.observe(2.0, &Params::kv(0.3, 0.01), 0.99, -0.05);
         assert_eq!(t.rate_per_s(), None);

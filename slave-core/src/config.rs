@@ -73,8 +73,9 @@ pub struct SlaveConfig {
     /// Adaptive forgetting: steepness SF.
     pub sf: f64,
     /// Drift-aware forgetting (`teleop_control::drift`, beyond the thesis): the adaptive λ
-    /// also answers the mean estimation error ē, as eq. 6.7 at g · max(0, |ē| − e₀); this
-    /// is g (0 = off, λ exactly eq. 6.7's). Ignored with `lambda_static`.
+    /// of the Hunt-Crossley estimator also answers the mean estimation error ē, as eq. 6.7 at
+    /// g · max(0, |ē| − e₀); this is g (0 = off, λ exactly eq. 6.7's). Ignored with
+    /// `lambda_static` and in kv.
     pub lambda_drift_gain: f64,
     /// Drift-aware forgetting: the time constant of the mean error ē over gated samples, s.
     pub lambda_drift_window_s: f64,
@@ -232,7 +233,14 @@ impl SlaveConfig {
             }),
             hc_validity_gate: true,
             hc_validity_bk_max_s_mm: 0.005,
-            drift: self.drift(),
+            // Hunt-Crossley only: Kelvin-Voigt's own error on a non-linear material is signed
+            // and persistent by construction (a line through a curve), which the drift term
+            // would take for a drift (a still hand on `tissue` sank in kv at 1000 ms).
+            drift: if model == Model::Hc {
+                self.drift()
+            } else {
+                None
+            },
         };
         e
     }
