@@ -165,8 +165,10 @@ fn mode_switches_while_running_never_jump_the_force() {
 #[test]
 fn the_palpation_metric_follows_the_slave_at_long_delays() {
     // At 2 s one-way the slave shows the palpation D later, and the master's matching crossing
-    // lies more than 2 s back: the reference scoring (no shift, 2-s look-back) leaves a sixth
-    // of the samples unmatched, the lab's delay-aware scoring none but turning points.
+    // lies more than 2 s back: the reference scoring (no shift, 2-s look-back) leaves some
+    // 8 % of the samples unmatched (7.7 % since the trend renders the softening foam: the
+    // hand's strokes differ; 8 %+ without it), the lab's delay-aware scoring none but turning
+    // points.
     use teleop_control::metrics::prediction::Scoring;
     use teleop_lab::trial::{lab_scoring, prediction_over};
     let c = trial(Mode::Hc, 2000.0, 45.0);
@@ -177,7 +179,7 @@ fn the_palpation_metric_follows_the_slave_at_long_delays() {
     let frac = |p: &teleop_control::metrics::prediction::PredictionError| {
         p.unmatched as f64 / (p.matched + p.unmatched) as f64
     };
-    assert!(frac(&reference) > 0.08, "reference {}", frac(&reference));
+    assert!(frac(&reference) > 0.05, "reference {}", frac(&reference));
     assert!(frac(&aware) < 0.01, "delay-aware {}", frac(&aware));
     // The summary is scored the lab's way.
     let s = summarize(&c, &out, 0.0);
