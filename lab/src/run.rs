@@ -110,7 +110,7 @@ pub fn summary_json(s: &TrialSummary, cfg: &TrialConfig) -> serde_json::Value {
         o.remove("wall_ms");
         o.insert(
             "scoring".into(),
-            crate::cmd::analyze::scoring_json(trial::lab_scoring(s.delay_ms)),
+            trial::scoring_json(trial::lab_scoring(s.delay_ms)),
         );
         o.insert(
             "network".into(),

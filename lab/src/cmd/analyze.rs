@@ -172,7 +172,7 @@ fn figure(v: f64) -> Option<f64> {
 pub fn summary_json(a: &Analysis) -> serde_json::Value {
     let p = a.palpation.as_ref();
     serde_json::json!({
-        "scoring": scoring_json(a.scoring),
+        "scoring": crate::trial::scoring_json(a.scoring),
         "prediction_rmse_all_n": figure(a.all.rmse_n),
         "matched": a.all.matched,
         "unmatched": a.all.unmatched,
@@ -180,13 +180,6 @@ pub fn summary_json(a: &Analysis) -> serde_json::Value {
         "palpation_matched": p.map(|(e, _)| e.matched),
         "palpation_s": p.map(|(_, w)| [w.0, w.1]),
     })
-}
-
-/// How a figure was scored, as every summary states it: `shift_s` (how far after the master
-/// window the slave samples scored lie: the one-way delay, 0 for the reference) and
-/// `lookback_s`.
-pub fn scoring_json(s: Scoring) -> serde_json::Value {
-    serde_json::json!({ "shift_s": s.shift_s, "lookback_s": s.lookback_s })
 }
 
 /// The scoring the arguments ask for: delay-aware for `--delay-ms`, the look-back overridden

@@ -68,6 +68,13 @@ pub fn lab_scoring(delay_ms: f64) -> Scoring {
     Scoring::delay_aware(delay_ms / 1000.0)
 }
 
+/// How a figure was scored, as every summary states it: `shift_s` (how far after the master
+/// window the slave samples scored lie: the one-way delay, 0 for the reference) and
+/// `lookback_s`.
+pub fn scoring_json(s: Scoring) -> serde_json::Value {
+    serde_json::json!({ "shift_s": s.shift_s, "lookback_s": s.lookback_s })
+}
+
 /// The summary of a trial (everything but `wall_ms`, which the caller measures).
 pub fn summarize(cfg: &TrialConfig, out: &TrialOutput, wall_ms: f64) -> TrialSummary {
     let r = &out.records;

@@ -13,8 +13,8 @@ pub use config::{network_path, EnvChoice, TrialConfig};
 pub use harness::{run, run_observed, Ticked, TrialOutput};
 pub use lifecycle::{run_scenario, Action, MasterTick, Scenario, ScenarioOutput, SlaveTick};
 pub use metrics::{
-    hold_figures, lab_scoring, master_frame, prediction_over, slave_records, slave_records_in,
-    summarize, HoldFigures, HOLD_HIGH_PASS_WINDOW_S,
+    hold_figures, lab_scoring, master_frame, prediction_over, scoring_json, slave_records,
+    slave_records_in, summarize, HoldFigures, HOLD_HIGH_PASS_WINDOW_S,
 };
 pub use records::{
     params_rows, MasterRow, ParamsRow, Records, SlaveRow, MASTER_HEADER, PARAMS_HEADER,
