@@ -275,6 +275,13 @@ pub struct EnergyTank {
     books: TankBooks,
 }
 
+/// Whether a step of `step_mm` is one or more whole counts of `r` > 0 (to 0.1 % of a count),
+/// as a quantised reading moves.
+fn whole_counts(step_mm: f64, r: f64) -> bool {
+    let counts = step_mm.abs() / r;
+    counts >= 0.999 && (counts - counts.round()).abs() < 1e-3
+}
+
 /// Bisection steps for the cut (2⁻²⁴ of the interval: below a nanometre).
 const BISECTIONS: u32 = 24;
 
@@ -314,8 +321,9 @@ impl EnergyTank {
         let r = self.resolution_mm;
         let (x_hat, crossed) = match self.position {
             Some((last, x_hat)) if last == reading_mm => (x_hat, false),
-            // A step smaller than a count: the reading is finer than `resolution_mm` says.
-            Some((last, _)) if r <= 0.0 || (reading_mm - last).abs() < 0.999 * r => {
+            // A step that is not a whole number of counts (smaller than one, or a fast stylus
+            // read finely): the reading is finer than `resolution_mm` says, and is the stylus.
+            Some((last, _)) if r <= 0.0 || !whole_counts(reading_mm - last, r) => {
                 (reading_mm, false)
             }
             Some((last, _)) => (reading_mm - (reading_mm - last).signum() * 0.5 * r, true),
@@ -742,5 +750,19 @@ mod tests {
         println!("encoder books {enc} mJ, tank books {books} mJ");
         assert!(enc < -0.3, "the encoder's books lose {enc} mJ");
         assert!(books > 0.25 * enc && books < 0.0, "{books} vs {enc}");
+    }
+
+    #[test]
+    fn a_fine_reading_that_moves_more_than_a_count_is_the_stylus_not_a_count_edge() {
+        let r = 0.055;
+        let mut t = tank(0.0, r);
+        t.observe(1.0, 0.0);
+        // A fast stylus read finely: 0.0589 mm in a tick is no whole number of counts.
+        t.observe(1.0589, 0.0589);
+        assert_eq!(t.position_mm(), Some(1.0589));
+        // A quantised reading two counts on: the stylus is on the edge it last crossed.
+        t.observe(1.0589 + 2.0 * r, 2.0 * r);
+        let x = t.position_mm().unwrap();
+        assert!((x - (1.0589 + 1.5 * r)).abs() < 1e-12, "{x}");
     }
 }

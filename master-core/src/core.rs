@@ -709,7 +709,8 @@ impl MasterCore {
         }
         // Last, so that nothing — fade, mode switch, a new model, the stop — makes the force
         // jump; the tank and the observer book the force as applied.
-        rendered = self.slew.step(self.stop_ramp(now_us, rendered), dt);
+        let unslewed = self.stop_ramp(now_us, rendered);
+        rendered = self.slew.step(unslewed, dt);
         if self.active == Mode::Wave && self.crossfade.is_none() {
             rendered = self.wave_passivity(rendered, d);
         }
@@ -717,6 +718,9 @@ impl MasterCore {
         // cross-fade still renders some model; wave mode keeps its own books, `wave_books`).
         // In auto it books the whole force, wave share and all, since it pays for the share.
         let booked = model_weight > 0.0 || matches!(self.active, Mode::Kv | Mode::Hc | Mode::Auto);
+        if booked && passive_mode {
+            rendered = self.slew_lag_paid(unslewed, rendered, d.xdot_mm_s);
+        }
         self.tank.hold(if booked { rendered } else { 0.0 });
         self.port.step_position(d.x_mm, rendered);
         self.wave_books.step(rendered, d.xdot_mm_s, dt);
@@ -848,6 +852,28 @@ impl MasterCore {
         } else {
             share
         }
+    }
+
+    /// The slew limit's lag on a falling force, as far as the energy tank pays for it: a force
+    /// `slewed_n` held above the force the environment asks for, `wanted_n`, while the stylus
+    /// moves out at `xdot_mm_s` returns (slewed − wanted) · |ẋ| Δt the coming tick beyond what
+    /// the environment stores — booked by the tank as negative income, but paid by nothing: with
+    /// the tank empty each such tick deepens the cut, which lowers the wanted force further
+    /// below the slewed one. So the lag may take at most half the tank's level a tick; beyond
+    /// that the force falls at once (a drop, never a push).
+    fn slew_lag_paid(&mut self, wanted_n: f64, slewed_n: f64, xdot_mm_s: f64) -> f64 {
+        let excess_n = slewed_n - wanted_n.max(0.0);
+        let out_mm = -xdot_mm_s * self.dt_s;
+        if !(excess_n > 0.0 && out_mm > 0.0) {
+            return slewed_n;
+        }
+        let level = self.tank.level_mj().max(0.0);
+        if excess_n * out_mm <= 0.5 * level {
+            return slewed_n;
+        }
+        let cut = (wanted_n.max(0.0) + 0.5 * level / out_mm).min(slewed_n);
+        self.slew.set(cut);
+        cut
     }
 
     /// Wave mode's passivity controller: the port energy absorbed so far (`wave_books`, the

@@ -166,3 +166,36 @@ fn a_stiffer_estimate_under_a_pressed_stylus_is_paid_for_not_given_away() {
     let (e_min, _) = run(&estimates, 0, 4.0, &[(2.0, 0.3, 0.0)], false, 10_000);
     assert!(e_min >= -0.05, "E(t) fell to {e_min} mJ");
 }
+
+#[test]
+fn a_slewed_force_falling_behind_a_fast_lift_is_paid_for_or_dropped() {
+    // The minimal case proptest found (tank.proptest-regressions, 2236ddc8…): at 6.38 s a
+    // stiffer estimate (n 2.57) empties the tank on the cut, the hand lifts out at 130 mm/s, and
+    // the slew limit (0.5 N a tick) holds the force above the falling spring force; each tick's
+    // loss deepens the cut, which lowers the spring's force further. Without the slew's lag
+    // paid from the tank, E(t) fell to −0.21 mJ (the books: −0.39).
+    let estimates = [
+        (0, 0.3642368820352972, 0.0, 1.0, 0.0),
+        (
+            1186,
+            0.18089339635398383,
+            0.013134004587829864,
+            1.9312721965328807,
+            2.4977942241417384,
+        ),
+        (
+            5831,
+            0.08263631714022253,
+            0.0028516336546959824,
+            1.0975112175073456,
+            0.0,
+        ),
+        (6326, 0.4172593200842603, 0.0, 2.565870610203216, 0.0),
+    ];
+    let strokes = [
+        (2.227033453953515, 2.4771458705097147, 2.905992770084428),
+        (0.9682280260696849, 0.3, 1.2598314860018915),
+    ];
+    let (e_min, _) = run(&estimates, 50, 3.291854579048515, &strokes, false, 10_000);
+    assert!(e_min >= -0.05, "E(t) fell to {e_min} mJ");
+}
